@@ -47,6 +47,7 @@ __all__ = [
     "BVPStatus",
     "BVPSolution",
     "BVPTrajectory",
+    "bvp_status_name",
     "R_TARGET_KM",
     "V_TARGET_KMS",
     "GAMMA_TARGET_RAD",
@@ -88,6 +89,18 @@ class BVPStatus(eqx.Enumeration):
     nonfinite = "the shooting residual became NaN or inf (e.g. v crossed 0 in a segment)"
     integration_failed = "a segment integration failed (diffrax step limit or step too small)"
     gamma0_not_reached = "the outer root find on tf did not reach the requested gamma(0)"
+
+
+_STATUS_NAMES = ("success", "failed_to_converge", "nonfinite", "integration_failed",
+                 "gamma0_not_reached")
+
+
+def bvp_status_name(status) -> str:
+    """Name of a BVPStatus value, e.g. 'success'."""
+    for name in _STATUS_NAMES:
+        if bool(status == getattr(BVPStatus, name)):
+            return name
+    raise ValueError(f"status = {status!r} is not a BVPStatus")
 
 
 # --------------------------------------------------------------------------------------------

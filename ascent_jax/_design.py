@@ -64,19 +64,16 @@ from ._catalogue import ISP_RANGE_S, Catalogue, load_catalogue
 from ._constants import MU_KM3_S2, R_EARTH_KM
 from ._flight import Design, Flight, Scenario, Status, fly, phase_plan
 from ._orbit import orbital_elements
+from ._target import TARGET, OrbitTarget, reached_target
 from ._validation import check_range, check_shape
 from ._vehicle import Vehicle
 
 __all__ = [
     "DESIGN_VARIABLES",
     "METHODS",
-    "REACH_RA_TOL_KM",
-    "REACH_RP_MIN_KM",
-    "TARGET",
     "DesignBounds",
     "ObjectiveTerms",
     "OptimizeResult",
-    "OrbitTarget",
     "design_bounds",
     "delta_v_budget",
     "design_objective",
@@ -84,7 +81,6 @@ __all__ = [
     "apsis_residual_km",
     "free_mask",
     "optimize_design",
-    "reached_target",
 ]
 
 DESIGN_VARIABLES: tuple[str, ...] = (
@@ -92,53 +88,11 @@ DESIGN_VARIABLES: tuple[str, ...] = (
 )
 """Names of the eight design variables, in the order of the unit vector u."""
 
-REACH_RA_TOL_KM = 1.0
-"""Success criterion (issue #5): |ra − ra*| ≤ 1 km ..."""
-REACH_RP_MIN_KM = 6477.0
-"""... and rp ≥ 6477 km (about 99 km altitude)."""
-
 NONFINITE_OBJECTIVE = 1e16
 """Objective (km²) of a flight whose final state is not finite."""
 
 # Weight of the lost-time and late-burnout penalties, km per unit fraction of the flight.
 _TIME_WEIGHT_KM = 1e4
-
-
-class OrbitTarget(eqx.Module):
-    """A target orbit by its apsis radii, km. `TARGET` is SPEC §9's 100 × 200 km orbit."""
-
-    rp_km: Float[Array, ""]
-    ra_km: Float[Array, ""]
-
-    def __init__(self, rp_km: Float[ArrayLike, ""], ra_km: Float[ArrayLike, ""]):
-        self.rp_km = jnp.asarray(rp_km, dtype=float)
-        self.ra_km = jnp.asarray(ra_km, dtype=float)
-
-    def __check_init__(self):
-        if isinstance(self.rp_km, jax.core.Tracer) or isinstance(self.ra_km, jax.core.Tracer):
-            return
-        check_range("rp_km", self.rp_km, 0.0, lo_open=True)
-        check_range("ra_km", self.ra_km, float(self.rp_km))
-
-    @property
-    def a_km(self) -> Float[Array, ""]:
-        return 0.5 * (self.rp_km + self.ra_km)
-
-    @property
-    def e(self) -> Float[Array, ""]:
-        return (self.ra_km - self.rp_km) / (self.ra_km + self.rp_km)
-
-    @property
-    def energy_km2s2(self) -> Float[Array, ""]:
-        return -MU_KM3_S2 / (2.0 * self.a_km)
-
-    @property
-    def h_km2s(self) -> Float[Array, ""]:
-        return jnp.sqrt(MU_KM3_S2 * self.a_km * (1.0 - self.e**2))
-
-
-TARGET = OrbitTarget(rp_km=R_EARTH_KM + 100.0, ra_km=R_EARTH_KM + 200.0)
-"""SPEC §9: rp = 6478.14 km, ra = 6578.14 km (a = 6528.14 km, e = 0.0077)."""
 
 
 def apsis_residual_km(
@@ -301,23 +255,6 @@ def design_objective(
     value = jnp.where(finite, value, NONFINITE_OBJECTIVE)
     return ObjectiveTerms(value=value, residual_km=residual, lost_s=lost, late_s=late,
                           flight=flight)
-
-
-def reached_target(
-    flight: Flight,
-    target: OrbitTarget = TARGET,
-    *,
-    ra_tol_km: float = REACH_RA_TOL_KM,
-    rp_min_km: float = REACH_RP_MIN_KM,
-) -> bool:
-    """Issue #5's criterion: status OK, a bound orbit, |ra − ra*| ≤ ra_tol_km, rp ≥ rp_min_km."""
-    o = flight.orbit
-    return bool(
-        int(flight.status) == Status.OK
-        and np.isfinite(float(o.ra_km))
-        and abs(float(o.ra_km) - float(target.ra_km)) <= ra_tol_km
-        and float(o.rp_km) >= rp_min_km
-    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -596,7 +533,7 @@ def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = Non
     energy_deficit_km2s2: ε* − ε(final).
     """
     from ._constants import G0_KMS2
-    from ._flight import drag_kN
+    from ._dynamics import drag_kN
 
     if flight.trajectory is None:
         raise ValueError("flight.trajectory = None; fly the design with n_save > 0")
@@ -612,7 +549,7 @@ def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = Non
         r, v = np.asarray(traj.state.r_km[p]), np.asarray(traj.state.v_kms[p])
         gam, m = np.asarray(traj.state.gamma_rad[p]), np.asarray(traj.state.m_kg[p])
         g_sin = float(scenario.mu_km3_s2) / r**2 * np.sin(gam)
-        d_m = np.asarray(drag_kN(r - R_EARTH_KM, v, vehicle, scenario.atmosphere)) / m
+        d_m = np.asarray(drag_kN(r - R_EARTH_KM, v, vehicle, scenario)) / m
         grav += float(np.trapezoid(g_sin, t))
         drag += float(np.trapezoid(d_m, t))
         gain += float(v[-1] - v[0])

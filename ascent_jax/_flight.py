@@ -22,17 +22,13 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._atmosphere import ExponentialAtmosphere
 from ._constants import G0_KMS2, MU_KM3_S2, R_EARTH_KM
+from ._dynamics import equations_of_motion
 from ._orbit import OrbitalElements, orbital_elements
 from ._validation import check_range, check_shape, is_concrete
 from ._vehicle import Vehicle
 
 PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
 """Names of the six flight phases, in flight order."""
-
-# Below this speed (km/s, i.e. 1 µm/s) the g/V term of γ̇ uses the floor instead of V. A
-# falling-back vehicle swings γ to −90° while V passes a small positive minimum; the floor only
-# keeps a pathological exact V = 0 from producing inf/NaN, and never binds on a normal flight.
-V_FLOOR_KMS = 1e-9
 
 # Impact is declared 1 mm below the surface, so that the launch state (h = 0 exactly) is not
 # itself an event.
@@ -151,6 +147,7 @@ class Scenario(eqx.Module):
     r0_km: launch radius, km (R_E).
     mu_km3_s2: gravitational parameter, km³/s² (SPEC §1; 0 switches gravity off, for tests).
     atmosphere: a callable h_km -> density kg/m³ (exponential by default).
+    density_scale: a factor on the atmosphere's density (1; dispersions and calibration).
     downrange: "flat" (ẋ = V cos γ, the study) or "round" (ẋ = (R_E/r) V cos γ).
     """
 
@@ -160,14 +157,16 @@ class Scenario(eqx.Module):
     r0_km: Float[Array, ""] = R_EARTH_KM
     mu_km3_s2: Float[Array, ""] = MU_KM3_S2
     atmosphere: eqx.Module = ExponentialAtmosphere()
+    density_scale: Float[Array, ""] = 1.0
     downrange: Literal["flat", "round"] = eqx.field(static=True, default="flat")
 
     def __check_init__(self):
         if self.downrange not in ("flat", "round"):
             raise ValueError(f"downrange = {self.downrange!r} is not one of ('flat', 'round')")
         if not is_concrete((self.v0_kms, self.gamma0_deg, self.t_final_s, self.r0_km,
-                            self.mu_km3_s2)):
+                            self.mu_km3_s2, self.density_scale)):
             return
+        check_range("density_scale", self.density_scale, 0.0)
         check_range("v0_kms", self.v0_kms, 0.0, lo_open=True)
         check_range("gamma0_deg", self.gamma0_deg, -90.0, 90.0)
         check_range("t_final_s", self.t_final_s, 0.0)
@@ -183,48 +182,6 @@ class Scenario(eqx.Module):
             gamma_rad=gamma0,
             m_kg=vehicle.liftoff_mass_kg,
         )
-
-
-def drag_kN(
-    h_km: Float[ArrayLike, "..."],
-    v_kms: Float[ArrayLike, "..."],
-    vehicle: Vehicle,
-    atmosphere,
-) -> Float[Array, "..."]:
-    """Drag D = ½ ρ(h) V² S C_D in kg·km/s² (= kN), with ρ from `atmosphere` in kg/m³."""
-    rho_kg_km3 = atmosphere(h_km) * 1e9
-    area_km2 = vehicle.reference_area_m2 * 1e-6
-    return 0.5 * rho_kg_km3 * v_kms**2 * area_km2 * vehicle.drag_coefficient
-
-
-def equations_of_motion(
-    y: Float[Array, "5"],
-    thrust_kN: Float[ArrayLike, ""],
-    mdot_kgs: Float[ArrayLike, ""],
-    vehicle: Vehicle,
-    scenario: Scenario,
-) -> Float[Array, "5"]:
-    """SPEC §4: dy/dt for y = (x km, r km, V km/s, γ rad, m kg), in units per second.
-
-    Thrust is along the velocity (gravity turn, zero angle of attack).
-    """
-    _, r, v, gamma, m = y
-    g = scenario.mu_km3_s2 / r**2
-    drag = drag_kN(r - R_EARTH_KM, v, vehicle, scenario.atmosphere)
-    cos_g, sin_g = jnp.cos(gamma), jnp.sin(gamma)
-    x_dot = v * cos_g
-    if scenario.downrange == "round":
-        x_dot = x_dot * R_EARTH_KM / r
-    v_safe = jnp.maximum(v, V_FLOOR_KMS)
-    return jnp.stack(
-        [
-            x_dot,
-            v * sin_g,
-            (thrust_kN - drag) / m - g * sin_g,
-            (v / r - g / v_safe) * cos_g,
-            -jnp.asarray(mdot_kgs, dtype=float) + jnp.zeros_like(m),
-        ]
-    )
 
 
 class PhasePlan(eqx.Module):
@@ -307,7 +264,8 @@ def _vector_field(s, y, args):
     return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario)
 
 
-def _impact_cond(t, y, args, **kwargs):
+def impact_condition(t, y, args, **kwargs):
+    """diffrax event condition of a ground impact: the altitude 1 mm below the surface."""
     return y[1] - R_EARTH_KM + _IMPACT_MARGIN_KM
 
 
@@ -363,7 +321,7 @@ def fly(
     plan = phase_plan(design, vehicle, scenario)
     term = diffrax.ODETerm(_vector_field)
     controller = diffrax.PIDController(rtol=rtol, atol=atol)
-    event = diffrax.Event(_impact_cond, root_finder=optx.Newton(rtol=rtol, atol=atol))
+    event = diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=rtol, atol=atol))
     s_peak = jnp.linspace(0.0, 1.0, n_peak)
     subs = [
         diffrax.SubSaveAt(t1=True),
@@ -385,9 +343,11 @@ def fly(
             saveat=saveat, stepsize_controller=controller, adjoint=adjoint,
             event=event, max_steps=max_steps, throw=False,
         )
-        y_end = sol.ys[0][-1]
+        # A stopped flight's state is its input, whatever the zero-length solve made of it
+        # (with a non-finite input, 0 · NaN).
+        y_end = jnp.where(stopped, y, sol.ys[0][-1])
         s_end = sol.ts[0][-1]
-        t_end = t + tau_eff * s_end
+        t_end = jnp.where(stopped, t, t + tau_eff * s_end)
         impact = sol.result == diffrax.RESULTS.event_occurred
         steps_out = sol.result == diffrax.RESULTS.max_steps_reached
         other = ~(impact | steps_out | (sol.result == diffrax.RESULTS.successful))
@@ -412,7 +372,12 @@ def fly(
             out["dense_thrust"] = jnp.where(burning, thrust, 0.0)
         return (dropped, t_end, stopped_now, new_status.astype(jnp.int32)), out
 
-    init = (y0, jnp.zeros(()), jnp.array(False), jnp.array(Status.OK, dtype=jnp.int32))
+    # A non-finite input (a NaN Isp, an inf drag coefficient) gives NONFINITE at t = 0 with the
+    # launch state frozen, in every batch: the solver never sees it, so its step control cannot
+    # turn it into a status that depends on the other members of a vmapped batch.
+    bad_input = ~inputs_finite(plan, y0, vehicle, scenario)
+    init = (y0, jnp.zeros(()), bad_input,
+            jnp.where(bad_input, Status.NONFINITE, Status.OK).astype(jnp.int32))
     params = (plan.duration_s, plan.thrust_kN, plan.mdot_kgs, plan.drop_kg)
     (_, t_last, _, status), out = jax.lax.scan(phase, init, params)
 
@@ -437,6 +402,16 @@ def fly(
     )
 
 
+def inputs_finite(*trees) -> Array:
+    """True when every inexact array leaf of `trees` is finite (per member under vmap)."""
+    ok = jnp.array(True)
+    for leaf in jax.tree_util.tree_leaves(trees):
+        if isinstance(leaf, float) or (hasattr(leaf, "dtype")
+                                       and jnp.issubdtype(leaf.dtype, jnp.inexact)):
+            ok = ok & jnp.all(jnp.isfinite(leaf))
+    return ok
+
+
 def liftoff_thrust_to_weight(design: Design, vehicle: Vehicle) -> Float[Array, "..."]:
     """Stage-1 thrust over liftoff weight (dimensionless); below 1 the vehicle cannot rise."""
     thrust = design.mdot_kgs[..., 0] * G0_KMS2 * design.isp_s[..., 0]
@@ -452,8 +427,6 @@ __all__ = [
     "State",
     "Status",
     "Trajectory",
-    "drag_kN",
-    "equations_of_motion",
     "fly",
     "liftoff_thrust_to_weight",
     "phase_plan",

@@ -19,7 +19,8 @@ from jaxtyping import Array, Float
 
 from ._bvp import BVPSolution
 from ._constants import G0_KMS2, R_EARTH_KM
-from ._flight import Scenario, State, drag_kN, equations_of_motion
+from ._dynamics import drag_kN, equations_of_motion
+from ._flight import Scenario, State
 from ._orbit import OrbitalElements, orbital_elements
 from ._vehicle import Vehicle
 
@@ -97,7 +98,7 @@ def reference_flight(
 
     def field(t, y, args):
         isp_n, thrusting = args
-        drag = drag_kN(y[1] - R_EARTH_KM, y[2], vehicle, scenario.atmosphere)
+        drag = drag_kN(y[1] - R_EARTH_KM, y[2], vehicle, scenario)
         thrust = jnp.where(thrusting, y[4] * u1(t) + drag, 0.0)
         flow = thrust / (G0_KMS2 * isp_n)
         # The sixth state counts the current stage's propellant used.
@@ -143,7 +144,7 @@ def reference_flight(
         ys = jnp.where(inside[:, None], vals, ys)
         stage = jnp.where(inside, n + 1, stage)
     state = State.from_array(ys[:, :5])
-    drag = drag_kN(state.r_km - R_EARTH_KM, state.v_kms, vehicle, scenario.atmosphere)
+    drag = drag_kN(state.r_km - R_EARTH_KM, state.v_kms, vehicle, scenario)
     u = jax.vmap(u1)(ts)
     thrust = jnp.where((stage <= 3) | continue_after, state.m_kg * u + drag, 0.0)
     final = State.from_array(pieces[-1][2].ys[-1][:5])

@@ -28,15 +28,19 @@ def check_range(
     lo_open: bool = False,
     hi_open: bool = False,
 ) -> None:
-    """Raise ValueError unless every element of `value` lies in the interval [lo, hi].
+    """Raise ValueError unless every element of `value` is finite and lies in [lo, hi]
+    (open ends where asked). An infinite bound means "no bound", never "inf is allowed".
 
     Tracers are skipped: under jit the values are unknown, and runtime failures become a
     status on the trajectory instead of an exception.
     """
     if not is_concrete(value):
         return
-    arr = np.asarray(value, dtype=float)
-    ok = np.isfinite(arr) | (np.isinf(arr) & ((arr > 0) & (hi == math.inf)))
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field} = {value!r} is not a number") from None
+    ok = np.isfinite(arr)
     ok &= (arr > lo) if lo_open else (arr >= lo)
     ok &= (arr < hi) if hi_open else (arr <= hi)
     if not np.all(ok):
@@ -44,8 +48,7 @@ def check_range(
         right = ")" if hi_open or hi == math.inf else "]"
         bad = arr[~ok] if arr.ndim else arr
         raise ValueError(
-            f"{field} = {_fmt(bad if arr.ndim else arr)} is outside the valid range "
-            f"{left}{lo:g}, {hi:g}{right}"
+            f"{field} = {_fmt(bad)} is outside the valid range {left}{lo:g}, {hi:g}{right}"
         )
 
 
@@ -54,3 +57,20 @@ def check_shape(field: str, value, shape: tuple[int, ...]) -> None:
     got = tuple(np.shape(value))
     if got[len(got) - len(shape) :] != shape or len(got) < len(shape):
         raise ValueError(f"{field} has shape {got}; expected trailing shape {shape}")
+
+
+def check_count(field: str, value, lo: int = 1) -> None:
+    """Raise ValueError unless `value` is an integer (not a bool) ≥ lo."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
+        raise ValueError(f"{field} = {value!r} is outside the valid range: an integer "
+                         f">= {lo}")
+
+
+def check_tolerance(field: str, value) -> None:
+    """Raise ValueError unless `value` is a finite number > 0."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field} = {value!r} is not a number; valid range (0, inf)") from None
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{field} = {x!r} is outside the valid range (0, inf)")

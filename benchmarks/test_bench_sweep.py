@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax._sweep import sweep
+from ascent_jax.batch import sweep
 
 RTOL = 1e-8
 
@@ -49,11 +49,11 @@ def test_bench_sweep_full_grid(benchmark, small):
     benchmark.extra_info.update(
         flights=n, first_call_s=first_s, compile_s=first.timing.compile_s, run_s=run_s,
         flights_per_s=n / run_s, us_per_flight=run_s / n * 1e6,
-        integrated=result.timing.n_integrated, fallback=result.timing.n_fallback,
+        integrated=result.timing.n_integrated,
         devices=len(jax.devices()))
     print(f"\nsweep: {n} flights, run {run_s:.3f} s ({n / run_s:,.0f} flights/s, "
           f"{run_s / n * 1e6:.2f} us/flight), compile {first.timing.compile_s:.1f} s, "
-          f"{result.timing.n_fallback} re-flown by fly, devices {len(jax.devices())}")
+          f"devices {len(jax.devices())}")
 
 
 def _scipy_flight(codes, coast1, rtol):

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from ascent_jax._cli import FLY_KEYS
+from ascent_jax._records import FLY_KEYS
 
 
 def run(*args):

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax import _sweep_cli
-from ascent_jax._cli import main as cli_main
-from ascent_jax._sweep import coast_grid, sweep
+from ascent_jax.batch import coast_grid, sweep
+from ascent_jax.cli import _sweep as _sweep_cli
+from ascent_jax.cli import main as cli_main
 
 # One small grid for the whole module, so that every test reuses the same executables.
 GRID = dict(coast1_s=[0.0, 50.0, 214.0, 290.0], stage1=["1A", "1D", "1E"],
@@ -97,7 +97,7 @@ def test_sharded_equals_single_device(result, tmp_path):
     script = textwrap.dedent(f"""
         import numpy as np, jax
         import ascent_jax
-        from ascent_jax._sweep import sweep
+        from ascent_jax.batch import sweep
         assert len(jax.devices()) == 2, jax.devices()
         r = sweep(**{GRID!r}, chunk_size={CHUNK})
         np.savez({str(out)!r}, status=r.status, final=r.final.to_array(),

@@ -6,6 +6,9 @@ Import as `import ascent_jax.plotting`; the core package does not import matplot
 from ._design import plot_altitude_downrange as plot_altitude_downrange
 from ._design import plot_objective_history as plot_objective_history
 from ._design import plot_thrust_time as plot_thrust_time
+from ._dispersion import plot_apsides as plot_apsides
+from ._dispersion import plot_apsis_histograms as plot_apsis_histograms
+from ._dispersion import plot_fan as plot_fan
 from ._reference import bvp_histories as bvp_histories
 from ._reference import gamma0_vs_tf as gamma0_vs_tf
 from ._reference import reference_thrust as reference_thrust

@@ -23,10 +23,11 @@ def new_figure(title: str, xlabel: str, ylabel: str, *, figsize=(7.0, 4.5)):
 
 
 def save(fig, path) -> str:
-    """Write `fig` to `path` (PNG at 150 dpi) and close it; returns the path as a string."""
-    fig.savefig(path, dpi=150)
+    """Write `fig` to `path` (a file name or a binary file object; PNG at 150 dpi) and close
+    it; returns the file's name."""
+    fig.savefig(path, dpi=150, format="png")
     plt.close(fig)
-    return str(path)
+    return str(getattr(path, "name", path))
 
 
 def altitude_km(r_km):

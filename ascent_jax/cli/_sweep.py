@@ -1,7 +1,6 @@
-"""`python -m ascent_jax sweep`: the motor × coast grid to one CSV (issue #3).
+"""`python -m ascent_jax sweep`: the motor × coast grid to one CSV.
 
-Registered by `_cli` when this module exists. Bad input raises the CLI's error type with the
-field and the value; the physics is `ascent_jax.sweep`.
+Bad input raises CLIError with the field and the value; the physics is `ascent_jax.sweep`.
 """
 
 import math
@@ -10,54 +9,56 @@ import tempfile
 
 import numpy as np
 
+from ._common import ALL_CORES_HELP, CLIError
+
 CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "r_km",
                "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km", "max_alt_km")
 
 
-def parse_grid(field: str, text: str, error) -> np.ndarray:
+def parse_grid(field: str, text: str) -> np.ndarray:
     """'START:STOP:STEP' (inclusive of STOP when on the grid) or a single value, in s."""
     parts = text.split(":")
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise error(f"{field} = {text!r} is not START:STOP:STEP or a number") from None
+        raise CLIError(f"{field} = {text!r} is not START:STOP:STEP or a number") from None
     if len(values) == 1:
         values = [values[0], values[0], 1.0]
     if len(values) != 3:
-        raise error(f"{field} = {text!r} is not START:STOP:STEP or a number")
+        raise CLIError(f"{field} = {text!r} is not START:STOP:STEP or a number")
     start, stop, step = values
     if not all(math.isfinite(v) for v in values):
-        raise error(f"{field} = {text!r} is not finite")
+        raise CLIError(f"{field} = {text!r} is not finite")
     if start < 0:
-        raise error(f"{field} = {text!r}: START {start:g} is outside the valid range [0, inf)")
+        raise CLIError(f"{field} = {text!r}: START {start:g} is outside the valid range [0, inf)")
     if stop < start:
-        raise error(f"{field} = {text!r}: STOP {stop:g} is below START {start:g}")
+        raise CLIError(f"{field} = {text!r}: STOP {stop:g} is below START {start:g}")
     if step <= 0:
-        raise error(f"{field} = {text!r}: STEP {step:g} is outside the valid range (0, inf)")
-    from ._sweep import coast_grid
+        raise CLIError(f"{field} = {text!r}: STEP {step:g} is outside the valid range (0, inf)")
+    from ..batch import coast_grid
 
     return coast_grid(start, stop, step)
 
 
-def _codes(field: str, codes, stage: int, catalogue, error):
+def _codes(field: str, codes, stage: int, catalogue):
     if codes is None:
         return None
     out = []
     for item in codes:
-        out.extend(c for c in item.replace(",", " ").split() if c)
+        out.extend(c.upper() for c in item.replace(",", " ").split() if c)
     valid = [m.code for m in catalogue.stage(stage)]
     for code in out:
         if code not in valid:
-            raise error(f"{field} = {code!r} is not a stage-{stage} motor; "
+            raise CLIError(f"{field} = {code!r} is not a stage-{stage} motor; "
                         f"valid codes: {', '.join(valid)}")
     if not out:
-        raise error(f"{field} = '' names no motor")
+        raise CLIError(f"{field} = '' names no motor")
     return out
 
 
 def csv_rows(result):
     """The CSV rows of a SweepResult, in CSV_COLUMNS order (strings; inf/nan as 'inf'/'nan')."""
-    from ._flight import status_name
+    from .._flight import status_name
 
     f, o = result.final, result.orbit
     cols = [np.asarray(result.coast1_s), np.asarray(result.coast2_s), None,
@@ -92,35 +93,36 @@ def write_csv(result, path) -> str:
     return path
 
 
-def _cmd_sweep(args, error) -> int:
-    from ._catalogue import load_catalogue
-    from ._sweep import sweep
+def _cmd_sweep(args) -> int:
+    from .._catalogue import load_catalogue
+    from ..batch import sweep
 
-    c1 = parse_grid("--coast1", args.coast1, error)
-    c2 = parse_grid("--coast2", args.coast2, error)
+    c1 = parse_grid("--coast1", args.coast1)
+    c2 = parse_grid("--coast2", args.coast2)
     catalogue = load_catalogue()
-    s1 = _codes("--stage1", args.stage1, 1, catalogue, error)
-    s2 = _codes("--stage2", args.stage2, 2, catalogue, error)
-    s3 = _codes("--stage3", args.stage3, 3, catalogue, error)
+    s1 = _codes("--stage1", args.stage1, 1, catalogue)
+    s2 = _codes("--stage2", args.stage2, 2, catalogue)
+    s3 = _codes("--stage3", args.stage3, 3, catalogue)
     if args.chunk_size < 1:
-        raise error(f"--chunk-size = {args.chunk_size} is outside the valid range [1, inf)")
+        raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range [1, inf)")
     if not (args.rtol > 0 and math.isfinite(args.rtol)):
-        raise error(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
+        raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
     if os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise error(f"--out = {args.out!r} exists and is not a folder")
+        raise CLIError(f"--out = {args.out!r} exists and is not a folder")
     result = sweep(c1, c2, s1, s2, s3, catalogue=catalogue, rtol=args.rtol, atol=args.rtol,
                    chunk_size=args.chunk_size, progress=not args.quiet)
     path = write_csv(result, os.path.join(args.out, "sweep.csv"))
     t = result.timing
     print(f"batched call (without compile): {t.run_s:.3f} s for {t.n_flights} flights")
     print(f"compile: {t.compile_s:.3f} s")
-    print(f"wrote {path} ({t.n_flights} rows; {t.n_fallback} re-flown by fly)")
+    print(f"wrote {path} ({t.n_flights} rows, {t.n_devices} device(s))")
     return 0
 
 
-def register(subparsers, error) -> None:
-    """Add the `sweep` subcommand; `error` is the CLI's exception for bad input."""
-    p = subparsers.add_parser("sweep", help="fly the motor x coast grid and write sweep.csv")
+def register(subparsers) -> None:
+    """Add the `sweep` subcommand."""
+    p = subparsers.add_parser("sweep", help="fly the motor x coast grid and write sweep.csv",
+                              epilog=ALL_CORES_HELP)
     p.add_argument("--coast1", default="0:300:1", metavar="START:STOP:STEP",
                    help="coast-1 grid, s, inclusive (default 0:300:1)")
     p.add_argument("--coast2", default="0", metavar="START:STOP:STEP",
@@ -132,4 +134,4 @@ def register(subparsers, error) -> None:
     p.add_argument("--chunk-size", type=int, default=65536, help="flights per batched call")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=lambda args: _cmd_sweep(args, error))
+    p.set_defaults(func=_cmd_sweep)

@@ -1,0 +1,156 @@
+"""Named model parameters: where each lives in (Design, Vehicle, Scenario), its unit and domain.
+
+Dispersions and calibration address the model by these names, the same names that head the
+columns of a Monte Carlo sample table:
+
+    isp{n}_s, mdot{n}_kgs (stage n = 1, 2, 3), coast1_s, coast2_s,
+    gamma0_deg, v0_kms, payload_kg, structure{n}_kg, propellant{n}_kg,
+    drag_coefficient, reference_area_m2, scale_height_km, density_scale.
+
+`set_values` writes a value (or a batch of values, leading axis n) into copies of the three
+pytrees; `nominal` reads one back. Both work on NumPy and JAX arrays, inside jit and grad.
+`scale_height_km` needs the exponential atmosphere.
+"""
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from ._atmosphere import ExponentialAtmosphere
+
+__all__ = ["PARAMETERS", "PARAMETER_NAMES", "Parameter", "nominal", "set_values"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """One named parameter.
+
+    name: its name (a sample-table column). unit: its unit, for tables and plots.
+    tree: "design", "vehicle" or "scenario". path: attribute path inside that tree.
+    index: the stage or coast index for a per-stage field, else None.
+    lower, upper: the physical domain (a value outside it is refused).
+    lower_open: whether `lower` itself is outside the domain.
+    """
+
+    name: str
+    unit: str
+    description: str
+    tree: str
+    path: tuple[str, ...]
+    index: int | None
+    lower: float
+    upper: float = math.inf
+    lower_open: bool = False
+
+    def contains(self, value) -> np.ndarray:
+        """Elementwise: the value lies in the domain."""
+        v = np.asarray(value, dtype=float)
+        above = v > self.lower if self.lower_open else v >= self.lower
+        return np.isfinite(v) & above & (v <= self.upper)
+
+    def domain(self) -> str:
+        left = "(" if self.lower_open else "["
+        right = ")" if math.isinf(self.upper) else "]"
+        return f"{left}{self.lower:g}, {self.upper:g}{right}"
+
+
+def _stage(prefix, unit, description, tree, path, lower, lower_open):
+    return [Parameter(f"{prefix[0]}{n}{prefix[1]}", unit, f"{description}, stage {n}", tree,
+                      path, n - 1, lower, lower_open=lower_open) for n in (1, 2, 3)]
+
+
+_ALL = [
+    *_stage(("isp", "_s"), "s", "specific impulse", "design", ("isp_s",), 0.0, True),
+    *_stage(("mdot", "_kgs"), "kg/s", "propellant mass flow", "design", ("mdot_kgs",), 0.0,
+            True),
+    Parameter("coast1_s", "s", "coast after stage-1 burnout", "design", ("coast_s",), 0, 0.0),
+    Parameter("coast2_s", "s", "coast after stage-2 burnout", "design", ("coast_s",), 1, 0.0),
+    Parameter("gamma0_deg", "deg", "launch flight-path angle", "scenario", ("gamma0_deg",), None,
+              -90.0, 90.0),
+    Parameter("v0_kms", "km/s", "launch speed", "scenario", ("v0_kms",), None, 0.0,
+              lower_open=True),
+    Parameter("payload_kg", "kg", "payload on top of the stages", "vehicle", ("payload_kg",),
+              None, 0.0),
+    *_stage(("structure", "_kg"), "kg", "structure mass", "vehicle", ("structure_kg",), 0.0,
+            False),
+    *_stage(("propellant", "_kg"), "kg", "propellant mass", "vehicle", ("propellant_kg",), 0.0,
+            True),
+    Parameter("drag_coefficient", "", "drag coefficient C_D", "vehicle", ("drag_coefficient",),
+              None, 0.0),
+    Parameter("reference_area_m2", "m²", "reference area S", "vehicle", ("reference_area_m2",),
+              None, 0.0),
+    Parameter("scale_height_km", "km", "scale height of the exponential atmosphere",
+              "scenario", ("atmosphere", "scale_height_km"), None, 0.0, lower_open=True),
+    Parameter("density_scale", "", "factor on the atmosphere's density", "scenario",
+              ("density_scale",), None, 0.0),
+]
+
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in _ALL}
+"""Every named parameter, by name, in sample-table order."""
+PARAMETER_NAMES: tuple[str, ...] = tuple(PARAMETERS)
+
+
+def parameter(name: str) -> Parameter:
+    """The Parameter called `name`; ValueError naming the valid names otherwise."""
+    try:
+        return PARAMETERS[name]
+    except KeyError:
+        raise ValueError(f"parameter {name!r} is unknown; valid names: "
+                         f"{', '.join(PARAMETER_NAMES)}") from None
+
+
+def _get_leaf(trees, p: Parameter):
+    node = trees[p.tree]
+    for attr in p.path:
+        if p.path[-1] == "scale_height_km" and attr == "atmosphere" and not isinstance(
+                getattr(node, attr), ExponentialAtmosphere):
+            raise ValueError(f"parameter {p.name!r} needs the exponential atmosphere; the "
+                             f"scenario has {type(getattr(node, attr)).__name__}")
+        node = getattr(node, attr)
+    return node
+
+
+def nominal(name: str, design, vehicle, scenario):
+    """The value of parameter `name` in these pytrees (an array, batched if they are)."""
+    p = parameter(name)
+    leaf = _get_leaf(dict(design=design, vehicle=vehicle, scenario=scenario), p)
+    xp = np if isinstance(leaf, np.ndarray | float | int) else jnp
+    leaf = xp.asarray(leaf, dtype=float)
+    return leaf if p.index is None else leaf[..., p.index]
+
+
+def set_values(values: Mapping[str, object], design, vehicle, scenario):
+    """Copies of (design, vehicle, scenario) with the named parameters set to `values`.
+
+    A value may be a scalar or an array with a leading batch axis (n,); the pytree leaf it goes
+    into is broadcast to that batch. NumPy in, NumPy out (for the batched engine); JAX arrays
+    and tracers work too (for gradients).
+    """
+    trees = dict(design=design, vehicle=vehicle, scenario=scenario)
+    for name, value in values.items():
+        p = parameter(name)
+        leaf = _get_leaf(trees, p)
+        use_np = isinstance(value, np.ndarray | float | int) and isinstance(
+            leaf, np.ndarray | float | int)
+        xp = np if use_np else jnp
+        value = xp.asarray(value, dtype=float)
+        leaf = xp.asarray(leaf, dtype=float)
+        if p.index is None:
+            new = value + xp.zeros_like(leaf) if leaf.ndim else value
+        else:
+            batch = np.broadcast_shapes(value.shape, leaf.shape[:-1])
+            full = xp.broadcast_to(leaf, batch + leaf.shape[-1:])
+            mask = np.arange(leaf.shape[-1]) == p.index
+            new = xp.where(mask, xp.asarray(value)[..., None], full)
+        trees[p.tree] = eqx.tree_at(lambda t, path=p.path: _walk(t, path), trees[p.tree], new)
+    return trees["design"], trees["vehicle"], trees["scenario"]
+
+
+def _walk(tree, path):
+    for attr in path:
+        tree = getattr(tree, attr)
+    return tree

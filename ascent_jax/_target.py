@@ -1,0 +1,86 @@
+"""The target orbit and the reach criterion (docs/model.md, "Target orbit").
+
+The design target is the 100 × 200 km orbit: rp = 6478.14 km, ra = 6578.14 km. A flight
+*reaches* it when its status is OK at the end of the flight, its orbit is bound,
+|ra − ra*| ≤ 1 km and rp ≥ 6477 km (about 99 km altitude). The same criterion judges a design,
+a Monte Carlo sample and a payload optimum.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._constants import MU_KM3_S2, R_EARTH_KM
+from ._validation import check_range
+
+__all__ = ["REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "TARGET", "OrbitTarget", "reached",
+           "reached_target"]
+
+REACH_RA_TOL_KM = 1.0
+"""Reach criterion: |ra − ra*| ≤ 1 km ..."""
+REACH_RP_MIN_KM = 6477.0
+"""... and rp ≥ 6477 km (about 99 km altitude)."""
+
+
+class OrbitTarget(eqx.Module):
+    """A target orbit by its apsis radii, km, both above the Earth's surface (R_E)."""
+
+    rp_km: Float[Array, ""]
+    ra_km: Float[Array, ""]
+
+    def __init__(self, rp_km: Float[ArrayLike, ""], ra_km: Float[ArrayLike, ""]):
+        # NumPy for plain numbers, so that building one (TARGET at import) does not start a
+        # JAX backend: the command line chooses the number of host devices first.
+        self.rp_km = rp_km if isinstance(rp_km, jax.Array) else np.asarray(rp_km, dtype=float)
+        self.ra_km = ra_km if isinstance(ra_km, jax.Array) else np.asarray(ra_km, dtype=float)
+
+    def __check_init__(self):
+        if isinstance(self.rp_km, jax.core.Tracer) or isinstance(self.ra_km, jax.core.Tracer):
+            return
+        check_range("rp_km", self.rp_km, R_EARTH_KM, np.inf, lo_open=True)
+        check_range("ra_km", self.ra_km, float(self.rp_km))
+
+    @property
+    def a_km(self) -> Float[Array, ""]:
+        return 0.5 * (self.rp_km + self.ra_km)
+
+    @property
+    def e(self) -> Float[Array, ""]:
+        return (self.ra_km - self.rp_km) / (self.ra_km + self.rp_km)
+
+    @property
+    def energy_km2s2(self) -> Float[Array, ""]:
+        return -MU_KM3_S2 / (2.0 * self.a_km)
+
+    @property
+    def h_km2s(self) -> Float[Array, ""]:
+        return jnp.sqrt(MU_KM3_S2 * self.a_km * (1.0 - self.e**2))
+
+    def __repr__(self) -> str:
+        return f"OrbitTarget(rp_km={float(self.rp_km):.6g}, ra_km={float(self.ra_km):.6g})"
+
+
+TARGET = OrbitTarget(rp_km=R_EARTH_KM + 100.0, ra_km=R_EARTH_KM + 200.0)
+"""The 100 × 200 km orbit: rp = 6478.14 km, ra = 6578.14 km (a = 6528.14 km, e = 0.0077)."""
+
+
+def reached(status, rp_km, ra_km, target: OrbitTarget = TARGET, *,
+            ra_tol_km: float = REACH_RA_TOL_KM, rp_min_km: float = REACH_RP_MIN_KM):
+    """The reach criterion elementwise (NumPy): status OK, bound (finite ra),
+    |ra − ra*| ≤ ra_tol_km and rp ≥ rp_min_km."""
+    from ._flight import Status
+
+    ra = np.asarray(ra_km, dtype=float)
+    return ((np.asarray(status) == int(Status.OK)) & np.isfinite(ra)
+            & (np.abs(ra - float(target.ra_km)) <= ra_tol_km)
+            & (np.asarray(rp_km, dtype=float) >= rp_min_km))
+
+
+def reached_target(flight, target: OrbitTarget = TARGET, *,
+                   ra_tol_km: float = REACH_RA_TOL_KM,
+                   rp_min_km: float = REACH_RP_MIN_KM) -> bool:
+    """The reach criterion for one Flight (see the module docstring)."""
+    return bool(reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
+                        ra_tol_km=ra_tol_km, rp_min_km=rp_min_km))

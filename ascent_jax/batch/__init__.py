@@ -1,0 +1,19 @@
+"""Batched flights: the general engine (`fly_batch`), the motor × coast sweep and Monte Carlo
+dispersions. Each batch is chunked and sharded over every JAX device."""
+
+from ._dispersions import DEFAULT_DISPERSIONS as DEFAULT_DISPERSIONS
+from ._dispersions import Dispersions as Dispersions
+from ._dispersions import Normal as Normal
+from ._dispersions import TruncatedNormal as TruncatedNormal
+from ._dispersions import Uniform as Uniform
+from ._dispersions import load_dispersions as load_dispersions
+from ._engine import BatchFlight as BatchFlight
+from ._engine import BatchTiming as BatchTiming
+from ._engine import fly_batch as fly_batch
+from ._monte_carlo import MonteCarloResult as MonteCarloResult
+from ._monte_carlo import monte_carlo as monte_carlo
+from ._monte_carlo import wilson_interval as wilson_interval
+from ._sweep import SweepResult as SweepResult
+from ._sweep import SweepTiming as SweepTiming
+from ._sweep import coast_grid as coast_grid
+from ._sweep import sweep as sweep

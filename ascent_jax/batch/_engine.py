@@ -1,0 +1,345 @@
+"""`fly_batch`: any batch of flights from liftoff, chunked and sharded over every JAX device.
+
+Every array field of the design, the vehicle and the scenario may carry a leading batch axis
+(n,); the others are shared by all members. Each member is flown by the kernel of
+`ascent_jax.batch._kernel` with `fly`'s semantics (phases, impact, frozen states, late burnout)
+and gets its own status; a failing member never disturbs another.
+
+The batch is cut into chunks of a fixed size (the last one padded with copies of a real
+member), and each chunk is sharded over a 1-D `Mesh` of the devices with `shard_map`: members
+are independent, so devices never exchange anything, and the straggler rounds of the kernel stay
+local to each device.
+"""
+
+import dataclasses
+import math
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from .._constants import R_EARTH_KM
+from .._flight import Design, Flight, Scenario, State, Status, inputs_finite, phase_plan
+from .._orbit import orbital_elements
+from .._vehicle import Vehicle
+from . import _kernel
+
+__all__ = ["BatchFlight", "BatchTiming", "fly_batch"]
+
+
+@dataclasses.dataclass(frozen=True)
+class BatchTiming:
+    """Wall times of a batched run, s. `compile_s`: tracing and XLA compilation (0 when the
+    executable was cached); `run_s`: the batched calls themselves, without compilation."""
+
+    compile_s: float
+    run_s: float
+    n_flights: int
+    n_devices: int
+
+
+class BatchFlight(Flight):
+    """What `fly` returns, for every member of a batch (leading axis n, NumPy arrays), plus:
+
+    iterations: step attempts of the batched kernel per member.
+    timing: the `BatchTiming` of the run.
+    """
+
+    iterations: np.ndarray = None
+    timing: BatchTiming | None = eqx.field(static=True, default=None)
+
+    def __len__(self) -> int:
+        return int(np.shape(self.status)[0])
+
+
+# --------------------------------------------------------------------------------------------
+# Batch shapes
+
+
+# Fields whose one-member value is a vector (one entry per stage or per coast); every other
+# array field of a Design, Vehicle or Scenario is a scalar per member.
+_VECTOR_FIELDS = {Design: ("isp_s", "mdot_kgs", "coast_s"),
+                  Vehicle: ("propellant_kg", "structure_kg"), Scenario: ()}
+
+
+def _member_leaves(name: str, tree):
+    """(field names, leaves, one member's ndim per leaf, treedef) of a Design/Vehicle/Scenario."""
+    kind = next((k for k in _VECTOR_FIELDS if isinstance(tree, k)), None)
+    if kind is None:
+        raise TypeError(f"{name} is a {type(tree).__name__}; expected a Design, Vehicle or "
+                        "Scenario")
+    flat, treedef = jax.tree_util.tree_flatten_with_path(tree)
+    names = [name + jax.tree_util.keystr(path) for path, _ in flat]
+    core = [1 if len(path) == 1 and getattr(path[0], "name", None) in _VECTOR_FIELDS[kind]
+            else 0 for path, _ in flat]
+    return names, [leaf for _, leaf in flat], core, treedef
+
+
+def batch_size(**trees) -> int | None:
+    """The common leading batch size of the named pytrees (None when nothing is batched).
+
+    Raises ValueError naming both fields when two batched fields disagree, or a field whose
+    shape is neither one member's nor a batch of them.
+    """
+    n, where = None, None
+    for name, tree in trees.items():
+        names, leaves, cores, _ = _member_leaves(name, tree)
+        for field, leaf, core in zip(names, leaves, cores, strict=True):
+            shape = np.shape(leaf)
+            if len(shape) == core:
+                continue
+            if len(shape) != core + 1:
+                raise ValueError(f"{field} has shape {shape}; expected one member's shape "
+                                 f"({core} dimension(s)) or a batch of them ({core + 1})")
+            if n is None:
+                n, where = shape[0], field
+            elif shape[0] != n:
+                raise ValueError(f"{field} has batch size {shape[0]} but {where} has batch size "
+                                 f"{n}; batched fields must agree")
+    return n
+
+
+def broadcast_members(n: int, **trees):
+    """The pytrees with every array leaf broadcast to a leading axis of n members (NumPy)."""
+    out = []
+    for name, tree in trees.items():
+        _, leaves, cores, treedef = _member_leaves(name, tree)
+        new = []
+        for leaf, core in zip(leaves, cores, strict=True):
+            a = np.asarray(leaf, dtype=float)
+            if a.ndim == core:
+                a = np.broadcast_to(a, (n,) + a.shape)
+            new.append(a)
+        out.append(jax.tree_util.tree_unflatten(treedef, new))
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------------------------
+# Chunks and compilation
+
+
+def mesh_of(devices) -> Mesh:
+    """A 1-D mesh ("batch",) over `devices` (default: every device of `jax.devices()`)."""
+    devices = jax.devices() if devices is None else list(devices)
+    if not devices:
+        raise ValueError("devices = [] is empty; give at least one JAX device (or None for all)")
+    return Mesh(np.array(devices), ("batch",))
+
+
+def chunk_size_for(n: int, chunk_size: int, n_dev: int) -> int:
+    """Members per chunk: `chunk_size` (at most what n needs), rounded up to a multiple of
+    LANES × the device count, so that every device's share runs in whole vector lanes."""
+    size = max(1, min(chunk_size, max(n, 1)))
+    unit = _kernel.LANES * n_dev
+    return int(math.ceil(size / unit) * unit)
+
+
+def pad_rows(a, size: int):
+    """`a` (NumPy, leading axis ≤ size) padded to `size` rows with copies of its first row: a
+    real member, so the padding costs no extra steps and raises no flags."""
+    a = np.asarray(a)
+    if a.shape[0] == size:
+        return a
+    return np.concatenate([a, np.repeat(a[:1], size - a.shape[0], axis=0)], axis=0)
+
+
+_EXECUTABLES: dict = {}
+
+
+def compiled(fn, args):
+    """AOT-compiled `fn` for these argument shapes (cached), and the seconds compiling took."""
+    key = (id(fn), jax.tree_util.tree_structure(args),
+           tuple((np.shape(a), str(getattr(a, "dtype", type(a))), str(getattr(a, "sharding", "")))
+                 for a in jax.tree_util.tree_leaves(args)))
+    hit = _EXECUTABLES.get(key)
+    if hit is not None and hit[0] is fn:
+        return hit[1], 0.0
+    t0 = time.perf_counter()
+    exe = fn.lower(*args).compile()
+    _EXECUTABLES[key] = (fn, exe)
+    return exe, time.perf_counter() - t0
+
+
+_JITTED: dict = {}
+
+
+def _liftoff_start(design, vehicle, scenario):
+    """Kernel inputs of one member at liftoff."""
+    plan = phase_plan(design, vehicle, scenario)
+    y0 = scenario.initial_state(vehicle).to_array()
+    good = inputs_finite(plan, y0, vehicle, scenario)
+    status0 = jnp.where(good, _kernel.RUNNING, Status.NONFINITE)
+    zeros = jnp.zeros((_kernel.N_PHASES, 5)), jnp.zeros(_kernel.N_PHASES)
+    return dict(y0=y0, t0=jnp.zeros(()), p0=jnp.array(0, jnp.int32), ends=zeros[0],
+                ends_t=zeros[1], peak_r=y0[1], status0=status0), plan
+
+
+def _member_init(design, vehicle, scenario, start):
+    """The kernel state of one member: from liftoff (start None) or from a given phase."""
+    if start is None:
+        start, plan = _liftoff_start(design, vehicle, scenario)
+    else:
+        plan = phase_plan(design, vehicle, scenario)
+    return _kernel.init_member(
+        start["y0"], start["t0"], start["p0"], start["ends"], start["ends_t"],
+        start["peak_r"], plan.duration_s, plan.thrust_kN, plan.mdot_kgs, plan.drop_kg,
+        vehicle, scenario, start["status0"])
+
+
+def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
+    """The jitted, sharded function (live, design, vehicle, scenario, start) → member outputs
+    for one chunk. Every argument is a pytree of arrays with a leading member axis (start may be
+    None); `live` marks the real members, the others (padding) are never integrated.
+    """
+    key = (rtol, atol, max_steps, first_cap, straggler_div, tuple(mesh.devices.flat))
+    if key not in _JITTED:
+        spec = PartitionSpec("batch")
+
+        def local(live, design, vehicle, scenario, start):
+            carry = jax.vmap(_member_init)(design, vehicle, scenario, start)
+            # Padding starts finished: the straggler rounds only ever pick pending members,
+            # so a chunk that is mostly padding costs about what its real members cost.
+            carry["status"] = jnp.where(live, carry["status"], Status.OK).astype(jnp.int32)
+            return _kernel.run_batch(carry, first_cap=first_cap, max_steps=max_steps,
+                                     straggler_div=straggler_div, rtol=rtol, atol=atol)
+
+        sharded = jax.shard_map(local, mesh=mesh, in_specs=spec, out_specs=spec,
+                                check_vma=False)
+        _JITTED[key] = jax.jit(sharded, out_shardings=NamedSharding(mesh, spec))
+    return _JITTED[key]
+
+
+def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="flights",
+               after_chunk=None, **kernel_options):
+    """Fly `n` members chunk by chunk; `make_chunk(lo, hi)` gives the members lo .. hi − 1 as
+    a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo.
+
+    Chunk k + 1 is built and dispatched before chunk k is fetched, so the host's work overlaps
+    the devices'. `after_chunk(outputs so far, count)`, if given, is called after each fetched
+    chunk and may return True to stop there (then nothing is dispatched ahead).
+
+    Returns (outputs as NumPy arrays with leading axis = members flown, compile seconds, run
+    seconds).
+    """
+    fn = chunk_function(mesh, **kernel_options)
+    size = chunk_size_for(n, chunk_size, mesh.devices.size)
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+
+    def place(lo):
+        hi = min(lo + size, n)
+        live = np.arange(size) < hi - lo
+        members = jax.tree_util.tree_map(lambda a: pad_rows(a, size), make_chunk(lo, hi))
+        return jax.device_put((live, *members), sharding), hi - lo
+
+    def dispatch(lo):
+        args, count = first if lo == 0 else place(lo)
+        return exe(*args), count
+
+    t0 = time.perf_counter()
+    first = place(0)
+    exe, compile_s = compiled(fn, first[0])
+    starts = list(range(0, n, size))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(starts), desc=desc, unit="chunk")
+    outs, flown = [], 0
+    pending = dispatch(0)
+    for k in range(len(starts)):
+        ahead = None
+        if after_chunk is None and k + 1 < len(starts):
+            ahead = dispatch(starts[k + 1])
+        out, count = pending
+        outs.append(jax.tree_util.tree_map(lambda a, c=count: np.asarray(a)[:c], out))
+        flown += count
+        if bar is not None:
+            bar.update(1)
+        if after_chunk is not None and after_chunk(outs, flown):
+            break
+        pending = ahead if ahead is not None else (
+            dispatch(starts[k + 1]) if k + 1 < len(starts) else None)
+    if bar is not None:
+        bar.close()
+    merged = jax.tree_util.tree_map(lambda *a: np.concatenate(a), *outs)
+    return merged, compile_s, time.perf_counter() - t0 - compile_s
+
+
+def slicer(members):
+    """`make_chunk` for members already built (NumPy pytrees with a leading axis)."""
+    return lambda lo, hi: jax.tree_util.tree_map(lambda a: a[lo:hi], members)
+
+
+def flight_from_outputs(out, mu_km3_s2, timing: BatchTiming | None) -> BatchFlight:
+    """Assemble the kernel's member outputs (NumPy) into a BatchFlight."""
+    ends = out["ends"]
+    final = State.from_array(ends[:, -1])
+    orbit = jax.tree_util.tree_map(np.asarray, orbital_elements(
+        jnp.asarray(final.r_km), jnp.asarray(final.v_kms), jnp.asarray(final.gamma_rad),
+        jnp.asarray(mu_km3_s2)))
+    return BatchFlight(
+        status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
+        orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=State.from_array(ends),
+        max_alt_km=out["peak_r"] - R_EARTH_KM, num_steps=out["steps"], trajectory=None,
+        iterations=out["iterations"], timing=timing)
+
+
+# --------------------------------------------------------------------------------------------
+# The public entry
+
+
+def fly_batch(
+    design: Design,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    *,
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
+    max_steps: int = 4096,
+    chunk_size: int = 32768,
+    first_cap: int = 64,
+    straggler_div: int = 16,
+    devices=None,
+    progress: bool = False,
+) -> BatchFlight:
+    """Fly a batch of flights from liftoff to t_final (or impact), each with its own status.
+
+    design, vehicle, scenario: as for `fly`; any array field may have a leading axis (n,)
+        (e.g. `Vehicle(..., payload_kg=np.linspace(0, 80, n))`), the others are shared.
+    rtol, atol: tolerances of the adaptive Dopri8 steps, in normalised phase time as in `fly`.
+    max_steps: step attempts per flight over all phases; a flight that needs more ends with
+        status MAX_STEPS, frozen where it stopped.
+    chunk_size: members per batched call (memory about 2 kB per member).
+    first_cap, straggler_div: the kernel's straggler rounds (performance only).
+    devices: JAX devices to shard each chunk over (default: all).
+    progress: show a tqdm bar over chunks.
+
+    Returns a `BatchFlight`: `fly`'s `Flight` with a leading axis n (NumPy), the kernel's
+    iteration counts and the run's timing. Never raises on a numerical failure.
+    """
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
+                   first_cap=first_cap, straggler_div=straggler_div)
+    n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1
+    members = broadcast_members(n, design=design, vehicle=vehicle, scenario=scenario)
+    mesh = mesh_of(devices)
+    out, compile_s, run_s = run_chunks(
+        slicer((*members, None)), n, mesh=mesh, chunk_size=chunk_size, progress=progress,
+        desc="flights", rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+        first_cap=int(first_cap), straggler_div=int(straggler_div))
+    timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,
+                         n_devices=int(mesh.devices.size))
+    return flight_from_outputs(out, members[2].mu_km3_s2, timing)
+
+
+def _check_options(**options):
+    from .._validation import check_count, check_tolerance
+
+    for name in ("rtol", "atol"):
+        check_tolerance(name, options[name])
+    for name in ("max_steps", "chunk_size", "first_cap", "straggler_div"):
+        check_count(name, options[name])

@@ -1,0 +1,399 @@
+"""The batched flight kernel: adaptive Dopri8 steps through the six phases of one flight.
+
+One member is one flight. It carries its own phase index, position in the phase, step size and
+status, so that a vmapped `while_loop` over many members runs them in lockstep while each one
+follows its own adaptive step sequence. Why not `jax.vmap(fly)`: a vmapped while-loop costs
+(iterations of the slowest member) × (batch), and `fly` chains six solves, so it pays the sum of
+the per-phase maxima; one loop over all phases pays only the maximum of the per-flight totals,
+and `_batched_loop` cuts even that to about the typical total (straggler rounds). The Runge–Kutta
+stages are unrolled in Python rather than run in an inner loop, which matters on CPU.
+
+The state is integrated in polar velocity components (`polar_equations_of_motion`), in each
+phase's normalised time s ∈ [0, 1] with dy/ds = τ f(y), exactly as `fly` does in (V, γ). The
+semantics are `fly`'s:
+
+- *impact*: the altitude falling below −1 mm ends the flight with status IMPACT. A step that
+  crosses that level is not taken; the crossing is located by re-stepping from the last state
+  below which nothing crossed, with step sizes from the cubic Hermite root of r(s) (regula falsi
+  on the integrator's own solution), to |Δr| ≤ 1e-9 km;
+- *frozen states*: after an impact, a step limit or a non-finite state, every later phase ends
+  where the flight stopped, at the time it stopped, and no structure is dropped;
+- *late burnout*: the phase plan (`phase_plan`) already gives the final coast zero length when
+  the last burnout comes after t_final.
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+
+from .._constants import R_EARTH_KM
+from .._dynamics import polar_equations_of_motion
+from .._flight import Status
+
+N_PHASES = 6
+
+# Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
+_TAB = diffrax.Dopri8.tableau
+_A = tuple(tuple(float(v) for v in row) for row in _TAB.a_lower)
+_B = tuple(float(v) for v in _TAB.b_sol)
+_BE = tuple(float(v) for v in _TAB.b_error)
+_N_STAGES = 13  # b_sol and b_error vanish on the 14th (FSAL) stage, so it is never computed
+
+# The impact level of `fly`'s event: 1 mm below the surface, so the launch state is not an impact.
+_R_IMPACT_KM = R_EARTH_KM - 1e-6
+# The impact is located to this distance from that level, km (1 µm).
+_IMPACT_TOL_KM = 1e-9
+
+_GUESS = 0.01
+_H_MAX_FIRST = 0.1  # largest first step of a phase, in normalised phase time
+_H_MIN = 1e-14  # below this a member whose trial steps stay non-finite is NONFINITE
+RUNNING = -1
+
+# Rounds run a multiple of this many members: a group smaller than a vector register, or with
+# a ragged tail, makes XLA emit scalar code that rounds differently, and a member's adaptive
+# steps would then depend on the size of its batch.
+LANES = 8
+
+
+def to_polar(y):
+    """(x, r, V, γ, m) array (..., 5) → polar tuple (x, r, v_r, v_t, m)."""
+    x, r, v, gamma, m = (y[..., i] for i in range(5))
+    return (x, r, v * jnp.sin(gamma), v * jnp.cos(gamma), m)
+
+
+def from_polar(y):
+    """Polar tuple (x, r, v_r, v_t, m) → (x, r, V, γ, m) array (..., 5)."""
+    x, r, vr, vt, m = y
+    return jnp.stack([x, r, jnp.sqrt(vr * vr + vt * vt), jnp.arctan2(vr, vt), m], axis=-1)
+
+
+def _combine(y, h, coeffs, ks):
+    out = []
+    for i in range(5):
+        acc = None
+        for c, k in zip(coeffs, ks, strict=False):
+            if c != 0.0:
+                term = c * k[i]
+                acc = term if acc is None else acc + term
+        out.append(h * acc if y is None else y[i] + h * acc)
+    return tuple(out)
+
+
+def _rk_step(y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol):
+    """One Dopri8 step of dy/ds = τ f(y) from y: (y_new, error, h).
+
+    The step size is h (normalised time), except on the first step of a phase (`first`), where
+    it is at most Hairer's starting guess 0.01·|y|/|f(y)| (scaled norms, from the first stage,
+    which needs no h). Why: the step controller can only trust an error estimate from a step
+    in the asymptotic regime, and a first step many times the liftoff transient's time scale
+    (V0/a ≈ 0.15 s) passes the test with an error 30× beyond the tolerance.
+    """
+
+    def f(z):
+        return tuple(tau * d for d in polar_equations_of_motion(z, thrust, mdot, vehicle,
+                                                                scenario))
+
+    ks = [f(y)]
+    y_va = _speed_angle(y)
+    d0 = _scaled_rms(y_va, y_va, y_va, rtol, atol)
+    d1 = _scaled_rms(y_va, y_va, _velocity_as_speed_angle(y, ks[0]), rtol, atol)
+    guess = _GUESS * d0 / jnp.where(d1 > 0, d1, 1.0)
+    h = jnp.where(first, jnp.minimum(h, jnp.where(d1 > 0, guess, h)), h)
+    for row in _A[: _N_STAGES - 1]:
+        ks.append(f(_combine(y, h, row, ks)))
+    return _combine(y, h, _B, ks), _combine(None, h, _BE, ks), h
+
+
+def hermite_max(r0, r1, d0, d1):
+    """Largest value on [0, 1] of the cubic Hermite with values r0, r1 and end slopes d0, d1
+    (slopes per unit of the interval). Works on NumPy or JAX arrays of any shape."""
+    import numpy as np
+
+    xp = jnp if isinstance(r0, jax.Array) else np
+    # p'(θ) = a θ² + b θ + c; an interior maximum needs p'(0) > 0 > p'(1).
+    a = 6.0 * (r0 - r1) + 3.0 * (d0 + d1)
+    b = 6.0 * (r1 - r0) - 4.0 * d0 - 2.0 * d1
+    c = d0
+    interior = (d0 > 0) & (d1 < 0)
+    disc = xp.maximum(b * b - 4.0 * a * c, 0.0)
+    q = -0.5 * (b + xp.where(b >= 0, 1.0, -1.0) * xp.sqrt(disc))
+    safe_q = xp.where(q == 0, 1.0, q)
+    safe_a = xp.where(a == 0, 1.0, a)
+    root1 = xp.where(a == 0, -c / xp.where(b == 0, 1.0, b), q / safe_a)
+    root2 = c / safe_q
+    theta = xp.where((root1 >= 0) & (root1 <= 1), root1, root2)
+    theta = xp.clip(xp.where(xp.isfinite(theta), theta, 0.0), 0.0, 1.0)
+    inner = _hermite(r0, r1, d0, d1, theta)
+    ends = xp.maximum(r0, r1)
+    return xp.where(interior, xp.maximum(inner, ends), ends)
+
+
+def _hermite(r0, r1, d0, d1, theta):
+    h00 = 2 * theta**3 - 3 * theta**2 + 1
+    h10 = theta**3 - 2 * theta**2 + theta
+    h01 = -2 * theta**3 + 3 * theta**2
+    h11 = theta**3 - theta**2
+    return h00 * r0 + h10 * d0 + h01 * r1 + h11 * d1
+
+
+def _hermite_crossing(r0, r1, d0, d1, level):
+    """θ ∈ (0, 1) where the cubic Hermite (values r0 > level > r1, slopes d0, d1) meets
+    `level`: regula falsi start, then Newton steps kept inside the bracket."""
+    theta = jnp.clip((r0 - level) / jnp.where(r0 == r1, 1.0, r0 - r1), 0.0, 1.0)
+    for _ in range(2):
+        t2 = theta * theta
+        val = _hermite(r0, r1, d0, d1, theta) - level
+        slope = ((6 * t2 - 6 * theta) * r0 + (3 * t2 - 4 * theta + 1) * d0
+                 + (-6 * t2 + 6 * theta) * r1 + (3 * t2 - 2 * theta) * d1)
+        step = val / jnp.where(slope == 0, -1.0, slope)
+        theta = jnp.clip(theta - step, 0.0, 1.0)
+    return jnp.clip(theta, 1e-6, 1.0 - 1e-6)
+
+
+# --------------------------------------------------------------------------------------------
+# One member
+
+
+def _pick(values, p):
+    """values[p] for a per-member index p, as a one-hot sum (XLA's vmapped gathers are slow on
+    CPU; this fuses with the surrounding arithmetic)."""
+    ids = jnp.arange(values.shape[-1], dtype=jnp.int32)
+    return jnp.sum(jnp.where(ids == p, values, 0.0), axis=-1)
+
+
+def init_member(y0, t0, p0, ends, ends_t, peak_r, tau, thrust, mdot, drop, vehicle, scenario,
+                status0):
+    """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0`
+    ((x, r, V, γ, m), array (5,), any structure of earlier phases already dropped).
+
+    ends, ends_t: the (6, 5) phase-end states and (6,) times known before p0 (the rest are
+    overwritten). tau, thrust, mdot, drop: the phase plan, each (6,). status0: RUNNING, or a
+    final status for a member that must not be integrated (its state is frozen at y0, t0).
+    """
+    # The kernel keeps phase ends in polar form, like its state.
+    ends = jnp.stack(to_polar(jnp.asarray(ends, dtype=float)), axis=-1)
+    c = dict(
+        y=to_polar(y0), s=jnp.zeros(()), h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
+        p=jnp.asarray(p0, jnp.int32),
+        t_start=jnp.asarray(t0, dtype=float), ends=ends, ends_t=ends_t,
+        peak=jnp.asarray(peak_r, dtype=float), it=jnp.array(0, jnp.int32),
+        steps=jnp.zeros(N_PHASES, jnp.int32), status=jnp.asarray(status0, jnp.int32),
+        locating=jnp.array(False), h_hi=jnp.zeros(()), r_hi=jnp.zeros(()),
+        vr_hi=jnp.zeros(()), tau=tau, thrust=thrust, mdot=mdot, drop=drop,
+        ta=jnp.zeros(()), th=jnp.zeros(()), md=jnp.zeros(()),
+        vehicle=vehicle, scenario=scenario,
+    )
+    frozen = c["status"] != RUNNING
+    c = _freeze(c, frozen, c["y"], c["t_start"])
+    # Enter the first phase that has a length (phases of zero length end where they start).
+    return _enter(c, c["p"] - 1, c["y"], c["t_start"], member_active(c))
+
+
+def _first_step(c, p_new):
+    """Upper bound of the first step of phase p_new, normalised: the last physical step carried
+    over (a short burn after a long coast is then one step), at most _H_MAX_FIRST of the phase.
+    `_rk_step` lowers it further to Hairer's starting guess."""
+    tau_new = _pick(c["tau"], p_new)
+    carried = c["h"] * c["ta"] / jnp.where(tau_new > 0, tau_new, 1.0)
+    # At liftoff there is no previous step (ta = 0): Hairer's guess alone.
+    return jnp.where(c["ta"] > 0, jnp.clip(carried, 1e-12, _H_MAX_FIRST), _H_MAX_FIRST)
+
+
+def member_active(c):
+    return c["status"] == RUNNING
+
+
+def _freeze(c, stop, y, t):
+    """Where `stop`: phases from the current one on end at (y, t), and the state is y."""
+    later = (jnp.arange(N_PHASES, dtype=jnp.int32) >= c["p"]) & stop
+    ends = jnp.where(later[:, None], jnp.stack(y)[None, :], c["ends"])
+    ends_t = jnp.where(later, t, c["ends_t"])
+    return dict(c, ends=ends, ends_t=ends_t, y=tuple(jnp.where(stop, a, b)
+                                                     for a, b in zip(y, c["y"], strict=True)))
+
+
+def _enter(c, p_done, y, t, go):
+    """Where `go`: the flight is at (y, t) after phase `p_done` (structure dropped). Enter the
+    next phase with a length; the zero-length phases in between end at (y, t). After the last
+    phase the member is OK."""
+    ids = jnp.arange(N_PHASES, dtype=jnp.int32)
+    ahead = (ids > p_done) & (c["tau"] > 0.0)
+    p_new = jnp.where(jnp.any(ahead), jnp.argmax(ahead).astype(jnp.int32), N_PHASES)
+    skipped = ((ids > p_done) & (ids < p_new) & go)
+    ends = jnp.where(skipped[:, None], jnp.stack(y)[None, :], c["ends"])
+    ends_t = jnp.where(skipped, t, c["ends_t"])
+    status = jnp.where(go & (p_new >= N_PHASES), Status.OK, c["status"]).astype(jnp.int32)
+
+    def sel(new, old):
+        return jnp.where(go, new, old)
+
+    return dict(c, y=tuple(sel(a, b) for a, b in zip(y, c["y"], strict=True)), ends=ends,
+                ends_t=ends_t, status=status, p=sel(p_new, c["p"]), t_start=sel(t, c["t_start"]),
+                s=sel(0.0, c["s"]), h=sel(_first_step(c, p_new), c["h"]),
+                first=go | c["first"],
+                ta=sel(_pick(c["tau"], p_new), c["ta"]), th=sel(_pick(c["thrust"], p_new), c["th"]),
+                md=sel(_pick(c["mdot"], p_new), c["md"]))
+
+
+def _velocity_as_speed_angle(y, dy):
+    """A perturbation dy of the polar state y, mapped to first order to (x, r, V, γ, m)."""
+    _, _, vr, vt, _ = y
+    v = jnp.maximum(jnp.sqrt(vr * vr + vt * vt), 1e-30)
+    return (dy[0], dy[1], (vr * dy[2] + vt * dy[3]) / v, (vt * dy[2] - vr * dy[3]) / (v * v),
+            dy[4])
+
+
+def _abs_angle(vr, vt):
+    """|γ| = |atan2(v_r, v_t)| to 0.005 rad, for tolerance scales only (XLA's atan2 costs as
+    much as a third of a Runge–Kutta stage on CPU)."""
+    ar, at = jnp.abs(vr), jnp.abs(vt)
+    big = jnp.maximum(ar, at)
+    z = jnp.minimum(ar, at) / jnp.where(big > 0, big, 1.0)
+    theta = z * (0.25 * jnp.pi + 0.273 * (1.0 - z))
+    theta = jnp.where(ar > at, 0.5 * jnp.pi - theta, theta)
+    return jnp.where(vt < 0, jnp.pi - theta, theta)
+
+
+def _speed_angle(y):
+    """(x, r, V, |γ|, m) of the polar state y, as a tuple; |γ| approximate (`_abs_angle`)."""
+    return (y[0], y[1], jnp.sqrt(y[2] * y[2] + y[3] * y[3]), _abs_angle(y[2], y[3]), y[4])
+
+
+def _scaled_rms(y, y_new, d, rtol, atol):
+    """RMS of d (in (x, r, V, γ, m)) over atol + rtol·max(|y|, |y_new|), as `fly`'s step-size
+    controller scales its error; y, y_new are (x, r, V, γ, m) tuples."""
+    sq = [(e / (atol + rtol * jnp.maximum(jnp.abs(a), jnp.abs(b)))) ** 2
+          for e, a, b in zip(d, y, y_new, strict=True)]
+    return jnp.sqrt((sq[0] + sq[1] + sq[2] + sq[3] + sq[4]) / 5.0)
+
+
+def _error_norm(y, y_new, err, rtol, atol):
+    """The step's error estimate as `fly`'s controller measures it: in the variables
+    (x, r, V, γ, m). Why not in (v_r, v_t) directly: at liftoff V is 0.01 km/s, so an
+    absolute tolerance on the components would allow 1e-6 rad of error in the direction of
+    flight, which the gravity turn then amplifies; `fly` holds γ to atol itself."""
+    return _scaled_rms(_speed_angle(y), _speed_angle(y_new), _velocity_as_speed_angle(y_new, err),
+                       rtol, atol)
+
+
+def _step(c, rtol, atol):
+    """One step attempt of one member (a no-op once the member is done)."""
+    active = member_active(c)
+    y, s, ta = c["y"], c["s"], c["ta"]
+    loc = c["locating"]
+    h_loc = _hermite_crossing(y[1], c["r_hi"], c["h_hi"] * ta * y[2],
+                              c["h_hi"] * ta * c["vr_hi"], _R_IMPACT_KM) * c["h_hi"]
+    h = jnp.where(loc, h_loc, jnp.minimum(c["h"], 1.0 - s))
+    y_new, err, h = _rk_step(y, h, ta, c["th"], c["md"], c["vehicle"], c["scenario"],
+                             c["first"] & ~loc, rtol, atol)
+
+    err_norm = _error_norm(y, y_new, err, rtol, atol)
+    finite = jnp.all(jnp.isfinite(jnp.stack(y_new))) & jnp.isfinite(err_norm)
+    # While locating an impact the steps are shorter than one already accepted.
+    ok = active & finite & ((err_norm <= 1.0) | loc)
+    crossed = ok & (y_new[1] < _R_IMPACT_KM)
+    hit = ok & loc & ((jnp.abs(y_new[1] - _R_IMPACT_KM) <= _IMPACT_TOL_KM)
+                      | (crossed & (h <= _H_MIN)))
+    take = ok & ~crossed & ~hit  # an ordinary accepted step (or an advance while locating)
+
+    # I-controller, as diffrax's PIDController with its defaults for Dopri8 (error order 9,
+    # safety 0.9; a kept step never shrinks the next one, a rejected one shrinks it by ≥ 0.9).
+    factor = jnp.clip(0.9 * jnp.where(err_norm > 0, err_norm, 1e-10) ** (-1.0 / 9.0),
+                      jnp.where(ok, 1.0, 0.2), jnp.where(ok, 10.0, 0.9))
+    h_next = jnp.where(finite, h * factor, 0.25 * h)
+
+    seg_peak = hermite_max(y[1], y_new[1], h * ta * y[2], h * ta * y_new[2])
+    moved = take | hit
+    peak = jnp.where(moved, jnp.maximum(c["peak"], seg_peak), c["peak"])
+    phase_ids = jnp.arange(N_PHASES, dtype=jnp.int32)
+    steps = c["steps"] + ((phase_ids == c["p"]) & moved).astype(jnp.int32)
+    # The bracket of a crossing: its upper end is the crossing trial, relative to the base.
+    new_hi = crossed & ~hit
+    h_hi = jnp.where(new_hi, h, jnp.where(take & loc, c["h_hi"] - h, c["h_hi"]))
+    y_acc = tuple(jnp.where(moved, a, b) for a, b in zip(y_new, y, strict=True))
+    s_acc = jnp.where(moved, s + h, s)
+    locating = (loc | crossed) & ~hit
+    c = dict(c, y=y_acc, s=s_acc, h=jnp.where(take & ~loc, h_next, jnp.where(ok, c["h"], h_next)),
+             peak=peak, steps=steps, locating=locating, h_hi=h_hi, first=c["first"] & ~ok,
+             r_hi=jnp.where(new_hi, y_new[1], c["r_hi"]),
+             vr_hi=jnp.where(new_hi, y_new[2], c["vr_hi"]), it=c["it"] + active.astype(jnp.int32))
+
+    # An impact, or trial steps that stay non-finite down to a vanishing step: stop here.
+    bad = active & ~finite & (h_next < _H_MIN)
+    c = _freeze(c, hit | bad, y_acc, c["t_start"] + ta * s_acc)
+    status = jnp.where(hit, Status.IMPACT, jnp.where(bad, Status.NONFINITE, c["status"]))
+    c = dict(c, status=status.astype(jnp.int32))
+
+    # The end of the phase: record it, drop the stage's structure, enter the next phase.
+    done = take & ~locating & (s_acc >= 1.0 - 1e-12)
+    ids = jnp.arange(N_PHASES, dtype=jnp.int32)
+    t_end = c["t_start"] + ta
+    at_p = (ids == c["p"]) & done
+    c = dict(c, ends=jnp.where(at_p[:, None], jnp.stack(y_acc)[None, :], c["ends"]),
+             ends_t=jnp.where(at_p, t_end, c["ends_t"]))
+    y_drop = y_acc[:4] + (y_acc[4] - _pick(c["drop"], c["p"]),)
+    return _enter(c, c["p"], y_drop, t_end, done)
+
+
+def run_member(c, cap, *, rtol, atol):
+    """Step one member until it is done or has made `cap` step attempts in all."""
+    return jax.lax.while_loop(lambda c: member_active(c) & (c["it"] < cap),
+                              lambda c: _step(c, rtol, atol), c)
+
+
+def stop_at_cap(c, max_steps):
+    """A member still running after `max_steps` attempts becomes MAX_STEPS, frozen where it is."""
+    stop = member_active(c) & (c["it"] >= max_steps)
+    c = _freeze(c, stop, c["y"], c["t_start"] + c["ta"] * c["s"])
+    return dict(c, status=jnp.where(stop, Status.MAX_STEPS, c["status"]).astype(jnp.int32))
+
+
+def member_outputs(c):
+    """The flight of one finished member: ends (6, 5) in (x, r, V, γ, m), their times (6,),
+    the peak radius (km), the status, accepted steps per phase and step attempts."""
+    ends = from_polar(tuple(c["ends"][:, i] for i in range(5)))
+    return dict(ends=ends, ends_t=c["ends_t"], peak_r=c["peak"], status=c["status"],
+                steps=c["steps"], iterations=c["it"])
+
+
+# --------------------------------------------------------------------------------------------
+# A batch of members
+
+
+def _lanes(m, n):
+    """m rounded up to a multiple of LANES, at most n (itself a multiple of LANES)."""
+    return min(n, max(LANES, -(-m // LANES) * LANES))
+
+
+def run_batch(carry, *, first_cap, max_steps, straggler_div, rtol, atol):
+    """Run a batch of member states to completion in rounds.
+
+    A vmapped while-loop costs (iterations of the slowest member) × (batch). So the batch runs
+    in rounds: first every member, `batch // straggler_div` at a time, each allowed `first_cap`
+    step attempts (enough for most); then the few still flying, in rounds a quarter that size,
+    allowed up to `max_steps`. Stragglers so run together instead of holding up everyone. Each
+    member's arithmetic is the same whichever round it runs in: the rounds change the time,
+    not the result.
+    """
+    n = carry["s"].shape[0]
+    m_fresh = _lanes(n // straggler_div, n)
+    m_late = _lanes(m_fresh // 4, n)
+
+    def rounds(carry, m, cap, eligible):
+        run = jax.vmap(lambda c: run_member(c, cap, rtol=rtol, atol=atol))
+
+        def body(carry):
+            # The eligible members first (they are returned as is if fewer than m remain).
+            idx = jnp.argsort(~eligible(carry), stable=True)[:m]
+            sub = run(jax.tree_util.tree_map(lambda a: a[idx], carry))
+            return jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), carry, sub)
+
+        return jax.lax.while_loop(lambda c: jnp.any(eligible(c)), body, carry)
+
+    def pending(c):
+        return jax.vmap(member_active)(c) & (c["it"] < max_steps)
+
+    carry = rounds(carry, m_fresh, first_cap, lambda c: pending(c) & (c["it"] == 0))
+    carry = rounds(carry, m_late, max_steps, pending)
+    carry = jax.vmap(lambda c: stop_at_cap(c, max_steps))(carry)
+    return jax.vmap(member_outputs)(carry)

@@ -1,0 +1,232 @@
+"""Monte Carlo dispersion analysis: how likely is orbit insertion when everything is a little off?
+
+`monte_carlo` draws n samples of the dispersed parameters around a nominal design (see
+`ascent_jax.batch._dispersions` for the spec and the reproducibility of the draws), flies them
+all from liftoff with the batched engine, chunk by chunk, and judges each by the reach
+criterion (`ascent_jax.reached`). It reports the insertion probability with a Wilson 95 %
+interval and percentiles of the orbit and of the burnout states, and can stop early once the
+interval is narrow enough.
+
+Sample i's parameters are the same bits whatever n, the chunk size or the device count. Its
+outcome is the same to about 1e-9 relative with the same status: XLA may round the same
+arithmetic differently for another batch shape or device count (the tests bound it).
+"""
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._flight import Design, Scenario, status_name
+from .._parameters import PARAMETERS, nominal, set_values
+from .._records import json_number
+from .._target import REACH_RA_TOL_KM, REACH_RP_MIN_KM, TARGET, OrbitTarget, reached
+from .._validation import check_count, check_range
+from .._vehicle import Vehicle
+from . import _engine
+from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
+
+__all__ = ["DESIGN_COLUMNS", "MonteCarloResult", "monte_carlo", "wilson_interval"]
+
+DESIGN_COLUMNS = ("isp1_s", "isp2_s", "isp3_s", "mdot1_kgs", "mdot2_kgs", "mdot3_kgs",
+                  "coast1_s", "coast2_s")
+"""Sample-table columns that every Monte Carlo run records, dispersed or not."""
+
+PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
+"""Percentile levels of the summary, %."""
+
+_Z95 = 1.959963984540054  # the 97.5 % quantile of N(0, 1)
+
+
+def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
+    """Wilson score interval (low, high) of a binomial proportion k/n (95 % for the default z).
+
+    Why Wilson rather than p ± z√(p(1−p)/n): it stays inside [0, 1] and keeps its coverage
+    when k is 0 or n, which a good design makes the common case.
+    """
+    if n <= 0:
+        return 0.0, 1.0
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2.0 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclasses.dataclass(frozen=True)
+class MonteCarloResult:
+    """The outcome of `monte_carlo`.
+
+    samples: parameter name → values (n,): every DESIGN_COLUMNS entry and every dispersed one.
+    flight: the `BatchFlight` of every sample (status, final state, orbit, phase ends, peak).
+    inserted: the reach criterion per sample (n,).
+    """
+
+    n: int
+    seed: int
+    dispersions: Dispersions
+    samples: dict
+    flight: _engine.BatchFlight
+    inserted: np.ndarray
+    target: OrbitTarget
+    compile_s: float
+    run_s: float
+    wall_s: float
+    stopped_early: bool
+    n_requested: int
+
+    @property
+    def probability(self) -> float:
+        return float(np.mean(self.inserted)) if self.n else 0.0
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """Wilson 95 % interval of the insertion probability."""
+        return wilson_interval(int(np.sum(self.inserted)), self.n)
+
+    def percentiles(self) -> dict:
+        """Percentiles (PERCENTILES, nearest rank, so that an unbound orbit's ra = inf is a
+        value and not a NaN) of the orbit and the burnout states over all samples."""
+        f = self.flight
+        columns = dict(rp_km=f.orbit.rp_km, ra_km=f.orbit.ra_km, a_km=f.orbit.a_km,
+                       e=f.orbit.e)
+        for stage, k in ((1, 0), (2, 2), (3, 4)):
+            ends = f.phase_end
+            columns[f"burnout{stage}_r_km"] = ends.r_km[:, k]
+            columns[f"burnout{stage}_V_kms"] = ends.v_kms[:, k]
+            columns[f"burnout{stage}_gamma_deg"] = np.rad2deg(ends.gamma_rad[:, k])
+            columns[f"burnout{stage}_t_s"] = f.phase_end_t_s[:, k]
+        out = {}
+        for name, values in columns.items():
+            q = np.percentile(np.asarray(values, dtype=float), PERCENTILES, method="nearest")
+            out[name] = {f"p{p:g}": json_number(v) for p, v in zip(PERCENTILES, q, strict=True)}
+        return out
+
+    def status_counts(self) -> dict:
+        names, counts = np.unique(self.flight.status, return_counts=True)
+        return {status_name(s): int(c) for s, c in zip(names, counts, strict=True)}
+
+    def summary(self) -> dict:
+        """The run as plain data, as `summary.json` holds it."""
+        low, high = self.interval
+        return dict(
+            n=self.n, n_requested=self.n_requested, stopped_early=self.stopped_early,
+            seed=self.seed, inserted=int(np.sum(self.inserted)), probability=self.probability,
+            ci_low=low, ci_high=high, ci_level=0.95, wall_s=self.wall_s,
+            compile_s=self.compile_s, run_s=self.run_s, statuses=self.status_counts(),
+            target=dict(rp_km=float(self.target.rp_km), ra_km=float(self.target.ra_km)),
+            criterion=dict(status="ok", ra_tol_km=REACH_RA_TOL_KM, rp_min_km=REACH_RP_MIN_KM),
+            percentiles=self.percentiles(), dispersions=self.dispersions.as_dict())
+
+
+def _nominals(names, design, vehicle, scenario):
+    out = {}
+    for name in names:
+        value = np.asarray(nominal(name, design, vehicle, scenario), dtype=float)
+        if value.ndim:
+            raise ValueError(f"{name} has a batch shape {value.shape}; monte_carlo takes one "
+                             "nominal design, vehicle and scenario")
+        out[name] = float(value)
+    return out
+
+
+def monte_carlo(
+    design: Design,
+    dispersions: Dispersions | Mapping | None = None,
+    n: int = 10_000,
+    seed: int = 0,
+    *,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    target: OrbitTarget = TARGET,
+    max_half_width: float | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
+    chunk_size: int = 16384,
+    first_cap: int = 56,
+    straggler_div: int = 4,
+    devices=None,
+    progress: bool = False,
+) -> MonteCarloResult:
+    """Fly n dispersed samples of `design` from liftoff and judge each by the reach criterion.
+
+    dispersions: a `Dispersions` spec or a mapping name → distribution (default
+        `DEFAULT_DISPERSIONS`). The nominal values are those of design, vehicle and scenario.
+    n, seed: sample count and random seed; sample i's draws depend only on (seed, i).
+    max_half_width: stop after the first chunk at which the Wilson 95 % interval's half-width
+        is at most this (a probability, e.g. 0.005); None runs all n.
+    rtol, atol, chunk_size, first_cap, straggler_div, devices: as for `fly_batch`.
+
+    A sample's numerical failure is its status; the run never raises on one.
+    """
+    t_start = time.perf_counter()
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    spec = DEFAULT_DISPERSIONS if dispersions is None else (
+        dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
+    check_count("n", n)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed = {seed!r} is outside the valid range: an integer >= 0")
+    if max_half_width is not None:
+        check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
+    _engine._check_options(rtol=rtol, atol=atol, max_steps=4096, chunk_size=chunk_size,
+                           first_cap=first_cap, straggler_div=straggler_div)
+    noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
+    spec.check_domain(noms)
+    mesh = _engine.mesh_of(devices)
+    size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
+    options = dict(rtol=float(rtol), atol=float(atol), max_steps=4096,
+                   first_cap=int(first_cap), straggler_div=int(straggler_div))
+
+    drawn, sampler = [], {}
+    # The sampler's compilation counts as compile time, as the engine's does.
+    sample_values(spec, noms, seed, 0, 1, sampler)
+
+    def make_chunk(lo, hi):
+        values = sample_values(spec, noms, seed, lo, hi)
+        drawn.append(values)
+        d, v, s = set_values(values, design, vehicle, scenario)
+        return (*_engine.broadcast_members(hi - lo, design=d, vehicle=v, scenario=s), None)
+
+    def enough(outs, flown):
+        inserted = sum(int(np.sum(_inserted(o, target))) for o in outs)
+        low, high = wilson_interval(inserted, flown)
+        return 0.5 * (high - low) <= max_half_width
+
+    merged, compile_s, run_s = _engine.run_chunks(
+        make_chunk, n, mesh=mesh, chunk_size=size, progress=progress, desc="samples",
+        after_chunk=None if max_half_width is None else enough, **options)
+    done = int(merged["status"].shape[0])
+    compile_s += sampler.get("compile_s", 0.0)
+    flight = _engine.flight_from_outputs(merged, float(scenario.mu_km3_s2), None)
+    samples = {name: np.full(done, noms[name]) for name in DESIGN_COLUMNS}
+    for name in spec:
+        samples[name] = np.concatenate([dv[name] for dv in drawn])[:done]
+    samples = {name: samples[name] for name in PARAMETERS if name in samples}
+    return MonteCarloResult(
+        n=done, seed=int(seed), dispersions=spec, samples=samples, flight=flight,
+        inserted=reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target),
+        target=target, compile_s=compile_s, run_s=run_s,
+        wall_s=time.perf_counter() - t_start, stopped_early=done < n, n_requested=int(n))
+
+
+def _inserted(out, target):
+    from .._orbit import orbital_elements
+
+    ends = out["ends"][:, -1]
+    o = orbital_elements(ends[:, 1], ends[:, 2], ends[:, 3])
+    return reached(out["status"], np.asarray(o.rp_km), np.asarray(o.ra_km), target)
+
+
+def sample_members(result: MonteCarloResult, indices, design: Design,
+                   vehicle: Vehicle | None = None, scenario: Scenario | None = None):
+    """(design, vehicle, scenario) of the samples `indices`, batched, to re-fly them (e.g. with
+    `fly(..., n_save=...)` for their trajectories)."""
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    idx = np.asarray(indices)
+    values = {name: result.samples[name][idx] for name in result.dispersions}
+    d, v, s = set_values(values, design, vehicle, scenario)
+    return _engine.broadcast_members(idx.size, design=d, vehicle=v, scenario=s)

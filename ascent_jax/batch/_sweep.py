@@ -1,0 +1,439 @@
+"""Sweep over catalogue motor combinations and coast grids, on the batched engine.
+
+The grid is stage-1 × stage-2 × stage-3 motors × coast-1 values × coast-2 values. One fact makes
+it cheaper than flying every member from liftoff, and it is exact (no physics is approximated):
+
+*Shared prefix.* Every flight with the same stage-1 motor flies the same burn 1, and the coast 1
+of length c is the first c seconds of one long coast. So one tight-tolerance solve per stage-1
+motor (rtol 1e-12, diffrax), saved at every coast-1 grid value, gives the state at the start of
+burn 2 for all of them. A stage-1 motor that cannot lift the vehicle (1A–1C) strikes the ground
+in burn 1, and all of its flights are finished without integrating anything else.
+
+The flights still flying after coast 1 are then run by the engine's kernel (`fly_batch`'s), from
+burn 2 on, with `fly`'s semantics and one status each.
+"""
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jaxtyping import Float
+
+from .._catalogue import Catalogue, load_catalogue
+from .._constants import G0_KMS2, R_EARTH_KM
+from .._dynamics import equations_of_motion
+from .._flight import Design, Scenario, State, Status, impact_condition
+from .._orbit import OrbitalElements, orbital_elements
+from .._vehicle import Vehicle
+from . import _engine, _kernel
+
+__all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]
+
+# Burn 1 is saved at this many points for the peak altitude of the flights that end in it.
+_N_BURN_SAVE = 129
+
+
+def coast_grid(start: float, stop: float, step: float) -> np.ndarray:
+    """Coast values start, start+step, ..., stop (inclusive when stop is on the grid), s."""
+    if not (math.isfinite(start) and math.isfinite(stop) and math.isfinite(step)):
+        raise ValueError(f"coast grid = {start:g}:{stop:g}:{step:g} is not finite")
+    if step <= 0:
+        raise ValueError(f"coast grid step = {step:g} is outside the valid range (0, inf)")
+    if start < 0 or stop < start:
+        raise ValueError(f"coast grid = {start:g}:{stop:g}:{step:g} needs 0 <= start <= stop")
+    n = int(math.floor((stop - start) / step + 1e-9)) + 1
+    return start + step * np.arange(n, dtype=float)
+
+
+# --------------------------------------------------------------------------------------------
+# Results
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepTiming:
+    """Wall times of a sweep, s. `compile_s` is tracing + XLA compilation of the batched calls
+    (0 when cached); `run_s` is the batched calls themselves without compilation (the prefix
+    and the chunks), excluding the host-side assembly."""
+
+    compile_s: float
+    run_s: float
+    n_flights: int
+    n_integrated: int
+    n_devices: int = 1
+
+
+class SweepResult(eqx.Module):
+    """One entry per flight, flat over the grid in the order stage1 × stage2 × stage3 × coast1 ×
+    coast2 (coast-2 fastest). All arrays are NumPy arrays.
+
+    stage1, stage2, stage3: motor codes, shape (n,).
+    coast1_s, coast2_s: coasts, s, shape (n,).
+    status: `Status` value per flight, shape (n,).
+    t_s: end time of the flight (t_final, last burnout or impact), s.
+    final: terminal `State`; orbit: its `OrbitalElements`.
+    phase_end: state at the end of each of the six phases (before the structure drop), shape
+        (n, 6); burnouts are indices 0, 2, 4. phase_end_t_s: their times, s, shape (n, 6).
+    max_alt_km: peak altitude, km.
+    iterations: step attempts of the batched kernel (0 where the flight ended in the prefix).
+    grid_shape: (n_stage1, n_stage2, n_stage3, n_coast1, n_coast2).
+    """
+
+    stage1: np.ndarray
+    stage2: np.ndarray
+    stage3: np.ndarray
+    coast1_s: Float[np.ndarray, " n"]
+    coast2_s: Float[np.ndarray, " n"]
+    status: np.ndarray
+    t_s: Float[np.ndarray, " n"]
+    final: State
+    orbit: OrbitalElements
+    phase_end: State
+    phase_end_t_s: Float[np.ndarray, "n 6"]
+    max_alt_km: Float[np.ndarray, " n"]
+    iterations: np.ndarray
+    grid_shape: tuple[int, ...] = eqx.field(static=True)
+    timing: SweepTiming | None = eqx.field(static=True, default=None)
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
+
+    def grid(self, values) -> np.ndarray:
+        """`values` (one per flight) reshaped to grid_shape (stage1, stage2, stage3, c1, c2)."""
+        return np.asarray(values).reshape(self.grid_shape + np.shape(values)[1:])
+
+    def index(self, codes: Sequence[str], coast1_s: float = 0.0, coast2_s: float = 0.0) -> int:
+        """Flat index of the flight with motors `codes` and the given coasts (nearest coast)."""
+        m = (self.stage1 == codes[0]) & (self.stage2 == codes[1]) & (self.stage3 == codes[2])
+        idx = np.flatnonzero(m)
+        if idx.size == 0:
+            raise KeyError(f"motors = {list(codes)} are not in this sweep")
+        d = np.abs(self.coast1_s[idx] - coast1_s) + np.abs(self.coast2_s[idx] - coast2_s)
+        return int(idx[np.argmin(d)])
+
+    def select(self, mask) -> "SweepResult":
+        """The flights that `mask` (boolean or index array) selects; grid_shape becomes (n,)."""
+        mask = np.asarray(mask)
+        sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[mask], self)
+        return dataclasses.replace(sub, grid_shape=(int(sub.status.shape[0]),))
+
+
+# --------------------------------------------------------------------------------------------
+# The prefix: burn 1 and the long coast 1 of each stage-1 motor (few solves, tight tolerance)
+
+
+def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
+    """Burn 1 then one coast of `coast_max` s, saved at normalised times `s_save`.
+
+    Returns the burn-1 end state, its status, and the (_N_BURN_SAVE + len(s_save)) saves of
+    (t, y) with inf after an impact.
+    """
+    term = diffrax.ODETerm(lambda s, y, args: args[0] * equations_of_motion(
+        y, args[1], args[2], vehicle, scenario))
+    solver = diffrax.Dopri8()
+    controller = diffrax.PIDController(rtol=1e-12, atol=1e-12)
+    event = diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
+    tb = vehicle.propellant_kg[0] / mdot1
+    thrust = mdot1 * G0_KMS2 * isp1
+    y0 = scenario.initial_state(vehicle).to_array()
+    s_burn = jnp.linspace(0.0, 1.0, _N_BURN_SAVE)
+    sol1 = diffrax.diffeqsolve(
+        term, solver, 0.0, 1.0, None, y0, args=(tb, thrust, mdot1),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_burn)]),
+        stepsize_controller=controller, event=event, max_steps=16384, throw=False)
+    y_b = sol1.ys[0][-1]
+    impact1 = sol1.result == diffrax.RESULTS.event_occurred
+    ok1 = sol1.result == diffrax.RESULTS.successful
+    t_b = tb * sol1.ts[0][-1]
+    y_c0 = y_b.at[4].add(-jnp.where(impact1, 0.0, vehicle.structure_kg[0]))
+    tau_c = jnp.where(impact1 | ~ok1, 0.0, coast_max)
+    sol2 = diffrax.diffeqsolve(
+        term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_save)]),
+        stepsize_controller=controller, event=event, max_steps=16384, throw=False)
+    impact2 = sol2.result == diffrax.RESULTS.event_occurred
+    ok2 = sol2.result == diffrax.RESULTS.successful
+    return dict(
+        y_burnout=y_b, t_burnout=t_b, impact1=impact1, fail1=~(ok1 | impact1),
+        burn_t=tb * s_burn, burn_ys=sol1.ys[1],
+        coast_ys=sol2.ys[1], coast_end_y=sol2.ys[0][-1], coast_end_s=sol2.ts[0][-1] * tau_c,
+        impact2=impact2, fail2=~(ok2 | impact2),
+    )
+
+
+def _running_peak(t, y):
+    """Peak radius up to each save (inclusive), from Hermite maxima between saves; NumPy."""
+    r = y[:, 1]
+    rdot = y[:, 2] * np.sin(y[:, 3])
+    dt = np.diff(t)
+    seg = _kernel.hermite_max(r[:-1], r[1:], dt * rdot[:-1], dt * rdot[1:])
+    seg = np.where(np.isfinite(seg), seg, -np.inf)
+    return np.maximum.accumulate(np.concatenate([[r[0]], np.maximum(seg, r[1:])]))
+
+
+def _finite_rows(ys, fill):
+    ok = np.all(np.isfinite(ys), axis=1)
+    return np.where(ok[:, None], ys, fill)
+
+
+_PREFIX: dict = {}
+
+
+def _prefix_function():
+    if "prefix" not in _PREFIX:
+        _PREFIX["prefix"] = jax.jit(jax.vmap(
+            lambda vehicle, scenario, i, m, cm, s: _prefix_solve(
+                i, m, cm, s, vehicle=vehicle, scenario=scenario),
+            in_axes=(None, None, 0, 0, None, None)))
+    return _PREFIX["prefix"]
+
+
+@dataclasses.dataclass
+class _Prefix:
+    """Per (stage-1 motor, coast-1 value), NumPy: the state at the start of burn 2 (structure 1
+    dropped) and its time, or the flight's end where it ended in burn 1 or coast 1."""
+
+    start_y: np.ndarray  # (P, 5)
+    start_t: np.ndarray  # (P,)
+    status: np.ndarray  # (P,)
+    final_y: np.ndarray  # (P, 5)
+    final_t: np.ndarray  # (P,)
+    ends: np.ndarray  # (P, 2, 5): phase_end[0:2]
+    ends_t: np.ndarray  # (P, 2)
+    peak_r: np.ndarray  # (P,)
+
+
+def _as_arrays(tree):
+    """Vehicle/Scenario with every numeric leaf an array, so that they are jit arguments (one
+    executable serves every value) rather than baked-in constants."""
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype=float), tree)
+
+
+def _run_prefix(m1s, c1, vehicle, scenario):
+    """Fly the prefix of every stage-1 motor; returns (_Prefix, compile seconds)."""
+    coast_max = float(c1.max())
+    fine = np.arange(0.0, coast_max, 0.5)
+    s_save = np.unique(np.concatenate([c1, fine, [coast_max]]))
+    s_norm = s_save / coast_max if coast_max > 0 else np.zeros_like(s_save)
+    args = (_as_arrays(vehicle), _as_arrays(scenario), jnp.array([m.isp_s for m in m1s]),
+            jnp.array([m.mdot_kgs for m in m1s]), jnp.asarray(coast_max), jnp.asarray(s_norm))
+    exe, compile_s = _engine.compiled(_prefix_function(), args)
+    pre = jax.tree_util.tree_map(np.asarray, exe(*args))
+    idx_c1 = np.searchsorted(s_save, c1)
+    n1, nc1 = len(m1s), c1.size
+    P = n1 * nc1
+    out = _Prefix(np.zeros((P, 5)), np.zeros(P), np.full(P, int(Status.OK)), np.zeros((P, 5)),
+                  np.zeros(P), np.zeros((P, 2, 5)), np.zeros((P, 2)), np.zeros(P))
+    for i in range(n1):
+        tb_i = float(pre["t_burnout"][i])
+        burn_peak = _running_peak(pre["burn_t"][i], _finite_rows(pre["burn_ys"][i],
+                                                                  pre["y_burnout"][i]))[-1]
+        burn_peak = max(burn_peak, float(pre["y_burnout"][i][1]))
+        rows = slice(i * nc1, (i + 1) * nc1)
+        if pre["impact1"][i] or pre["fail1"][i]:
+            st = Status.IMPACT if pre["impact1"][i] else Status.SOLVER_FAILED
+            out.status[rows] = int(st)
+            out.final_y[rows] = out.ends[rows] = pre["y_burnout"][i]
+            out.final_t[rows] = out.ends_t[rows] = tb_i
+            out.peak_r[rows] = burn_peak
+            continue
+        ys = pre["coast_ys"][i]
+        t_imp = float(pre["coast_end_s"][i])
+        hit = bool(pre["impact2"][i]) or bool(pre["fail2"][i])
+        valid = np.all(np.isfinite(ys), axis=1) & ((not hit) | (s_save <= t_imp))
+        ys_f = np.where(valid[:, None], ys, pre["coast_end_y"][i])
+        t_f = np.where(valid, s_save, t_imp)
+        coast_peak = np.maximum(_running_peak(t_f, ys_f), burn_peak)
+        after = ~valid[idx_c1]
+        out.start_y[rows] = ys_f[idx_c1]
+        out.start_t[rows] = tb_i + c1
+        out.ends[rows, 0] = pre["y_burnout"][i]
+        out.ends_t[rows, 0] = tb_i
+        out.ends[rows, 1] = ys_f[idx_c1]
+        out.ends_t[rows, 1] = tb_i + np.where(after, t_imp, c1)
+        out.peak_r[rows] = coast_peak[idx_c1]
+        st = Status.IMPACT if pre["impact2"][i] else Status.SOLVER_FAILED
+        out.status[rows] = np.where(after, int(st), int(Status.OK))
+        out.final_y[rows] = ys_f[idx_c1]
+        out.final_t[rows] = tb_i + np.where(after, t_imp, c1)
+    return out, compile_s
+
+
+# --------------------------------------------------------------------------------------------
+# The sweep
+
+
+def _motors(catalogue: Catalogue, stage: int, codes):
+    valid = {m.code: m for m in catalogue.stage(stage)}
+    if not valid:
+        raise ValueError(f"catalogue has no stage-{stage} motors; a sweep needs at least one "
+                         "per stage")
+    if codes is None:
+        return list(valid.values())
+    out = []
+    for code in codes:
+        if code not in valid:
+            raise ValueError(f"stage{stage} = {code!r} is not a stage-{stage} motor; "
+                             f"valid codes: {', '.join(valid)}")
+        out.append(valid[code])
+    if not out:
+        raise ValueError(f"stage{stage} = [] is empty; give at least one code")
+    return out
+
+
+def _grid(name, values, default):
+    grid = default if values is None else np.atleast_1d(np.asarray(values, dtype=float))
+    if grid.ndim != 1 or grid.size == 0:
+        raise ValueError(f"{name} has shape {grid.shape}; expected a non-empty 1-D grid")
+    if not np.all(np.isfinite(grid)) or np.any(grid < 0):
+        bad = grid[~(np.isfinite(grid) & (grid >= 0))][0]
+        raise ValueError(f"{name} = {bad:g} is outside the valid range [0, inf)")
+    return grid
+
+
+def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
+    """Engine inputs of the flights alive after coast 1, in the order (parent, stage2, coast2,
+    stage3); a parent is a (stage-1 motor, coast-1 value) pair."""
+    m1s, m2s, m3s = motors
+    nc1 = c1.size
+    child = [a.ravel() for a in np.meshgrid(np.arange(len(m2s)), np.arange(c2.size),
+                                            np.arange(len(m3s)), indexing="ij")]
+    n_child = child[0].size
+    par = np.repeat(alive, n_child)
+    k2, kc, k3 = (np.tile(a, alive.size) for a in child)
+    i1 = par // nc1
+
+    def per_stage(attr):
+        return np.stack([np.array([getattr(m, attr) for m in ms])[k]
+                         for ms, k in ((m1s, i1), (m2s, k2), (m3s, k3))], -1)
+
+    n = par.size
+    design = Design(per_stage("isp_s"), per_stage("mdot_kgs"),
+                    np.stack([c1[par % nc1], c2[kc]], -1))
+    ends = np.zeros((n, _kernel.N_PHASES, 5))
+    ends[:, :2] = pre.ends[par]
+    ends_t = np.zeros((n, _kernel.N_PHASES))
+    ends_t[:, :2] = pre.ends_t[par]
+    start = dict(y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, 2, np.int32),
+                 ends=ends, ends_t=ends_t, peak_r=pre.peak_r[par],
+                 status0=np.full(n, _kernel.RUNNING, np.int32))
+    veh, scn = _engine.broadcast_members(n, vehicle=vehicle, scenario=scenario)
+    return (design, veh, scn, start), par * n_child + np.arange(n) % n_child, n_child
+
+
+def sweep(
+    coast1_s=None,
+    coast2_s=(0.0,),
+    stage1: Sequence[str] | None = None,
+    stage2: Sequence[str] | None = None,
+    stage3: Sequence[str] | None = None,
+    *,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    catalogue: Catalogue | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
+    chunk_size: int = 65536,
+    max_steps: int = 4096,
+    first_cap: int = 32,
+    straggler_div: int = 16,
+    devices=None,
+    progress: bool = False,
+) -> SweepResult:
+    """Fly every combination of the given motors and coasts (default: all 320 combinations,
+    coast 1 = 0, 1, ..., 300 s, coast 2 = 0 s: 96,320 flights).
+
+    coast1_s, coast2_s: coast grids, s (1-D, ≥ 0).
+    stage1, stage2, stage3: motor codes per stage (default: every catalogue motor of the stage).
+    rtol, atol: tolerances of the adaptive Dopri8 steps (normalised phase time, as in `fly`).
+    chunk_size: flights per batched call; bounds memory (about 2 kB per flight).
+    max_steps: step attempts per flight from burn 2 on; beyond them a flight is MAX_STEPS.
+    first_cap, straggler_div: the kernel's straggler rounds; performance only.
+    devices: JAX devices to shard the batch over (default: all).
+    progress: show a tqdm bar over chunks.
+
+    Never raises on a numerical failure: each flight has its own `status`.
+    """
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    catalogue = load_catalogue() if catalogue is None else catalogue
+    c1 = _grid("coast1_s", coast1_s, np.arange(301, dtype=float))
+    c2 = _grid("coast2_s", coast2_s, None)
+    _engine._check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
+                           first_cap=first_cap, straggler_div=straggler_div)
+    motors = tuple(_motors(catalogue, n, codes)
+                   for n, codes in ((1, stage1), (2, stage2), (3, stage3)))
+    mesh = _engine.mesh_of(devices)
+
+    t0 = time.perf_counter()
+    pre, compile_s = _run_prefix(motors[0], c1, vehicle, scenario)
+    prefix_s = time.perf_counter() - t0 - compile_s
+    alive = np.flatnonzero(pre.status == int(Status.OK))
+    members, live_flat, n_child = _live_members(pre, alive, motors, c1, c2, vehicle, scenario)
+    n_live = live_flat.size
+    loop = None
+    run_s = prefix_s
+    if n_live:
+        loop, dt_compile, dt_run = _engine.run_chunks(
+            _engine.slicer(members), n_live, mesh=mesh, chunk_size=chunk_size, progress=progress,
+            desc="sweep chunks", rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+            first_cap=int(first_cap), straggler_div=int(straggler_div))
+        compile_s += dt_compile
+        run_s += dt_run
+    return _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, SweepTiming(
+        compile_s=compile_s, run_s=run_s, n_flights=pre.status.size * n_child,
+        n_integrated=n_live, n_devices=int(mesh.devices.size)))
+
+
+def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
+    """The SweepResult from the prefix and the engine's outputs, in grid order."""
+    N = pre.status.size * n_child
+
+    def per_child(a):
+        return np.repeat(a, n_child, axis=0)
+
+    status = per_child(pre.status)
+    ends = np.repeat(pre.final_y[:, None, :], 6, axis=1).repeat(n_child, axis=0)
+    ends[:, :2] = per_child(pre.ends)
+    ends_t = np.repeat(pre.final_t[:, None], 6, axis=1).repeat(n_child, axis=0)
+    ends_t[:, :2] = per_child(pre.ends_t)
+    peak_r = per_child(pre.peak_r)
+    iterations = np.zeros(N, dtype=np.int32)
+    if loop is not None:
+        ends[live_flat] = loop["ends"]
+        ends_t[live_flat] = loop["ends_t"]
+        peak_r[live_flat] = loop["peak_r"]
+        status[live_flat] = loop["status"]
+        iterations[live_flat] = loop["iterations"]
+
+    # Computation order (stage1, coast1, stage2, coast2, stage3) → grid order.
+    (m1s, m2s, m3s), nc1, nc2 = motors, c1.size, c2.size
+    shape_comp = (len(m1s), nc1, len(m2s), nc2, len(m3s))
+    perm = (0, 2, 4, 1, 3)
+
+    def reorder(a):
+        a = np.asarray(a).reshape(shape_comp + a.shape[1:])
+        return a.transpose(perm + tuple(range(5, a.ndim))).reshape((N,) + a.shape[5:])
+
+    g1, g2, g3, gc1, gc2 = np.meshgrid(np.arange(len(m1s)), np.arange(len(m2s)),
+                                       np.arange(len(m3s)), np.arange(nc1), np.arange(nc2),
+                                       indexing="ij")
+    ends = reorder(ends)
+    final = State.from_array(ends[:, -1])
+    orbit = jax.tree_util.tree_map(np.asarray, orbital_elements(
+        jnp.asarray(final.r_km), jnp.asarray(final.v_kms), jnp.asarray(final.gamma_rad),
+        scenario.mu_km3_s2))
+    codes = [np.array([m.code for m in ms]) for ms in (m1s, m2s, m3s)]
+    return SweepResult(
+        stage1=codes[0][g1.ravel()], stage2=codes[1][g2.ravel()], stage3=codes[2][g3.ravel()],
+        coast1_s=c1[gc1.ravel()], coast2_s=c2[gc2.ravel()],
+        status=reorder(status).astype(np.int32), t_s=reorder(ends_t)[:, -1], final=final,
+        orbit=orbit, phase_end=State.from_array(ends), phase_end_t_s=reorder(ends_t),
+        max_alt_km=reorder(peak_r) - R_EARTH_KM, iterations=reorder(iterations),
+        grid_shape=(len(m1s), len(m2s), len(m3s), nc1, nc2), timing=timing)

@@ -1,0 +1,39 @@
+"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion ...`.
+
+One module per subcommand. Each validates its input and exits with status 2 and one line
+naming the field and the value on bad input; the physics lives in the library, not here.
+"""
+
+import argparse
+import sys
+
+from ._common import ALL_CORES_HELP, CLIError
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import _dispersion, _fly, _reference, _sweep
+
+    parser = argparse.ArgumentParser(
+        prog="python -m ascent_jax",
+        description="Simulate, sweep and design the ascent of a three-stage solid launcher. "
+                    "The model is described in docs/model.md.",
+        epilog=ALL_CORES_HELP)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in (_fly, _sweep, _reference, _dispersion):
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .._devices import use_all_cores
+
+    use_all_cores()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (CLIError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2

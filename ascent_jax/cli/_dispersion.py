@@ -1,0 +1,186 @@
+"""`python -m ascent_jax dispersion`: Monte Carlo dispersions around one design.
+
+Writes samples.csv (one row per sample, in sample order), the figures, and summary.json last:
+its presence means the run is complete.
+"""
+
+import json
+import math
+import os
+
+import numpy as np
+
+from ._common import ALL_CORES_HELP, CLIError, motor_codes, nonnegative, positive
+
+OUTCOME_COLUMNS = ("status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km",
+                   "inserted")
+FAN_SAMPLES = 200
+
+
+def _design_from_args(args):
+    """The nominal Design and a description of where it came from."""
+    from .._catalogue import load_catalogue
+    from .._flight import Design
+
+    given = [name for name, value in (("--motors", args.motors), ("--isp/--mdot",
+             args.isp or args.mdot), ("--design", args.design)) if value]
+    if len(given) != 1:
+        raise CLIError("give the design as exactly one of --motors CODES, --isp I1 I2 I3 with "
+                       f"--mdot M1 M2 M3, or --design FILE --study NAME (got {given or 'none'})")
+    coasts = [args.coast1, args.coast2]
+    if args.motors:
+        codes = motor_codes("--motors", args.motors, load_catalogue())
+        d = Design.from_catalogue(codes)
+        source = dict(motors=codes)
+
+    elif args.design:
+        d, source = _design_from_file(args.design, args.study)
+    else:
+        if not (args.isp and args.mdot):
+            raise CLIError("--isp and --mdot go together; give three values each")
+        for field, values in (("--isp", args.isp), ("--mdot", args.mdot)):
+            if len(values) != 3:
+                raise CLIError(f"{field} has {len(values)} values; expected 3 (one per stage)")
+            for v in values:
+                positive(field, v)
+        d = Design(args.isp, args.mdot)
+        source = dict(given="--isp/--mdot")
+    base = np.asarray(d.coast_s, dtype=float)
+    coast = [base[k] if c is None else nonnegative(f"--coast{k + 1}", c)
+             for k, c in enumerate(coasts)]
+    return Design(d.isp_s, d.mdot_kgs, coast), source
+
+
+def _design_from_file(path, study):
+    from .._flight import Design
+
+    if study is None:
+        raise CLIError("--design needs --study NAME (a study of that result file, e.g. b)")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except OSError as err:
+        raise CLIError(f"--design = {path!r} cannot be read: {err.strerror}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise CLIError(f"--design = {path!r} is not a JSON file: {err}") from None
+    studies = data.get("studies", data) if isinstance(data, dict) else {}
+    rec = studies.get(study) if isinstance(studies, dict) else None
+    keys = ("isp_s", "mdot_kgs", "coast1_s", "coast2_s")
+    if not isinstance(rec, dict) or not all(k in rec for k in keys):
+        names = [k for k, v in studies.items() if isinstance(v, dict) and "isp_s" in v] \
+            if isinstance(studies, dict) else []
+        raise CLIError(f"--study = {study!r} is not a design study of {path}; valid studies: "
+                       f"{', '.join(names) or 'none'}")
+    try:
+        d = Design(rec["isp_s"], rec["mdot_kgs"], [rec["coast1_s"], rec["coast2_s"]])
+    except ValueError as err:
+        raise CLIError(f"--design = {path!r}, study {study!r}: {err}") from None
+    return d, dict(design_file=os.path.abspath(path), study=study)
+
+
+def sample_rows(result):
+    """samples.csv rows: the sampled parameters (sample-table names), then the outcomes."""
+    from .._flight import status_name
+
+    f, o = result.flight, result.flight.orbit
+    names = {int(s): status_name(s) for s in np.unique(f.status)}
+    params = [np.asarray(v) for v in result.samples.values()]
+    outs = [f.final.r_km, f.final.v_kms, np.rad2deg(f.final.gamma_rad), o.a_km, o.e, o.rp_km,
+            o.ra_km]
+    for i in range(result.n):
+        yield ([repr(float(p[i])) for p in params] + [names[int(f.status[i])]]
+               + [repr(float(c[i])) for c in outs] + [str(bool(result.inserted[i])).lower()])
+
+
+def _cmd_dispersion(args) -> int:
+    from .._flight import fly
+    from .._output import OutputFolder
+    from ..batch import DEFAULT_DISPERSIONS, load_dispersions, monte_carlo
+    from ..batch._monte_carlo import sample_members
+    from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan
+
+    if args.n < 1:
+        raise CLIError(f"--n = {args.n} is outside the valid range: an integer >= 1")
+    if args.seed < 0:
+        raise CLIError(f"--seed = {args.seed} is outside the valid range: an integer >= 0")
+    if args.chunk_size < 1:
+        raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range: an "
+                       "integer >= 1")
+    positive("--rtol", args.rtol)
+    if args.max_half_width is not None and not (0 < args.max_half_width <= 0.5):
+        raise CLIError(f"--max-half-width = {args.max_half_width:g} is outside the valid range "
+                       "(0, 0.5]")
+    design, source = _design_from_args(args)
+    spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
+    with OutputFolder(args.out) as out:
+        result = monte_carlo(design, spec, n=args.n, seed=args.seed, rtol=args.rtol,
+                             atol=args.rtol, chunk_size=args.chunk_size,
+                             max_half_width=args.max_half_width, progress=not args.quiet)
+        print(f"batched call (without compile): {result.run_s:.3f} s for {result.n} flights")
+        print(f"compile: {result.compile_s:.3f} s")
+        low, high = result.interval
+        print(f"insertion probability {result.probability:.4f} (95 % Wilson interval "
+              f"{low:.4f} .. {high:.4f}), {int(result.inserted.sum())} of {result.n} samples; "
+              f"statuses {result.status_counts()}")
+        print("reach criterion: status ok, |ra − 6578.14 km| ≤ 1 km, rp ≥ 6477 km "
+              "(docs/model.md, Target orbit)")
+        k = min(FAN_SAMPLES, result.n)
+        fan = _fan(fly, sample_members(result, np.arange(k), design))
+        with out.open("apsides.png") as fh:
+            plot_apsides(result, fh)
+        with out.open("apsis_histograms.png") as fh:
+            plot_apsis_histograms(result, fh)
+        with out.open("fan.png") as fh:
+            plot_fan(fan, result.inserted[:k], fh, target=result.target)
+        out.write_csv("samples.csv", [*result.samples, *OUTCOME_COLUMNS], sample_rows(result))
+        summary = dict(result.summary(), design=dict(
+            isp_s=np.asarray(design.isp_s).tolist(), mdot_kgs=np.asarray(design.mdot_kgs).tolist(),
+            coast_s=np.asarray(design.coast_s).tolist(), **source),
+            rtol=args.rtol, model="docs/model.md")
+        path = out.write_text("summary.json", json.dumps(_finite(summary), indent=2) + "\n")
+    print(f"wrote {path}, samples.csv and figures")
+    return 0
+
+
+def _fan(fly, members):
+    import jax
+
+    design, vehicle, scenario = members
+    flights = jax.jit(jax.vmap(lambda d, v, s: fly(d, v, s, rtol=1e-8, atol=1e-8, n_save=33)))
+    return flights(design, vehicle, scenario)
+
+
+def _finite(x):
+    """JSON-safe: non-finite floats become None."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def register(sub) -> None:
+    p = sub.add_parser("dispersion", help="Monte Carlo dispersions around one design",
+                       description="Fly N dispersed samples of one design from liftoff and "
+                                   "judge each by the reach criterion (docs/model.md).",
+                       epilog=ALL_CORES_HELP)
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the results")
+    p.add_argument("--n", type=int, default=10_000, help="samples (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--chunk-size", type=int, default=16384, help="samples per batched call")
+    p.add_argument("--dispersions", metavar="FILE.toml", default=None,
+                   help="dispersion spec (default: the README's default dispersions)")
+    p.add_argument("--motors", nargs="+", metavar="CODE", help="catalogue motors, e.g. 1D 2B 3C")
+    p.add_argument("--isp", nargs="+", type=float, metavar="S", help="Isp per stage, s")
+    p.add_argument("--mdot", nargs="+", type=float, metavar="KGS", help="mass flow per stage")
+    p.add_argument("--design", metavar="FILE", help="a result.json of the design experiment")
+    p.add_argument("--study", metavar="NAME", help="the study of --design (e.g. b)")
+    p.add_argument("--coast1", type=float, default=None, help="coast after stage-1 burnout, s")
+    p.add_argument("--coast2", type=float, default=None, help="coast after stage-2 burnout, s")
+    p.add_argument("--max-half-width", type=float, default=None, metavar="P",
+                   help="stop early once the 95 %% interval's half-width is at most P")
+    p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_dispersion)

@@ -1,0 +1,47 @@
+"""`python -m ascent_jax reference`: solve the minimum-effort 2PBVP and print the solution."""
+
+import json
+import math
+
+from .._records import REFERENCE_KEYS, bvp_solution_record
+from ._common import CLIError
+
+
+def _cmd_reference(args) -> int:
+    from .._bvp import solve_reference, solve_reference_for_gamma0
+
+    if args.tf is not None and args.gamma0 is not None:
+        raise CLIError("--tf and --gamma0 are exclusive; give one")
+    if not (math.isfinite(args.v0) and args.v0 > 0):
+        raise CLIError(f"--v0 = {args.v0:g} is outside the valid range (0, inf)")
+    if args.gamma0 is not None:
+        if not (math.isfinite(args.gamma0) and 0 < args.gamma0 < 90):
+            raise CLIError(f"--gamma0 = {args.gamma0:g} is outside the valid range (0, 90)")
+        sol = solve_reference_for_gamma0(args.gamma0, v0_kms=args.v0)
+        mode = f"tf for gamma(0) = {args.gamma0:g} deg"
+    else:
+        tf = 555.0 if args.tf is None else args.tf
+        if not (math.isfinite(tf) and tf > 0):
+            raise CLIError(f"--tf = {tf:g} is outside the valid range (0, inf)")
+        sol = solve_reference(tf, v0_kms=args.v0, continuation_from=400.0 if tf > 400 else None)
+        mode = f"given tf = {tf:g} s"
+    record = bvp_solution_record(sol)
+    if args.json:
+        print(json.dumps(record))
+    else:
+        print(f"2PBVP reference ({mode}, V0 = {args.v0:g} km/s): {record['status']}")
+        for key in REFERENCE_KEYS[1:]:
+            value = record[key]
+            print(f"  {key:<16} {'—' if value is None else f'{value:.10g}'}")
+    return 0 if record["status"] == "success" else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reference", help="solve the minimum-effort 2PBVP reference ascent")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--tf", type=float, default=None, help="final time, s (default 555)")
+    group.add_argument("--gamma0", type=float, default=None,
+                       help="find the tf whose optimal launch angle is this, deg (e.g. 70.1)")
+    p.add_argument("--v0", type=float, default=0.01, help="launch speed, km/s (default 0.01)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_reference)
