@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
+from scipy_flight import scipy_flight
 from ascent_jax.batch import sweep
 
 RTOL = 1e-8
@@ -57,46 +58,10 @@ def test_bench_sweep_full_grid(benchmark, small):
 
 
 def _scipy_flight(codes, coast1, rtol):
-    """The same model with scipy's DOP853, phase by phase (independent of JAX)."""
-    from scipy.integrate import solve_ivp
-
     cat = aj.load_catalogue()
-    veh = aj.Vehicle.from_shares(warn=False)
-    mp, mc = np.asarray(veh.propellant_kg), np.asarray(veh.structure_kg)
-    mu, re, g0 = aj.MU_KM3_S2, aj.R_EARTH_KM, aj.G0_KMS2
-    area, cd = float(veh.reference_area_m2) * 1e-6, float(veh.drag_coefficient)
-
-    def rhs(t, y, thrust, mdot):
-        _, r, v, gam, m = y
-        g = mu / r**2
-        drag = 0.5 * 1.225e9 * np.exp(-max(r - re, -5.0) / 7.2) * v * v * area * cd
-        return [v * np.cos(gam), v * np.sin(gam), (thrust - drag) / m - g * np.sin(gam),
-                (v / r - g / max(v, 1e-9)) * np.cos(gam), -mdot]
-
-    def hit(t, y, *a):
-        return y[1] - re + 1e-6
-    hit.terminal = True
-
     motors = [cat[c] for c in codes]
-    y = [0.0, re, 0.01, np.deg2rad(70.0), float(veh.liftoff_mass_kg)]
-    t = 0.0
-    phases = []
-    for k, mot in enumerate(motors):
-        phases.append((mp[k] / mot.mdot_kgs, mot.mdot_kgs * g0 * mot.isp_s, mot.mdot_kgs, mc[k]))
-        if k == 0:
-            phases.append((coast1, 0.0, 0.0, 0.0))
-    end = sum(p[0] for p in phases)
-    phases.append((max(555.0 - end, 0.0), 0.0, 0.0, 0.0))
-    for dur, thrust, mdot, drop in phases:
-        if dur > 0:
-            sol = solve_ivp(rhs, (t, t + dur), y, method="DOP853", rtol=rtol, atol=rtol,
-                            args=(thrust, mdot), events=hit)
-            y = list(sol.y[:, -1])
-            t = sol.t[-1]
-            if sol.status == 1:
-                return y
-        y[4] -= drop
-    return y
+    return scipy_flight([m.isp_s for m in motors], [m.mdot_kgs for m in motors], [coast1, 0.0],
+                        rtol=rtol)
 
 
 def _timed_once(benchmark, fn) -> float:
