@@ -10,9 +10,9 @@ import time
 import jax
 import numpy as np
 import pytest
+from scipy_flight import scipy_flight
 
 import ascent_jax as aj
-from scipy_flight import scipy_flight
 from ascent_jax.batch import sweep
 
 RTOL = 1e-8
