@@ -95,6 +95,9 @@ from ._reference import ReferenceFlight as ReferenceFlight
 from ._reference import catalogue_mean_isp as catalogue_mean_isp
 from ._reference import reference_flight as reference_flight
 from ._devices import use_all_cores as use_all_cores
+from ._output import FolderInUse as FolderInUse
+from ._output import OutputFolder as OutputFolder
+from ._script import run_script as run_script
 from ._bvp import bvp_status_name as bvp_status_name
 from ._records import bvp_solution_record as bvp_solution_record
 from ._records import flight_record as flight_record

@@ -11,10 +11,11 @@ Every model is an `equinox.Module` whose `__call__` is pure, branch-free (`jnp.w
 import math
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
+
+from ._validation import check_range
 
 # A flight may be evaluated a few metres under ground just before its impact event fires, and
 # an adaptive solver may probe further. Clamping keeps exp(-h/H) and the power laws finite
@@ -33,24 +34,6 @@ def _at_most(x: Array, high: float) -> Array:
     return jnp.where(x <= high, x, high)
 
 
-def _is_concrete_number(x) -> bool:
-    # Inside jit/vmap/grad the fields are tracers; a value check there would be a
-    # ConcretizationTypeError, so only concrete numbers and arrays are validated.
-    if isinstance(x, jax.core.Tracer) or isinstance(x, bool):
-        return False
-    return isinstance(x, int | float | np.ndarray | np.number | jax.Array)
-
-
-def _check_range(name: str, value, low: float, high: float) -> None:
-    """Raise ValueError when concrete `value` is not inside the open interval (low, high)."""
-    if not _is_concrete_number(value):
-        return
-    arr = np.asarray(value, dtype=np.float64)
-    if not np.all(np.isfinite(arr) & (arr > low) & (arr < high)):
-        shown = value if arr.ndim else float(arr)
-        raise ValueError(f"{name} = {shown!r} is outside the valid range ({low:g}, {high:g})")
-
-
 class ExponentialAtmosphere(eqx.Module):
     """Isothermal exponential atmosphere, ρ(h) = ρ0 · exp(−h / H) (SPEC §4 default).
 
@@ -67,8 +50,8 @@ class ExponentialAtmosphere(eqx.Module):
     scale_height_km: Float[ArrayLike, "..."] = 7.2
 
     def __check_init__(self):
-        _check_range("rho0_kgm3", self.rho0_kgm3, 0.0, math.inf)
-        _check_range("scale_height_km", self.scale_height_km, 0.0, math.inf)
+        check_range("rho0_kgm3", self.rho0_kgm3, 0.0, lo_open=True)
+        check_range("scale_height_km", self.scale_height_km, 0.0, lo_open=True)
 
     def __call__(self, h_km: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Density in kg/m³ at geometric altitude `h_km` (km); h is clamped at -5 km."""

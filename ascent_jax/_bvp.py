@@ -28,6 +28,7 @@ Jacobian from forward-mode autodiff through diffrax (`diffrax.ForwardMode`).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -41,7 +42,7 @@ import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._constants import MU_KM3_S2, R_EARTH_KM
-from ._validation import check_range
+from ._validation import check_choice, check_count, check_range, check_tolerance
 
 __all__ = [
     "BVPStatus",
@@ -338,6 +339,8 @@ class BVPSolution(eqx.Module):
     max_steps_ode: int = eqx.field(static=True)
     node_power: float = eqx.field(static=True)
     mode: str = eqx.field(static=True)  # "given tf" or "tf for gamma0"
+    gamma0_range_deg: tuple[float, float] | None = eqx.field(static=True, default=None)
+    """For mode "tf for gamma0": the γ(0) range (deg) that the tf bracket reaches."""
 
     @property
     def ok(self) -> Array:
@@ -565,7 +568,25 @@ def _solve_many(tfs_s, y0, v0_kms, R, cfg, method, tol, max_steps, tol_res, chai
 
 
 def _check_tf(tf):
+    if np.ndim(tf) > 1:
+        raise ValueError(f"tf_s has shape {np.shape(tf)}; expected a number or a 1-D array")
     check_range("tf_s", tf, 0.0, lo_open=True)
+
+
+def _check_options(*, v0_kms, n_segments, node_power, rtol, atol, R, method, tol, max_steps,
+                   max_steps_ode, continuation_steps=1):
+    """ValueError naming the field for any option out of its range."""
+    check_range("v0_kms", v0_kms, 0.0, lo_open=True)
+    check_count("n_segments", n_segments)
+    check_range("node_power", node_power, 0.0, lo_open=True)
+    check_tolerance("rtol", rtol)
+    check_tolerance("atol", atol)
+    check_range("R", R, 0.0, lo_open=True)
+    check_choice("method", method, ("newton", "lm", "auto"))
+    check_tolerance("tol", tol)
+    check_count("max_steps", max_steps)
+    check_count("max_steps_ode", max_steps_ode)
+    check_count("continuation_steps", continuation_steps)
 
 
 def solve_reference(
@@ -609,9 +630,16 @@ def solve_reference(
 
     Never raises on non-convergence: check `.status`.
     """
+    _check_options(v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
+                   atol=atol, R=R, method=method, tol=tol, max_steps=max_steps,
+                   max_steps_ode=max_steps_ode, continuation_steps=continuation_steps)
+    if continuation_from is not None:
+        check_range("continuation_from", continuation_from, 0.0, lo_open=True)
+    if guess is not None and not isinstance(guess, BVPSolution):
+        raise ValueError(f"guess = {type(guess).__name__} is not a BVPSolution")
+    _check_tf(tf_s)
     cfg = (int(n_segments), float(rtol), float(atol), int(max_steps_ode), float(node_power))
     tf_arr = jnp.asarray(tf_s, dtype=jnp.float64)
-    _check_tf(tf_arr)
     y0 = (
         _guess_from_linear(v0_kms, n_segments, node_power, 70.0, LINEAR_GUESS_COSTATES)
         if guess is None
@@ -648,72 +676,125 @@ def solve_reference(
     return _solve_many(tf_arr, y0, float(v0_kms), float(R), cfg, chain=False, **kw)
 
 
-@eqx.filter_jit
-def _solve_gamma0(target_rad, tf_guess_s, y_guess, v0_kms, R, cfg, method, tol, max_steps,
-                  tol_res, tf_tol):
-    n_seg, rtol, atol, max_ode, power = cfg
-    prob = _make_problem(v0_kms, n_seg, rtol, atol, max_ode, power)
-
-    def gamma_defect(tf_nd, _):
-        # Inner solve from a fixed guess; its derivative in tf comes from optimistix's implicit
-        # adjoint (the implicit function theorem on the shooting equations), not from
-        # unrolling Newton.
-        sol = _inner_solve(y_guess, tf_nd, prob, method, tol, max_steps)
-        return sol.value[0][0] - target_rad
-
-    outer = optx.root_find(
-        gamma_defect,
-        optx.Newton(rtol=tf_tol, atol=tf_tol),
-        tf_guess_s / _T,
-        max_steps=30,
-        throw=False,
-    )
-    tf_nd = outer.value
-    sol = _inner_solve(y_guess, tf_nd, prob, method, tol, max_steps)
-    miss = jnp.abs(sol.value[0][0] - target_rad) > 1e-9
-    bad_outer = (outer.result != optx.RESULTS.successful) | miss
-    return _finish(sol.value, tf_nd, prob, sol.result, sol.stats["num_steps"], R, v0_kms,
-                   tol_res, cfg, "tf for gamma0", extra_fail=bad_outer)
+GAMMA0_TF_BRACKET_S = (300.0, 800.0)
+"""The tf bracket (s) searched for a requested γ(0): γ(0) grows with tf across it."""
 
 
 def solve_reference_for_gamma0(
     gamma0_deg: float = 70.1,
     *,
     v0_kms: float = 0.01,
-    tf_guess_s: float | None = None,
+    tf_bracket_s: tuple[float, float] = GAMMA0_TF_BRACKET_S,
+    n_scan: int = 11,
     n_segments: int = 20,
     node_power: float = 2.0,
     rtol: float = 1e-12,
     atol: float = 1e-12,
     R: float = 1.0,
-    method: str = "newton",
     tol: float = 1e-11,
     max_steps: int = 60,
     max_steps_ode: int = 128,
+    gamma0_tol_deg: float = 1e-9,
+    max_refine: int = 40,
 ) -> BVPSolution:
-    """The reference trajectory whose free launch angle γ(0) equals gamma0_deg (degrees at
-    this edge only), found by optimistix Newton on the scalar tf with dγ(0)/dtf from implicit
-    differentiation through the inner shooting solve.
+    """The reference trajectory whose free launch angle γ(0) is `gamma0_deg` (degrees at this
+    edge only): the tf inside `tf_bracket_s` (s) that gives it.
 
-    `tf_guess_s` defaults to SPEC §7's estimates (345 s for V0 = 0.01 km/s, 400 s for 0.1,
-    linearly in between). The inner solves start from the solution at tf_guess_s. γ(0) grows
-    with tf monotonically over 300–800 s, so one root exists there. Returns `status ==
-    gamma0_not_reached` if the outer iteration fails.
+    γ(0) is a function of tf through the 2PBVP. The bracket is scanned at `n_scan` values of tf
+    by continuation (each solve starts from the previous one); where the requested γ(0) lies
+    between two scanned values, a safeguarded regula falsi on tf (Illinois) refines it to
+    `gamma0_tol_deg`, each solve starting from the nearest solution.
+
+    Never raises on a reachable input: returns status `gamma0_not_reached` when the bracket
+    does not reach the requested angle (`gamma0_range_deg` then says what it does reach) or
+    the refinement fails, and the solver's own status otherwise. `gamma0_range_deg` is set in
+    every result.
     """
-    if tf_guess_s is None:
-        w = min(max((v0_kms - 0.01) / 0.09, 0.0), 1.0)
-        tf_guess_s = 345.0 + 55.0 * w
-    start = solve_reference(
-        tf_guess_s, v0_kms=v0_kms, n_segments=n_segments, rtol=rtol, atol=atol, R=R,
-        method=method, tol=tol, max_steps=max_steps, max_steps_ode=max_steps_ode,
-        node_power=node_power,
-    )
-    y_guess = _pack(start._nd_nodes()[:-1])
-    cfg = (int(n_segments), float(rtol), float(atol), int(max_steps_ode), float(node_power))
-    return _solve_gamma0(
-        jnp.deg2rad(jnp.asarray(gamma0_deg, dtype=jnp.float64)),
-        jnp.asarray(tf_guess_s, dtype=jnp.float64),
-        y_guess, float(v0_kms), float(R), cfg, method, float(tol), int(max_steps),
-        100.0 * tol, 1e-12,
-    )
+    check_range("gamma0_deg", gamma0_deg, 0.0, 90.0, lo_open=True, hi_open=True)
+    _check_options(v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
+                   atol=atol, R=R, method="auto", tol=tol, max_steps=max_steps,
+                   max_steps_ode=max_steps_ode)
+    lo, hi = _check_bracket(tf_bracket_s)
+    check_count("n_scan", n_scan, 2)
+    check_tolerance("gamma0_tol_deg", gamma0_tol_deg)
+    check_count("max_refine", max_refine)
+    kw = dict(v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
+              atol=atol, R=R, tol=tol, max_steps=max_steps, max_steps_ode=max_steps_ode)
 
+    scan = _scan_tf(np.linspace(lo, hi, int(n_scan)), kw)
+    ok = [sol for sol in scan if bool(sol.ok)]
+    if not ok:
+        return _as_gamma0_result(scan[0], None, reached=False)
+    angles = np.array([float(sol.gamma0_deg) for sol in ok])
+    span = (float(angles.min()), float(angles.max()))
+    target = float(gamma0_deg)
+    if not span[0] <= target <= span[1]:
+        nearest = ok[int(np.argmin(np.abs(angles - target)))]
+        return _as_gamma0_result(nearest, span, reached=False)
+    k = next((i for i in range(len(ok) - 1)
+              if (angles[i] - target) * (angles[i + 1] - target) <= 0.0), None)
+    if k is None:  # the target equals one scanned value exactly
+        return _as_gamma0_result(ok[int(np.argmin(np.abs(angles - target)))], span, True)
+    best = _refine_gamma0(ok[k], ok[k + 1], target, gamma0_tol_deg, max_refine, kw)
+    reached = best is not None and abs(float(best.gamma0_deg) - target) <= gamma0_tol_deg
+    return _as_gamma0_result(best if best is not None else ok[k], span, reached)
+
+
+def _check_bracket(bracket):
+    try:
+        lo, hi = (float(v) for v in bracket)
+    except (TypeError, ValueError):
+        raise ValueError(f"tf_bracket_s = {bracket!r} is not two numbers (s)") from None
+    check_range("tf_bracket_s[0]", lo, 0.0, lo_open=True)
+    check_range("tf_bracket_s[1]", hi, lo, lo_open=True)
+    return lo, hi
+
+
+def _scan_tf(tfs, kw):
+    """Solutions at each tf of `tfs`, by continuation from the first (which starts from the
+    linear guess); a failed point does not break the chain."""
+    out, guess = [], None
+    for tf in tfs:
+        sol = solve_reference(float(tf), guess=guess, method="auto", **kw)
+        out.append(sol)
+        if bool(sol.ok):
+            guess = sol
+    return out
+
+
+def _refine_gamma0(a, b, target, tol_deg, max_refine, kw):
+    """Illinois regula falsi on f(tf) = γ(0)(tf) − target between solutions a and b with
+    f(a) f(b) ≤ 0; bisection where a solve fails. Returns the best solution found (or None)."""
+    fa, fb = float(a.gamma0_deg) - target, float(b.gamma0_deg) - target
+    best = a if abs(fa) <= abs(fb) else b
+    side = 0
+    for _ in range(int(max_refine)):
+        ta, tb = float(a.tf), float(b.tf)
+        tc = tb - fb * (tb - ta) / (fb - fa) if fb != fa else 0.5 * (ta + tb)
+        if not min(ta, tb) < tc < max(ta, tb):
+            tc = 0.5 * (ta + tb)
+        start = a if abs(tc - ta) <= abs(tc - tb) else b
+        c = solve_reference(tc, guess=start, method="auto", **kw)
+        if not bool(c.ok):
+            c = solve_reference(0.5 * (ta + tb), guess=start, method="auto", **kw)
+            if not bool(c.ok):
+                return best
+        fc = float(c.gamma0_deg) - target
+        if abs(fc) < abs(float(best.gamma0_deg) - target):
+            best = c
+        if abs(fc) <= tol_deg:
+            return c
+        if fc * fb < 0:
+            a, fa = b, fb
+            side = 0
+        else:
+            fa = 0.5 * fa if side == -1 else fa  # Illinois: halve the stale end's value
+            side = -1
+        b, fb = c, fc
+    return best
+
+
+def _as_gamma0_result(sol: BVPSolution, span, reached: bool) -> BVPSolution:
+    # A converged solve at the wrong angle is "not reached"; a failed one keeps its reason.
+    status = BVPStatus.gamma0_not_reached if bool(sol.ok) and not reached else sol.status
+    return dataclasses.replace(sol, status=status, mode="tf for gamma0", gamma0_range_deg=span)

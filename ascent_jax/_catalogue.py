@@ -277,7 +277,25 @@ def load_catalogue(path: str | os.PathLike | None = None) -> Catalogue:
     """
     source = _default_path() if path is None else path
     name = str(source)
-    with _open(source, packaged=path is None) as f:
+    try:
+        text = _read_text(source, packaged=path is None)
+    except OSError as err:
+        raise ValueError(f"{name}: cannot read the catalogue ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{name}: not a UTF-8 text file; a catalogue is a CSV (see the "
+                         "format in ascent_jax._catalogue)") from None
+    if "\x00" in text:
+        raise ValueError(f"{name}: a binary file, not a CSV catalogue")
+    try:
+        return _parse(text, name)
+    except csv.Error as err:
+        raise ValueError(f"{name}: not a readable CSV ({err})") from None
+
+
+def _parse(text: str, name: str) -> Catalogue:
+    import io
+
+    with io.StringIO(text, newline="") as f:
         reader = csv.DictReader(f)
         columns = [c.strip() for c in (reader.fieldnames or [])]
         missing = [c for c in REQUIRED_COLUMNS if c not in columns]
@@ -307,7 +325,9 @@ def load_catalogue(path: str | os.PathLike | None = None) -> Catalogue:
     return Catalogue(motors)
 
 
-def _open(source, *, packaged: bool):
+def _read_text(source, *, packaged: bool) -> str:
+    # utf-8-sig: a spreadsheet's byte-order mark is not part of the first column's name.
     if packaged:
-        return source.open("r", newline="", encoding="utf-8")
-    return open(source, newline="", encoding="utf-8")
+        return source.read_text(encoding="utf-8-sig")
+    with open(source, encoding="utf-8-sig", newline="") as fh:
+        return fh.read()

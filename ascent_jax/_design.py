@@ -65,7 +65,7 @@ from ._constants import MU_KM3_S2, R_EARTH_KM
 from ._flight import Design, Flight, Scenario, Status, fly, phase_plan
 from ._orbit import orbital_elements
 from ._target import TARGET, OrbitTarget, reached_target
-from ._validation import check_range, check_shape
+from ._validation import check_choice, check_count, check_range, check_shape, check_tolerance
 from ._vehicle import Vehicle
 
 __all__ = [
@@ -412,13 +412,17 @@ def optimize_design(
 
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
-    bounds = design_bounds(scenario=scenario) if bounds is None else bounds
-    if method not in METHODS:
-        raise ValueError(f"method = {method!r} is not one of {METHODS}")
-    if max_iter < 0:
-        raise ValueError(f"max_iter = {max_iter} is outside the valid range [0, inf)")
+    check_choice("method", method, METHODS)
+    check_count("max_iter", max_iter, 0)
     check_range("learning_rate", learning_rate, 0.0, lo_open=True)
     check_range("tol_km", tol_km, 0.0)
+    check_tolerance("rtol", rtol)
+    check_tolerance("atol", atol)
+    if confirm_tol is not None:
+        check_tolerance("confirm_tol", confirm_tol)
+    if not isinstance(target, OrbitTarget):
+        raise ValueError(f"target = {target!r} is not an OrbitTarget")
+    bounds = design_bounds(scenario=scenario) if bounds is None else bounds
     mask = free_mask(free)
     t0 = time.perf_counter()
 
@@ -500,11 +504,12 @@ def objective_and_gradient(
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
+    check_choice("method", method, METHODS)
+    check_tolerance("rtol", rtol)
+    check_tolerance("atol", atol)
     u = _box(bounds.to_unit(design))
     problem = (u, free_mask(free), bounds, target, vehicle, scenario, rtol, atol)
     hyper = (jnp.asarray(1.0), jnp.asarray(1.0), jnp.asarray(0.0), jnp.asarray(0))
-    if method not in METHODS:
-        raise ValueError(f"method = {method!r} is not one of {METHODS}")
     out = _run_chunk(u, _OPTIMIZERS[method].init(u), jnp.asarray(0), problem, hyper, method)
     f, s, grad, residual = out[4], out[6], out[8], out[9]
     return float(f[0]), np.asarray(grad), np.asarray(residual), int(s[0])

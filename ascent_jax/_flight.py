@@ -24,7 +24,16 @@ from ._atmosphere import ExponentialAtmosphere
 from ._constants import G0_KMS2, MU_KM3_S2, R_EARTH_KM
 from ._dynamics import equations_of_motion
 from ._orbit import OrbitalElements, orbital_elements
-from ._validation import check_range, check_shape, is_concrete
+from ._validation import (
+    as_float_array,
+    check_batch_shapes,
+    check_choice,
+    check_count,
+    check_range,
+    check_shape,
+    check_tolerance,
+    is_concrete,
+)
 from ._vehicle import Vehicle
 
 PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
@@ -93,16 +102,18 @@ class Design(eqx.Module):
     coast_s: Float[Array, "... 2"]
 
     def __init__(self, isp_s: ArrayLike, mdot_kgs: ArrayLike, coast_s: ArrayLike = (0.0, 0.0)):
-        self.isp_s = jnp.asarray(isp_s, dtype=float)
-        self.mdot_kgs = jnp.asarray(mdot_kgs, dtype=float)
-        self.coast_s = jnp.asarray(coast_s, dtype=float)
+        self.isp_s = as_float_array("isp_s", isp_s)
+        self.mdot_kgs = as_float_array("mdot_kgs", mdot_kgs)
+        self.coast_s = as_float_array("coast_s", coast_s)
 
     def __check_init__(self):
-        if not is_concrete(self):
-            return
         check_shape("isp_s", self.isp_s, (3,))
         check_shape("mdot_kgs", self.mdot_kgs, (3,))
         check_shape("coast_s", self.coast_s, (2,))
+        check_batch_shapes(dict(isp_s=(self.isp_s, 1), mdot_kgs=(self.mdot_kgs, 1),
+                                coast_s=(self.coast_s, 1)))
+        if not is_concrete(self):
+            return
         check_range("isp_s", self.isp_s, 0.0, lo_open=True)
         check_range("mdot_kgs", self.mdot_kgs, 0.0, lo_open=True)
         check_range("coast_s", self.coast_s, 0.0)
@@ -161,11 +172,18 @@ class Scenario(eqx.Module):
     downrange: Literal["flat", "round"] = eqx.field(static=True, default="flat")
 
     def __check_init__(self):
-        if self.downrange not in ("flat", "round"):
-            raise ValueError(f"downrange = {self.downrange!r} is not one of ('flat', 'round')")
-        if not is_concrete((self.v0_kms, self.gamma0_deg, self.t_final_s, self.r0_km,
-                            self.mu_km3_s2, self.density_scale)):
-            return
+        check_choice("downrange", self.downrange, ("flat", "round"))
+        if not callable(self.atmosphere):
+            raise ValueError(f"atmosphere = {self.atmosphere!r} is not an atmosphere model (a "
+                             "callable h_km -> kg/m³, e.g. ExponentialAtmosphere())")
+        fields = dict(v0_kms=self.v0_kms, gamma0_deg=self.gamma0_deg, t_final_s=self.t_final_s,
+                      r0_km=self.r0_km, mu_km3_s2=self.mu_km3_s2,
+                      density_scale=self.density_scale)
+        for name, value in fields.items():
+            if not is_concrete(value):
+                return
+            check_range(name, value)  # a number, finite
+        check_batch_shapes({name: (value, 0) for name, value in fields.items()})
         check_range("density_scale", self.density_scale, 0.0)
         check_range("v0_kms", self.v0_kms, 0.0, lo_open=True)
         check_range("gamma0_deg", self.gamma0_deg, -90.0, 90.0)
@@ -313,10 +331,15 @@ def fly(
     scenario = Scenario() if scenario is None else scenario
     solver = diffrax.Dopri8() if solver is None else solver
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
-    if n_peak < 3:
-        raise ValueError(f"n_peak = {n_peak} is outside the valid range [3, inf)")
-    if n_save < 0:
-        raise ValueError(f"n_save = {n_save} is outside the valid range [0, inf)")
+    for name, value in (("design", design), ("vehicle", vehicle), ("scenario", scenario)):
+        kind = {"design": Design, "vehicle": Vehicle, "scenario": Scenario}[name]
+        if not isinstance(value, kind):
+            raise ValueError(f"{name} = {type(value).__name__} is not a {kind.__name__}")
+    check_tolerance("rtol", rtol)
+    check_tolerance("atol", atol)
+    check_count("max_steps", max_steps)
+    check_count("n_peak", n_peak, 3)
+    check_count("n_save", n_save, 0)
 
     plan = phase_plan(design, vehicle, scenario)
     term = diffrax.ODETerm(_vector_field)

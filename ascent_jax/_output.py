@@ -136,6 +136,15 @@ class OutputFolder:
             fh.write(text)
         return os.path.join(self.path, name)
 
+    def write_json(self, name: str, data) -> str:
+        """Write `data` as indented JSON atomically; non-finite numbers become null."""
+        import json
+
+        from ._records import json_safe
+
+        return self.write_text(name, json.dumps(json_safe(data), indent=2,
+                                                allow_nan=False) + "\n")
+
     def write_csv(self, name: str, header, rows) -> str:
         """Write a CSV (header row, then `rows`, an iterable of sequences) atomically."""
         with self._atomic(name, "w") as fh:

@@ -12,8 +12,8 @@ FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
             "a_km", "e", "rp_km", "ra_km")
 """Keys of `flight_record`, in order."""
 
-REFERENCE_KEYS = ("status", "tf_s", "gamma0_deg", "J", "residual", "r_final_km",
-                  "v_final_kms", "gamma_final_deg")
+REFERENCE_KEYS = ("status", "mode", "tf_s", "gamma0_deg", "J", "residual", "r_final_km",
+                  "v_final_kms", "gamma_final_deg", "gamma0_range_deg")
 """Keys of `bvp_solution_record`, in order."""
 
 
@@ -21,6 +21,24 @@ def json_number(x) -> float | None:
     """`x` as a float, or None where it is not finite."""
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def json_safe(x):
+    """`x` (dicts, lists, tuples, numbers, NumPy scalars and arrays) with every non-finite float
+    replaced by None, so that `json.dumps(..., allow_nan=False)` accepts it."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_safe(x.tolist())
+    if isinstance(x, np.bool_ | bool):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, float | np.floating):
+        return json_number(x)
+    return x
 
 
 def flight_record(flight) -> dict:
@@ -44,8 +62,10 @@ def bvp_solution_record(sol) -> dict:
     from ._bvp import bvp_status_name
 
     r, v, gamma = np.asarray(sol.x_nodes)[-1]
+    span = sol.gamma0_range_deg
     return {
         "status": bvp_status_name(sol.status),
+        "mode": sol.mode,
         "tf_s": json_number(sol.tf),
         "gamma0_deg": json_number(np.rad2deg(float(sol.gamma0))),
         "J": json_number(sol.J),
@@ -53,4 +73,6 @@ def bvp_solution_record(sol) -> dict:
         "r_final_km": json_number(r),
         "v_final_kms": json_number(v),
         "gamma_final_deg": json_number(np.rad2deg(gamma)),
+        "gamma0_range_deg": None if span is None else [json_number(span[0]),
+                                                        json_number(span[1])],
     }

@@ -13,7 +13,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._constants import MU_KM3_S2, R_EARTH_KM
-from ._validation import check_range
+from ._validation import as_float_numpy, check_range
 
 __all__ = ["REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "TARGET", "OrbitTarget", "reached",
            "reached_target"]
@@ -33,8 +33,8 @@ class OrbitTarget(eqx.Module):
     def __init__(self, rp_km: Float[ArrayLike, ""], ra_km: Float[ArrayLike, ""]):
         # NumPy for plain numbers, so that building one (TARGET at import) does not start a
         # JAX backend: the command line chooses the number of host devices first.
-        self.rp_km = rp_km if isinstance(rp_km, jax.Array) else np.asarray(rp_km, dtype=float)
-        self.ra_km = ra_km if isinstance(ra_km, jax.Array) else np.asarray(ra_km, dtype=float)
+        self.rp_km = rp_km if isinstance(rp_km, jax.Array) else as_float_numpy("rp_km", rp_km)
+        self.ra_km = ra_km if isinstance(ra_km, jax.Array) else as_float_numpy("ra_km", ra_km)
 
     def __check_init__(self):
         if isinstance(self.rp_km, jax.core.Tracer) or isinstance(self.ra_km, jax.core.Tracer):

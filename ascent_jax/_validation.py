@@ -19,6 +19,10 @@ def _fmt(value) -> str:
     return np.array2string(arr, precision=6, threshold=8)
 
 
+def _is_number_like(value) -> bool:
+    return not isinstance(value, bool | str | bytes) and value is not None
+
+
 def check_range(
     field: str,
     value,
@@ -37,6 +41,8 @@ def check_range(
     if not is_concrete(value):
         return
     try:
+        if not _is_number_like(value):
+            raise TypeError
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{field} = {value!r} is not a number") from None
@@ -69,8 +75,64 @@ def check_count(field: str, value, lo: int = 1) -> None:
 def check_tolerance(field: str, value) -> None:
     """Raise ValueError unless `value` is a finite number > 0."""
     try:
+        if not _is_number_like(value) or np.ndim(value) != 0:
+            raise TypeError
         x = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{field} = {value!r} is not a number; valid range (0, inf)") from None
     if not (math.isfinite(x) and x > 0):
         raise ValueError(f"{field} = {x!r} is outside the valid range (0, inf)")
+
+
+def check_choice(field: str, value, choices) -> None:
+    """Raise ValueError unless `value` is one of `choices`."""
+    if value not in tuple(choices):
+        raise ValueError(f"{field} = {value!r} is not one of {tuple(choices)}")
+
+
+def check_batch_shapes(fields: dict) -> tuple[int, ...]:
+    """The common batch shape of fields {name: (value, ndim of one member)}.
+
+    Raises ValueError naming both fields when two batch shapes do not broadcast.
+    """
+    shape, where = (), None
+    for name, (value, core) in fields.items():
+        s = tuple(np.shape(value))
+        batch = s[: len(s) - core] if core else s
+        try:
+            shape = np.broadcast_shapes(shape, batch)
+        except ValueError:
+            raise ValueError(f"{name} has batch shape {batch} but {where} has batch shape "
+                             f"{shape}; batched fields must have the same shape") from None
+        where = where or name
+        if len(batch) >= len(shape):
+            where = name
+    return shape
+
+
+def as_float_array(field: str, value):
+    """`value` as a float64 JAX array; ValueError naming the field if it is not numeric."""
+    import jax.numpy as jnp
+
+    if isinstance(value, jax.Array):
+        return jnp.asarray(value, dtype=float)
+    return jnp.asarray(as_float_numpy(field, value))
+
+
+def as_float_numpy(field: str, value) -> np.ndarray:
+    """`value` as a float64 NumPy array; ValueError naming the field if it is not numeric."""
+    try:
+        if not _is_number_like(value) or _holds_bool(value):
+            raise TypeError
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field} = {value!r} is not a number or an array of numbers") from None
+
+
+def _holds_bool(value) -> bool:
+    # NumPy reads True as 1.0; a flag where a number belongs is a mistake, not a number.
+    if isinstance(value, np.ndarray):
+        return value.dtype == bool
+    if isinstance(value, list | tuple):
+        return any(isinstance(v, bool | np.bool_) or _holds_bool(v) for v in value)
+    return isinstance(value, bool | np.bool_)

@@ -8,7 +8,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._validation import check_range, check_shape, is_concrete
+from ._validation import (
+    as_float_array,
+    as_float_numpy,
+    check_batch_shapes,
+    check_choice,
+    check_range,
+    check_shape,
+    is_concrete,
+)
 
 PayloadReading = Literal["payload_in_stage3", "payload_on_top", "payload_in_total"]
 PAYLOAD_READINGS: tuple[str, ...] = ("payload_in_stage3", "payload_on_top", "payload_in_total")
@@ -77,20 +85,26 @@ class Vehicle(eqx.Module):
         reference_area_m2: Float[ArrayLike, ""] = np.pi * 0.55**2 / 4.0,
         drag_coefficient: Float[ArrayLike, ""] = 0.5,
     ):
-        self.propellant_kg = jnp.asarray(propellant_kg, dtype=float)
-        self.structure_kg = jnp.asarray(structure_kg, dtype=float)
-        self.payload_kg = jnp.asarray(payload_kg, dtype=float)
-        self.reference_area_m2 = jnp.asarray(reference_area_m2, dtype=float)
-        self.drag_coefficient = jnp.asarray(drag_coefficient, dtype=float)
+        self.propellant_kg = as_float_array("propellant_kg", propellant_kg)
+        self.structure_kg = as_float_array("structure_kg", structure_kg)
+        self.payload_kg = as_float_array("payload_kg", payload_kg)
+        self.reference_area_m2 = as_float_array("reference_area_m2", reference_area_m2)
+        self.drag_coefficient = as_float_array("drag_coefficient", drag_coefficient)
 
     def __check_init__(self):
-        if not is_concrete(self):
-            return
         check_shape("propellant_kg", self.propellant_kg, (3,))
         check_shape("structure_kg", self.structure_kg, (3,))
+        check_batch_shapes(dict(propellant_kg=(self.propellant_kg, 1),
+                                structure_kg=(self.structure_kg, 1),
+                                payload_kg=(self.payload_kg, 0),
+                                reference_area_m2=(self.reference_area_m2, 0),
+                                drag_coefficient=(self.drag_coefficient, 0)))
+        if not is_concrete(self):
+            return
         check_range("propellant_kg", self.propellant_kg, 0.0, lo_open=True)
         check_range("structure_kg", self.structure_kg, 0.0)
-        check_range("payload_kg", self.payload_kg, 0.0)
+        # A payload of 0 kg would leave nothing with mass after the last burnout.
+        check_range("payload_kg", self.payload_kg, 0.0, lo_open=True)
         check_range("reference_area_m2", self.reference_area_m2, 0.0)
         check_range("drag_coefficient", self.drag_coefficient, 0.0)
 
@@ -117,17 +131,22 @@ class Vehicle(eqx.Module):
             "payload_in_total": the shares are of total_mass_kg − payload_kg.
         Warns with MassRatioWarning when a Cornelisse ratio leaves its range (it never refuses).
         """
-        if reading not in PAYLOAD_READINGS:
-            raise ValueError(f"reading = {reading!r} is not one of {PAYLOAD_READINGS}")
         check_range("total_mass_kg", total_mass_kg, 0.0, lo_open=True)
-        check_range("payload_kg", payload_kg, 0.0)
-        shares_arr = np.asarray(shares, dtype=float)
+        check_range("payload_kg", payload_kg, 0.0, lo_open=True)
+        check_choice("reading", reading, PAYLOAD_READINGS)
+        if not isinstance(warn, bool):
+            raise ValueError(f"warn = {warn!r} is not True or False")
+        shares_arr = as_float_numpy("shares", shares)
         check_shape("shares", shares_arr, (3,))
         check_range("shares", shares_arr, 0.0, 1.0, lo_open=True)
         if abs(shares_arr.sum() - 1.0) > 1e-9:
             raise ValueError(f"shares = {shares_arr.tolist()} sum to {shares_arr.sum():.12g}; "
                              "the valid value is 1")
-        se = np.broadcast_to(np.asarray(structural_efficiency, dtype=float), (3,))
+        se = as_float_numpy("structural_efficiency", structural_efficiency)
+        if se.shape not in ((), (3,)):
+            raise ValueError(f"structural_efficiency has shape {se.shape}; expected one value "
+                             "or one per stage (3,)")
+        se = np.broadcast_to(se, (3,))
         check_range("structural_efficiency", se, 0.0, 1.0, hi_open=True)
 
         base = total_mass_kg - payload_kg if reading == "payload_in_total" else total_mass_kg

@@ -14,8 +14,6 @@ judged by issue #5's criterion: |ra − 6578.14 km| ≤ 1 km and rp ≥ 6477 km.
 """
 
 import argparse
-import json
-import pathlib
 import sys
 import time
 
@@ -23,7 +21,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-import ascent_jax  # noqa: F401  (enables x64)
+import ascent_jax as aj
 from ascent_jax import (
     METHODS,
     TARGET,
@@ -128,8 +126,12 @@ def study_record(res, budget, extra=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    # Checked before any work, held for the run: a second run into the folder refuses.
+    with aj.OutputFolder(args.out) as out:
+        return _run(args, out)
+
+
+def _run(args, out) -> int:
     t_start = time.perf_counter()
     vehicle, scenario = Vehicle.from_shares(warn=False), Scenario()
     bounds = design_bounds(scenario=scenario)
@@ -175,16 +177,19 @@ def main(argv=None) -> int:
         records[key] = study_record(res, budget, extra)
         flights_fig[key] = (fl_start, fl_opt)
 
-    (out / "result.json").write_text(json.dumps(records, indent=2))
     for key, (fl_start, fl_opt) in flights_fig.items():
         codes = "+".join(plans[key]["codes"])
         pair = {f"catalogue {codes} (start)": fl_start, "optimised": fl_opt}
-        plot_altitude_downrange(pair, out / f"study_{key}_altitude.png",
-                                title=f"study {plans[key]['label']}: altitude vs downrange")
-        plot_thrust_time(pair, out / f"study_{key}_thrust.png",
-                         title=f"study {plans[key]['label']}: thrust vs time")
-    plot_objective_history({plans[k]["label"]: r.distance_history for k, r in results.items()},
-                           out / "objective_history.png")
+        with out.open(f"study_{key}_altitude.png") as fh:
+            plot_altitude_downrange(pair, fh,
+                                    title=f"study {plans[key]['label']}: altitude vs downrange")
+        with out.open(f"study_{key}_thrust.png") as fh:
+            plot_thrust_time(pair, fh, title=f"study {plans[key]['label']}: thrust vs time")
+    with out.open("objective_history.png") as fh:
+        plot_objective_history({plans[k]["label"]: r.distance_history
+                                for k, r in results.items()}, fh)
+    # The result file last: its presence means the run is complete.
+    out.write_json("result.json", records)
 
     print(f"\n{'study':<6}{'Isp (s)':<22}{'mdot (kg/s)':<24}{'t_c1,t_c2 (s)':<16}"
           f"{'rp (km)':>10}{'ra (km)':>10}{'|ρ| km':>9}{'reached':>9}{'iter':>6}{'wall s':>8}")
@@ -200,10 +205,10 @@ def main(argv=None) -> int:
               f", drag loss {b['drag_loss_kms']:.3f}, min required (energy) "
               f"{b['min_required_kms']:.3f}; energy deficit {b['energy_deficit_km2s2']:.3f} "
               f"km²/s²; status {rec['status']}, stop {rec['stop']}")
-    print(f"\nwrote {out / 'result.json'} and figures; total wall "
+    print(f"\nwrote {args.out}/result.json and figures; total wall "
           f"{time.perf_counter() - t_start:.1f} s")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(aj.run_script(main))

@@ -10,9 +10,7 @@ orbit, and the mode used), reference_trajectory.csv (downrange_km, altitude_km: 
 """
 
 import argparse
-import csv
-import json
-import os
+import sys
 import time
 
 import numpy as np
@@ -34,12 +32,7 @@ def parse_args(argv=None):
     p.add_argument("--v0", type=float, default=0.01, help="launch speed, km/s (default 0.01)")
     p.add_argument("--tf-grid", default="300:800:25",
                    help="START:STOP:STEP of the γ(0)–tf curve, s (default 300:800:25)")
-    args = p.parse_args(argv)
-    if args.v0 <= 0:
-        p.error(f"--v0 = {args.v0:g} is outside the valid range (0, inf)")
-    if args.tf is not None and args.tf <= 0:
-        p.error(f"--tf = {args.tf:g} is outside the valid range (0, inf)")
-    return args
+    return p.parse_args(argv)
 
 
 def gamma0_curve(tfs, v0):
@@ -56,7 +49,12 @@ def gamma0_curve(tfs, v0):
 
 def main(argv=None):
     args = parse_args(argv)
-    os.makedirs(args.out, exist_ok=True)
+    # Checked before any work, held for the run: a second run into the folder refuses.
+    with aj.OutputFolder(args.out) as out:
+        return _run(args, out)
+
+
+def _run(args, out):
     t0 = time.perf_counter()
     if args.gamma0 is not None:
         sol = aj.solve_reference_for_gamma0(args.gamma0, v0_kms=args.v0)
@@ -69,33 +67,32 @@ def main(argv=None):
           f"tf = {float(sol.tf):.3f} s, gamma(0) = {float(sol.gamma0_deg):.4f} deg, "
           f"residual {float(sol.residual_norm):.2e} ({time.perf_counter() - t0:.1f} s)")
     if not bool(sol.ok):
-        raise SystemExit(f"the 2PBVP did not converge: {sol.message}")
+        print(f"error: the 2PBVP did not converge: {sol.message}", file=sys.stderr)
+        return 1
 
     traj = sol.evaluate(np.linspace(0.0, float(sol.tf), 561))
     flight = aj.reference_flight(sol)
     final, orbit = flight.final, flight.orbit
-    written = figs.bvp_histories(traj, args.out, label=mode)
-    written.append(figs.reference_trajectory(flight, f"{args.out}/fig8_reference_trajectory.png"))
-    written.append(figs.reference_thrust(flight, f"{args.out}/fig9_reference_thrust.png"))
+    written = figs.bvp_histories(traj, out, label=mode)
+    with out.open("fig8_reference_trajectory.png") as fh:
+        written.append(figs.reference_trajectory(flight, fh))
+    with out.open("fig9_reference_thrust.png") as fh:
+        written.append(figs.reference_thrust(flight, fh))
 
     x, h = (np.asarray(a) for a in flight.altitude_vs_downrange())
-    with open(f"{args.out}/reference_trajectory.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["t_s", "downrange_km", "altitude_km", "thrust_kN", "stage"])
-        for row in zip(np.asarray(flight.t_s), x, h, np.asarray(flight.thrust_kN),
-                       np.asarray(flight.stage), strict=True):
-            w.writerow([f"{row[0]:.6f}", f"{row[1]:.6f}", f"{row[2]:.6f}", f"{row[3]:.6f}",
-                        int(row[4])])
+    rows = [[f"{row[0]:.6f}", f"{row[1]:.6f}", f"{row[2]:.6f}", f"{row[3]:.6f}", int(row[4])]
+            for row in zip(np.asarray(flight.t_s), x, h, np.asarray(flight.thrust_kN),
+                           np.asarray(flight.stage), strict=True)]
+    out.write_csv("reference_trajectory.csv",
+                  ["t_s", "downrange_km", "altitude_km", "thrust_kN", "stage"], rows)
 
     start, stop, step = (float(v) for v in args.tf_grid.split(":"))
     tfs = aj.coast_grid(start, stop, step)  # an inclusive START:STOP:STEP grid, s
     curve = gamma0_curve(tfs, args.v0)
-    with open(f"{args.out}/gamma0_vs_tf.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["tf_s", "gamma0_deg", "status"])
-        w.writerows(curve)
-    written.append(figs.gamma0_vs_tf([r[0] for r in curve], [r[1] for r in curve],
-                                     f"{args.out}/gamma0_vs_tf.png", target_deg=70.1))
+    out.write_csv("gamma0_vs_tf.csv", ["tf_s", "gamma0_deg", "status"], curve)
+    with out.open("gamma0_vs_tf.png") as fh:
+        written.append(figs.gamma0_vs_tf([r[0] for r in curve], [r[1] for r in curve], fh,
+                                         target_deg=70.1))
 
     gamma_f = float(np.rad2deg(final.gamma_rad))
     record = {
@@ -117,8 +114,8 @@ def main(argv=None):
         "gamma0_vs_tf": [dict(tf_s=a, gamma0_deg=b if np.isfinite(b) else None, status=c)
                          for a, b, c in curve],
     }
-    with open(f"{args.out}/reference.json", "w") as fh:
-        json.dump(record, fh, indent=2)
+    # The result file last: its presence means the run is complete.
+    out.write_json("reference.json", record)
     print(f"reference flight end: r = {float(final.r_km):.3f} km, V = {float(final.v_kms):.5f} "
           f"km/s, gamma = {gamma_f:.4f} deg (study Table 4: 6580.793, 7.75276, 0.21)")
     print(f"orbit: a = {float(orbit.a_km):.3f} km, e = {float(orbit.e):.4f}; burnouts "
@@ -128,4 +125,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(aj.run_script(main))

@@ -8,7 +8,7 @@ REF.csv (optional): the reference trajectory, columns downrange_km, altitude_km 
 
 import argparse
 import csv
-import os
+import sys
 
 import jax
 import numpy as np
@@ -66,17 +66,31 @@ def main(argv=None):
     ap.add_argument("--out", required=True)
     ap.add_argument("--reference", default=None, help="CSV with downrange_km, altitude_km")
     args = ap.parse_args(argv)
-    os.makedirs(args.out, exist_ok=True)
-    out = lambda name: os.path.join(args.out, name)  # noqa: E731
+    # Checked before any work, held for the run: a second run into the folder refuses.
+    with aj.OutputFolder(args.out) as out:
+        return _run(args, out)
+
+
+def _read_reference(path):
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        return (np.array([float(r["downrange_km"]) for r in rows]),
+                np.array([float(r["altitude_km"]) for r in rows]))
+    except OSError as err:
+        raise ValueError(f"--reference = {path!r} cannot be read: {err.strerror}") from None
+    except (KeyError, ValueError, TypeError, UnicodeDecodeError):
+        raise ValueError(f"--reference = {path!r} is not a CSV with numeric downrange_km and "
+                         "altitude_km columns (reference_trajectory.py writes one)") from None
+
+
+def _run(args, out):
     report = ["# Reproduction of the study (ascent_jax)", ""]
 
     # ---- selection --------------------------------------------------------------------
     picks = STUDY_PICKS
     if args.reference:
-        with open(args.reference) as fh:
-            rows = list(csv.DictReader(fh))
-        rx = np.array([float(r["downrange_km"]) for r in rows])
-        rh = np.array([float(r["altitude_km"]) for r in rows])
+        rx, rh = _read_reference(args.reference)
         sel = select_motors(rx, rh)
         picks = sel.picks
         report += ["## Stage-by-stage selection", "", f"Metric: {sel.metric}.", "",
@@ -101,26 +115,25 @@ def main(argv=None):
             _, tr = dense(tuple(codes))
             traj[m.code] = (np.asarray(tr.state.x_km), np.asarray(tr.state.altitude_km))
             thrust[m.code] = (np.asarray(tr.t_s), np.asarray(tr.thrust_kN))
-        figs.stage_trajectories(traj, stage, out(f"fig{10 + stage}_stage{stage}_traj.png"),
-                                picked=picks[stage - 1])
-        figs.thrust_profiles(thrust, stage, out(f"fig{13 + stage}_stage{stage}_thrust.png"))
+        with out.open(f"fig{10 + stage}_stage{stage}_traj.png") as fh:
+            figs.stage_trajectories(traj, stage, fh, picked=picks[stage - 1])
+        with out.open(f"fig{13 + stage}_stage{stage}_thrust.png") as fh:
+            figs.thrust_profiles(thrust, stage, fh)
 
     # ---- coast sweep (Table 6, Fig 19) ------------------------------------------------------
     # The coast sweep and Table 6 are the study's, for its vehicle 1D+2B+3C, whatever the
     # selection above picked.
     res = sweep(coast1_s=np.arange(301.0), stage1=[STUDY_PICKS[0]], stage2=[STUDY_PICKS[1]],
                 stage3=[STUDY_PICKS[2]])
-    with open(out("table6.csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(("coast_s",) + COLS + ("status",))
-        for i in range(len(res)):
-            w.writerow((f"{res.coast1_s[i]:g}",) + tuple(f"{v:.8g}" for v in row_of(res, i))
-                       + (aj.status_name(res.status[i]),))
+    out.write_csv("table6.csv", ("coast_s",) + COLS + ("status",),
+                  [(f"{res.coast1_s[i]:g}",) + tuple(f"{v:.8g}" for v in row_of(res, i))
+                   + (aj.status_name(res.status[i]),) for i in range(len(res))])
     rp = np.asarray(res.orbit.rp_km)
     ra = np.asarray(res.orbit.ra_km)
-    figs.perigee_apogee_vs_coast(res.coast1_s, rp, ra, out("fig19_rp_ra_vs_coast.png"),
-                                 study=([r[0] for r in TABLE6], [r[7] for r in TABLE6],
-                                        [r[8] for r in TABLE6]))
+    with out.open("fig19_rp_ra_vs_coast.png") as fh:
+        figs.perigee_apogee_vs_coast(res.coast1_s, rp, ra, fh,
+                                     study=([r[0] for r in TABLE6], [r[7] for r in TABLE6],
+                                            [r[8] for r in TABLE6]))
     ok = res.status == aj.Status.OK
     best_i = int(np.argmax(np.where(ok, rp, -np.inf)))
     best_grid = float(res.coast1_s[best_i])
@@ -138,15 +151,17 @@ def main(argv=None):
     # ---- with and without coast (Figs 17, 18, 20, 21) -------------------------------------
     _, tr0 = dense(STUDY_PICKS, 0.0)
     _, trc = dense(STUDY_PICKS, best_c)
-    figs.with_and_without_coast(
-        {"no coast": (np.asarray(tr0.state.x_km), np.asarray(tr0.state.altitude_km)),
-         f"coast {best_c:.2f} s": (np.asarray(trc.state.x_km),
-                                   np.asarray(trc.state.altitude_km))},
-        out("fig17_18_traj_coast.png"), kind="trajectory")
-    figs.with_and_without_coast(
-        {"no coast": (np.asarray(tr0.t_s), np.asarray(tr0.thrust_kN)),
-         f"coast {best_c:.2f} s": (np.asarray(trc.t_s), np.asarray(trc.thrust_kN))},
-        out("fig20_21_thrust_coast.png"), kind="thrust")
+    with out.open("fig17_18_traj_coast.png") as fh:
+        figs.with_and_without_coast(
+            {"no coast": (np.asarray(tr0.state.x_km), np.asarray(tr0.state.altitude_km)),
+             f"coast {best_c:.2f} s": (np.asarray(trc.state.x_km),
+                                       np.asarray(trc.state.altitude_km))},
+            fh, kind="trajectory")
+    with out.open("fig20_21_thrust_coast.png") as fh:
+        figs.with_and_without_coast(
+            {"no coast": (np.asarray(tr0.t_s), np.asarray(tr0.thrust_kN)),
+             f"coast {best_c:.2f} s": (np.asarray(trc.t_s), np.asarray(trc.thrust_kN))},
+            fh, kind="thrust")
 
     # ---- report -----------------------------------------------------------------------
     report += [
@@ -182,10 +197,11 @@ def main(argv=None):
         f"4. No orbit: study none; ours {n_orbit} coast values of 301 give rp > R_E + 100 km "
         f"({'an orbit' if n_orbit else 'no orbit'}).",
     ]
-    with open(out("report.md"), "w") as fh:
-        fh.write("\n".join(report) + "\n")
+    # The report last: its presence means the run is complete.
+    out.write_text("report.md", "\n".join(report) + "\n")
     print(f"wrote {args.out}/report.md, table6.csv and figures")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(aj.run_script(main))

@@ -134,10 +134,16 @@ def test_each_member_gets_its_own_status():
     assert np.all(got.phase_end_t_s[2] == got.t_s[2]) and got.t_s[2] < 20.0
     # Step limit: frozen where it stopped, after exactly max_steps attempts.
     assert got.iterations[3] == 80 and got.t_s[3] < 2e5
-    # The normal member is the same flight alone, to the last bit.
-    alone = aj.fly_batch(jax.tree_util.tree_map(lambda a: a[0], design))
-    np.testing.assert_array_equal(got.phase_end.to_array()[0], alone.phase_end.to_array()[0])
-    np.testing.assert_array_equal(got.max_alt_km[0], alone.max_alt_km[0])
+    # Each member is the same flight alone, to the last bit: the normal one, and the
+    # step-limited one freezes at the same point.
+    for k in range(4):
+        alone = aj.fly_batch(jax.tree_util.tree_map(lambda a, k=k: a[k], design),
+                             scenario=aj.Scenario(t_final_s=float(scenario.t_final_s[k])),
+                             max_steps=80)
+        assert alone.status[0] == got.status[k]
+        np.testing.assert_array_equal(got.phase_end.to_array()[k],
+                                      alone.phase_end.to_array()[0])
+        np.testing.assert_array_equal(got.phase_end_t_s[k], alone.phase_end_t_s[0])
 
 
 def test_statuses_match_fly():
@@ -202,7 +208,7 @@ def test_two_devices_agree_with_one(tmp_path):
 def test_batch_shape_mismatch_names_both_fields():
     design = dispersed(5)
     vehicle = aj.Vehicle(VEHICLE.propellant_kg, VEHICLE.structure_kg,
-                         payload_kg=np.zeros(7))
+                         payload_kg=np.full(7, 50.0))
     with pytest.raises(ValueError, match=r"vehicle\.payload_kg.*7.*design\.isp_s.*5"):
         aj.fly_batch(design, vehicle)
 

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import ascent_jax as aj
 from ascent_jax import _bvp
 from ascent_jax._bvp import (
     BVPStatus,
@@ -166,3 +167,23 @@ def test_scipy_fails_from_linear_guess_at_long_tf():
 
 def test_module_constants():
     assert _bvp.R_TARGET_KM == RF and _bvp.V_TARGET_KMS == VF
+
+
+@pytest.mark.parametrize("gamma0", [0.5, 30.0, 60.0, 89.99])
+def test_an_unreachable_launch_angle_is_a_status_with_the_reached_range(gamma0):
+    sol = solve_reference_for_gamma0(gamma0, v0_kms=0.01)
+    assert aj.bvp_status_name(sol.status) == "gamma0_not_reached"
+    lo, hi = sol.gamma0_range_deg
+    # The bracket 300–800 s reaches 62.3°–89.0° (V0 = 0.01 km/s), monotone in tf.
+    assert 62.0 < lo < 62.6 and 88.8 < hi < 89.1
+    assert not lo <= gamma0 <= hi
+    # The solution returned is the scanned one nearest the request, and it converged.
+    assert float(sol.gamma0_deg) == pytest.approx(lo if gamma0 < lo else hi, abs=1e-9)
+
+
+def test_reachable_angles_are_hit_inside_the_bracket():
+    for gamma0 in (65.0, 85.0):
+        sol = solve_reference_for_gamma0(gamma0, v0_kms=0.01)
+        assert sol.status == BVPStatus.success, (gamma0, sol.message)
+        assert abs(float(sol.gamma0_deg) - gamma0) < 1e-8
+        assert 300.0 <= float(sol.tf) <= 800.0

@@ -101,6 +101,17 @@ def test_reference_cli_json(solved):
     assert abs(record["r_final_km"] - 6578.14) < 1e-6
 
 
+def test_reference_cli_unreachable_gamma0_is_a_status():
+    out = subprocess.run([sys.executable, "-m", "ascent_jax", "reference", "--gamma0", "60",
+                          "--json"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 1, out.stderr  # a result, not a crash (1) and not bad input (2)
+    record = json.loads(out.stdout)
+    assert record["status"] == "gamma0_not_reached"
+    lo, hi = record["gamma0_range_deg"]
+    assert lo < hi and not lo <= 60.0 <= hi
+    assert out.stderr.strip() == ""
+
+
 @pytest.mark.parametrize("args, needle", [(["--v0", "-1"], "--v0"),
                                           (["--gamma0", "95"], "--gamma0"),
                                           (["--tf", "0"], "--tf")])
@@ -108,7 +119,8 @@ def test_reference_cli_bad_input(args, needle):
     out = subprocess.run([sys.executable, "-m", "ascent_jax", "reference", *args],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
-    assert needle in out.stderr.strip().splitlines()[-1]
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]
 
 
 def test_bad_bvp_input_names_field_value_and_range():

@@ -314,7 +314,7 @@ def draw_deviations(spec: Dispersions, seed: int, start: int, stop: int,
     key = jax.random.key(seed)
     first = start // SAMPLE_BLOCK * SAMPLE_BLOCK
     blocks = []
-    cpu = jax.devices("cpu")[0]
+    cpu = jax.local_devices(backend="cpu")[0]
     a, b = jax.device_put((a, b), cpu)
     fn = None
     for lo in range(first, stop, SAMPLE_BLOCK):

@@ -254,7 +254,7 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
         if after_chunk is None and k + 1 < len(starts):
             ahead = dispatch(starts[k + 1])
         out, count = pending
-        outs.append(jax.tree_util.tree_map(lambda a, c=count: np.asarray(a)[:c], out))
+        outs.append(jax.tree_util.tree_map(lambda a, c=count: a[:c], to_host(out)))
         flown += count
         if bar is not None:
             bar.update(1)
@@ -266,6 +266,20 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
         bar.close()
     merged = jax.tree_util.tree_map(lambda *a: np.concatenate(a), *outs)
     return merged, compile_s, time.perf_counter() - t0 - compile_s
+
+
+def to_host(tree):
+    """NumPy copies of the arrays of `tree`. An array sharded over devices of several processes
+    (after `jax.distributed.initialize`) is gathered from all of them, so that every process
+    holds the whole result."""
+    def fetch(a):
+        if isinstance(a, jax.Array) and not a.is_fully_addressable:
+            from jax.experimental import multihost_utils
+
+            return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+        return np.asarray(a)
+
+    return jax.tree_util.tree_map(fetch, tree)
 
 
 def slicer(members):

@@ -5,7 +5,6 @@ its presence means the run is complete.
 """
 
 import json
-import math
 import os
 
 import numpy as np
@@ -137,7 +136,7 @@ def _cmd_dispersion(args) -> int:
             isp_s=np.asarray(design.isp_s).tolist(), mdot_kgs=np.asarray(design.mdot_kgs).tolist(),
             coast_s=np.asarray(design.coast_s).tolist(), **source),
             rtol=args.rtol, model="docs/model.md")
-        path = out.write_text("summary.json", json.dumps(_finite(summary), indent=2) + "\n")
+        path = out.write_json("summary.json", summary)
     print(f"wrote {path}, samples.csv and figures")
     return 0
 
@@ -148,17 +147,6 @@ def _fan(fly, members):
     design, vehicle, scenario = members
     flights = jax.jit(jax.vmap(lambda d, v, s: fly(d, v, s, rtol=1e-8, atol=1e-8, n_save=33)))
     return flights(design, vehicle, scenario)
-
-
-def _finite(x):
-    """JSON-safe: non-finite floats become None."""
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_finite(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def register(sub) -> None:

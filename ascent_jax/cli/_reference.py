@@ -30,9 +30,14 @@ def _cmd_reference(args) -> int:
         print(json.dumps(record))
     else:
         print(f"2PBVP reference ({mode}, V0 = {args.v0:g} km/s): {record['status']}")
-        for key in REFERENCE_KEYS[1:]:
+        for key in REFERENCE_KEYS[2:-1]:
             value = record[key]
             print(f"  {key:<16} {'—' if value is None else f'{value:.10g}'}")
+        span = record["gamma0_range_deg"]
+        if span is not None:
+            print(f"  the tf bracket 300–800 s reaches gamma(0) = {span[0]:.4f} .. "
+                  f"{span[1]:.4f} deg")
+    # Exit status 1: a result without a solution (not bad input, which is 2).
     return 0 if record["status"] == "success" else 1
 
 
@@ -41,7 +46,9 @@ def register(sub) -> None:
     group = p.add_mutually_exclusive_group()
     group.add_argument("--tf", type=float, default=None, help="final time, s (default 555)")
     group.add_argument("--gamma0", type=float, default=None,
-                       help="find the tf whose optimal launch angle is this, deg (e.g. 70.1)")
+                       help="find the tf (in 300–800 s) whose optimal launch angle is this, "
+                            "deg, in (0, 90) (e.g. 70.1); exit status 1 with status "
+                            "gamma0_not_reached and the reachable range if none")
     p.add_argument("--v0", type=float, default=0.01, help="launch speed, km/s (default 0.01)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_reference)

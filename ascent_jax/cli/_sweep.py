@@ -4,8 +4,6 @@ Bad input raises CLIError with the field and the value; the physics is `ascent_j
 """
 
 import math
-import os
-import tempfile
 
 import numpy as np
 
@@ -72,29 +70,14 @@ def csv_rows(result):
                + [repr(float(c[i])) for c in cols[3:]])
 
 
-def write_csv(result, path) -> str:
-    """Write `result` to `path` atomically: a temporary file in the same folder, then rename,
-    so that an interrupted run leaves either the old file or none, never half a file."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".sweep-", suffix=".csv.tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(",".join(CSV_COLUMNS) + "\n")
-            fh.writelines(",".join(row) + "\n" for row in csv_rows(result))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+def write_csv(result, out, name: str = "sweep.csv") -> str:
+    """Write `result` into the held OutputFolder `out`, atomically (see ascent_jax._output)."""
+    return out.write_csv(name, CSV_COLUMNS, csv_rows(result))
 
 
 def _cmd_sweep(args) -> int:
     from .._catalogue import load_catalogue
+    from .._output import OutputFolder
     from ..batch import sweep
 
     c1 = parse_grid("--coast1", args.coast1)
@@ -107,11 +90,11 @@ def _cmd_sweep(args) -> int:
         raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range [1, inf)")
     if not (args.rtol > 0 and math.isfinite(args.rtol)):
         raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise CLIError(f"--out = {args.out!r} exists and is not a folder")
-    result = sweep(c1, c2, s1, s2, s3, catalogue=catalogue, rtol=args.rtol, atol=args.rtol,
-                   chunk_size=args.chunk_size, progress=not args.quiet)
-    path = write_csv(result, os.path.join(args.out, "sweep.csv"))
+    # The folder is checked and held before any work: a second run into it refuses at once.
+    with OutputFolder(args.out) as out:
+        result = sweep(c1, c2, s1, s2, s3, catalogue=catalogue, rtol=args.rtol,
+                       atol=args.rtol, chunk_size=args.chunk_size, progress=not args.quiet)
+        path = write_csv(result, out)
     t = result.timing
     print(f"batched call (without compile): {t.run_s:.3f} s for {t.n_flights} flights")
     print(f"compile: {t.compile_s:.3f} s")

@@ -5,8 +5,9 @@ import numpy as np
 from ._style import altitude_km, new_figure, save
 
 
-def bvp_histories(traj, out_dir, *, label: str) -> list[str]:
-    """u1, γ, v and h against time (study Figs 6a–d). `traj` is a BVPTrajectory."""
+def bvp_histories(traj, out, *, label: str) -> list[str]:
+    """u1, γ, v and h against time (study Figs 6a–d) into the OutputFolder `out`.
+    `traj` is a BVPTrajectory."""
     t = np.asarray(traj.t)
     panels = [
         ("fig6a_u1.png", "u1 (m/s²)", np.asarray(traj.u1) * 1e3),
@@ -19,7 +20,9 @@ def bvp_histories(traj, out_dir, *, label: str) -> list[str]:
         fig, ax = new_figure(f"Reference 2PBVP: {ylabel.split(' (')[0]} ({label})", "time (s)",
                              ylabel)
         ax.plot(t, y)
-        paths.append(save(fig, f"{out_dir}/{name}"))
+        with out.open(name) as fh:
+            save(fig, fh)
+        paths.append(name)
     return paths
 
 
