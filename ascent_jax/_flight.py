@@ -322,7 +322,8 @@ def fly(
     rtol, atol: step-size controller tolerances (per phase, in normalised time).
     max_steps: step limit per phase (static).
     n_save: dense samples per phase for plots (0: none).
-    n_peak: samples per phase for the peak altitude (≥ 3).
+    n_peak: samples per phase for the peak altitude (≥ 3); 0 skips it (max_alt_km is then
+        NaN), which the design objective does: it saves the dense output in every phase.
     solver: a diffrax solver (default Dopri8).
     adjoint: a diffrax adjoint (default RecursiveCheckpointAdjoint, reverse mode); pass
         diffrax.ForwardMode() for jax.jvp / jacfwd.
@@ -338,18 +339,20 @@ def fly(
     check_tolerance("rtol", rtol)
     check_tolerance("atol", atol)
     check_count("max_steps", max_steps)
-    check_count("n_peak", n_peak, 3)
+    check_count("n_peak", n_peak, 0)
+    if 0 < n_peak < 3:
+        raise ValueError(f"n_peak = {n_peak} is outside the valid range: 0 (no peak) or an "
+                         "integer >= 3")
     check_count("n_save", n_save, 0)
 
     plan = phase_plan(design, vehicle, scenario)
     term = diffrax.ODETerm(_vector_field)
     controller = diffrax.PIDController(rtol=rtol, atol=atol)
     event = diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=rtol, atol=atol))
-    s_peak = jnp.linspace(0.0, 1.0, n_peak)
-    subs = [
-        diffrax.SubSaveAt(t1=True),
-        diffrax.SubSaveAt(ts=s_peak, fn=lambda t, y, args: y[1]),
-    ]
+    subs = [diffrax.SubSaveAt(t1=True)]
+    if n_peak:
+        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak),
+                                      fn=lambda t, y, args: y[1]))
     if n_save:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
     saveat = diffrax.SaveAt(subs=subs)
@@ -383,11 +386,14 @@ def fly(
         stopped_now = stopped | (new_status != Status.OK)
         # The structure is dropped at burnout; never after an impact or failure.
         dropped = y_end.at[4].add(-jnp.where(stopped_now, 0.0, drop))
-        r_samples = jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], y_end[1])
-        peak = _peak(r_samples)
+        if n_peak:
+            r_samples = jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], y_end[1])
+            peak = _peak(r_samples)
+        else:
+            peak = jnp.full((), jnp.nan)
         out = dict(y_end=y_end, t_end=t_end, peak=peak, steps=sol.stats["num_accepted_steps"])
         if n_save:
-            dense = sol.ys[2]
+            dense = sol.ys[-1]
             dense = jnp.where(jnp.isfinite(dense), dense, y_end)
             out["dense"] = dense
             out["dense_t"] = t + tau_eff * jnp.minimum(jnp.linspace(0.0, 1.0, n_save), s_end)

@@ -1,4 +1,5 @@
-"""Design-objective cost (issue #5): gradient vs forward, and the default main job.
+"""Design cost: the objective's gradient against a forward flight, the largest-payload solve, and
+the default main job.
 
 Run: python -m pytest benchmarks/test_bench_design.py --benchmark-group-by=group
 CI runs it with --benchmark-disable: the ratio test then times each call once, and the main job
@@ -10,16 +11,21 @@ import subprocess
 import sys
 import time
 
+import diffrax
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import pytest
 
-from ascent_jax import Design, Scenario, Vehicle
-from ascent_jax._design import TARGET, design_objective
+from ascent_jax import TARGET, Design, Scenario, Vehicle, fly
+from ascent_jax.design import apsis_residual_km, design_objective
 
 VEHICLE = Vehicle.from_shares(warn=False)
 SCENARIO = Scenario()
 DESIGN = Design([263.0, 230.0, 260.0], [380.228, 600.0, 110.0], [150.0, 40.0])
+STUDY_B = Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
+                 [220.30767975317565, 625.6046081598739, 119.95316425361928],
+                 [138.63762859837982, 130.64503510344122])
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 forward = eqx.filter_jit(lambda d: design_objective(d, TARGET, VEHICLE, SCENARIO).value)
@@ -27,12 +33,15 @@ gradient = eqx.filter_jit(jax.value_and_grad(
     lambda d: design_objective(d, TARGET, VEHICLE, SCENARIO).value))
 
 
-def _best_of(fn, n):
-    best = float("inf")
+def _interleaved_best(fns, n):
+    """Best-of-n time of each function, the calls interleaved so that a change in the
+    machine's load hits all of them alike."""
+    best = [float("inf")] * len(fns)
     for _ in range(n):
-        t = time.perf_counter()
-        jax.block_until_ready(fn(DESIGN))
-        best = min(best, time.perf_counter() - t)
+        for k, fn in enumerate(fns):
+            t = time.perf_counter()
+            jax.block_until_ready(fn(DESIGN))
+            best[k] = min(best[k], time.perf_counter() - t)
     return best
 
 
@@ -48,16 +57,58 @@ def test_value_and_grad(benchmark):
     benchmark(lambda: jax.block_until_ready(gradient(DESIGN)))
 
 
+def _objective_with(adjoint):
+    def value(d):
+        flight = fly(d, VEHICLE, SCENARIO, rtol=1e-10, atol=1e-10, adjoint=adjoint)
+        rho = apsis_residual_km(flight.final.r_km, flight.final.v_kms, flight.final.gamma_rad,
+                                TARGET)
+        return 0.5 * jnp.sum(rho**2)
+    return eqx.filter_jit(jax.value_and_grad(value))
+
+
 def test_gradient_to_forward_ratio(benchmark):
-    # Best-of timing, robust to a shared CPU; the goal of issue #5 is ≤ 4×. The ratio is
-    # recorded (extra_info, benchmarks/README.md), not asserted: timing is never pass/fail.
-    jax.block_until_ready(forward(DESIGN))
-    jax.block_until_ready(gradient(DESIGN))
-    n = 3 if benchmark.disabled else 30
-    ratio = _best_of(gradient, n) / _best_of(forward, n)
-    benchmark.extra_info["grad_over_forward"] = ratio
-    print(f"value_and_grad / forward = {ratio:.2f}")
+    """value_and_grad over forward (goal ≤ 4), recorded, not asserted. The profile of where
+    the gradient's cost goes: the same objective with diffrax's default reverse mode (binomial
+    checkpoints, recomputing the forward steps between them) against the design objective's
+    (every step stored)."""
+    default_adjoint = _objective_with(diffrax.RecursiveCheckpointAdjoint())
+    fns = [forward, gradient, default_adjoint]
+    for fn in fns:
+        jax.block_until_ready(fn(DESIGN))
+    n = 3 if benchmark.disabled else 60
+    t_fwd, t_grad, t_default = _interleaved_best(fns, n)
+    benchmark.extra_info.update(forward_ms=t_fwd * 1e3, grad_ms=t_grad * 1e3,
+                                grad_default_adjoint_ms=t_default * 1e3,
+                                grad_over_forward=t_grad / t_fwd,
+                                default_adjoint_over_forward=t_default / t_fwd)
+    print(f"forward {t_fwd * 1e3:.3f} ms; value_and_grad {t_grad * 1e3:.3f} ms "
+          f"({t_grad / t_fwd:.2f}x); with the default checkpointing {t_default * 1e3:.3f} ms "
+          f"({t_default / t_fwd:.2f}x)")
     benchmark.pedantic(lambda: None, rounds=1)
+
+
+def test_max_payload_p1(benchmark):
+    """The P1 payload solve after compile (goal ≤ 30 s)."""
+    from ascent_jax.design import maximize_payload
+
+    kw = dict(max_outer=1, max_inner=2) if benchmark.disabled else {}
+    t0 = time.perf_counter()
+    first = maximize_payload(STUDY_B, **kw)
+    first_s = time.perf_counter() - t0
+    times = []
+
+    def run():
+        t = time.perf_counter()
+        out = maximize_payload(STUDY_B, **kw)
+        times.append(time.perf_counter() - t)
+        return out
+
+    res = benchmark.pedantic(run, rounds=1, iterations=1)
+    benchmark.extra_info.update(first_call_s=first_s, warm_s=times[0],
+                                payload_kg=res.payload_kg, outer=res.outer,
+                                iterations=res.iterations)
+    print(f"P1: first call {first_s:.1f} s, warm {times[0]:.1f} s, payload "
+          f"{res.payload_kg:.2f} kg ({first.stop}, {res.outer} outer, {res.iterations} steps)")
 
 
 def test_main_job_wall_time(benchmark, tmp_path):

@@ -43,6 +43,9 @@ from ascent_jax.plotting import (
     plot_thrust_time,
 )
 
+# Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
+aj.use_all_cores()
+
 STUDY_PICK = ("1D", "2B", "3C")
 N_SAVE = 121
 

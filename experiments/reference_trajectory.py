@@ -18,6 +18,9 @@ import numpy as np
 import ascent_jax as aj
 import ascent_jax.plotting as figs
 
+# Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
+aj.use_all_cores()
+
 # Study Table 4: the study's reference flight ends here (SPEC §6).
 STUDY_REFERENCE_END = dict(r_km=6580.793, V_kms=7.75276, gamma_deg=0.21)
 

@@ -18,6 +18,9 @@ import ascent_jax as aj
 import ascent_jax.plotting as figs
 from ascent_jax import STUDY_PICKS, select_motors, sweep
 
+# Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
+aj.use_all_cores()
+
 # The study's printed values, as restored in SPEC §6 and §8 (Table 6).
 STUDY_ROWS_6 = {  # case: (r, V, gamma_deg, h, a, e, rp, ra)
     "1D+2B+3C, no coast": (7068.65, 3.27162, -8.7, 22860.59, 3904.92, 0.815, 722.37, 7087.48),

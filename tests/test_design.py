@@ -10,11 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ascent_jax import Design, Scenario, Status, Vehicle
-from ascent_jax._design import (
-    TARGET,
+from ascent_jax import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle
+from ascent_jax.design import (
     DesignBounds,
-    OrbitTarget,
     design_bounds,
     free_mask,
     objective_and_gradient,

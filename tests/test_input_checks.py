@@ -164,7 +164,7 @@ def test_orbit_target_below_the_surface():
 FLY_BAD = {"rtol": bad_positive(), "atol": bad_positive(),
            "max_steps": st.one_of(st.integers(-5, 0), st.just(1.5), not_a_number),
            "n_save": st.one_of(st.integers(-5, -1), st.just(2.5)),
-           "n_peak": st.one_of(st.integers(-5, 2), st.just(3.5))}
+           "n_peak": st.one_of(st.integers(-5, -1), st.sampled_from([1, 2]), st.just(3.5))}
 
 
 @SETTINGS

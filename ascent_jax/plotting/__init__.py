@@ -5,6 +5,7 @@ Import as `import ascent_jax.plotting`; the core package does not import matplot
 
 from ._design import plot_altitude_downrange as plot_altitude_downrange
 from ._design import plot_objective_history as plot_objective_history
+from ._design import plot_payload_trade as plot_payload_trade
 from ._design import plot_thrust_time as plot_thrust_time
 from ._dispersion import plot_apsides as plot_apsides
 from ._dispersion import plot_apsis_histograms as plot_apsis_histograms

@@ -60,3 +60,22 @@ def plot_objective_history(histories: Mapping[str, Sequence[float]], path, *,
 
 
 __all__ = ["plot_altitude_downrange", "plot_objective_history", "plot_thrust_time"]
+
+
+def plot_payload_trade(points, path) -> str:
+    """The largest payload (kg) against the target's apoapsis altitude (km), perigee 100 km;
+    `points` are dicts with ra_alt_km, payload_kg, reached."""
+    fig, ax = new_figure("Largest payload against the target's apoapsis (perigee 100 km)",
+                         "target apoapsis altitude (km)", "payload (kg)")
+    alt = np.array([p["ra_alt_km"] for p in points], dtype=float)
+    pay = np.array([np.nan if p["payload_kg"] is None else p["payload_kg"] for p in points])
+    ok = np.array([bool(p["reached"]) for p in points])
+    ax.plot(alt, pay, "-", color="tab:blue")
+    ax.plot(alt[ok], pay[ok], "o", color="tab:blue", label="re-flown at rtol 1e-12: reached")
+    if (~ok).any():
+        ax.plot(alt[~ok], pay[~ok], "x", color="tab:red", label="not reached")
+    for a, p in zip(alt, pay, strict=True):
+        ax.annotate(f"{p:.1f}", (a, p), textcoords="offset points", xytext=(0, 6), ha="center",
+                    fontsize=8)
+    ax.legend(fontsize=8)
+    return save(fig, path)

@@ -1,0 +1,25 @@
+"""Design by gradients through the simulator: the objective, the design space and its bounds,
+the projected optax optimiser, and the largest-payload problem."""
+
+from ._objective import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE
+from ._objective import ObjectiveTerms as ObjectiveTerms
+from ._objective import apsis_residual_km as apsis_residual_km
+from ._objective import delta_v_budget as delta_v_budget
+from ._objective import design_objective as design_objective
+from ._optimizer import METHODS as METHODS
+from ._optimizer import OptimizeResult as OptimizeResult
+from ._optimizer import objective_and_gradient as objective_and_gradient
+from ._optimizer import optimize_design as optimize_design
+from ._payload import PAYLOAD_FREE as PAYLOAD_FREE
+from ._payload import CatalogueScreen as CatalogueScreen
+from ._payload import PayloadResult as PayloadResult
+from ._payload import catalogue_screen as catalogue_screen
+from ._payload import maximize_payload as maximize_payload
+from ._payload import payload_space as payload_space
+from ._space import DESIGN_VARIABLES as DESIGN_VARIABLES
+from ._space import EXTRA_VARIABLES as EXTRA_VARIABLES
+from ._space import DesignBounds as DesignBounds
+from ._space import DesignSpace as DesignSpace
+from ._space import design_bounds as design_bounds
+from ._space import design_space as design_space
+from ._space import free_mask as free_mask

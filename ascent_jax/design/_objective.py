@@ -1,0 +1,170 @@
+"""The design objective: the terminal orbit's distance from a target orbit (docs/model.md,
+"Design").
+
+The terminal orbit's distance from the target, as a residual vector in km:
+
+    ρ = (r̂a − ra*, rp − rp*),   r̂a = 2â − rp,   â = a*(2 − a*/a) = a* (2 + 2a*ε/μ),
+
+from the terminal specific energy ε = V²/2 − μ/r and angular momentum h = r V cos γ, with
+rp = h²/(μ(1 + e)) (`orbital_elements`). rp is exact; â is the tangent of a at a* in 1/a
+(so r̂a − ra = 2(a − a*)²/a, 0.3 km at |Δa| = 30 km, zero at the target). Near the target ρ is
+the apsis error (Δra, Δrp) in km, and it is finite and smooth for every conic, escape and
+impact included (ε and h are polynomials of the state), where ra is infinite. Why not
+linearise (ra, rp) in (ε, h): ∂e/∂h ∝ 1/e, so at e* = 0.0077 a linearisation in h is ~100×
+too steep a few hundred km away (a 140 km ra error read as 13 000 km). The objective is
+
+    f = ½ |ρ / 1 km|²  +  ½ (w_t · Δt_lost / t_end)²  +  ½ (w_t · Δt_late / t_end)²    (km²)
+
+- Δt_lost = t_end − t_s, the flight time lost to an impact (or a solver stop): 0 for a flight
+  that reaches its end, growing smoothly with an earlier impact. The flight is frozen at the
+  impact, so the apsis term of an impacted flight is that of its impact state, and the two
+  terms meet continuously when the impact time passes t_end.
+- Δt_late = max(last burnout − t_final, 0): the orbit must be judged at t_final.
+- w_t = 10⁴ km: losing 1 % of the flight costs as much as a 100 km apsis error.
+A non-finite final state (never seen in the box, but possible in principle) gives a large
+constant `NONFINITE_OBJECTIVE` with zero gradient, not NaN.
+"""
+
+import diffrax
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from .._constants import MU_KM3_S2, R_EARTH_KM
+from .._flight import Design, Flight, Scenario, Status, fly, phase_plan
+from .._orbit import orbital_elements
+from .._target import TARGET, OrbitTarget
+from .._vehicle import Vehicle
+
+__all__ = ["NONFINITE_OBJECTIVE", "ObjectiveTerms", "apsis_residual_km", "delta_v_budget",
+           "design_objective"]
+
+NONFINITE_OBJECTIVE = 1e16
+"""Objective (km²) of a flight whose final state is not finite."""
+
+# Weight of the lost-time and late-burnout penalties, km per unit fraction of the flight.
+_TIME_WEIGHT_KM = 1e4
+
+# Reverse mode that keeps every solver step (fly's default step limit, 4,096 per phase) instead of
+# recomputing between binomial checkpoints, for about 20 MB per flight; with no peak samples
+# (below) the gradient costs about 3.4× a forward flight instead of 4.1× (benchmarks/README.md).
+_ADJOINT = diffrax.RecursiveCheckpointAdjoint(checkpoints=4096)
+
+
+def apsis_residual_km(
+    r_km: Float[ArrayLike, "..."],
+    v_kms: Float[ArrayLike, "..."],
+    gamma_rad: Float[ArrayLike, "..."],
+    target: OrbitTarget,
+) -> Float[Array, "... 2"]:
+    """ρ = (r̂a − ra*, rp − rp*), km, of a planar state (module docstring); finite for any conic."""
+    o = orbital_elements(r_km, v_kms, gamma_rad, MU_KM3_S2)
+    a_star = target.a_km
+    a_hat = a_star * (2.0 + 2.0 * a_star * o.energy_km2s2 / MU_KM3_S2)
+    ra_hat = 2.0 * a_hat - o.rp_km
+    return jnp.stack([ra_hat - target.ra_km, o.rp_km - target.rp_km], axis=-1)
+
+
+class ObjectiveTerms(eqx.Module):
+    """The objective and its parts (see the module docstring). Units: km², km, s."""
+
+    value: Float[Array, ""]
+    """f, km²."""
+    residual_km: Float[Array, "2"]
+    """ρ = (r̂a − ra*, rp − rp*), km: the apsis error near the target."""
+    lost_s: Float[Array, ""]
+    """Flight time lost to an impact or a solver stop, s."""
+    late_s: Float[Array, ""]
+    """Last burnout after t_final, s."""
+    flight: Flight
+    """The flight (flown without peak-altitude samples: its max_alt_km is NaN)."""
+
+
+def design_objective(
+    design: Design,
+    target: OrbitTarget = TARGET,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+) -> ObjectiveTerms:
+    """Distance of the terminal orbit of `design` from `target` (module docstring), km².
+
+    Finite with a finite reverse-mode gradient for every status; pure and jit/vmap/grad
+    compatible.
+    """
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    # No peak-altitude samples (n_peak=0): the objective does not use the peak, and its dense
+    # output would cost the gradient a fifth more.
+    flight = fly(design, vehicle, scenario, rtol=rtol, atol=atol, n_peak=0, adjoint=_ADJOINT)
+    plan = phase_plan(design, vehicle, scenario)
+    last_burnout = jnp.sum(plan.duration_s[:5])
+    t_end = jnp.maximum(scenario.t_final_s, last_burnout)
+
+    s = flight.final
+    finite = jnp.isfinite(s.r_km) & jnp.isfinite(s.v_kms) & jnp.isfinite(s.gamma_rad)
+    # Double where: the masked branch must also be fed finite numbers, or its NaN cotangent
+    # poisons the gradient even though its value is discarded.
+    r = jnp.where(finite, s.r_km, R_EARTH_KM)
+    v = jnp.where(finite, s.v_kms, 1.0)
+    g = jnp.where(finite, s.gamma_rad, 0.0)
+    residual = apsis_residual_km(r, v, g, target)
+
+    stopped = flight.status != Status.OK
+    lost = jnp.where(stopped, jnp.maximum(t_end - flight.t_s, 0.0), 0.0)
+    late = jnp.maximum(last_burnout - scenario.t_final_s, 0.0)
+    w = _TIME_WEIGHT_KM / t_end
+    value = 0.5 * (jnp.sum(residual**2) + (w * lost) ** 2 + (w * late) ** 2)
+    value = jnp.where(finite, value, NONFINITE_OBJECTIVE)
+    return ObjectiveTerms(value=value, residual_km=residual, lost_s=lost, late_s=late,
+                          flight=flight)
+
+
+def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = None,
+                   scenario: Scenario | None = None,
+                   target: OrbitTarget = TARGET) -> dict[str, float]:
+    """Where the Δv of a flight goes, km/s, from its dense trajectory (`fly(..., n_save=N)`).
+
+    ideal_kms: Σ g0 Isp_n ln(m0_n / mf_n), the rocket-equation Δv of the three burns.
+    gravity_loss_kms, drag_loss_kms: ∫ g sin γ dt and ∫ D/m dt over the burns (trapezoid on
+        the samples, so as accurate as N allows).
+    burn_gain_kms: Σ (V at burnout − V at ignition) = ideal − gravity − drag (a check).
+    min_required_kms: sqrt(2 (ε* − ε_launch)), the Δv of an impulse at the launch state that
+        gives the target orbit's energy: a lower bound for any ascent without losses.
+    energy_deficit_km2s2: ε* − ε(final).
+    """
+    from .._constants import G0_KMS2
+    from .._dynamics import drag_kN
+
+    if flight.trajectory is None:
+        raise ValueError("flight.trajectory = None; fly the design with n_save > 0")
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    traj = flight.trajectory
+    m0 = np.asarray(vehicle.sub_rocket_mass_kg)
+    mf = m0 - np.asarray(vehicle.propellant_kg)
+    ideal = float(np.sum(G0_KMS2 * np.asarray(design.isp_s) * np.log(m0 / mf)))
+    grav = drag = gain = 0.0
+    for p in (0, 2, 4):
+        t = np.asarray(traj.t_s[p])
+        r, v = np.asarray(traj.state.r_km[p]), np.asarray(traj.state.v_kms[p])
+        gam, m = np.asarray(traj.state.gamma_rad[p]), np.asarray(traj.state.m_kg[p])
+        g_sin = float(scenario.mu_km3_s2) / r**2 * np.sin(gam)
+        d_m = np.asarray(drag_kN(r - R_EARTH_KM, v, vehicle, scenario)) / m
+        grav += float(np.trapezoid(g_sin, t))
+        drag += float(np.trapezoid(d_m, t))
+        gain += float(v[-1] - v[0])
+    launch = scenario.initial_state(vehicle)
+    e_launch = 0.5 * float(launch.v_kms) ** 2 - float(scenario.mu_km3_s2) / float(launch.r_km)
+    e_target = float(target.energy_km2s2)
+    return dict(
+        ideal_kms=ideal,
+        gravity_loss_kms=grav,
+        drag_loss_kms=drag,
+        burn_gain_kms=gain,
+        min_required_kms=float(np.sqrt(2.0 * (e_target - e_launch))),
+        energy_deficit_km2s2=e_target - float(flight.orbit.energy_km2s2),
+    )

@@ -1,0 +1,375 @@
+"""Projected optax optimisation on the unit box of a design space, and `optimize_design`.
+
+One loop serves every design problem: an objective on u ∈ [0, 1]ⁿ (a `Problem`), minimised by
+optax (L-BFGS with a zoom line search by default, or Adam) with the iterate clipped to the box
+after every step (projected quasi-Newton; the curvature pairs come from the projected steps).
+The loop runs inside jit in chunks of `_CHUNK` steps (a lax.while_loop that stops at the
+problem's tolerance), so a step costs one gradient, not a Python round trip; between chunks the
+progress bar is updated and a stall is detected. One compiled chunk per method and problem kind
+serves every study: the mask, bounds, target, multipliers, vehicle and scenario are arrays.
+
+Problem kinds:
+- "orbit": f = `design_objective` (the apsis residual and the impact and late-burnout
+  penalties, km²); converged when |ρ| ≤ tol (km) on a flight with status OK.
+- "payload": the augmented Lagrangian of "maximise the payload subject to ρ = 0",
+  L = −m_u / 1 kg + λ·ρ + μ f (`ascent_jax.design._payload`); converged when the projected
+  gradient ‖u − P(u − ∇L)‖∞ ≤ tol.
+"""
+
+import dataclasses
+import time
+from collections.abc import Sequence
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from jaxtyping import Array, Float
+
+from .._flight import Design, Flight, Scenario, Status, fly
+from .._target import TARGET, OrbitTarget, reached_target
+from .._validation import check_choice, check_count, check_range, check_tolerance
+from .._vehicle import Vehicle
+from ._objective import design_objective
+from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
+
+__all__ = ["METHODS", "OptimizeResult", "Problem", "minimize", "objective_and_gradient",
+           "optimize_design"]
+
+_CHUNK = 25
+_STALL_RTOL = 1e-10
+_OPTIMIZERS = {
+    "adam": optax.scale_by_adam(),
+    # L-BFGS with optax's default zoom line search (strong Wolfe): it needs value and gradient
+    # at trial points, so the compiled chunk holds two gradient traces.
+    "lbfgs": optax.lbfgs(),
+    # L-BFGS with an Armijo backtracking line search: trial points need the value only, so it
+    # compiles ~1/3 faster, at ~4× the iterations.
+    "lbfgs_backtracking": optax.lbfgs(
+        linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=20)),
+}
+METHODS: tuple[str, ...] = tuple(_OPTIMIZERS)
+
+
+class Problem(eqx.Module):
+    """An objective on the unit box of `space` (see the module docstring for the kinds).
+
+    base_u: the starting point; frozen variables (mask False) keep its value.
+    multiplier, penalty: λ (2,) and μ of the "payload" kind (unused by "orbit").
+    """
+
+    space: DesignSpace
+    base_u: Float[Array, " n"]
+    mask: Array
+    target: OrbitTarget
+    multiplier: Float[Array, "2"]
+    penalty: Float[Array, ""]
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+    kind: str = eqx.field(static=True, default="orbit")
+
+    def point(self, u):
+        """(Design, Vehicle, Scenario) at u, projected, frozen variables from base_u."""
+        return self.space.from_unit(jnp.where(self.mask, _box(u), self.base_u))
+
+    def objective(self, u):
+        design, vehicle, scenario = self.point(u)
+        terms = design_objective(design, self.target, vehicle, scenario, rtol=self.rtol,
+                                 atol=self.atol)
+        payload = jnp.asarray(vehicle.payload_kg, dtype=float)
+        if self.kind == "orbit":
+            value = terms.value
+        else:
+            value = (-payload + jnp.dot(self.multiplier, terms.residual_km)
+                     + self.penalty * terms.value)
+        return value, (terms.residual_km, terms.flight.status, payload)
+
+    def converged(self, u, grad, residual, status, tol):
+        if self.kind == "orbit":
+            return (jnp.linalg.norm(residual) <= tol) & (status == Status.OK)
+        step = jnp.where(self.mask, _box(u - grad) - _box(u), 0.0)
+        return jnp.max(jnp.abs(step)) <= tol
+
+
+def _cosine_lr(step, lr0, total):
+    # optax.cosine_decay_schedule with alpha = 1e-3, written on arrays so that lr0 and the
+    # horizon are traced, not baked into the compiled chunk.
+    frac = jnp.minimum(step / jnp.maximum(total, 1.0), 1.0)
+    return lr0 * (1e-3 + (1.0 - 1e-3) * 0.5 * (1.0 + jnp.cos(jnp.pi * frac)))
+
+
+@eqx.filter_jit
+def _run_chunk(u, opt_state, step0, problem, hyper, method):
+    lr0, total, tol, n_max = hyper
+    value_and_grad = jax.value_and_grad(lambda w: problem.objective(w), has_aux=True)
+
+    def cond(c):
+        return (c["i"] < _CHUNK) & ~c["done"] & (step0 + c["i"] <= n_max)
+
+    def body(c):
+        u, opt_state = c["u"], c["opt_state"]
+        (value, (residual, status, payload)), grad = value_and_grad(u)
+        grad = jnp.where(problem.mask, grad, 0.0)
+        dist = jnp.linalg.norm(residual)
+        done = (problem.converged(u, grad, residual, status, tol)
+                | (step0 + c["i"] >= n_max))
+        opt = _OPTIMIZERS[method]
+        # optax mixes its int32 step count with floats (bias correction), which a caller's
+        # strict dtype promotion (the test suite's) would refuse; the physics stays strict.
+        with jax.numpy_dtype_promotion("standard"):
+            if method == "adam":
+                step, new_state = opt.update(grad, opt_state, u)
+                step = -_cosine_lr(step0 + c["i"], lr0, total) * step
+            else:
+                step, new_state = opt.update(
+                    grad, opt_state, u, value=value, grad=grad,
+                    value_fn=lambda w: problem.objective(w)[0],
+                )
+        new_u = _box(u + jnp.where(problem.mask, step, 0.0))
+        keep = lambda old, new: jax.tree_util.tree_map(  # noqa: E731
+            lambda a, b: jnp.where(done, a, b), old, new)
+        better = value < c["best_f"]
+        return dict(
+            u=keep(u, new_u), opt_state=keep(opt_state, new_state), i=c["i"] + 1, done=done,
+            best_u=jnp.where(better, u, c["best_u"]), best_f=jnp.where(better, value, c["best_f"]),
+            f=c["f"].at[c["i"]].set(value), d=c["d"].at[c["i"]].set(dist),
+            s=c["s"].at[c["i"]].set(status), grad=grad, residual=residual,
+        )
+
+    nan = jnp.full(_CHUNK, jnp.nan)
+    init = dict(u=u, opt_state=opt_state, i=jnp.array(0), done=jnp.array(False), f=nan, d=nan,
+                s=jnp.full(_CHUNK, -1, dtype=jnp.int32), best_u=u, best_f=jnp.array(jnp.inf),
+                grad=jnp.zeros_like(u), residual=jnp.zeros(2))
+    out = jax.lax.while_loop(cond, body, init)
+    return out["u"], out["opt_state"], out["i"], out["done"], out["f"], out["d"], out["s"], \
+        out["best_u"], out["grad"], out["residual"]
+
+
+@dataclasses.dataclass(frozen=True)
+class MinimizeResult:
+    """Outcome of `minimize`: the best point, the histories, and why the loop stopped."""
+
+    u: Array
+    value_history: np.ndarray
+    distance_history: np.ndarray
+    iterations: int
+    stop: str  # "tolerance", "stalled" or "max_iter"
+
+
+def _hyper(learning_rate, horizon, tol, n_max):
+    # Strongly typed, always: a weakly typed scalar would compile the chunk again.
+    return (jnp.asarray(learning_rate, dtype=float), jnp.asarray(horizon, dtype=float),
+            jnp.asarray(tol, dtype=float), jnp.asarray(n_max, dtype=jnp.int64))
+
+
+def initial_state(method: str, u):
+    """optax's initial state for `method`, with its Python-scalar leaves made strongly typed:
+    the states the compiled chunk returns are, and a weakly typed first state would compile the
+    chunk a second time."""
+    state = _OPTIMIZERS[method].init(u)
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.asarray(x).dtype), state)
+
+
+def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
+             learning_rate: float = 0.02, tol: float = 0.05, progress: bool = False,
+             desc: str | None = None) -> MinimizeResult:
+    """Minimise `problem` from its base point with optax, projected onto the unit box.
+
+    Stops at the problem's tolerance `tol`, at a stall (a chunk of 25 steps lowers the value by
+    less than a relative 1e-10), or after `max_iter` steps. Deterministic.
+    """
+    from tqdm.auto import tqdm
+
+    hyper = _hyper(learning_rate, max_iter, tol, max_iter)
+    u = problem.base_u
+    opt_state = initial_state(method, u)
+    values, distances = [], []
+    best_u, best_value = u, np.inf
+    stop, step = "max_iter", 0
+    bar = tqdm(total=max_iter, desc=desc or method, disable=not progress, leave=False)
+    while True:
+        u, opt_state, n, done, f, d, s, chunk_best_u, _, _ = _run_chunk(
+            u, opt_state, jnp.asarray(step, dtype=jnp.int64), problem, hyper, method)
+        n = int(n)
+        f, d, s = np.asarray(f)[:n], np.asarray(d)[:n], np.asarray(s)[:n]
+        chunk_best = float(np.min(np.where(np.isfinite(f), f, np.inf)))
+        improved = (not np.isfinite(best_value)
+                    or chunk_best < best_value - _STALL_RTOL * abs(best_value))
+        if chunk_best < best_value:
+            best_value, best_u = chunk_best, chunk_best_u
+        values.extend(f.tolist())
+        distances.extend(d.tolist())
+        if bool(done):
+            if problem.kind == "orbit":
+                converged = d[-1] <= tol and s[-1] == Status.OK
+            else:
+                converged = step + n - 1 < max_iter
+                if converged:
+                    best_u = u  # the stationary point itself, not the lowest value seen
+            stop = "tolerance" if converged else "max_iter"
+            step += n - 1
+            bar.update(n - 1)
+            break
+        step += n
+        bar.update(n)
+        bar.set_postfix(dist_km=f"{float(d[-1]):.3g}", f=f"{float(f[-1]):.3g}")
+        if not improved:
+            stop = "stalled"
+            break
+    bar.close()
+    return MinimizeResult(u=jnp.where(problem.mask, _box(best_u), problem.base_u),
+                          value_history=np.asarray(values), distance_history=np.asarray(distances),
+                          iterations=step, stop=stop)
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimizeResult:
+    """Outcome of `optimize_design`.
+
+    design: the best design found (in the box). start: the starting design (projected).
+    flight: `design` re-flown by the plain simulator `fly` at the confirmation tolerance.
+    reached: the reach criterion for `flight` (`ascent_jax.reached_target`).
+    value_history: objective f (km²) of each evaluated iterate; distance_history: |ρ| (km).
+    iterations: optimiser steps taken. wall_s: wall time, compile and confirmation included, s.
+    stop: why the loop ended: "tolerance", "stalled" or "max_iter".
+    """
+
+    design: Design
+    start: Design
+    flight: Flight | None
+    reached: bool
+    value_history: np.ndarray
+    distance_history: np.ndarray
+    iterations: int
+    wall_s: float
+    stop: str
+    method: str
+
+    @property
+    def converged(self) -> bool:
+        return self.stop == "tolerance"
+
+
+def _check_common(method, rtol, atol, target):
+    check_choice("method", method, METHODS)
+    check_tolerance("rtol", rtol)
+    check_tolerance("atol", atol)
+    if not isinstance(target, OrbitTarget):
+        raise ValueError(f"target = {target!r} is not an OrbitTarget")
+
+
+def optimize_design(
+    start: Design,
+    *,
+    free: str | Sequence[str] = "all",
+    target: OrbitTarget = TARGET,
+    bounds: DesignBounds | None = None,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    method: Literal["adam", "lbfgs", "lbfgs_backtracking"] = "lbfgs",
+    max_iter: int = 300,
+    learning_rate: float = 0.02,
+    tol_km: float = 0.05,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    confirm_tol: float | None = 1e-12,
+    progress: bool = True,
+    desc: str | None = None,
+) -> OptimizeResult:
+    """Tune the `free` variables of `start` toward `target` with optax, inside `bounds`.
+
+    Deterministic: the same inputs give the same iterates (there is no random state).
+    Stops at the tolerance, when the residual |ρ| ≤ `tol_km` (km) on a flight with status OK;
+    at a stall, when a chunk of 25 steps lowers f by less than a relative 1e-10 (a local
+    optimum, e.g. an unreachable target); or after `max_iter` steps.
+
+    free: "all", or groups/names (`free_mask`); the others stay at `start`.
+    method: "lbfgs" (optax L-BFGS, zoom line search), "lbfgs_backtracking" (L-BFGS, Armijo
+        backtracking) or "adam" (Adam, cosine-decayed from `learning_rate` to 1e-3 of it over
+        `max_iter`); all in unit-box coordinates u with the projection P onto [0, 1]ⁿ.
+    rtol, atol: simulator tolerances inside the loop. confirm_tol: rtol = atol of the plain
+        `fly` that re-flies the best design (None: no re-flight; `flight` is None and
+        `reached` False).
+    """
+    _check_common(method, rtol, atol, target)
+    check_count("max_iter", max_iter, 0)
+    check_range("learning_rate", learning_rate, 0.0, lo_open=True)
+    check_range("tol_km", tol_km, 0.0)
+    if confirm_tol is not None:
+        check_tolerance("confirm_tol", confirm_tol)
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    bounds = design_bounds(scenario=scenario) if bounds is None else bounds
+    space = design_space(bounds=bounds, vehicle=vehicle, scenario=scenario)
+    t0 = time.perf_counter()
+    problem = orbit_problem(space, start, free, target, rtol, atol)
+    res = minimize(problem, method=method, max_iter=max_iter, learning_rate=learning_rate,
+                   tol=tol_km, progress=progress, desc=desc)
+    design, _, _ = space.from_unit(res.u)
+    flight = None
+    if confirm_tol is not None:
+        flight = confirm(design, vehicle, scenario, confirm_tol)
+        jax.block_until_ready(flight)
+    return OptimizeResult(
+        design=design, start=space.from_unit(problem.base_u)[0], flight=flight,
+        reached=flight is not None and reached_target(flight, target),
+        value_history=res.value_history, distance_history=res.distance_history,
+        iterations=res.iterations, wall_s=time.perf_counter() - t0, stop=res.stop,
+        method=method)
+
+
+def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario=None):
+    """The "orbit" Problem on `space` from `start` (projected onto the box)."""
+    base_u = _box(space.to_unit(start, vehicle, scenario))
+    return Problem(space=space, base_u=base_u, mask=free_mask(free, space.names),
+                   target=target, multiplier=jnp.zeros(2), penalty=jnp.zeros(()),
+                   rtol=float(rtol), atol=float(atol), kind="orbit")
+
+
+def evaluate(problem: Problem, u, method: str = "lbfgs"):
+    """(value, gradient over u (zero for frozen variables), ρ (km), status) of `problem` at u,
+    by the compiled chunk with no step taken: no compilation beyond the optimiser's own."""
+    hyper = _hyper(1.0, 1.0, 0.0, 0)
+    out = _run_chunk(jnp.asarray(u), initial_state(method, jnp.asarray(u)),
+                     jnp.asarray(0, dtype=jnp.int64),
+                     problem, hyper, method)
+    return float(out[4][0]), np.asarray(out[8]), np.asarray(out[9]), int(out[6][0])
+
+
+def objective_and_gradient(
+    design: Design,
+    *,
+    free: str | Sequence[str] = "all",
+    target: OrbitTarget = TARGET,
+    bounds: DesignBounds | None = None,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    method: str = "lbfgs",
+) -> tuple[float, np.ndarray, np.ndarray, int]:
+    """f (km²), ∂f/∂u over the unit-box coordinates (zero for frozen variables), the residual
+    ρ (km) and the status, at `design` (projected onto the box).
+
+    It runs the compiled step of optimiser `method` (METHODS) with no step taken, so it shares
+    that compilation with `optimize_design`: ∂f/∂x in physical units is ∂f/∂u / (upper − lower).
+    """
+    _check_common(method, rtol, atol, target)
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    bounds = design_bounds(scenario=scenario) if bounds is None else bounds
+    space = design_space(bounds=bounds, vehicle=vehicle, scenario=scenario)
+    problem = orbit_problem(space, design, free, target, rtol, atol)
+    return evaluate(problem, problem.base_u, method)
+
+
+_CONFIRM: dict = {}
+
+
+def confirm(design, vehicle, scenario, tol):
+    """`design` re-flown by the plain `fly` at rtol = atol = tol (compiled once per tol)."""
+    if tol not in _CONFIRM:
+        _CONFIRM[tol] = eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=tol, atol=tol))
+    return _CONFIRM[tol](design, vehicle, scenario)

@@ -1,0 +1,318 @@
+"""The largest payload a vehicle puts into a target orbit, by an augmented Lagrangian.
+
+    maximise m_u   over the free variables (motors, coasts, γ0, payload, stage split)
+    subject to ρ(x) = 0, inside the design box,
+
+with ρ = (r̂a − ra*, rp − rp*) the design objective's apsis residual (km; `design_objective`):
+the flight ends in the target orbit itself, which meets the reach criterion
+(|ra − ra*| ≤ 1 km, rp ≥ 6477 km) with the criterion's slack to spare. The multiplier λ says
+what that slack is worth: dm_u*/d(ra*) = λ_ra and dm_u*/d(rp*) = λ_rp, in kg per km.
+
+Method (Nocedal & Wright, Numerical Optimization, Algorithm 17.4). The inner problem minimises
+
+    L(x; λ, μ) = −m_u / 1 kg + λ·ρ + μ f,    f = ½|ρ|² + the impact and late-burnout terms,
+
+over the unit box with the design module's projected L-BFGS (`minimize`, problem kind
+"payload"); then λ ← λ + μ ρ, and μ grows tenfold whenever |ρ| has not fallen fourfold. The
+constraint is enforced, not traded: the loop ends only when |ρ|∞ ≤ tol_km at a stationary
+point of L, and the result is re-flown by `fly` at rtol 1e-12 and judged by the reach criterion.
+"""
+
+import dataclasses
+import time
+from collections.abc import Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._flight import Design, Flight, Scenario, status_name
+from .._target import TARGET, OrbitTarget, reached_target
+from .._validation import check_count, check_range, check_tolerance
+from .._vehicle import Vehicle
+from ._optimizer import Problem, _check_common, confirm, evaluate, minimize
+from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
+
+__all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "catalogue_screen",
+           "maximize_payload", "payload_space"]
+
+PAYLOAD_FREE = ("isp", "mdot", "coast", "gamma0", "payload")
+
+# The outer loop ends when |ρ| ≤ tol_km and the payload moved by less than this (relative)
+# since the last outer step: the inner solves are then as stationary as the simulator's
+# tolerance lets their gradients be.
+_SETTLED_RTOL = 1e-5
+_MAX_PENALTY = 1e4
+"""The variables of the payload problem P1: motors, coasts, launch angle and payload."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PayloadResult:
+    """Outcome of `maximize_payload`.
+
+    payload_kg: the largest payload found. design, vehicle, scenario: the optimum.
+    flight: the optimum re-flown by `fly` at the confirmation tolerance; reached: the reach
+        criterion for it. residual_km: ρ at the optimum (inside the loop's solver).
+    multiplier_kg_per_km: (λ_ra, λ_rp), dm_u*/d(ra*) and dm_u*/d(rp*), kg/km: the first-order
+        estimate at the optimum, ∇m_u = λᵀ∇ρ by least squares over the free variables that are
+        inside their bounds (the augmented-Lagrangian iterate, noisier, is in `history`).
+    stationarity: the relative residual |∇m_u − λᵀ∇ρ| / |∇m_u| of that fit.
+    iterations: inner optimiser steps in all; outer: augmented-Lagrangian updates.
+    stop: "converged" (|ρ| ≤ tol at a stationary point), "max_outer" or "infeasible" (|ρ|
+        stays large with a large penalty: the target cannot be reached in the box).
+    history: one dict per outer iteration (payload, |ρ|, λ, μ, inner steps).
+    """
+
+    payload_kg: float
+    design: Design
+    vehicle: Vehicle
+    scenario: Scenario
+    flight: Flight | None
+    reached: bool
+    residual_km: np.ndarray
+    multiplier_kg_per_km: np.ndarray
+    stationarity: float
+    iterations: int
+    outer: int
+    wall_s: float
+    stop: str
+    history: list
+    space: DesignSpace
+    u: jax.Array
+
+    def record(self) -> dict:
+        """Plain data: the study record of the payload experiment."""
+        o = self.flight.orbit if self.flight is not None else None
+        return dict(
+            payload_kg=self.payload_kg,
+            isp_s=np.asarray(self.design.isp_s).tolist(),
+            mdot_kgs=np.asarray(self.design.mdot_kgs).tolist(),
+            coast1_s=float(self.design.coast_s[0]), coast2_s=float(self.design.coast_s[1]),
+            gamma0_deg=float(self.scenario.gamma0_deg),
+            stage_kg=self.space.stage_kg(self.vehicle).tolist(),
+            rp_km=None if o is None else float(o.rp_km),
+            ra_km=None if o is None else float(o.ra_km),
+            reached=bool(self.reached), iterations=int(self.iterations), outer=int(self.outer),
+            wall_s=float(self.wall_s),
+            multiplier_kg_per_km=float(self.multiplier_kg_per_km[0]),
+            multiplier_rp_kg_per_km=float(self.multiplier_kg_per_km[1]),
+            stationarity=float(self.stationarity),
+            residual_km=np.asarray(self.residual_km).tolist(), stop=self.stop,
+            status=None if self.flight is None else status_name(self.flight.status),
+            last_burnout_s=None if self.flight is None else float(self.flight.phase_end_t_s[4]))
+
+
+def payload_space(*, bounds: DesignBounds | None = None, vehicle: Vehicle | None = None,
+                  scenario: Scenario | None = None, **extras) -> DesignSpace:
+    """The design space of every payload problem: the eight motor and coast variables, γ0, the
+    payload and the stage split (one space, so one compilation serves P1, P2 and P3; a problem
+    frees what it needs)."""
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    bounds = design_bounds(scenario=scenario) if bounds is None else bounds
+    return design_space(free=("coast", "gamma0", "payload", "split"), bounds=bounds,
+                        vehicle=vehicle, scenario=scenario, **extras)
+
+
+def _residual(problem, u, method):
+    """ρ (km) and the status at u (through the compiled chunk)."""
+    _, _, residual, status = evaluate(problem, u, method)
+    return residual, status
+
+
+def payload_gradients(problem: Problem, u, method: str = "lbfgs"):
+    """∇m_u (n,) and ∇ρ (2, n) at u over the unit coordinates (zero for frozen variables).
+
+    With μ = 0 the gradient of L is −∇m_u + λᵀ∇ρ, so three evaluations of the compiled chunk
+    (λ = 0, e_ra, e_rp) give both, without compiling anything else."""
+    def grad_at(lam):
+        p = eqx.tree_at(lambda q: (q.multiplier, q.penalty), problem,
+                        (jnp.asarray(lam, dtype=float), jnp.zeros(())))
+        return evaluate(p, u, method)[1]
+
+    g0 = grad_at([0.0, 0.0])
+    return -g0, np.stack([grad_at([1.0, 0.0]) - g0, grad_at([0.0, 1.0]) - g0])
+
+
+def kkt_multiplier(problem: Problem, u, method: str = "lbfgs"):
+    """λ (2,) with ∇m_u ≈ λᵀ∇ρ over the free variables strictly inside the box, by least
+    squares, and the relative residual of the fit (the first-order optimality check)."""
+    grad_p, grad_c = payload_gradients(problem, u, method)
+    inside = np.asarray(problem.mask) & (np.asarray(u) > 1e-9) & (np.asarray(u) < 1 - 1e-9)
+    a, b = grad_c[:, inside].T, grad_p[inside]
+    lam, *_ = np.linalg.lstsq(a, b, rcond=None)
+    return lam, float(np.linalg.norm(a @ lam - b) / max(np.linalg.norm(b), 1e-300))
+
+
+def maximize_payload(
+    start: Design,
+    *,
+    free: str | Sequence[str] = PAYLOAD_FREE,
+    target: OrbitTarget = TARGET,
+    space: DesignSpace | None = None,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    payload_kg: float | None = None,
+    tol_km: float = 1e-3,
+    max_outer: int = 25,
+    max_inner: int = 100,
+    inner_tol: float = 1e-4,
+    penalty: float = 0.01,
+    multiplier=(0.0, 0.0),
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    confirm_tol: float | None = 1e-12,
+    method: str = "lbfgs",
+    progress: bool = False,
+    desc: str | None = None,
+) -> PayloadResult:
+    """The largest payload (kg) that puts the flight into `target`, over the `free` variables.
+
+    start: the starting motors and coasts; vehicle, scenario: the stages as built and the launch
+        state (their payload and γ0 are the starting values; default: the study's vehicle, whose
+        stages 11,648 / 960 / 142 kg carry 50 kg). payload_kg overrides the starting payload.
+    free: groups or names (`free_mask`): "isp", "mdot", "coast", "gamma0", "payload", "split".
+    space: the design space (default `payload_space()`); its bounds are the design box.
+    tol_km: |ρ|∞ at which the constraint counts as met. inner_tol: stationarity of the inner
+        problem (projected gradient in unit coordinates, kg per unit). penalty, multiplier:
+        the starting μ (kg/km²) and λ (kg/km), e.g. from a neighbouring solve.
+    rtol, atol: simulator tolerances in the loop; confirm_tol: those of the re-flight.
+
+    Never raises on a numerical failure; `stop` and `reached` say how it ended.
+    """
+    _check_common(method, rtol, atol, target)
+    check_tolerance("tol_km", tol_km)
+    check_tolerance("inner_tol", inner_tol)
+    check_tolerance("penalty", penalty)
+    check_count("max_outer", max_outer)
+    check_count("max_inner", max_inner)
+    if confirm_tol is not None:
+        check_tolerance("confirm_tol", confirm_tol)
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    if payload_kg is not None:
+        check_range("payload_kg", payload_kg, 0.0, lo_open=True)
+        vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(payload_kg, float))
+    space = payload_space(vehicle=vehicle, scenario=scenario) if space is None else space
+    mu = float(penalty)
+    t0 = time.perf_counter()
+    u = _box(space.to_unit(start, vehicle, scenario))
+    mask = free_mask(free, space.names)
+    lam = np.asarray(multiplier, dtype=float)
+    history, total, stop, prev, last_payload = [], 0, "max_outer", np.inf, np.inf
+    for outer in range(1, max_outer + 1):
+        problem = Problem(space=space, base_u=u, mask=mask, target=target,
+                          multiplier=jnp.asarray(lam, dtype=float),
+                          penalty=jnp.asarray(mu, dtype=float),
+                          rtol=float(rtol), atol=float(atol), kind="payload")
+        inner = minimize(problem, method=method, max_iter=max_inner, tol=inner_tol,
+                         progress=progress, desc=f"{desc or 'payload'} [{outer}]")
+        u, total = inner.u, total + inner.iterations
+        c, _ = _residual(problem, u, method)
+        size = float(np.max(np.abs(c)))
+        payload = float(space.from_unit(u)[1].payload_kg)
+        history.append(dict(payload_kg=payload, residual_km=size, multiplier=lam.tolist(),
+                            penalty=mu, inner_steps=inner.iterations, inner_stop=inner.stop))
+        lam = lam + mu * c
+        settled = abs(payload - last_payload) <= _SETTLED_RTOL * max(payload, 1.0)
+        if size <= tol_km and inner.stop != "max_iter" and settled:
+            stop = "converged"
+            break
+        last_payload = payload
+        if size > tol_km and size > 0.25 * prev:
+            mu = min(10.0 * mu, _MAX_PENALTY)
+        prev = size
+        if mu >= _MAX_PENALTY and size > 1e3 * tol_km:
+            stop = "infeasible"
+            break
+    lam_fit, stationarity = kkt_multiplier(problem, u, method)
+    design, vehicle_opt, scenario_opt = space.from_unit(u)
+    flight = None
+    if confirm_tol is not None:
+        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol)
+        jax.block_until_ready(flight)
+    return PayloadResult(
+        payload_kg=float(vehicle_opt.payload_kg), design=design, vehicle=vehicle_opt,
+        scenario=scenario_opt, flight=flight,
+        reached=flight is not None and reached_target(flight, target),
+        residual_km=c, multiplier_kg_per_km=lam_fit, stationarity=stationarity,
+        iterations=total, outer=outer,
+        wall_s=time.perf_counter() - t0, stop=stop, history=history, space=space, u=u)
+
+
+@dataclasses.dataclass(frozen=True)
+class CatalogueScreen:
+    """A batched screen of every catalogue combination for the payload problem with catalogue
+    motors (coasts, γ0 and payload free).
+
+    codes: (n_combos, 3) motor codes. payloads_kg: the payload levels flown.
+    distance_km: (n_combos, n_levels) the smallest |ρ| over the (γ0, coast 1, coast 2) grid of a
+        flight with status OK (inf if none). best: (n_combos, n_levels, 3) its (γ0 deg, coast1 s,
+        coast2 s). flights: flights flown; wall_s: seconds.
+    """
+
+    codes: np.ndarray
+    payloads_kg: np.ndarray
+    distance_km: np.ndarray
+    best: np.ndarray
+    flights: int
+    wall_s: float
+
+    def candidates(self, k: int, threshold_km: float):
+        """The k combinations with the largest payload level at which some grid flight comes
+        within `threshold_km` of the target (ties by the smaller distance), as tuples
+        (codes, payload level, (γ0, coast1, coast2), distance)."""
+        near = self.distance_km <= threshold_km
+        level = np.where(near.any(1), near.shape[1] - 1 - np.argmax(near[:, ::-1], axis=1), -1)
+        order = sorted(range(len(self.codes)), key=lambda i: (-level[i], self.distance_km[
+            i, max(level[i], 0)]))
+        out = []
+        for i in order[:k]:
+            if level[i] < 0:
+                break
+            j = level[i]
+            out.append((tuple(self.codes[i]), float(self.payloads_kg[j]),
+                        tuple(float(x) for x in self.best[i, j]),
+                        float(self.distance_km[i, j])))
+        return out
+
+
+def catalogue_screen(payloads_kg, *, gamma0_deg, coast1_s, coast2_s, catalogue=None,
+                     target: OrbitTarget = TARGET, vehicle: Vehicle | None = None,
+                     scenario: Scenario | None = None, progress: bool = False) -> CatalogueScreen:
+    """Fly every catalogue combination over the grid γ0 × coast 1 × coast 2 at each payload
+    level with the batched engine (`fly_batch`), and keep per combination and level the
+    flight nearest `target` (|ρ|, the design objective's residual)."""
+    from .._catalogue import load_catalogue
+    from ..batch import fly_batch
+    from ._objective import apsis_residual_km
+
+    catalogue = load_catalogue() if catalogue is None else catalogue
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    combos = list(catalogue.combinations())
+    grid = [a.ravel() for a in np.meshgrid(np.asarray(gamma0_deg, float),
+                                           np.asarray(coast1_s, float),
+                                           np.asarray(coast2_s, float), indexing="ij")]
+    ng, nc = grid[0].size, len(combos)
+    isp = np.repeat([[m.isp_s for m in c] for c in combos], ng, axis=0)
+    mdot = np.repeat([[m.mdot_kgs for m in c] for c in combos], ng, axis=0)
+    design = Design(isp, mdot, np.stack([np.tile(grid[1], nc), np.tile(grid[2], nc)], -1))
+    scen = eqx.tree_at(lambda s: s.gamma0_deg, scenario, np.tile(grid[0], nc))
+    levels = np.asarray(payloads_kg, dtype=float)
+    dist = np.full((nc, levels.size), np.inf)
+    best = np.zeros((nc, levels.size, 3))
+    t0 = time.perf_counter()
+    for j, p in enumerate(levels):
+        veh = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(p))
+        f = fly_batch(design, veh, scen, progress=progress)
+        rho = np.asarray(apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
+                                           target))
+        d = np.where(f.status == 0, np.linalg.norm(rho, axis=-1), np.inf).reshape(nc, ng)
+        k = np.argmin(d, axis=1)
+        dist[:, j] = d[np.arange(nc), k]
+        best[:, j] = np.stack([grid[0][k], grid[1][k], grid[2][k]], -1)
+    codes = np.array([[m.code for m in c] for c in combos])
+    return CatalogueScreen(codes=codes, payloads_kg=levels, distance_km=dist, best=best,
+                           flights=int(nc * ng * levels.size), wall_s=time.perf_counter() - t0)

@@ -1,0 +1,190 @@
+"""The largest payload the vehicle puts into the target orbit, with the launch angle and the
+stage split as design variables (docs/model.md, "Payload").
+
+Studies (every optimum re-flown by `fly` at rtol 1e-12 and judged by the reach criterion):
+    P1  payload, Isp, ṁ, coasts and γ0 free; the stages as built (11,648 / 960 / 142 kg);
+    P2  P1 plus the stage split (12,750 kg in all, structure 0.2 of each stage, each ≥ 1 %);
+    P3  catalogue motors only: a batched screen of all 320 combinations, then the largest
+        payload of the best few, coasts, γ0 and payload free;
+    trade  P1 against the target's apoapsis altitude (perigee 100 km).
+
+    python experiments/max_payload.py --out results/max_payload
+"""
+
+import argparse
+import sys
+import time
+
+import jax
+import numpy as np
+
+import ascent_jax as aj
+import ascent_jax.plotting as figs
+from ascent_jax.design import PAYLOAD_FREE, catalogue_screen, maximize_payload
+
+# Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
+aj.use_all_cores()
+
+# The continuous 50 kg design that reaches the target (the main job's study b).
+STUDY_B = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
+                    [220.30767975317565, 625.6046081598739, 119.95316425361928],
+                    [138.63762859837982, 130.64503510344122])
+TRADE_RA_ALT_KM = (150.0, 200.0, 300.0, 400.0, 500.0)
+SCREEN = dict(gamma0_deg=np.arange(50.0, 89.1, 3.0), coast1_s=np.arange(0.0, 301.0, 25.0),
+              coast2_s=np.arange(0.0, 301.0, 60.0))
+SCREEN_PAYLOADS_KG = (30.0, 40.0, 50.0, 60.0, 70.0)
+SCREEN_NEAR_KM = 100.0
+P3_CANDIDATES = 3
+N_SAVE = 121
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="results/max_payload", help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    with aj.OutputFolder(args.out) as out:
+        return _run(args, out)
+
+
+def _timed(fn):
+    t = time.perf_counter()
+    res = fn()
+    return res, time.perf_counter() - t
+
+
+def _study(res, wall, label, extra=None):
+    rec = dict(label=label, **res.record())
+    rec["wall_s"] = wall
+    rec.update(extra or {})
+    return rec
+
+
+def _p3(progress):
+    """Screen every combination, then the largest payload of the best few."""
+    screen = catalogue_screen(SCREEN_PAYLOADS_KG, **SCREEN, progress=progress)
+    best, tried = None, []
+    for codes, level, (g0, c1, c2), dist in screen.candidates(P3_CANDIDATES, SCREEN_NEAR_KM):
+        t = time.perf_counter()
+        res = maximize_payload(aj.Design.from_catalogue(codes, c1, c2),
+                               free=("coast", "gamma0", "payload"), payload_kg=level,
+                               scenario=aj.Scenario(gamma0_deg=g0), desc="+".join(codes),
+                               progress=progress)
+        wall = time.perf_counter() - t
+        tried.append(dict(motors=list(codes), screen_payload_kg=level, screen_distance_km=dist,
+                          payload_kg=res.payload_kg, reached=res.reached, stop=res.stop,
+                          wall_s=wall))
+        if res.reached and (best is None or res.payload_kg > best[0].payload_kg):
+            best = (res, wall, codes)
+    return screen, best, tried
+
+
+def _trade(p1, progress):
+    """P1 at each apoapsis altitude, warm-started from the neighbouring solution."""
+    points, starts = {}, {200.0: p1}
+    order = sorted(TRADE_RA_ALT_KM, key=lambda a: (abs(a - 200.0), a))
+    for alt in order:
+        if alt == 200.0:
+            res = p1
+        else:
+            near = min(starts, key=lambda a: abs(a - alt))
+            s = starts[near]
+            target = aj.OrbitTarget(aj.R_EARTH_KM + 100.0, aj.R_EARTH_KM + alt)
+            res = maximize_payload(s.design, target=target, vehicle=s.vehicle,
+                                   scenario=s.scenario, multiplier=s.multiplier_kg_per_km,
+                                   desc=f"ra {alt:g} km", progress=progress)
+            starts[alt] = res
+        points[alt] = dict(ra_alt_km=alt, payload_kg=res.payload_kg, reached=res.reached,
+                           multiplier_kg_per_km=float(res.multiplier_kg_per_km[0]))
+    return [points[a] for a in TRADE_RA_ALT_KM]
+
+
+def _figures(out, results, trade):
+    dense = jax.jit(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12, n_save=N_SAVE))
+    flights = {"study b (50 kg)": dense(STUDY_B, aj.Vehicle.from_shares(warn=False),
+                                        aj.Scenario())}
+    for key in ("P1", "P2"):
+        r = results[key]
+        flights[f"{key} ({r.payload_kg:.1f} kg)"] = dense(r.design, r.vehicle, r.scenario)
+    with out.open("trajectories.png") as fh:
+        figs.plot_altitude_downrange(flights, fh, title="largest payload: altitude against "
+                                                        "downrange")
+    with out.open("thrust.png") as fh:
+        figs.plot_thrust_time(flights, fh, title="largest payload: thrust against time")
+    with out.open("trade.png") as fh:
+        figs.plot_payload_trade(trade, fh)
+
+
+def _summary(records, trade, p3_note):
+    lines = ["", "target orbit: rp = 6478.14 km (100 km), ra = 6578.14 km (200 km); every "
+             "optimum re-flown by fly at rtol 1e-12 and judged by the reach criterion:",
+             "status ok, |ra - 6578.14 km| <= 1 km, rp >= 6477 km", "",
+             f"{'study':<6}{'payload kg':>11}{'gamma0':>8}{'Isp (s)':>22}{'mdot (kg/s)':>24}"
+             f"{'coasts (s)':>16}{'stages (kg)':>22}{'reached':>9}{'dm/dra kg/km':>14}"
+             f"{'wall s':>8}"]
+    for key, r in records.items():
+        if r is None:
+            continue
+        isp = ",".join(f"{v:.1f}" for v in r["isp_s"])
+        mdot = ",".join(f"{v:.1f}" for v in r["mdot_kgs"])
+        stages = ",".join(f"{v:.0f}" for v in r["stage_kg"])
+        lines.append(f"{key:<6}{r['payload_kg']:>11.2f}{r['gamma0_deg']:>8.2f}{isp:>22}"
+                     f"{mdot:>24}{r['coast1_s']:>8.1f},{r['coast2_s']:<7.1f}{stages:>22}"
+                     f"{str(r['reached']):>9}{r['multiplier_kg_per_km']:>14.4f}"
+                     f"{r['wall_s']:>8.1f}")
+    lines += ["", p3_note, "", "trade (P1, perigee 100 km): " + ", ".join(
+        f"ra {t['ra_alt_km']:g} km: {t['payload_kg']:.1f} kg" for t in trade)]
+    return "\n".join(lines)
+
+
+def _run(args, out) -> int:
+    t0 = time.perf_counter()
+    progress = not args.no_progress
+    p1, w1 = _timed(lambda: maximize_payload(STUDY_B, desc="P1", progress=progress))
+    p2, w2 = _timed(lambda: maximize_payload(p1.design, free=PAYLOAD_FREE + ("split",),
+                                             vehicle=p1.vehicle, scenario=p1.scenario,
+                                             multiplier=p1.multiplier_kg_per_km, desc="P2",
+                                             progress=progress))
+    trade, _ = _timed(lambda: _trade(p1, progress))
+    (screen, best3, tried), w3 = _timed(lambda: _p3(progress))
+    records = dict(
+        P1=_study(p1, w1, "payload, Isp, mdot, coasts and gamma0 free; stages as built"),
+        P2=_study(p2, w2, "P1 plus the stage split"),
+    )
+    if best3 is not None:
+        r3, _, codes = best3
+        records["P3"] = _study(r3, w3, "catalogue motors, coasts, gamma0 and payload free",
+                               dict(motors=list(codes), tried=tried,
+                                    screen=dict(flights=screen.flights, wall_s=screen.wall_s,
+                                                payload_levels_kg=list(SCREEN_PAYLOADS_KG))))
+        p3_note = (f"P3: {'+'.join(codes)} carries {r3.payload_kg:.1f} kg, the largest of the "
+                   f"{len(tried)} best combinations of a screen of all 320 "
+                   f"({screen.flights:,} flights in {screen.wall_s:.1f} s)")
+    else:
+        d = screen.distance_km.min()
+        records["P3"] = dict(label="catalogue motors", payload_kg=None, reached=False,
+                             tried=tried, best_miss_km=float(d))
+        p3_note = (f"P3: no catalogue combination reaches the target for any payload of the "
+                   f"screen; the nearest misses by {d:.1f} km")
+    _figures(out, dict(P1=p1, P2=p2), trade)
+    result = dict(
+        target=dict(rp_km=float(aj.TARGET.rp_km), ra_km=float(aj.TARGET.ra_km)),
+        criterion=dict(status="ok", ra_tol_km=aj.REACH_RA_TOL_KM, rp_min_km=aj.REACH_RP_MIN_KM),
+        constraint="the flight ends in the target orbit (rp, ra) = (rp*, ra*); the reach "
+                   "criterion then holds with its slack unused (docs/model.md, Payload)",
+        **records, trade=trade, wall_s=time.perf_counter() - t0)
+    print(_summary({k: v for k, v in records.items() if v.get("payload_kg") is not None},
+                   trade, p3_note))
+    out.write_json("result.json", result)
+    print(f"\nwrote {args.out}/result.json and figures; total wall "
+          f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(aj.run_script(main))

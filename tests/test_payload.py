@@ -1,0 +1,163 @@
+"""The largest payload into the target orbit: the design space, the augmented Lagrangian's
+optimum (constraint met on re-flight, first-order optimality, its multiplier against finite
+differences of the optimum) and a reduced problem against a brute-force scan."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ascent_jax as aj
+from ascent_jax.design import catalogue_screen, maximize_payload, payload_space
+from ascent_jax.design._payload import CatalogueScreen
+from ascent_jax.design._space import MIN_STAGE_SHARE, _box
+
+STUDY_B = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
+                    [220.30767975317565, 625.6046081598739, 119.95316425361928],
+                    [138.63762859837982, 130.64503510344122])
+
+
+def test_payload_on_top_of_the_stages_as_built_is_the_default_vehicle_at_50_kg():
+    v = aj.Vehicle.from_shares(warn=False)
+    stage = np.asarray(v.propellant_kg) + np.asarray(v.structure_kg)
+    np.testing.assert_allclose(stage, [11_648.0, 960.0, 142.0], rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(v.structure_kg) / stage, 0.2, rtol=1e-15)
+    assert float(v.payload_kg) == 50.0 and float(v.liftoff_mass_kg) == pytest.approx(12_800.0)
+    heavier = aj.Vehicle(v.propellant_kg, v.structure_kg, payload_kg=80.0)
+    assert float(heavier.liftoff_mass_kg) == pytest.approx(12_750.0 + 80.0, rel=1e-15)
+
+
+def test_the_split_coordinates_cover_exactly_the_valid_splits():
+    space = payload_space()
+    rng = np.random.default_rng(0)
+    base = _box(space.to_unit(STUDY_B))
+    for _ in range(200):
+        u = np.asarray(base).copy()
+        u[-2:] = rng.uniform(0.0, 1.0, 2)
+        _, v, _ = space.from_unit(jnp.asarray(u))
+        stage = np.asarray(v.propellant_kg) + np.asarray(v.structure_kg)
+        assert stage.sum() == pytest.approx(12_750.0, rel=1e-14)
+        assert stage.min() >= MIN_STAGE_SHARE * 12_750.0 * (1 - 1e-12)
+        np.testing.assert_allclose(np.asarray(v.structure_kg), 0.2 * stage, rtol=1e-14)
+        # The inverse map returns the same coordinates.
+        np.testing.assert_allclose(np.asarray(space.to_unit(STUDY_B, v))[-2:], u[-2:],
+                                   rtol=0, atol=1e-12)
+    # The as-built split maps to itself.
+    _, v, _ = space.from_unit(base)
+    np.testing.assert_allclose(np.asarray(v.propellant_kg), [9318.4, 768.0, 113.6], rtol=1e-13)
+
+
+@pytest.fixture(scope="module")
+def p1():
+    return maximize_payload(STUDY_B)
+
+
+@pytest.mark.slow
+def test_p1_optimum_meets_the_criterion_when_re_flown(p1):
+    assert p1.stop == "converged"
+    assert np.max(np.abs(p1.residual_km)) <= 1e-3
+    # Re-flown by `fly` at rtol 1e-12, independently of the loop's solver tolerance.
+    assert p1.reached and aj.status_name(p1.flight.status) == "ok"
+    assert abs(float(p1.flight.orbit.ra_km) - 6578.14) < 1e-2
+    assert abs(float(p1.flight.orbit.rp_km) - 6478.14) < 1e-2
+    assert float(p1.flight.phase_end_t_s[4]) < 555.0  # the last burnout before t_final
+    assert 50.0 <= float(p1.scenario.gamma0_deg) <= 89.0
+    assert p1.payload_kg > 50.0  # study b carried 50 kg into the target with the same stages
+
+
+@pytest.mark.slow
+def test_p1_first_order_optimality(p1):
+    """∇m_u = λᵀ∇ρ over the free variables inside their bounds, to 1e-4 relative; the bound
+    ones (Isp at 320 s) push outward: their payload gradient is positive in u."""
+    from ascent_jax.design._payload import payload_gradients
+
+    assert p1.stationarity < 1e-4
+    grad_p, grad_c = payload_gradients(_problem(p1), p1.u)
+    at_upper = np.asarray(_problem(p1).mask) & (np.asarray(p1.u) >= 1 - 1e-9)
+    reduced = grad_p - p1.multiplier_kg_per_km @ grad_c
+    assert np.all(reduced[at_upper] > 0)
+
+
+def _problem(res):
+    from ascent_jax.design._optimizer import Problem
+    from ascent_jax.design._payload import PAYLOAD_FREE
+    from ascent_jax.design._space import free_mask
+
+    return Problem(space=res.space, base_u=res.u, mask=free_mask(PAYLOAD_FREE, res.space.names),
+                   target=aj.TARGET, multiplier=jnp.zeros(2), penalty=jnp.zeros(()),
+                   rtol=1e-10, atol=1e-10, kind="payload")
+
+
+@pytest.mark.slow
+def test_the_multiplier_is_the_slope_of_the_optimum(p1):
+    """dm_u*/d(ra*) by central differences of two more optima (ra* ± 5 km) against λ_ra."""
+    pay = []
+    for d in (-5.0, 5.0):
+        target = aj.OrbitTarget(aj.TARGET.rp_km, float(aj.TARGET.ra_km) + d)
+        res = maximize_payload(p1.design, target=target, vehicle=p1.vehicle,
+                               scenario=p1.scenario, multiplier=p1.multiplier_kg_per_km)
+        assert res.stop == "converged"
+        pay.append(res.payload_kg)
+    slope = (pay[1] - pay[0]) / 10.0
+    assert slope == pytest.approx(float(p1.multiplier_kg_per_km[0]), rel=0.05)
+
+
+@pytest.mark.slow
+def test_reduced_problem_agrees_with_a_brute_force_scan(p1):
+    """Payload and coast 1 free, everything else at the P1 optimum: two unknowns, two
+    equations. The augmented Lagrangian's answer against the best point of a grid flown by the
+    batched engine."""
+    start_v = aj.Vehicle(p1.vehicle.propellant_kg, p1.vehicle.structure_kg, payload_kg=140.0)
+    start_d = aj.Design(p1.design.isp_s, p1.design.mdot_kgs,
+                        [float(p1.design.coast_s[0]) - 2.0, float(p1.design.coast_s[1])])
+    res = maximize_payload(start_d, free=("payload", "coast1_s"), vehicle=start_v,
+                           scenario=p1.scenario)
+    assert res.stop == "converged" and res.reached
+    p_star, c_star = res.payload_kg, float(res.design.coast_s[0])
+    assert p_star == pytest.approx(p1.payload_kg, abs=0.01)  # P1's own optimum lies on it
+    step_p, step_c = 0.01, 0.01
+    ps = p_star + step_p * np.arange(-25, 26)
+    cs = c_star + step_c * np.arange(-25, 26)
+    P, C = (a.ravel() for a in np.meshgrid(ps, cs, indexing="ij"))
+    n = P.size
+    d = aj.Design(np.broadcast_to(np.asarray(p1.design.isp_s), (n, 3)),
+                  np.broadcast_to(np.asarray(p1.design.mdot_kgs), (n, 3)),
+                  np.stack([C, np.full(n, float(p1.design.coast_s[1]))], -1))
+    v = aj.Vehicle(p1.vehicle.propellant_kg, p1.vehicle.structure_kg, payload_kg=P)
+    s = aj.Scenario(gamma0_deg=float(p1.scenario.gamma0_deg))
+    f = aj.fly_batch(d, v, s, rtol=1e-11, atol=1e-11)
+    rho = np.asarray(aj.apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
+                                          aj.TARGET))
+    k = int(np.argmin(np.linalg.norm(rho, axis=-1)))
+    assert abs(P[k] - p_star) <= step_p and abs(C[k] - c_star) <= step_c
+
+
+def test_screen_candidates_rank_by_the_largest_payload_within_reach():
+    screen = CatalogueScreen(
+        codes=np.array([["1D", "2B", "3C"], ["1E", "2H", "3H"], ["1A", "2A", "3A"]]),
+        payloads_kg=np.array([30.0, 60.0]),
+        distance_km=np.array([[5.0, 500.0], [40.0, 60.0], [np.inf, np.inf]]),
+        best=np.zeros((3, 2, 3)), flights=0, wall_s=0.0)
+    got = screen.candidates(3, threshold_km=100.0)
+    assert [c[0] for c in got] == [("1E", "2H", "3H"), ("1D", "2B", "3C")]
+    assert [c[1] for c in got] == [60.0, 30.0]
+
+
+@pytest.mark.slow
+def test_screen_flies_every_combination():
+    cat = aj.load_catalogue()
+    screen = catalogue_screen([40.0], gamma0_deg=[70.0, 85.0], coast1_s=[0.0, 150.0],
+                              coast2_s=[0.0])
+    assert screen.codes.shape == (320, 3) and screen.flights == 320 * 4
+    i = [tuple(c) for c in screen.codes].index(("1D", "2B", "3C"))
+    # The grid point it keeps is the one nearest the target among its four, by fly itself.
+    rows = []
+    for g0 in (70.0, 85.0):
+        for c1 in (0.0, 150.0):
+            f = aj.fly(aj.Design.from_catalogue(["1D", "2B", "3C"], c1, 0.0, cat),
+                       aj.Vehicle(aj.Vehicle.from_shares(warn=False).propellant_kg,
+                                  aj.Vehicle.from_shares(warn=False).structure_kg, 40.0),
+                       aj.Scenario(gamma0_deg=g0))
+            rho = aj.apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
+                                       aj.TARGET)
+            rows.append(float(jnp.linalg.norm(rho)) if int(f.status) == 0 else np.inf)
+    assert screen.distance_km[i, 0] == pytest.approx(min(rows), rel=1e-6)
