@@ -9,7 +9,7 @@ Studies:
 Each optimised design is re-flown by the plain simulator (`fly`, rtol = atol = 1e-12) and
 judged by issue #5's criterion: |ra − 6578.14 km| ≤ 1 km and rp ≥ 6477 km.
 
-    python experiments/optimize_coast.py                 # studies a, b (about 3 min, 2 cores)
+    python experiments/optimize_coast.py                 # studies a, b (about 20 s, 2 cores)
     python experiments/optimize_coast.py --studies a,b,c --out results/optimize_coast
 """
 
