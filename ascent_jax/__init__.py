@@ -44,6 +44,9 @@ from ._vehicle import RATIO_RANGES as RATIO_RANGES
 from ._vehicle import MassRatioWarning as MassRatioWarning
 from ._vehicle import StageRatios as StageRatios
 from ._vehicle import Vehicle as Vehicle
+from ._study import printed_sigma as printed_sigma
+from ._study import study_table6 as study_table6
+from ._study import StudyRow as StudyRow
 from ._selection import STUDY_PICKS as STUDY_PICKS
 from ._selection import SelectionResult as SelectionResult
 from ._selection import select_motors as select_motors
@@ -71,6 +74,11 @@ from ._target import TARGET as TARGET
 from ._target import reached as reached
 from ._target import reached_target as reached_target
 from .design import apsis_residual_km as apsis_residual_km
+from .design import calibrate as calibrate
+from .design import CALIBRATION_PARAMETERS as CALIBRATION_PARAMETERS
+from .design import CalibrationResult as CalibrationResult
+from .design import load_observations as load_observations
+from .design import Observations as Observations
 from .design import delta_v_budget as delta_v_budget
 from .design import design_bounds as design_bounds
 from .design import design_objective as design_objective

@@ -662,7 +662,13 @@ def solve_reference(
             continuation_steps=continuation_steps, method="lm", tol=tol,
             max_steps=max(max_steps, 100), max_steps_ode=max_steps_ode,
         )
-        return jax.tree.map(lambda a, b: jnp.where(first.ok, a, b), first, second)
+        ok = first.ok
+
+        def pick(a, b):
+            # `ok` has the batch shape; each leaf has it as leading axes.
+            return jnp.where(jnp.reshape(ok, ok.shape + (1,) * (jnp.ndim(a) - ok.ndim)), a, b)
+
+        return jax.tree.map(pick, first, second)
     kw = dict(method=method, tol=float(tol), max_steps=int(max_steps), tol_res=100.0 * tol)
     if continuation_from is not None:
         if tf_arr.ndim != 0:

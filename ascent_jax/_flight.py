@@ -271,6 +271,8 @@ class Flight(eqx.Module):
     max_alt_km: Float[Array, ""]
     num_steps: Int[Array, "6"]
     trajectory: Trajectory | None
+    samples: State | None = None
+    """The state at the times `t_samples_s` given to `fly`, shape (K,) (None if none)."""
 
     @property
     def ok(self) -> Array:
@@ -310,6 +312,7 @@ def fly(
     max_steps: int = 4096,
     n_save: int = 0,
     n_peak: int = 33,
+    t_samples_s=None,
     solver: diffrax.AbstractSolver | None = None,
     adjoint: diffrax.AbstractAdjoint | None = None,
 ) -> Flight:
@@ -324,6 +327,10 @@ def fly(
     n_save: dense samples per phase for plots (0: none).
     n_peak: samples per phase for the peak altitude (≥ 3); 0 skips it (max_alt_km is then
         NaN), which the design objective does: it saves the dense output in every phase.
+    t_samples_s: times (s, shape (K,), non-decreasing) at which to return the state
+        (`Flight.samples`), from the flight's own solution (the solver's dense output in the
+        phase that holds each time), wherever they fall: mid-burn, mid-coast or after the end
+        (the final state) or an impact (the frozen state). Differentiable.
     solver: a diffrax solver (default Dopri8).
     adjoint: a diffrax adjoint (default RecursiveCheckpointAdjoint, reverse mode); pass
         diffrax.ForwardMode() for jax.jvp / jacfwd.
@@ -355,7 +362,8 @@ def fly(
                                       fn=lambda t, y, args: y[1]))
     if n_save:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
-    saveat = diffrax.SaveAt(subs=subs)
+    t_samples = None if t_samples_s is None else jnp.atleast_1d(
+        jnp.asarray(t_samples_s, dtype=float))
     y0 = scenario.initial_state(vehicle).to_array()
 
     def phase(carry, params):
@@ -363,11 +371,17 @@ def fly(
         tau, thrust, mdot, drop = params
         # A stopped flight (impact, failure) stays frozen: zero duration, zero derivative.
         tau_eff = jnp.where(stopped, 0.0, tau)
+        phase_subs = list(subs)
+        if t_samples is not None:
+            # The sample times in this phase's normalised time (clipped: the others are
+            # taken from the phases that hold them).
+            s_obs = jnp.clip((t_samples - t) / jnp.where(tau_eff > 0, tau_eff, 1.0), 0.0, 1.0)
+            phase_subs.append(diffrax.SubSaveAt(ts=s_obs))
         sol = diffrax.diffeqsolve(
             term, solver, 0.0, 1.0, None, y,
             args=(tau_eff, thrust, mdot, vehicle, scenario),
-            saveat=saveat, stepsize_controller=controller, adjoint=adjoint,
-            event=event, max_steps=max_steps, throw=False,
+            saveat=diffrax.SaveAt(subs=phase_subs), stepsize_controller=controller,
+            adjoint=adjoint, event=event, max_steps=max_steps, throw=False,
         )
         # A stopped flight's state is its input, whatever the zero-length solve made of it
         # (with a non-finite input, 0 · NaN).
@@ -392,8 +406,14 @@ def fly(
         else:
             peak = jnp.full((), jnp.nan)
         out = dict(y_end=y_end, t_end=t_end, peak=peak, steps=sol.stats["num_accepted_steps"])
+        if t_samples is not None:
+            obs = sol.ys[-1]
+            # After an impact inside this phase the solver saved nothing: the frozen state.
+            out["obs"] = jnp.where(jnp.all(jnp.isfinite(obs), axis=-1, keepdims=True), obs,
+                                   y_end)
+            out["obs_in"] = (t_samples > t) & (t_samples <= t_end)
         if n_save:
-            dense = sol.ys[-1]
+            dense = sol.ys[2 if n_peak else 1]
             dense = jnp.where(jnp.isfinite(dense), dense, y_end)
             out["dense"] = dense
             out["dense_t"] = t + tau_eff * jnp.minimum(jnp.linspace(0.0, 1.0, n_save), s_end)
@@ -411,6 +431,16 @@ def fly(
     (_, t_last, _, status), out = jax.lax.scan(phase, init, params)
 
     final = State.from_array(out["y_end"][-1])
+    samples = None
+    if t_samples is not None:
+        # Each time from the phase that holds it; at or before t = 0 the launch state, after
+        # the end of the flight the final state.
+        inside = out["obs_in"]
+        first = jnp.argmax(inside, axis=0)
+        pick = jnp.take_along_axis(out["obs"], first[None, :, None], axis=0)[0]
+        pick = jnp.where(jnp.any(inside, axis=0)[:, None], pick,
+                         jnp.where((t_samples <= 0.0)[:, None], y0, out["y_end"][-1]))
+        samples = State.from_array(pick)
     trajectory = None
     if n_save:
         trajectory = Trajectory(
@@ -428,6 +458,7 @@ def fly(
         max_alt_km=jnp.max(out["peak"]) - R_EARTH_KM,
         num_steps=out["steps"],
         trajectory=trajectory,
+        samples=samples,
     )
 
 

@@ -17,36 +17,13 @@ from scipy.optimize import minimize_scalar
 import ascent_jax as aj
 import ascent_jax.plotting as figs
 from ascent_jax import STUDY_PICKS, select_motors, sweep
+from ascent_jax._study import table6_array
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
 
-# The study's printed values, as restored in SPEC §6 and §8 (Table 6).
-STUDY_ROWS_6 = {  # case: (r, V, gamma_deg, h, a, e, rp, ra)
-    "1D+2B+3C, no coast": (7068.65, 3.27162, -8.7, 22860.59, 3904.92, 0.815, 722.37, 7087.48),
-    "1D+2B+3C, coast 214 s": (6457.17, 6.71858, -7.1, 43050.3, 5089.36, 0.2940, 3593.32,
-                              6585.4),
-}
-TABLE6 = [  # coast, r, V, gamma_deg, h, a, e, rp, ra
-    (0, 7068.65, 3.27162, -8.7, 22860.59, 3904.92, 0.815, 722.37, 7087.48),
-    (10, 8116.16, 4.74713, 26.9, 34345.3, 5266.34, 0.6619, 1780.746, 8751.93),
-    (30, 8054.67, 5.03499, 26.1, 36425.83, 5414.11, 0.6206, 2053.99, 8774.22),
-    (50, 7885.11, 5.1568, 22.9, 37459.34, 5349.13, 0.5847, 2221.43, 8476.83),
-    (80, 7623.65, 5.37042, 17.8, 38976.27, 5263.58, 0.5253, 2498.68, 8028.48),
-    (110, 7355.62, 5.62449, 12.5, 40386.7, 5193.84, 0.4606, 2801.64, 7586.04),
-    (150, 6995.39, 6.0181, 5.1, 41930.21, 5127.14, 0.3738, 3210.68, 7043.59),
-    (200, 6566.79, 6.56428, -4.4, 42978.21, 5090.1, 0.2993, 3566.48, 6613.72),
-    (205, 6526.94, 6.61972, -5.4, 43016.41, 5089.43, 0.2964, 3580.86, 6598),
-    (210, 6487.86, 6.67496, -6.3, 43041.72, 5089.34, 0.2946, 3590.18, 6588.49),
-    (211, 6480.14, 6.68598, -6.5, 43045.22, 5089.39, 0.2943, 3591.43, 6587.35),
-    (212, 6472.45, 6.69698, -6.7, 43048.22, 5089.46, 0.2942, 3592.46, 6586.46),
-    (213, 6464.8, 6.70797, -6.9, 43050.69, 5089.56, 0.294, 3593.29, 6585.83),
-    (214, 6457.17, 6.71858, -7.1, 43050.3, 5089.36, 0.294, 3593.32, 6585.4),
-    (215, 6449.59, 6.71828, -7.3, 42979.59, 5079.68, 0.2961, 3575.61, 6583.75),
-    (220, 6414.74, 4.67776, -8.7, 29658.44, 3892.77, 0.6581, 1330.9, 6454.64),
-    (230, 6393.66, 0.24777, -54.5, 919.6, 3198.4, 0.9997, 1.06, 6395.74),
-    (250, 6382.42, 0.14, -89.8, 2.22, 3191.49, 1, 6.18e-6, 6382.98),
-]
+# The study's Table 6, as restored (ascent_jax/data/study_table6.csv): coast, then COLS.
+TABLE6 = [tuple(row) for row in table6_array()]
 COLS = ("r_km", "V_kms", "gamma_deg", "h_km2s", "a_km", "e", "rp_km", "ra_km")
 
 
@@ -199,6 +176,13 @@ def _run(args, out):
         f"(grid {best_grid:g} s), rp = {best_rp:.2f} km (SPEC §8a: about 3766 km near 270 s).",
         f"4. No orbit: study none; ours {n_orbit} coast values of 301 give rp > R_E + 100 km "
         f"({'an orbit' if n_orbit else 'no orbit'}).",
+    ]
+    report += [
+        "", "## Calibration", "",
+        "Whether any parameter set inside physical bounds reproduces these rows is answered by "
+        "a calibration of the uncertain parameters to them: `python "
+        "experiments/calibrate_study.py --out results/calibration` writes its verdict, row by "
+        "row, to `results/calibration/report.md`.",
     ]
     # The report last: its presence means the run is complete.
     out.write_text("report.md", "\n".join(report) + "\n")

@@ -147,11 +147,14 @@ def test_failure_is_reported_not_raised():
 
 @pytest.mark.slow
 def test_linear_guess_robust_300_to_800():
-    """Every tf in 300:25:800 s converges from the linear guess (one compilation)."""
-    for tf in np.arange(300.0, 801.0, 25.0):
-        sol = solve_reference(float(tf), v0_kms=0.01)
-        assert sol.status == BVPStatus.success, (tf, sol.message)
-        assert float(sol.residual_norm) < 1e-9
+    """Every tf in 300:25:800 s converges from the linear guess: one batched call, each tf
+    solved independently from the same guess."""
+    tfs = np.arange(300.0, 801.0, 25.0)
+    sol = solve_reference(tfs, v0_kms=0.01)
+    ok = np.asarray(sol.ok)
+    assert ok.shape == tfs.shape
+    assert ok.all(), tfs[~ok]
+    assert float(np.max(np.asarray(sol.residual_norm))) < 1e-9
 
 
 def test_scipy_fails_from_linear_guess_at_long_tf():

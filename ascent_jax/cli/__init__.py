@@ -1,4 +1,4 @@
-"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion ...`.
+"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate ...`.
 
 One module per subcommand. Each validates its input and exits with status 2 and one line
 naming the field and the value on bad input; the physics lives in the library, not here.
@@ -20,7 +20,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import _dispersion, _fly, _reference, _sweep
+    from . import _calibrate, _dispersion, _fly, _reference, _sweep
 
     parser = _Parser(
         prog="python -m ascent_jax",
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "The model is described in docs/model.md.",
         epilog=ALL_CORES_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (_fly, _sweep, _reference, _dispersion):
+    for module in (_fly, _sweep, _reference, _dispersion, _calibrate):
         module.register(sub)
     return parser
 

@@ -1,6 +1,12 @@
 """Design by gradients through the simulator: the objective, the design space and its bounds,
 the projected optax optimiser, and the largest-payload problem."""
 
+from ._calibration import CALIBRATION_PARAMETERS as CALIBRATION_PARAMETERS
+from ._calibration import CalibrationResult as CalibrationResult
+from ._calibration import Observations as Observations
+from ._calibration import calibrate as calibrate
+from ._calibration import fitted_flights as fitted_flights
+from ._calibration import load_observations as load_observations
 from ._objective import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE
 from ._objective import ObjectiveTerms as ObjectiveTerms
 from ._objective import apsis_residual_km as apsis_residual_km

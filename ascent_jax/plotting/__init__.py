@@ -3,6 +3,9 @@
 Import as `import ascent_jax.plotting`; the core package does not import matplotlib.
 """
 
+from ._calibration import plot_apsides_against_coast as plot_apsides_against_coast
+from ._calibration import plot_calibration_fit as plot_calibration_fit
+from ._calibration import plot_calibration_residuals as plot_calibration_residuals
 from ._design import plot_altitude_downrange as plot_altitude_downrange
 from ._design import plot_objective_history as plot_objective_history
 from ._design import plot_payload_trade as plot_payload_trade

@@ -1,0 +1,83 @@
+"""`python -m ascent_jax calibrate`: fit model parameters to observed trajectory points.
+
+Writes fit.json last (its presence means the run is complete), after the figures.
+"""
+
+import json
+
+from .._records import json_safe
+from ..design._calibration import OBSERVABLES
+from ._common import ALL_CORES_HELP, CLIError
+
+JSON_KEYS = ("status", "parameters", "sigma", "chi2", "dof", "correlation")
+
+
+def _cmd_calibrate(args) -> int:
+    from .._output import OutputFolder
+    from ..design import CALIBRATION_PARAMETERS, calibrate, fitted_flights, load_observations
+    from ..plotting import plot_calibration_fit, plot_calibration_residuals
+
+    free = [n for item in args.free for n in item.replace(",", " ").split()]
+    bad = [n for n in free if n not in CALIBRATION_PARAMETERS]
+    if bad or not free:
+        raise CLIError(f"--free = {' '.join(bad) or '(none)'} is not a calibration parameter; "
+                       f"valid names: {', '.join(CALIBRATION_PARAMETERS)}")
+    obs = load_observations(args.observations)
+    with OutputFolder(args.out) as out:
+        res = calibrate(obs, free)
+        record = dict(res.record(), observations=observation_records(obs, res),
+                      observations_file=str(args.observations), model="docs/model.md")
+        fitted, start = fitted_flights(obs, res), fitted_flights(obs, res, start=True)
+        with out.open("fit.png") as fh:
+            plot_calibration_fit(obs, fitted, start, fh, title=f"calibration of {', '.join(free)}")
+        with out.open("residuals.png") as fh:
+            plot_calibration_residuals(res, obs, fh, title="residuals")
+        path = out.write_json("fit.json", record)
+    if args.json:
+        print(json.dumps(json_safe({k: record[k] for k in JSON_KEYS}), allow_nan=False))
+    else:
+        print(f"calibration: {res.status}; chi2 {res.chi2:.4g} for {res.dof} degrees of freedom"
+              f" (chi2/dof {res.chi2_per_dof:.3g}), {res.iterations} steps")
+        for name in free:
+            p = CALIBRATION_PARAMETERS[name]
+            print(f"  {name:<18} {res.parameters[name]:.6g} ± {res.sigma[name]:.2g} {p.unit}"
+                  f"   (bounds {p.lower:g} .. {p.upper:g})")
+        if res.unidentifiable:
+            print(f"  not identifiable together: {', '.join(res.unidentifiable)}")
+        print(f"wrote {path} and figures")
+    return 0
+
+
+def observation_records(obs, res) -> list:
+    """Per observation: its flight and time, and per measured quantity the observed value, σ,
+    the fitted model's value and the residual (physical and normalised)."""
+    out = []
+    for i in range(obs.n):
+        rec = dict(flight=obs.labels[int(obs.flight[i])], t_s=float(obs.t_s[i]))
+        for k, q in enumerate(OBSERVABLES):
+            if obs.values[i, k] == obs.values[i, k]:  # measured (not NaN)
+                rec[q] = dict(observed=float(obs.values[i, k]), sigma=float(obs.sigma[i, k]),
+                              model=float(res.model[i, k]),
+                              residual=float(res.residuals_physical[i, k]),
+                              normalised=float(res.residuals[i, k]))
+        out.append(rec)
+    return out
+
+
+def register(sub) -> None:
+    p = sub.add_parser("calibrate", help="fit model parameters to observed trajectory points",
+                       description="Weighted least squares (Levenberg-Marquardt, forward-mode "
+                                   "Jacobian through the simulator) of the named parameters "
+                                   "to observations; see docs/model.md, Calibration.",
+                       epilog=ALL_CORES_HELP)
+    p.add_argument("--observations", required=True, metavar="FILE.csv",
+                   help="CSV: stage1, stage2, stage3, coast1_s, coast2_s, t_s, then any of "
+                        "x_km, r_km, V_kms, gamma_deg, each with an optional sigma_<column> "
+                        "(defaults: 0.5 km, 0.1 km, 0.001 km/s, 0.05 deg)")
+    p.add_argument("--free", nargs="+", required=True, metavar="NAME",
+                   help="parameters to fit, e.g. drag_coefficient scale_height_km isp_scale1")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for fit.json, figures")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object: status, parameters, sigma, chi2, dof, "
+                        "correlation")
+    p.set_defaults(func=_cmd_calibrate)
