@@ -8,6 +8,10 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from ._records import package_version as _package_version
+
+__version__ = _package_version()
+
 from ._constants import G0_KMS2 as G0_KMS2
 from ._constants import MU_KM3_S2 as MU_KM3_S2
 from ._constants import R_EARTH_KM as R_EARTH_KM
@@ -109,7 +113,15 @@ from ._reference import reference_flight as reference_flight
 from ._devices import use_all_cores as use_all_cores
 from ._output import FolderInUse as FolderInUse
 from ._output import OutputFolder as OutputFolder
+from ._script import ScriptParser as ScriptParser
 from ._script import run_script as run_script
+from ._cache import cache_dir as cache_dir
+from ._cache import use_compilation_cache as use_compilation_cache
 from ._bvp import bvp_status_name as bvp_status_name
 from ._records import bvp_solution_record as bvp_solution_record
 from ._records import flight_record as flight_record
+from ._records import package_version as package_version
+from ._records import provenance as provenance
+from ._config import Config as Config
+from ._config import default_config_toml as default_config_toml
+from ._config import load_config as load_config

@@ -1,4 +1,5 @@
-"""Atmospheric density models (SPEC §4): exponential and U.S. Standard Atmosphere 1976.
+"""Atmospheric density models (docs/model.md, "Equations of motion"): exponential and U.S. Standard
+Atmosphere 1976.
 
 Altitudes are geometric heights above the reference surface, in km (the library's internal
 unit). Densities are in kg/m³, temperatures in K and pressures in Pa, as in the 1976 tables;
@@ -35,7 +36,8 @@ def _at_most(x: Array, high: float) -> Array:
 
 
 class ExponentialAtmosphere(eqx.Module):
-    """Isothermal exponential atmosphere, ρ(h) = ρ0 · exp(−h / H) (SPEC §4 default).
+    """Isothermal exponential atmosphere, ρ(h) = ρ0 · exp(−h / H) (docs/model.md, "Equations of
+    motion" default).
 
     **Fields:**
 

@@ -1,4 +1,5 @@
-"""Reference trajectory: the optimal-control two-point boundary-value problem (SPEC §7).
+"""Reference trajectory: the optimal-control two-point boundary-value problem (docs/model.md,
+"Reference trajectory").
 
 States x = (r, v, γ) in (km, km/s, rad), control u1 (net longitudinal acceleration, km/s²):
 
@@ -8,7 +9,8 @@ cost J = ∫ R u1² dt (km²/s³ for R = 1). The Hamiltonian `hamiltonian` is wr
 state equations are ∂H/∂λ and the costate equations λ̇ = −∂H/∂x both come from `jax.grad`
 of it, and u1* = −λ_v/(2R) from ∂H/∂u1 = 0.
 
-Boundary conditions (SPEC Table 3): r(0) = R_E, v(0) = V0, γ(0) free (so λ_γ(0) = 0);
+Boundary conditions (docs/model.md, "Reference trajectory"): r(0) = R_E, v(0) = V0, γ(0) free (so
+λ_γ(0) = 0);
 r(tf) = 6578.14 km, v(tf) = 7.75439 km/s, γ(tf) = 0.
 
 Numerics. The problem is solved by multiple shooting on a uniform grid of the normalised
@@ -42,6 +44,8 @@ import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._constants import MU_KM3_S2, R_EARTH_KM
+from ._export import persistent_jit
+from ._repr import numeric_repr
 from ._validation import check_choice, check_count, check_range, check_tolerance
 
 __all__ = [
@@ -63,9 +67,9 @@ __all__ = [
 ]
 
 R_TARGET_KM = 6578.14
-"""Injection radius r(tf), km (200 km altitude, SPEC Table 3)."""
+"""Injection radius r(tf), km (200 km altitude, docs/model.md, "Reference trajectory")."""
 V_TARGET_KMS = 7.75439
-"""Injection speed v(tf), km/s (SPEC Table 3)."""
+"""Injection speed v(tf), km/s (docs/model.md, "Reference trajectory")."""
 GAMMA_TARGET_RAD = 0.0
 """Injection flight-path angle γ(tf), rad."""
 
@@ -342,6 +346,9 @@ class BVPSolution(eqx.Module):
     gamma0_range_deg: tuple[float, float] | None = eqx.field(static=True, default=None)
     """For mode "tf for gamma0": the γ(0) range (deg) that the tf bracket reaches."""
 
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
     @property
     def ok(self) -> Array:
         return self.status == BVPStatus.success
@@ -540,7 +547,7 @@ def _guess_from_linear(v0_kms, n_segments, node_power, gamma0_deg, lam_nd):
     return _pack(jnp.concatenate([x, lam], axis=1)[:-1])
 
 
-@eqx.filter_jit
+@persistent_jit("bvp_solve")
 def _solve_many(tfs_s, y0, v0_kms, R, cfg, method, tol, max_steps, tol_res, chain):
     """Solve at each tf in tfs_s. chain=True: continuation, each solve starts from the previous
     one (lax.scan); chain=False: every solve starts from y0 (vmap)."""
@@ -612,7 +619,7 @@ def solve_reference(
 
     - `tf_s`: final time, s. A 1-D array solves each tf independently (batched, one
       compilation) from the same guess and returns a batched `BVPSolution`.
-    - `v0_kms`: launch speed V0, km/s (SPEC default 0.01; alternative 0.1).
+    - `v0_kms`: launch speed V0, km/s (default 0.01; alternative 0.1).
     - `n_segments`: number of multiple-shooting segments (uniform in t/tf).
     - `rtol`, `atol`: diffrax PID tolerances of each segment integration (nondimensional).
     - `R`: control weight in J = ∫ R u1² dt; scales J and λ, not the path.

@@ -1,4 +1,5 @@
-"""Solid-motor catalogue of the study (SPEC §3, Table 2) and loader for user catalogues.
+"""Solid-motor catalogue of the study (docs/model.md, "Motor catalogue", Table 2) and loader for
+user catalogues.
 
 The study's extracted text lost every digit 0, so each motor keeps the string as printed, the
 restored value that ascent_jax uses and the other readings of the same digits. The data are plain
@@ -14,6 +15,7 @@ with alternatives as ';'-separated numbers (possibly empty) and the printed valu
 
 import csv
 import dataclasses
+import hashlib
 import importlib.resources
 import itertools
 import math
@@ -25,7 +27,8 @@ from ._constants import G0_KMS2
 __all__ = ["Catalogue", "Motor", "UnknownMotorError", "load_catalogue"]
 
 ISP_RANGE_S = (180.0, 320.0)
-"""Physical range of a solid motor's specific impulse, s (SPEC §3 rule for restoring Isp)."""
+"""Physical range of a solid motor's specific impulse, s (docs/model.md, "Motor catalogue" rule for
+restoring Isp)."""
 
 STAGES = (1, 2, 3)
 
@@ -59,7 +62,7 @@ class Motor:
         mdot_printed: ṁ as printed in the study (zero-stripped), a string.
         isp_alternatives: other readings of the printed Isp, s.
         mdot_alternatives: other readings of the printed ṁ, kg/s.
-        note: why the value in use was chosen, where the SPEC gives a reason.
+        note: why the value in use was chosen, where the restoration gives a reason.
     """
 
     code: str
@@ -78,7 +81,8 @@ class Motor:
         return self.mdot_kgs * G0_KMS2 * self.isp_s
 
     def burn_time_s(self, propellant_kg: float) -> float:
-        """Burn time m_p/ṁ, s, for a stage holding `propellant_kg` of propellant (SPEC §3)."""
+        """Burn time m_p/ṁ, s, for a stage holding `propellant_kg` of propellant (docs/model.md,
+        "Motor catalogue")."""
         return propellant_kg / self.mdot_kgs
 
 
@@ -138,11 +142,36 @@ class Catalogue(Mapping[str, Motor]):
         return itertools.product(*(self.stage(n) for n in STAGES))
 
     def mdot_range(self, stage: int) -> tuple[float, float]:
-        """(min, max) of the ṁ in use in `stage`, kg/s: the default design bounds (SPEC §9)."""
+        """(min, max) of the ṁ in use in `stage`, kg/s: the default design bounds
+        (docs/model.md, "Design")."""
         mdots = [m.mdot_kgs for m in self.stage(stage)]
         if not mdots:
             raise ValueError(f"stage {stage} has no motors in this catalogue")
         return min(mdots), max(mdots)
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the values in use (code, stage, Isp, ṁ of every motor), for provenance:
+        two catalogues with the same digest fly the same."""
+        rows = "".join(f"{m.code},{m.stage},{m.isp_s!r},{m.mdot_kgs!r}\n"
+                       for m in self._motors.values())
+        return hashlib.sha256(rows.encode()).hexdigest()
+
+    def nearest(self, stage: int, isp_s: float, mdot_kgs: float) -> tuple[Motor, float, float]:
+        """The stage-`stage` motor nearest a continuous (Isp s, ṁ kg/s), and the differences
+        (design − motor) in Isp (s) and ṁ (kg/s).
+
+        Nearest in the plane of Isp and ṁ, each divided by the spread of the stage's catalogue
+        (max − min), so that neither unit dominates.
+        """
+        motors = self.stage(stage)
+        if not motors:
+            raise ValueError(f"stage = {stage} has no motors in this catalogue")
+        isp_span = max(m.isp_s for m in motors) - min(m.isp_s for m in motors) or 1.0
+        mdot_span = max(m.mdot_kgs for m in motors) - min(m.mdot_kgs for m in motors) or 1.0
+        best = min(motors, key=lambda m: math.hypot((isp_s - m.isp_s) / isp_span,
+                                                     (mdot_kgs - m.mdot_kgs) / mdot_span))
+        return best, isp_s - best.isp_s, mdot_kgs - best.mdot_kgs
 
     def with_alternative(
         self, code: str, isp_s: float | None = None, mdot_kgs: float | None = None

@@ -1,4 +1,5 @@
-"""Physical constants of the model (SPEC §1). Internal units: km, s, kg."""
+"""Physical constants of the model (docs/model.md, "Units and constants"). Internal units: km, s,
+kg."""
 
 MU_KM3_S2 = 398600.4418
 """Earth's gravitational parameter μ, km³/s²."""

@@ -1,4 +1,5 @@
-"""Point-mass gravity-turn flight of a three-stage solid launcher (SPEC §4–5).
+"""Point-mass gravity-turn flight of a three-stage solid launcher (docs/model.md, "Equations of
+motion" and "Phases and end of flight").
 
 One diffeqsolve per phase (burn 1, coast 1, burn 2, coast 2, burn 3, final coast), chained by a
 `lax.scan`. Each phase is integrated in normalised time s ∈ [0, 1] with dy/ds = τ f(y), where τ
@@ -11,7 +12,7 @@ gradients 1–7 % off; chained per-phase solves match finite differences.
 """
 
 import enum
-from typing import Literal
+from typing import ClassVar, Literal
 
 import diffrax
 import equinox as eqx
@@ -24,6 +25,7 @@ from ._atmosphere import ExponentialAtmosphere
 from ._constants import G0_KMS2, MU_KM3_S2, R_EARTH_KM
 from ._dynamics import equations_of_motion
 from ._orbit import OrbitalElements, orbital_elements
+from ._repr import numeric_repr
 from ._validation import (
     as_float_array,
     check_batch_shapes,
@@ -77,6 +79,9 @@ class State(eqx.Module):
     gamma_rad: Float[Array, "..."]
     m_kg: Float[Array, "..."]
 
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
     @classmethod
     def from_array(cls, y: Float[Array, "... 5"]) -> "State":
         return cls(y[..., 0], y[..., 1], y[..., 2], y[..., 3], y[..., 4])
@@ -100,6 +105,9 @@ class Design(eqx.Module):
     isp_s: Float[Array, "... 3"]
     mdot_kgs: Float[Array, "... 3"]
     coast_s: Float[Array, "... 2"]
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     def __init__(self, isp_s: ArrayLike, mdot_kgs: ArrayLike, coast_s: ArrayLike = (0.0, 0.0)):
         self.isp_s = as_float_array("isp_s", isp_s)
@@ -150,13 +158,15 @@ class Design(eqx.Module):
 
 
 class Scenario(eqx.Module):
-    """Launch state and environment (SPEC §4–5 defaults).
+    """Launch state and environment (docs/model.md, "Equations of motion" and "Phases and end of
+    flight" defaults).
 
     v0_kms: launch speed, km/s (0.01; the alternative reading is 0.1).
     gamma0_deg: launch flight-path angle, deg (70).
     t_final_s: end of the flight, s (555). If the last burnout comes later, the flight ends there.
     r0_km: launch radius, km (R_E).
-    mu_km3_s2: gravitational parameter, km³/s² (SPEC §1; 0 switches gravity off, for tests).
+    mu_km3_s2: gravitational parameter, km³/s² (docs/model.md, "Units and constants"; 0 switches
+    gravity off, for tests).
     atmosphere: a callable h_km -> density kg/m³ (exponential by default).
     density_scale: a factor on the atmosphere's density (1; dispersions and calibration).
     downrange: "flat" (ẋ = V cos γ, the study) or "round" (ẋ = (R_E/r) V cos γ).
@@ -213,7 +223,8 @@ class PhasePlan(eqx.Module):
 
 
 def phase_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePlan:
-    """Durations, thrust, mass flow and dropped mass of the six phases (SPEC §3, §5)."""
+    """Durations, thrust, mass flow and dropped mass of the six phases (docs/model.md, "Motor
+    catalogue" and "Phases and end of flight")."""
     burn = vehicle.propellant_kg / design.mdot_kgs
     thrust = design.mdot_kgs * G0_KMS2 * design.isp_s
     tc1, tc2 = design.coast_s[0], design.coast_s[1]
@@ -253,7 +264,7 @@ class Flight(eqx.Module):
     status: a Status value (int).
     t_s: time at the end of the flight (t_final, last burnout, or impact), s.
     final: the state at t_s.
-    orbit: orbital elements of `final` (SPEC §6).
+    orbit: orbital elements of `final` (docs/model.md, "Orbit").
     phase_end_t_s: time at the end of each phase, shape (6,), s.
     phase_end: state at the end of each phase, before the structure drop, shape (6,).
         Burnouts of stages 1, 2, 3 are indices 0, 2, 4.
@@ -273,6 +284,11 @@ class Flight(eqx.Module):
     trajectory: Trajectory | None
     samples: State | None = None
     """The state at the times `t_samples_s` given to `fly`, shape (K,) (None if none)."""
+
+    _repr_names: ClassVar[dict] = {"status": status_name}
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     @property
     def ok(self) -> Array:
@@ -316,7 +332,7 @@ def fly(
     solver: diffrax.AbstractSolver | None = None,
     adjoint: diffrax.AbstractAdjoint | None = None,
 ) -> Flight:
-    """Fly one design through the six phases of SPEC §5.
+    """Fly one design through the six phases of docs/model.md, "Phases and end of flight".
 
     Pure and jit/vmap/grad compatible: vmap over `design` (or any array field of `vehicle` /
     `scenario`) to fly a batch. Never raises on a numerical failure: the result's `status` says

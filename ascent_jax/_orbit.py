@@ -1,4 +1,4 @@
-"""Osculating two-body orbit of a planar state (SPEC §6, study eqs 13–17).
+"""Osculating two-body orbit of a planar state (docs/model.md, "Orbit", study eqs 13–17).
 
 The study writes the elements in the ellipse-only form
 
@@ -34,12 +34,14 @@ multiplies its zero cotangent by inf and poisons the sum with NaN.
 """
 
 import enum
+from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._constants import MU_KM3_S2
+from ._repr import numeric_repr
 
 __all__ = ["Conic", "OrbitalElements", "orbital_elements", "state_from_elements"]
 
@@ -87,6 +89,11 @@ class OrbitalElements(eqx.Module):
     ra_km: Float[Array, "*batch"]
     conic: Int[Array, "*batch"]
 
+    _repr_names: ClassVar[dict] = {"conic": lambda c: Conic(int(c)).name.lower()}
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
     @property
     def is_bound(self) -> Array:
         """True where the trajectory is closed (ε < 0), i.e. where ra is finite."""
@@ -121,7 +128,7 @@ def orbital_elements(
     gamma_rad: ArrayLike,
     mu: ArrayLike = MU_KM3_S2,
 ) -> OrbitalElements:
-    """Two-body elements of a planar state (SPEC §6), finite for every conic.
+    """Two-body elements of a planar state (docs/model.md, "Orbit"), finite for every conic.
 
     Args:
         r_km: radius from the centre of the Earth, km (> 0).
@@ -131,7 +138,7 @@ def orbital_elements(
 
     Returns:
         `OrbitalElements` broadcast over the inputs' shape. For an ellipse the values equal the
-        SPEC's formulas; for the other conics see the module docstring and `Conic`.
+        the study's formulas; for the other conics see the module docstring and `Conic`.
     """
     r, v, gamma, mu = _as_float(r_km, v_kms, gamma_rad, mu)
 

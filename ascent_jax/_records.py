@@ -4,7 +4,9 @@ Degrees appear only here, at the edge; a non-finite number (an unbound orbit's r
 JSON null, never NaN or Infinity, so every record is valid JSON.
 """
 
+import datetime
 import math
+from importlib import metadata
 
 import numpy as np
 
@@ -76,3 +78,23 @@ def bvp_solution_record(sol) -> dict:
         "gamma0_range_deg": None if span is None else [json_number(span[0]),
                                                         json_number(span[1])],
     }
+
+
+def package_version() -> str:
+    """The installed ascent_jax version ("unknown" when run from a tree that is not installed)."""
+    try:
+        return metadata.version("ascent_jax")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def provenance(catalogue=None, **settings) -> dict:
+    """Where a result file came from: the package version, the SHA-256 of the catalogue's
+    values in use (the study's catalogue by default), the UTC time, and any solver `settings`
+    (e.g. rtol=1e-12)."""
+    from ._catalogue import load_catalogue
+
+    catalogue = load_catalogue() if catalogue is None else catalogue
+    created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    return dict(version=package_version(), catalogue_sha256=catalogue.sha256, **settings,
+                created=created)

@@ -1,5 +1,7 @@
-"""The study's reference flight (SPEC §7, study §4.2): the point-mass equations of motion of
-SPEC §4 driven by the optimal control u1*(t) of the 2PBVP, with the reference thrust
+"""The study's reference flight (docs/model.md, "Reference trajectory", study §4.2): the point-mass
+equations of motion of
+docs/model.md, "Equations of motion" driven by the optimal control u1*(t) of the 2PBVP, with the
+reference thrust
 
     T_ref(t) = m(t) u1*(t) + D(t),
 
@@ -22,11 +24,13 @@ from ._constants import G0_KMS2, R_EARTH_KM
 from ._dynamics import drag_kN, equations_of_motion
 from ._flight import Scenario, State
 from ._orbit import OrbitalElements, orbital_elements
+from ._repr import numeric_repr
 from ._vehicle import Vehicle
 
 
 def catalogue_mean_isp(catalogue=None) -> Float[Array, "3"]:
-    """Mean specific impulse of each stage's catalogue motors, s (SPEC §7's Isp guess)."""
+    """Mean specific impulse of each stage's catalogue motors, s (docs/model.md, "Reference
+    trajectory"'s Isp guess)."""
     from ._catalogue import load_catalogue
 
     catalogue = load_catalogue() if catalogue is None else catalogue
@@ -36,10 +40,11 @@ def catalogue_mean_isp(catalogue=None) -> Float[Array, "3"]:
 class ReferenceFlight(eqx.Module):
     """The reference flight on a time grid (leading axis: time).
 
-    t_s: times, s. state: the SPEC §4 state along the flight. thrust_kN: T_ref, kN.
+    t_s: times, s. state: the docs/model.md, "Equations of motion" state along the flight.
+    thrust_kN: T_ref, kN.
     u1_kms2: u1*, km/s². stage: the burning stage (1, 2, 3; 4 once stage 3 is empty).
     burnout_t_s: when each stage's propellant ran out, s (inf if it did not within tf).
-    final: the state at tf. orbit: its elements (SPEC §6).
+    final: the state at tf. orbit: its elements (docs/model.md, "Orbit").
     propellant_exhausted: stage 3 ran out before tf: the vehicle cannot fly the reference to
         the end (see `after_exhaustion` of `reference_flight`).
     negative_thrust: u1* asked for braking somewhere (T_ref < 0), which a solid motor cannot
@@ -57,6 +62,9 @@ class ReferenceFlight(eqx.Module):
     propellant_exhausted: Array
     negative_thrust: Array
 
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
     def altitude_vs_downrange(self) -> tuple[Float[Array, " n"], Float[Array, " n"]]:
         """(downrange km, altitude km): the reference trajectory for motor selection."""
         return self.state.x_km, self.state.r_km - R_EARTH_KM
@@ -73,7 +81,8 @@ def reference_flight(
     atol: float = 1e-10,
     after_exhaustion: str = "continue",
 ) -> ReferenceFlight:
-    """Fly the SPEC §4 equations with the 2PBVP's u1*(t) from t = 0 to tf (SPEC §7).
+    """Fly the docs/model.md, "Equations of motion" equations with the 2PBVP's u1*(t) from t = 0 to
+    tf (docs/model.md, "Reference trajectory").
 
     The launch state is (x, r, V, γ) = (0, R_E, V0 of the solution, γ(0) of the solution):
     the BVP leaves γ(0) free, and the reference flies the angle it chose. `scenario`

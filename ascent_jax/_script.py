@@ -1,10 +1,51 @@
-"""How the experiments run: every core, a one-line error and exit status 2 on bad input."""
+"""How the experiments run: every core, the compilation cache, a one-line error and exit
+status 2 on bad input."""
 
+import argparse
 import sys
 
+from ._cache import use_compilation_cache
+from ._config import load_config
 from ._devices import use_all_cores
 
-__all__ = ["run_script"]
+__all__ = ["ScriptParser", "run_script"]
+
+CONFIG_HELP = ("a configuration file (TOML: [vehicle], [scenario], [catalogue], [target]; "
+               "`python -m ascent_jax config --print` writes the defaults); default: the "
+               "library defaults")
+
+CACHE_HELP = ("do not use the persistent compilation cache (default: on, in "
+              "$ASCENT_JAX_CACHE_DIR, else $XDG_CACHE_HOME/ascent_jax, else "
+              "~/.cache/ascent_jax)")
+
+
+class ScriptParser(argparse.ArgumentParser):
+    """An experiment's argument parser: `--no-cache` and `--config FILE.toml` besides the
+    experiment's own options, usage errors on one line with exit status 2, and the compilation
+    cache turned on (or off) as soon as the arguments are parsed, before anything is compiled.
+
+    After `parse_args`, `args.config` is a `Config` (`ascent_jax.load_config`): the file's, or
+    the library defaults when no file is given. A bad file is one line and exit status 2. Take
+    the inputs from it: `args.config.vehicle`, `.scenario`, `.catalogue`, `.target`.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+        self.add_argument("--no-cache", action="store_true", help=CACHE_HELP)
+        self.add_argument("--config", metavar="FILE.toml", default=None, help=CONFIG_HELP)
+
+    def error(self, message):
+        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        parsed = super().parse_args(args, namespace)
+        try:
+            use_compilation_cache(not parsed.no_cache)
+            parsed.config = load_config(parsed.config)
+        except ValueError as err:
+            self.exit(2, f"error: {err}\n")
+        return parsed
 
 
 def run_script(main, argv=None) -> int:

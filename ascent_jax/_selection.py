@@ -1,4 +1,5 @@
-"""Stage-by-stage motor selection against a reference trajectory (SPEC §8, study §4.3).
+"""Stage-by-stage motor selection against a reference trajectory (docs/model.md, "Selection and
+coast sweep", study §4.3).
 
 The study keeps, for stage 1, the motor whose altitude-versus-downrange trajectory after burnout
 is nearest the reference while still flying; then stage 2 with stage 1 fixed; then stage 3. The
@@ -25,6 +26,7 @@ import numpy as np
 
 from ._catalogue import Catalogue, load_catalogue
 from ._flight import Design, Scenario, Status, fly
+from ._repr import numeric_repr
 from ._vehicle import Vehicle
 
 __all__ = ["SelectionResult", "select_motors", "trajectory_distance"]
@@ -72,6 +74,10 @@ class SelectionResult:
     best_overall_distance: float
     all_distances: dict
     metric: str
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
 
 
 METRIC = ("RMS over reference samples with downrange >= the candidate's stage-n burnout "

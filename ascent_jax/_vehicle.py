@@ -1,4 +1,5 @@
-"""The three-stage vehicle: mass model (SPEC §2), aerodynamics, and Cornelisse ratios."""
+"""The three-stage vehicle: mass model (docs/model.md, "Vehicle"), aerodynamics, and Cornelisse
+ratios."""
 
 import warnings
 from typing import Literal
@@ -21,7 +22,8 @@ from ._validation import (
 PayloadReading = Literal["payload_in_stage3", "payload_on_top", "payload_in_total"]
 PAYLOAD_READINGS: tuple[str, ...] = ("payload_in_stage3", "payload_on_top", "payload_in_total")
 
-# Cornelisse's design ranges (SPEC §2). The printed text lost its zeros; the wider of the two
+# Cornelisse's design ranges (docs/model.md, "Vehicle"). The printed text lost its zeros; the wider
+# of the two
 # restorations is the default, so that the warning fires only on clear outliers.
 RATIO_RANGES: dict[str, tuple[float, float]] = {
     "PR": (0.01, 0.2),
@@ -32,7 +34,7 @@ RATIO_RANGES: dict[str, tuple[float, float]] = {
 
 
 class MassRatioWarning(UserWarning):
-    """A stage's Cornelisse ratio lies outside its usual design range (SPEC §2)."""
+    """A stage's Cornelisse ratio lies outside its usual design range (docs/model.md, "Vehicle")."""
 
 
 class StageRatios(eqx.Module):
@@ -65,8 +67,8 @@ class Vehicle(eqx.Module):
         propellant_kg: m_p,n, kg, shape (3,).
         structure_kg: m_c,n, kg, dropped at stage n's burnout, shape (3,).
         payload_kg: m_u, kg.
-        reference_area_m2: S, m² (SPEC default: the 0.55 m diameter of LAPAN RX-550).
-        drag_coefficient: C_D (SPEC default 0.5, half-round nose).
+        reference_area_m2: S, m² (default: the 0.55 m diameter of LAPAN RX-550).
+        drag_coefficient: C_D (default 0.5, half-round nose).
 
     Build the study's vehicle with `Vehicle.from_shares()`; construct directly for any other.
     """
@@ -121,10 +123,11 @@ class Vehicle(eqx.Module):
         *,
         warn: bool = True,
     ) -> "Vehicle":
-        """The study's mass model (SPEC §2): stages share `total_mass_kg` by `shares`.
+        """The study's mass model (docs/model.md, "Vehicle"): stages share `total_mass_kg` by
+        `shares`.
 
         `structural_efficiency` is SE = m_c/(m_c + m_p), one value or one per stage.
-        `reading` says where the payload sits (SPEC §2):
+        `reading` says where the payload sits (docs/model.md, "Vehicle"):
             "payload_in_stage3" (default): stage 3's share includes the payload; liftoff
                 mass equals total_mass_kg.
             "payload_on_top": the payload is extra; liftoff = total_mass_kg + payload_kg.
@@ -189,7 +192,7 @@ class Vehicle(eqx.Module):
         return self.sub_rocket_mass_kg[0]
 
     def ratios(self) -> StageRatios:
-        """The Cornelisse ratios of each sub-rocket (SPEC §2)."""
+        """The Cornelisse ratios of each sub-rocket (docs/model.md, "Vehicle")."""
         m0 = self.sub_rocket_mass_kg
         carried = jnp.concatenate([m0[1:], self.payload_kg[None]])
         return StageRatios(

@@ -16,7 +16,6 @@ Writes fit.json (both fits), report.md (the verdict, row by row), fig_rp_ra.png 
 against coast: study, default model, calibrated) and fig_residuals.png, report.md last.
 """
 
-import argparse
 import sys
 import time
 
@@ -40,18 +39,17 @@ QUANTITIES = ("r_km", "V_kms", "gamma_deg")
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = aj.ScriptParser(description=__doc__)
     p.add_argument("--out", default="results/calibration", help="output folder")
     p.add_argument("--max-steps", type=int, default=200, help="Levenberg-Marquardt steps")
     return p.parse_args(argv)
 
 
-def study_observations():
+def study_observations(catalogue=None):
     """Table 6 as observations: r, V, γ at 555 s per coast, σ from the printed digits."""
     rows = []
     for row in aj.study_table6():
-        design = aj.Design.from_catalogue(aj.STUDY_PICKS, row.coast_s, 0.0)
+        design = aj.Design.from_catalogue(aj.STUDY_PICKS, row.coast_s, 0.0, catalogue)
         measured = {q: row.values[q] for q in QUANTITIES}
         sigma = {q: aj.printed_sigma(row.printed[q]) for q in QUANTITIES}
         rows.append((design, 555.0, measured, sigma, f"coast {row.coast_s:g} s"))
@@ -165,11 +163,13 @@ def _report(results, obs, defaults):
 
 def _run(args, out) -> int:
     t0 = time.perf_counter()
-    obs = study_observations()
+    cfg = args.config
+    obs = study_observations(cfg.catalogue)
     results, defaults = {}, {}
     for name, free in FITS.items():
         t = time.perf_counter()
-        res = aj.calibrate(obs, free, max_steps=args.max_steps)
+        res = aj.calibrate(obs, free, max_steps=args.max_steps, vehicle=cfg.vehicle,
+                           scenario=cfg.scenario)
         results[name] = res
         defaults[name] = res.start
         print(f"fit {name!r} ({len(free)} parameters): {res.status}, chi2/dof "
@@ -178,9 +178,10 @@ def _run(args, out) -> int:
     coasts = np.array([r.coast_s for r in aj.study_table6()])
     study = np.array([[r.values["rp_km"], r.values["ra_km"]] for r in aj.study_table6()])
     curves = {"study (Table 6)": (study[:, 0], study[:, 1])}
-    curves["default model"] = _orbit(fitted_flights(obs, results["all"], start=True, n_save=2))
+    model = dict(vehicle=cfg.vehicle, scenario=cfg.scenario, n_save=2)
+    curves["default model"] = _orbit(fitted_flights(obs, results["all"], start=True, **model))
     for name, res in results.items():
-        curves[f"calibrated ({name})"] = _orbit(fitted_flights(obs, res, n_save=2))
+        curves[f"calibrated ({name})"] = _orbit(fitted_flights(obs, res, **model))
     with out.open("fig_rp_ra.png") as fh:
         figs.plot_apsides_against_coast(coasts, curves, fh)
     with out.open("fig_residuals.png") as fh:
@@ -193,7 +194,8 @@ def _run(args, out) -> int:
                                                for r in res.residuals_physical])
               for name, res in results.items()}
     out.write_json("fit.json", dict(record, data="the study's Table 6 (docs/model.md)",
-                                    wall_s=time.perf_counter() - t0))
+                                    provenance=aj.provenance(cfg.catalogue),
+                                    config=cfg.record(), wall_s=time.perf_counter() - t0))
     out.write_text("report.md", _report(results, obs, defaults))
     print(f"wrote {args.out}/report.md, fit.json and figures in "
           f"{time.perf_counter() - t0:.1f} s")

@@ -11,7 +11,7 @@ Studies (every optimum re-flown by `fly` at rtol 1e-12 and judged by the reach c
     python experiments/max_payload.py --out results/max_payload
 """
 
-import argparse
+import dataclasses
 import sys
 import time
 
@@ -39,8 +39,7 @@ N_SAVE = 121
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = aj.ScriptParser(description=__doc__)
     p.add_argument("--out", default="results/max_payload", help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p.parse_args(argv)
@@ -65,15 +64,18 @@ def _study(res, wall, label, extra=None):
     return rec
 
 
-def _p3(progress):
+def _p3(cfg, progress):
     """Screen every combination, then the largest payload of the best few."""
-    screen = catalogue_screen(SCREEN_PAYLOADS_KG, **SCREEN, progress=progress)
+    screen = catalogue_screen(SCREEN_PAYLOADS_KG, **SCREEN, catalogue=cfg.catalogue,
+                              target=cfg.target, scenario=cfg.scenario, progress=progress)
     best, tried = None, []
     for codes, level, (g0, c1, c2), dist in screen.candidates(P3_CANDIDATES, SCREEN_NEAR_KM):
         t = time.perf_counter()
-        res = maximize_payload(aj.Design.from_catalogue(codes, c1, c2),
+        res = maximize_payload(aj.Design.from_catalogue(codes, c1, c2, cfg.catalogue),
                                free=("coast", "gamma0", "payload"), payload_kg=level,
-                               scenario=aj.Scenario(gamma0_deg=g0), desc="+".join(codes),
+                               target=cfg.target,
+                               scenario=dataclasses.replace(cfg.scenario, gamma0_deg=g0),
+                               desc="+".join(codes),
                                progress=progress)
         wall = time.perf_counter() - t
         tried.append(dict(motors=list(codes), screen_payload_kg=level, screen_distance_km=dist,
@@ -84,8 +86,9 @@ def _p3(progress):
     return screen, best, tried
 
 
-def _trade(p1, progress):
-    """P1 at each apoapsis altitude, warm-started from the neighbouring solution."""
+def _trade(p1, cfg, progress):
+    """P1 at each apoapsis altitude (perigee as in the target), warm-started from the
+    neighbouring solution."""
     points, starts = {}, {200.0: p1}
     order = sorted(TRADE_RA_ALT_KM, key=lambda a: (abs(a - 200.0), a))
     for alt in order:
@@ -94,7 +97,7 @@ def _trade(p1, progress):
         else:
             near = min(starts, key=lambda a: abs(a - alt))
             s = starts[near]
-            target = aj.OrbitTarget(aj.R_EARTH_KM + 100.0, aj.R_EARTH_KM + alt)
+            target = aj.OrbitTarget(cfg.target.rp_km, aj.R_EARTH_KM + alt)
             res = maximize_payload(s.design, target=target, vehicle=s.vehicle,
                                    scenario=s.scenario, multiplier=s.multiplier_kg_per_km,
                                    desc=f"ra {alt:g} km", progress=progress)
@@ -104,10 +107,10 @@ def _trade(p1, progress):
     return [points[a] for a in TRADE_RA_ALT_KM]
 
 
-def _figures(out, results, trade):
+def _figures(out, results, trade, cfg):
     dense = jax.jit(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12, n_save=N_SAVE))
     flights = {"study b (50 kg)": dense(STUDY_B, aj.Vehicle.from_shares(warn=False),
-                                        aj.Scenario())}
+                                        cfg.scenario)}
     for key in ("P1", "P2"):
         r = results[key]
         flights[f"{key} ({r.payload_kg:.1f} kg)"] = dense(r.design, r.vehicle, r.scenario)
@@ -120,10 +123,13 @@ def _figures(out, results, trade):
         figs.plot_payload_trade(trade, fh)
 
 
-def _summary(records, trade, p3_note):
-    lines = ["", "target orbit: rp = 6478.14 km (100 km), ra = 6578.14 km (200 km); every "
-             "optimum re-flown by fly at rtol 1e-12 and judged by the reach criterion:",
-             "status ok, |ra - 6578.14 km| <= 1 km, rp >= 6477 km", "",
+def _summary(records, trade, p3_note, target):
+    rp, ra = float(target.rp_km), float(target.ra_km)
+    lines = ["", f"target orbit: rp = {rp:.2f} km ({rp - aj.R_EARTH_KM:g} km), ra = {ra:.2f} km "
+             f"({ra - aj.R_EARTH_KM:g} km); every optimum re-flown by fly at rtol 1e-12 and "
+             "judged by the reach criterion:",
+             f"status ok, |ra - {ra:.2f} km| <= {aj.REACH_RA_TOL_KM:g} km, rp >= "
+             f"{aj.REACH_RP_MIN_KM:g} km (docs/model.md, \"Target orbit\")", "",
              f"{'study':<6}{'payload kg':>11}{'gamma0':>8}{'Isp (s)':>22}{'mdot (kg/s)':>24}"
              f"{'coasts (s)':>16}{'stages (kg)':>22}{'reached':>9}{'dm/dra kg/km':>14}"
              f"{'wall s':>8}"]
@@ -137,21 +143,27 @@ def _summary(records, trade, p3_note):
                      f"{mdot:>24}{r['coast1_s']:>8.1f},{r['coast2_s']:<7.1f}{stages:>22}"
                      f"{str(r['reached']):>9}{r['multiplier_kg_per_km']:>14.4f}"
                      f"{r['wall_s']:>8.1f}")
-    lines += ["", p3_note, "", "trade (P1, perigee 100 km): " + ", ".join(
+    lines += ["", p3_note, "", "trade (P1, perigee as in the target): " + ", ".join(
         f"ra {t['ra_alt_km']:g} km: {t['payload_kg']:.1f} kg" for t in trade)]
     return "\n".join(lines)
 
 
 def _run(args, out) -> int:
     t0 = time.perf_counter()
-    progress = not args.no_progress
-    p1, w1 = _timed(lambda: maximize_payload(STUDY_B, desc="P1", progress=progress))
+    progress, cfg = not args.no_progress, args.config
+    if any(key.startswith("vehicle.") for key in cfg.given):
+        print("note: [vehicle] does not apply here: the payload sits on top of the stages as "
+              "built and the split is a design variable (docs/model.md, \"Payload\")",
+              file=sys.stderr)
+    p1, w1 = _timed(lambda: maximize_payload(STUDY_B, target=cfg.target, scenario=cfg.scenario,
+                                             desc="P1", progress=progress))
     p2, w2 = _timed(lambda: maximize_payload(p1.design, free=PAYLOAD_FREE + ("split",),
                                              vehicle=p1.vehicle, scenario=p1.scenario,
+                                             target=cfg.target,
                                              multiplier=p1.multiplier_kg_per_km, desc="P2",
                                              progress=progress))
-    trade, _ = _timed(lambda: _trade(p1, progress))
-    (screen, best3, tried), w3 = _timed(lambda: _p3(progress))
+    trade, _ = _timed(lambda: _trade(p1, cfg, progress))
+    (screen, best3, tried), w3 = _timed(lambda: _p3(cfg, progress))
     records = dict(
         P1=_study(p1, w1, "payload, Isp, mdot, coasts and gamma0 free; stages as built"),
         P2=_study(p2, w2, "P1 plus the stage split"),
@@ -171,15 +183,16 @@ def _run(args, out) -> int:
                              tried=tried, best_miss_km=float(d))
         p3_note = (f"P3: no catalogue combination reaches the target for any payload of the "
                    f"screen; the nearest misses by {d:.1f} km")
-    _figures(out, dict(P1=p1, P2=p2), trade)
+    _figures(out, dict(P1=p1, P2=p2), trade, cfg)
     result = dict(
-        target=dict(rp_km=float(aj.TARGET.rp_km), ra_km=float(aj.TARGET.ra_km)),
+        target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km)),
         criterion=dict(status="ok", ra_tol_km=aj.REACH_RA_TOL_KM, rp_min_km=aj.REACH_RP_MIN_KM),
         constraint="the flight ends in the target orbit (rp, ra) = (rp*, ra*); the reach "
                    "criterion then holds with its slack unused (docs/model.md, Payload)",
-        **records, trade=trade, wall_s=time.perf_counter() - t0)
+        provenance=aj.provenance(cfg.catalogue, rtol=1e-12, optimiser_rtol=1e-10),
+        config=cfg.record(), **records, trade=trade, wall_s=time.perf_counter() - t0)
     print(_summary({k: v for k, v in records.items() if v.get("payload_kg") is not None},
-                   trade, p3_note))
+                   trade, p3_note, cfg.target))
     out.write_json("result.json", result)
     print(f"\nwrote {args.out}/result.json and figures; total wall "
           f"{time.perf_counter() - t0:.1f} s")

@@ -1,4 +1,5 @@
-"""Issue #5: tune Isp, ṁ and coasts by gradients through the simulator toward SPEC §9's orbit.
+"""The main job: tune Isp, ṁ and coasts by gradients through the simulator toward the target
+orbit, 100 × 200 km (docs/model.md, "Target orbit" and "Design").
 
 Studies:
     a  coasts only, motors fixed at the catalogue pick 1D+2B+3C;
@@ -7,13 +8,16 @@ Studies:
        by the design objective).
 
 Each optimised design is re-flown by the plain simulator (`fly`, rtol = atol = 1e-12) and
-judged by issue #5's criterion: |ra − 6578.14 km| ≤ 1 km and rp ≥ 6477 km.
+judged by the reach criterion: status ok, |ra − 6578.14 km| ≤ 1 km and rp ≥ 6477 km. Each
+study says why it reached the orbit or not from its Δv budget, and a continuous design names
+the nearest catalogue motor of each stage. result.json holds the target, the criterion and the
+provenance (package version, catalogue digest, tolerances, time) beside the studies.
 
-    python experiments/optimize_coast.py                 # studies a, b (about 20 s, 2 cores)
+    python experiments/optimize_coast.py                 # studies a, b (about 20 s cold, 2 cores;
+                                                         # about 8 s with the compilation cache)
     python experiments/optimize_coast.py --studies a,b,c --out results/optimize_coast
 """
 
-import argparse
 import sys
 import time
 
@@ -24,16 +28,16 @@ import numpy as np
 import ascent_jax as aj
 from ascent_jax import (
     METHODS,
-    TARGET,
+    REACH_RA_TOL_KM,
+    REACH_RP_MIN_KM,
     Design,
-    Scenario,
     Status,
-    Vehicle,
     apsis_residual_km,
     delta_v_budget,
     design_bounds,
     fly,
     optimize_design,
+    provenance,
     status_name,
     sweep,
 )
@@ -48,11 +52,14 @@ aj.use_all_cores()
 
 STUDY_PICK = ("1D", "2B", "3C")
 N_SAVE = 121
+# Each optimised design is judged by a plain re-flight at this tolerance.
+CONFIRM_RTOL = 1e-12
+# optimize_design's default tolerance for the flights inside the optimiser.
+OPTIMISER_RTOL = 1e-10
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = aj.ScriptParser(description=__doc__)
     p.add_argument("--studies", default="a,b",
                    help="comma-separated studies among a, b, c (default: a,b)")
     p.add_argument("--out", default="results/optimize_coast",
@@ -68,7 +75,7 @@ def parse_args(argv=None):
                    help="early stop at apsis residual |ρ| ≤ tol (km, default: 0.05)")
     p.add_argument("--coast1-start", type=float, default=270.0,
                    help="study (a)'s starting t_c1, s (default 270: the best-rp coast of the "
-                        "1-D sweep, SPEC §8a)")
+                        "1-D coast sweep, docs/model.md, \"Selection and coast sweep\")")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     args = p.parse_args(argv)
     studies = [s.strip() for s in args.studies.split(",") if s.strip()]
@@ -81,15 +88,15 @@ def parse_args(argv=None):
     return args
 
 
-def best_catalogue_combination(vehicle, scenario):
+def best_catalogue_combination(vehicle, scenario, catalogue, target):
     """The catalogue motors and coasts closest to the target by |ρ| over a coarse grid."""
     coast1 = np.arange(0.0, 301.0, 30.0)
     coast2 = np.arange(0.0, 301.0, 60.0)
     t0 = time.perf_counter()
-    res = sweep(coast1, coast2, vehicle=vehicle, scenario=scenario)
+    res = sweep(coast1, coast2, vehicle=vehicle, scenario=scenario, catalogue=catalogue)
     fin = res.final
     rho = np.asarray(apsis_residual_km(jnp.asarray(fin.r_km), jnp.asarray(fin.v_kms),
-                                       jnp.asarray(fin.gamma_rad), TARGET))
+                                       jnp.asarray(fin.gamma_rad), target))
     score = np.where(np.asarray(res.status) == Status.OK, np.linalg.norm(rho, axis=-1), np.inf)
     k = int(np.argmin(score))
     codes = (str(res.stage1[k]), str(res.stage2[k]), str(res.stage3[k]))
@@ -100,7 +107,7 @@ def best_catalogue_combination(vehicle, scenario):
                 source=source, flights=n, wall_s=time.perf_counter() - t0)
 
 
-def study_record(res, budget, extra=None):
+def study_record(res, budget, target, extra=None):
     d, o = res.design, res.flight.orbit
     rec = dict(
         isp_s=np.asarray(d.isp_s).tolist(),
@@ -115,8 +122,8 @@ def study_record(res, budget, extra=None):
         iterations=int(res.iterations),
         wall_s=float(res.wall_s),
         status=status_name(res.flight.status),
-        ra_error_km=float(o.ra_km) - float(TARGET.ra_km),
-        rp_error_km=float(o.rp_km) - float(TARGET.rp_km),
+        ra_error_km=float(o.ra_km) - float(target.ra_km),
+        rp_error_km=float(o.rp_km) - float(target.rp_km),
         final_residual_km=float(res.distance_history[-1]),
         stop=res.stop,
         method=res.method,
@@ -125,6 +132,112 @@ def study_record(res, budget, extra=None):
     )
     rec.update(extra or {})
     return rec
+
+
+def budget_sentence(budget, reached) -> str:
+    """Why a study reached the target orbit or not, from its Δv budget (km/s)."""
+    net = budget["ideal_kms"] - budget["gravity_loss_kms"] - budget["drag_loss_kms"]
+    need = budget["min_required_kms"]
+    parts = (f"{net:.2f} km/s net ({budget['ideal_kms']:.2f} ideal − "
+             f"{budget['gravity_loss_kms']:.2f} gravity − {budget['drag_loss_kms']:.2f} drag)")
+    if reached:
+        return f"Reached: the burns give {parts}, {net - need:.2f} km/s above the {need:.3f} " \
+               "km/s that the target orbit's energy needs."
+    if net < need:
+        return f"Not reached: the burns give {parts}, short of the " \
+               f"{need:.3f} km/s that the target orbit's energy needs."
+    return f"Not reached, though the burns give {parts}, above the {need:.3f} km/s the " \
+           "target's energy needs: the energy is there but the optimiser did not shape it " \
+           "into the target orbit."
+
+
+def nearest_motors(design, catalogue) -> list[dict]:
+    """Per stage, the catalogue motor nearest a continuous design and the distance to it."""
+    rows = []
+    for n in range(3):
+        isp, mdot = float(design.isp_s[n]), float(design.mdot_kgs[n])
+        motor, d_isp, d_mdot = catalogue.nearest(n + 1, isp, mdot)
+        rows.append(dict(stage=n + 1, code=motor.code, isp_s=motor.isp_s,
+                         mdot_kgs=motor.mdot_kgs, isp_difference_s=d_isp,
+                         mdot_difference_kgs=d_mdot))
+    return rows
+
+
+def plan_studies(args, cfg) -> dict:
+    pick = Design.from_catalogue(STUDY_PICK, catalogue=cfg.catalogue)
+    plans = {}
+    if "a" in args.studies:
+        plans["a"] = dict(start=Design(pick.isp_s, pick.mdot_kgs, [args.coast1_start, 0.0]),
+                          free="coast", label="a: coasts only, 1D+2B+3C", codes=STUDY_PICK)
+    if "b" in args.studies:
+        plans["b"] = dict(start=pick, free="all", label="b: full design from 1D+2B+3C",
+                          codes=STUDY_PICK)
+    if "c" in args.studies:
+        best = best_catalogue_combination(cfg.vehicle, cfg.scenario, cfg.catalogue, cfg.target)
+        print(f"best catalogue combination ({best['source']}, {best['flights']} flights, "
+              f"{best['wall_s']:.1f} s): {'+'.join(best['codes'])}, t_c = "
+              f"({best['coast1_s']:g}, {best['coast2_s']:g}) s, |ρ| = {best['distance_km']:.1f} km")
+        plans["c"] = dict(start=Design.from_catalogue(best["codes"], best["coast1_s"],
+                                                      best["coast2_s"], cfg.catalogue),
+                          free="all", label=f"c: full design from {'+'.join(best['codes'])}",
+                          codes=best["codes"], sweep=best)
+    return plans
+
+
+def run_study(plan, common, dense, cfg):
+    """Optimise one study, re-fly its start and its result densely; its result record."""
+    res = optimize_design(plan["start"], free=plan["free"], desc=plan["desc"], **common)
+    fl_opt, fl_start = dense(res.design), dense(res.start)
+    budget = delta_v_budget(fl_opt, res.design, cfg.vehicle, cfg.scenario, cfg.target)
+    extra = dict(label=plan["label"], motors=list(plan["codes"]),
+                 verdict=budget_sentence(budget, bool(res.reached)),
+                 start=dict(isp_s=np.asarray(res.start.isp_s).tolist(),
+                            mdot_kgs=np.asarray(res.start.mdot_kgs).tolist(),
+                            coast_s=np.asarray(res.start.coast_s).tolist(),
+                            rp_km=float(fl_start.orbit.rp_km),
+                            ra_km=float(fl_start.orbit.ra_km)))
+    if plan["free"] != "coast":
+        extra["nearest_catalogue_motors"] = nearest_motors(res.design, cfg.catalogue)
+    if "sweep" in plan:
+        extra["sweep"] = {k: (list(v) if isinstance(v, tuple) else v)
+                          for k, v in plan["sweep"].items()}
+    return res, study_record(res, budget, cfg.target, extra), (fl_start, fl_opt)
+
+
+def write_figures(out, plans, results, flights):
+    for key, (fl_start, fl_opt) in flights.items():
+        codes = "+".join(plans[key]["codes"])
+        pair = {f"catalogue {codes} (start)": fl_start, "optimised": fl_opt}
+        with out.open(f"study_{key}_altitude.png") as fh:
+            plot_altitude_downrange(pair, fh,
+                                    title=f"study {plans[key]['label']}: altitude vs downrange")
+        with out.open(f"study_{key}_thrust.png") as fh:
+            plot_thrust_time(pair, fh, title=f"study {plans[key]['label']}: thrust vs time")
+    with out.open("objective_history.png") as fh:
+        plot_objective_history({plans[k]["label"]: r.distance_history
+                                for k, r in results.items()}, fh)
+
+
+def print_summary(records, target, path, wall_s):
+    print(f"\ntarget orbit rp {float(target.rp_km):.2f} km, ra {float(target.ra_km):.2f} km; "
+          f"reached when the status is ok, |ra − {float(target.ra_km):.2f}| ≤ "
+          f"{REACH_RA_TOL_KM:g} km and rp ≥ {REACH_RP_MIN_KM:g} km (docs/model.md, "
+          "\"Target orbit\")")
+    print(f"\n{'study':<6}{'Isp (s)':<22}{'mdot (kg/s)':<24}{'t_c1,t_c2 (s)':<16}"
+          f"{'rp (km)':>10}{'ra (km)':>10}{'|ρ| km':>9}{'reached':>9}{'iter':>6}{'wall s':>8}")
+    for key, rec in records.items():
+        isp = ",".join(f"{v:.1f}" for v in rec["isp_s"])
+        mdot = ",".join(f"{v:.1f}" for v in rec["mdot_kgs"])
+        tc = f"{rec['coast1_s']:.1f},{rec['coast2_s']:.1f}"
+        print(f"{key:<6}{isp:<22}{mdot:<24}{tc:<16}{rec['rp_km']:>10.2f}{rec['ra_km']:>10.2f}"
+              f"{rec['final_residual_km']:>9.3g}{str(rec['reached']):>9}{rec['iterations']:>6}"
+              f"{rec['wall_s']:>8.1f}")
+        print(f"      {rec['verdict']} Status {rec['status']}, stop {rec['stop']}.")
+        for m in rec.get("nearest_catalogue_motors", []):
+            print(f"      stage {m['stage']}: nearest catalogue motor {m['code']} (Isp "
+                  f"{m['isp_s']:g} s, ṁ {m['mdot_kgs']:g} kg/s); design − motor: "
+                  f"{m['isp_difference_s']:+.1f} s, {m['mdot_difference_kgs']:+.1f} kg/s")
+    print(f"\nwrote {path} and figures; total wall {wall_s:.1f} s")
 
 
 def main(argv=None) -> int:
@@ -136,80 +249,29 @@ def main(argv=None) -> int:
 
 def _run(args, out) -> int:
     t_start = time.perf_counter()
-    vehicle, scenario = Vehicle.from_shares(warn=False), Scenario()
-    bounds = design_bounds(scenario=scenario)
-    pick = Design.from_catalogue(STUDY_PICK)
-    dense = eqx.filter_jit(lambda d: fly(d, vehicle, scenario, rtol=1e-12, atol=1e-12,
-                                         n_save=N_SAVE))
-    common = dict(bounds=bounds, vehicle=vehicle, scenario=scenario, method=args.method,
-                  max_iter=args.max_iter, learning_rate=args.learning_rate,
-                  tol_km=args.tol_km, progress=not args.no_progress)
-
-    plans = {}
-    if "a" in args.studies:
-        plans["a"] = dict(start=Design(pick.isp_s, pick.mdot_kgs, [args.coast1_start, 0.0]),
-                          free="coast", label="a: coasts only, 1D+2B+3C", codes=STUDY_PICK)
-    if "b" in args.studies:
-        plans["b"] = dict(start=pick, free="all", label="b: full design from 1D+2B+3C",
-                          codes=STUDY_PICK)
-    if "c" in args.studies:
-        best = best_catalogue_combination(vehicle, scenario)
-        print(f"best catalogue combination ({best['source']}, {best['flights']} flights, "
-              f"{best['wall_s']:.1f} s): {'+'.join(best['codes'])}, t_c = "
-              f"({best['coast1_s']:g}, {best['coast2_s']:g}) s, |ρ| = {best['distance_km']:.1f} km")
-        plans["c"] = dict(start=Design.from_catalogue(best["codes"], best["coast1_s"],
-                                                      best["coast2_s"]),
-                          free="all", label=f"c: full design from {'+'.join(best['codes'])}",
-                          codes=best["codes"], sweep=best)
-
-    results, records, flights_fig = {}, {}, {}
+    cfg = args.config
+    dense = eqx.filter_jit(lambda d: fly(d, cfg.vehicle, cfg.scenario, rtol=CONFIRM_RTOL,
+                                         atol=CONFIRM_RTOL, n_save=N_SAVE))
+    common = dict(bounds=design_bounds(cfg.catalogue, scenario=cfg.scenario),
+                  vehicle=cfg.vehicle, scenario=cfg.scenario, target=cfg.target,
+                  method=args.method, max_iter=args.max_iter,
+                  learning_rate=args.learning_rate, tol_km=args.tol_km,
+                  progress=not args.no_progress)
+    plans = plan_studies(args, cfg)
+    results, records, flights = {}, {}, {}
     for key, plan in plans.items():
-        res = optimize_design(plan["start"], free=plan["free"], desc=f"study {key}", **common)
-        results[key] = res
-        fl_opt, fl_start = dense(res.design), dense(res.start)
-        budget = delta_v_budget(fl_opt, res.design, vehicle, scenario)
-        extra = dict(label=plan["label"], motors=list(plan["codes"]),
-                     start=dict(isp_s=np.asarray(res.start.isp_s).tolist(),
-                                mdot_kgs=np.asarray(res.start.mdot_kgs).tolist(),
-                                coast_s=np.asarray(res.start.coast_s).tolist(),
-                                rp_km=float(fl_start.orbit.rp_km),
-                                ra_km=float(fl_start.orbit.ra_km)))
-        if "sweep" in plan:
-            extra["sweep"] = {k: (list(v) if isinstance(v, tuple) else v)
-                              for k, v in plan["sweep"].items()}
-        records[key] = study_record(res, budget, extra)
-        flights_fig[key] = (fl_start, fl_opt)
-
-    for key, (fl_start, fl_opt) in flights_fig.items():
-        codes = "+".join(plans[key]["codes"])
-        pair = {f"catalogue {codes} (start)": fl_start, "optimised": fl_opt}
-        with out.open(f"study_{key}_altitude.png") as fh:
-            plot_altitude_downrange(pair, fh,
-                                    title=f"study {plans[key]['label']}: altitude vs downrange")
-        with out.open(f"study_{key}_thrust.png") as fh:
-            plot_thrust_time(pair, fh, title=f"study {plans[key]['label']}: thrust vs time")
-    with out.open("objective_history.png") as fh:
-        plot_objective_history({plans[k]["label"]: r.distance_history
-                                for k, r in results.items()}, fh)
+        results[key], records[key], flights[key] = run_study(
+            dict(plan, desc=f"study {key}"), common, dense, cfg)
+    write_figures(out, plans, results, flights)
+    document = dict(
+        target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km)),
+        criterion=dict(ra_tol_km=REACH_RA_TOL_KM, rp_min_km=REACH_RP_MIN_KM,
+                       status="ok", model="docs/model.md, \"Target orbit\""),
+        provenance=provenance(cfg.catalogue, rtol=CONFIRM_RTOL, optimiser_rtol=OPTIMISER_RTOL),
+        config=cfg.record(), studies=records)
     # The result file last: its presence means the run is complete.
-    out.write_json("result.json", records)
-
-    print(f"\n{'study':<6}{'Isp (s)':<22}{'mdot (kg/s)':<24}{'t_c1,t_c2 (s)':<16}"
-          f"{'rp (km)':>10}{'ra (km)':>10}{'|ρ| km':>9}{'reached':>9}{'iter':>6}{'wall s':>8}")
-    for key, rec in records.items():
-        isp = ",".join(f"{v:.1f}" for v in rec["isp_s"])
-        mdot = ",".join(f"{v:.1f}" for v in rec["mdot_kgs"])
-        tc = f"{rec['coast1_s']:.1f},{rec['coast2_s']:.1f}"
-        print(f"{key:<6}{isp:<22}{mdot:<24}{tc:<16}{rec['rp_km']:>10.2f}{rec['ra_km']:>10.2f}"
-              f"{rec['final_residual_km']:>9.3g}{str(rec['reached']):>9}{rec['iterations']:>6}"
-              f"{rec['wall_s']:>8.1f}")
-        b = rec["delta_v_budget"]
-        print(f"      Δv ideal {b['ideal_kms']:.3f} km/s, gravity loss {b['gravity_loss_kms']:.3f}"
-              f", drag loss {b['drag_loss_kms']:.3f}, min required (energy) "
-              f"{b['min_required_kms']:.3f}; energy deficit {b['energy_deficit_km2s2']:.3f} "
-              f"km²/s²; status {rec['status']}, stop {rec['stop']}")
-    print(f"\nwrote {args.out}/result.json and figures; total wall "
-          f"{time.perf_counter() - t_start:.1f} s")
+    path = out.write_json("result.json", document)
+    print_summary(records, cfg.target, path, time.perf_counter() - t_start)
     return 0
 
 

@@ -1,15 +1,16 @@
-"""The study's reference ascent (SPEC §7): the minimum-effort 2PBVP, the reference flight
-that flies its u1*(t) through the SPEC §4 equations, and the reference thrust profile.
+"""The study's reference ascent: the minimum-effort 2PBVP, the reference flight that flies its
+u1*(t) through the equations of motion, and the reference thrust profile (docs/model.md,
+"Reference trajectory").
 
     python experiments/reference_trajectory.py --out DIR [--tf S | --gamma0 DEG] [--v0 KMS]
 
 Writes into DIR: Figs 6a–d (u1, γ, v, h against time), Fig 8 (reference trajectory), Fig 9
 (reference thrust), reference.json (the solution, the reference flight's final state and
-orbit, and the mode used), reference_trajectory.csv (downrange_km, altitude_km: the input of
-`reproduce_study.py --reference`), and gamma0_vs_tf.csv/.png over tf = 300..800 s.
+orbit, the mode used, and the tf whose γ(0) is the study's 70.1°), reference_trajectory.csv
+(downrange_km, altitude_km: the input of `reproduce_study.py --reference`), and
+gamma0_vs_tf.csv/.png over tf = 300..800 s with the 70.1° crossing marked.
 """
 
-import argparse
 import sys
 import time
 
@@ -21,21 +22,33 @@ import ascent_jax.plotting as figs
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
 
-# Study Table 4: the study's reference flight ends here (SPEC §6).
+# Study Table 4: the study's reference flight ends here (docs/model.md, "Orbit").
 STUDY_REFERENCE_END = dict(r_km=6580.793, V_kms=7.75276, gamma_deg=0.21)
+# The study states that tf = 555 s yields γ(0) = 70.1° (docs/model.md, "Reference trajectory").
+STUDY_TF_S, STUDY_GAMMA0_DEG = 555.0, 70.1
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = aj.ScriptParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="results/reference", help="output folder")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--tf", type=float, default=None, help="final time, s (default 555)")
     mode.add_argument("--gamma0", type=float, default=None,
                       help="solve for the tf whose optimal γ(0) is this, deg (e.g. 70.1)")
-    p.add_argument("--v0", type=float, default=0.01, help="launch speed, km/s (default 0.01)")
+    p.add_argument("--v0", type=float, default=None,
+                   help="launch speed, km/s (default: [scenario] v0_kms of --config, 0.01)")
     p.add_argument("--tf-grid", default="300:800:25",
                    help="START:STOP:STEP of the γ(0)–tf curve, s (default 300:800:25)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    # The 2PBVP has no vehicle, atmosphere or catalogue: of a configuration only the launch
+    # speed applies (docs/model.md, "Reference trajectory").
+    if args.v0 is None:
+        args.v0 = float(args.config.scenario.v0_kms)
+    ignored = sorted(k for k in args.config.given if k != "scenario.v0_kms")
+    if ignored:
+        print(f"note: --config: {', '.join(ignored)} do not apply to the reference problem",
+              file=sys.stderr)
+    return args
 
 
 def gamma0_curve(tfs, v0):
@@ -55,6 +68,28 @@ def main(argv=None):
     # Checked before any work, held for the run: a second run into the folder refuses.
     with aj.OutputFolder(args.out) as out:
         return _run(args, out)
+
+
+def _gamma0_figure(args, sol, out, written):
+    """γ(0) against tf over --tf-grid, with the tf whose γ(0) is the study's 70.1°: this run's
+    solution in --gamma0 70.1 mode, else solved for (a few seconds)."""
+    start, stop, step = (float(v) for v in args.tf_grid.split(":"))
+    tfs = aj.coast_grid(start, stop, step)  # an inclusive START:STOP:STEP grid, s
+    curve = gamma0_curve(tfs, args.v0)
+    out.write_csv("gamma0_vs_tf.csv", ["tf_s", "gamma0_deg", "status"], curve)
+    at_study = (sol if args.gamma0 == STUDY_GAMMA0_DEG
+                else aj.solve_reference_for_gamma0(STUDY_GAMMA0_DEG, v0_kms=args.v0))
+    crossing = float(at_study.tf) if bool(at_study.ok) else None
+    with out.open("gamma0_vs_tf.png") as fh:
+        written.append(figs.gamma0_vs_tf(
+            [r[0] for r in curve], [r[1] for r in curve], fh, target_deg=STUDY_GAMMA0_DEG,
+            crossing_tf_s=crossing, used=(float(sol.tf), float(sol.gamma0_deg)),
+            study=(STUDY_TF_S, STUDY_GAMMA0_DEG)))
+    print(f"gamma(0) = {STUDY_GAMMA0_DEG:g} deg needs tf = "
+          + (f"{crossing:.2f} s" if crossing is not None
+             else f"(not found: {aj.bvp_status_name(at_study.status)})")
+          + f" (V0 = {args.v0:g} km/s); the study states tf = {STUDY_TF_S:g} s")
+    return curve, at_study, crossing
 
 
 def _run(args, out):
@@ -89,13 +124,7 @@ def _run(args, out):
     out.write_csv("reference_trajectory.csv",
                   ["t_s", "downrange_km", "altitude_km", "thrust_kN", "stage"], rows)
 
-    start, stop, step = (float(v) for v in args.tf_grid.split(":"))
-    tfs = aj.coast_grid(start, stop, step)  # an inclusive START:STOP:STEP grid, s
-    curve = gamma0_curve(tfs, args.v0)
-    out.write_csv("gamma0_vs_tf.csv", ["tf_s", "gamma0_deg", "status"], curve)
-    with out.open("gamma0_vs_tf.png") as fh:
-        written.append(figs.gamma0_vs_tf([r[0] for r in curve], [r[1] for r in curve], fh,
-                                         target_deg=70.1))
+    curve, at_study, crossing = _gamma0_figure(args, sol, out, written)
 
     gamma_f = float(np.rad2deg(final.gamma_rad))
     record = {
@@ -114,6 +143,9 @@ def _run(args, out):
             "isp_guess_s": np.asarray(aj.catalogue_mean_isp()).tolist(),
         },
         "study_table4_end": STUDY_REFERENCE_END,
+        "tf_for_study_gamma0": dict(gamma0_deg=STUDY_GAMMA0_DEG, tf_s=crossing,
+                                    status=aj.bvp_status_name(at_study.status),
+                                    study_tf_s=STUDY_TF_S),
         "gamma0_vs_tf": [dict(tf_s=a, gamma0_deg=b if np.isfinite(b) else None, status=c)
                          for a, b, c in curve],
     }

@@ -222,10 +222,12 @@ def test_cli_bad_input_exits_2_with_one_line(argv, needle, tmp_path, capsys):
 
 
 def test_cli_reads_a_design_result(tmp_path, capsys):
-    result = {"b": {"isp_s": np.asarray(STUDY_B.isp_s).tolist(),
-                    "mdot_kgs": np.asarray(STUDY_B.mdot_kgs).tolist(),
-                    "coast1_s": float(STUDY_B.coast_s[0]),
-                    "coast2_s": float(STUDY_B.coast_s[1])}}
+    # The layout of the main job's result.json: target, criterion, provenance, studies.
+    result = {"target": {"rp_km": 6478.14, "ra_km": 6578.14},
+              "studies": {"b": {"isp_s": np.asarray(STUDY_B.isp_s).tolist(),
+                                "mdot_kgs": np.asarray(STUDY_B.mdot_kgs).tolist(),
+                                "coast1_s": float(STUDY_B.coast_s[0]),
+                                "coast2_s": float(STUDY_B.coast_s[1])}}}
     (tmp_path / "result.json").write_text(json.dumps(result))
     rc = cli_main(["dispersion", "--out", str(tmp_path / "o"), "--n", "50", "--design",
                    str(tmp_path / "result.json"), "--study", "b", "--quiet"])

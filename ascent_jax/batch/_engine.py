@@ -22,6 +22,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._constants import R_EARTH_KM
+from .._export import compile_ahead
 from .._flight import Design, Flight, Scenario, State, Status, inputs_finite, phase_plan
 from .._orbit import orbital_elements
 from .._vehicle import Vehicle
@@ -149,8 +150,10 @@ def pad_rows(a, size: int):
 _EXECUTABLES: dict = {}
 
 
-def compiled(fn, args):
-    """AOT-compiled `fn` for these argument shapes (cached), and the seconds compiling took."""
+def compiled(fn, args, name: str | None = None):
+    """AOT-compiled `fn` for these argument shapes (cached), and the seconds compiling took.
+    With a `name` (which must fix everything static about `fn`), the traced computation is
+    also kept in the compilation cache folder when that is on, so a later run skips tracing."""
     key = (id(fn), jax.tree_util.tree_structure(args),
            tuple((np.shape(a), str(getattr(a, "dtype", type(a))), str(getattr(a, "sharding", "")))
                  for a in jax.tree_util.tree_leaves(args)))
@@ -158,7 +161,7 @@ def compiled(fn, args):
     if hit is not None and hit[0] is fn:
         return hit[1], 0.0
     t0 = time.perf_counter()
-    exe = fn.lower(*args).compile()
+    exe = fn.lower(*args).compile() if name is None else compile_ahead(fn, args, name)
     _EXECUTABLES[key] = (fn, exe)
     return exe, time.perf_counter() - t0
 
@@ -225,6 +228,7 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
     seconds).
     """
     fn = chunk_function(mesh, **kernel_options)
+    name = "engine_chunk-" + "-".join(f"{k}={v}" for k, v in sorted(kernel_options.items()))
     size = chunk_size_for(n, chunk_size, mesh.devices.size)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
 
@@ -240,7 +244,7 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
 
     t0 = time.perf_counter()
     first = place(0)
-    exe, compile_s = compiled(fn, first[0])
+    exe, compile_s = compiled(fn, first[0], name)
     starts = list(range(0, n, size))
     bar = None
     if progress:

@@ -22,6 +22,7 @@ import numpy as np
 from .._flight import Design, Scenario, status_name
 from .._parameters import PARAMETERS, nominal, set_values
 from .._records import json_number
+from .._repr import numeric_repr
 from .._target import REACH_RA_TOL_KM, REACH_RP_MIN_KM, TARGET, OrbitTarget, reached
 from .._validation import check_count, check_range
 from .._vehicle import Vehicle
@@ -76,6 +77,9 @@ class MonteCarloResult:
     wall_s: float
     stopped_early: bool
     n_requested: int
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     @property
     def probability(self) -> float:

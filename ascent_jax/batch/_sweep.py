@@ -31,6 +31,7 @@ from .._constants import G0_KMS2, R_EARTH_KM
 from .._dynamics import equations_of_motion
 from .._flight import Design, Scenario, State, Status, impact_condition
 from .._orbit import OrbitalElements, orbital_elements
+from .._repr import numeric_repr
 from .._vehicle import Vehicle
 from . import _engine, _kernel
 
@@ -100,6 +101,9 @@ class SweepResult(eqx.Module):
     iterations: np.ndarray
     grid_shape: tuple[int, ...] = eqx.field(static=True)
     timing: SweepTiming | None = eqx.field(static=True, default=None)
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     def __len__(self) -> int:
         return int(self.status.shape[0])
@@ -223,7 +227,7 @@ def _run_prefix(m1s, c1, vehicle, scenario):
     s_norm = s_save / coast_max if coast_max > 0 else np.zeros_like(s_save)
     args = (_as_arrays(vehicle), _as_arrays(scenario), jnp.array([m.isp_s for m in m1s]),
             jnp.array([m.mdot_kgs for m in m1s]), jnp.asarray(coast_max), jnp.asarray(s_norm))
-    exe, compile_s = _engine.compiled(_prefix_function(), args)
+    exe, compile_s = _engine.compiled(_prefix_function(), args, "sweep_prefix")
     pre = jax.tree_util.tree_map(np.asarray, exe(*args))
     idx_c1 = np.searchsorted(s_save, c1)
     n1, nc1 = len(m1s), c1.size

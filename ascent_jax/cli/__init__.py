@@ -1,4 +1,4 @@
-"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate ...`.
+"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate | config`.
 
 One module per subcommand. Each validates its input and exits with status 2 and one line
 naming the field and the value on bad input; the physics lives in the library, not here.
@@ -7,6 +7,8 @@ naming the field and the value on bad input; the physics lives in the library, n
 import argparse
 import sys
 
+from .._cache import use_compilation_cache
+from .._script import CACHE_HELP
 from ._common import ALL_CORES_HELP, CLIError
 
 __all__ = ["build_parser", "main"]
@@ -20,7 +22,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import _calibrate, _dispersion, _fly, _reference, _sweep
+    from . import _calibrate, _config, _dispersion, _fly, _reference, _sweep
 
     parser = _Parser(
         prog="python -m ascent_jax",
@@ -28,8 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "The model is described in docs/model.md.",
         epilog=ALL_CORES_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (_fly, _sweep, _reference, _dispersion, _calibrate):
+    for module in (_fly, _sweep, _reference, _dispersion, _calibrate, _config):
         module.register(sub)
+    for command in sub.choices.values():
+        command.add_argument("--no-cache", action="store_true", help=CACHE_HELP)
     return parser
 
 
@@ -40,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        use_compilation_cache(not args.no_cache)
         return args.func(args)
     except (CLIError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

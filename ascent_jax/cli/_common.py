@@ -37,3 +37,21 @@ def motor_codes(field: str, codes, catalogue, stages=(1, 2, 3)) -> list[str]:
     if bad:
         raise CLIError("; ".join(bad))
     return codes
+
+
+def config_help(applies: str) -> str:
+    """The help of a command's --config option; `applies` says which sections it uses."""
+    return ("a configuration file (TOML; `python -m ascent_jax config --print` writes the "
+            f"defaults, every key commented). {applies} Flags given explicitly override it.")
+
+
+def add_config_option(parser, applies: str) -> None:
+    parser.add_argument("--config", metavar="FILE.toml", default=None,
+                        help=config_help(applies))
+
+
+def load_config_option(args):
+    """The Config of `--config` (the defaults when none was given); ValueError on a bad file."""
+    from .._config import load_config
+
+    return load_config(args.config)

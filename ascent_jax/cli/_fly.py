@@ -1,29 +1,135 @@
-"""`python -m ascent_jax fly`: one flight of three catalogue motors."""
+"""`python -m ascent_jax fly`: one flight of three catalogue motors.
 
+Besides the simulator's status (which is never changed here) it says whether the result is
+suborbital (the final orbit's perigee lies below the Earth's surface, so the vehicle comes back
+down without more thrust), whether it reaches the target orbit, and warns when the coasts and
+burns push a stage's ignition past t_final or the flight stops before a stage fires.
+"""
+
+import dataclasses
 import json
 
-from ._common import CLIError, motor_codes, nonnegative
+import numpy as np
+
+from .._export import persistent_jit
+from .._records import FLY_KEYS
+from ._common import CLIError, add_config_option, load_config_option, motor_codes, nonnegative
+
+JSON_KEYS = (*FLY_KEYS, "suborbital", "reached_target", "warnings")
+"""Keys of `fly --json`: the flight record, then the judgements of this command."""
+
+@persistent_jit("cli_fly")
+def _fly_compiled(design, vehicle, scenario):
+    # One traced and compiled flight, kept in the cache folder: a second `fly` skips both.
+    from .._flight import fly
+
+    return fly(design, vehicle, scenario)
+
+
+_PHASE_LABELS = ("burn 1", "coast 1", "burn 2", "coast 2", "burn 3", "the final coast")
+
+
+def suborbital(flight) -> bool | None:
+    """True when the flight ends on a path that meets the ground: it struck the ground, or its
+    final orbit's perigee lies below the Earth's surface (bound, or unbound and descending).
+    None when the final orbit is not finite (a failed flight)."""
+    from .._constants import R_EARTH_KM
+    from .._flight import Status
+
+    if int(flight.status) == Status.IMPACT:
+        return True
+    rp = float(flight.orbit.rp_km)
+    if not np.isfinite(rp):
+        return None
+    bound = bool(np.isfinite(float(flight.orbit.ra_km)))
+    descending = float(flight.final.gamma_rad) < 0.0
+    return bool(rp < R_EARTH_KM and (bound or descending))
+
+
+def phase_warnings(flight, design, vehicle, scenario) -> list[str]:
+    """Warnings about the phase timing of one flight (`fly`'s phase plan and phase end times):
+    stages that never fired because the flight stopped first (and, when it was due after
+    t_final, why), stages that ignited after t_final, and a last burnout after t_final (the
+    flight then runs past t_final to that burnout)."""
+    from .._flight import Status, phase_plan, status_name
+
+    duration = np.asarray(phase_plan(design, vehicle, scenario).duration_s, dtype=float)
+    start = np.concatenate([[0.0], np.cumsum(duration)[:-1]])
+    end = np.asarray(flight.phase_end_t_s, dtype=float)
+    t_end = float(flight.t_s)
+    t_final = float(scenario.t_final_s)
+    status = int(flight.status)
+
+    def schedule(k: int) -> str:
+        parts = [f"{_PHASE_LABELS[i]} {duration[i]:.4g} s" for i in range(k) if duration[i] > 0]
+        return " + ".join(parts) or "at liftoff"
+
+    def stages(ns) -> str:
+        names = [str(n) for n in ns]
+        text = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+        return ("stage " if len(names) == 1 else "stages ") + text
+
+    warnings = []
+    # A stage fired if its burn phase lasted: a stopped flight's later phases have length 0.
+    never = [n for n in (1, 2, 3)
+             if not end[2 * (n - 1)] > (end[2 * (n - 1) - 1] if n > 1 else 0.0)]
+    if never:
+        first = never[0]
+        k_ign = 2 * (first - 1)
+        ignition = start[k_ign]
+        stop = int(np.argmax(end >= t_end))
+        why = ("struck the ground" if status == Status.IMPACT
+               else f"stopped with status {status_name(status)}")
+        due = f"at t = {ignition:.1f} s" if ignition > 0 else "at liftoff"
+        text = (f"{stages(never)} never fired: the flight {why} at t = {t_end:.1f} s during "
+                f"{_PHASE_LABELS[stop]}, before stage {first}'s ignition {due}")
+        if ignition > t_final:
+            text += (f", which the coasts and burns put after t_final = {t_final:g} s "
+                     f"({schedule(k_ign)})")
+        warnings.append(text)
+    late = [n for n in (2, 3) if n not in never and start[2 * (n - 1)] > t_final]
+    burnout3 = start[4] + duration[4]
+    if late:
+        times = " and ".join(f"stage {n} at t = {start[2 * (n - 1)]:.1f} s" for n in late)
+        warnings.append(f"ignition of {times}, after t_final = {t_final:g} s "
+                        f"({schedule(2 * (late[0] - 1))}): the flight runs past t_final to "
+                        f"stage-3 burnout at t = {t_end:.1f} s")
+    elif not never and burnout3 > t_final and status == Status.OK:
+        warnings.append(f"stage 3 burns out at t = {burnout3:.1f} s, after t_final = "
+                        f"{t_final:g} s: the flight ends at that burnout, not at t_final")
+    return warnings
 
 
 def _cmd_fly(args) -> int:
-    from .._catalogue import load_catalogue
-    from .._flight import Design, Scenario, fly
+    from .._constants import R_EARTH_KM
+    from .._flight import Design
     from .._records import flight_record
-    from .._vehicle import Vehicle
+    from .._target import reached_target
 
     nonnegative("--coast1", args.coast1)
     nonnegative("--coast2", args.coast2)
-    nonnegative("--t-final", args.t_final)
-    catalogue = load_catalogue()
+    if args.t_final is not None:
+        nonnegative("--t-final", args.t_final)
+    config = load_config_option(args)
+    catalogue = config.catalogue
     codes = motor_codes("--motors", args.motors, catalogue)
     design = Design.from_catalogue(codes, args.coast1, args.coast2, catalogue)
-    flight = fly(design, Vehicle.from_shares(warn=False), Scenario(t_final_s=args.t_final))
+    scenario = config.scenario
+    if args.t_final is not None:
+        scenario = dataclasses.replace(scenario, t_final_s=float(args.t_final))
+    flight = _fly_compiled(design, config.vehicle, scenario)
     record = flight_record(flight)
+    record["suborbital"] = suborbital(flight)
+    record["reached_target"] = reached_target(flight, config.target)
+    record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
     if args.json:
-        print(json.dumps(record))
+        print(json.dumps({k: record[k] for k in JSON_KEYS}))
         return 0
+    t_final = float(scenario.t_final_s)
+    if config.path is not None:
+        print(f"config {config.path}")
     print(f"motors {' + '.join(codes)}, coast1 {args.coast1:g} s, "
-          f"coast2 {args.coast2:g} s, t_final {args.t_final:g} s")
+          f"coast2 {args.coast2:g} s, t_final {t_final:g} s")
     print(f"status      {record['status']} at t = {record['t_s']:.3f} s")
     rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
             ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
@@ -33,18 +139,42 @@ def _cmd_fly(args) -> int:
         value = record[key]
         text = "inf" if value is None else f"{value:.6g}"
         print(f"{label:<18}  {text} {unit}")
+    rp = record["rp_km"]
+    target = config.target
+    if record["suborbital"]:
+        where = (f"perigee {rp:.1f} km is below the Earth's surface (R_E {R_EARTH_KM:g} km)"
+                 if rp is not None and rp < R_EARTH_KM else "the flight struck the ground")
+        print(f"suborbital: {where}")
+    elif rp is not None and rp < float(target.rp_km):
+        print(f"low perigee: perigee {rp:.1f} km is below the target perigee "
+              f"{float(target.rp_km):g} km ({rp - R_EARTH_KM:.1f} km altitude)")
+    print(f"target orbit rp {float(target.rp_km):g} km, ra {float(target.ra_km):g} km: "
+          f"{'reached' if record['reached_target'] else 'not reached'}")
+    for warning in record["warnings"]:
+        print(f"warning: {warning}")
     return 0
 
 
 def register(sub) -> None:
-    p = sub.add_parser("fly", help="fly one motor combination")
+    p = sub.add_parser("fly", help="fly one motor combination",
+                       description="Fly three catalogue motors from liftoff and print the final "
+                                   "state and orbit, whether it is suborbital (perigee below "
+                                   "the Earth's surface) and whether it reaches the target "
+                                   "orbit, and warnings about stages that fire late or never.")
     p.add_argument("--motors", nargs="+", required=True, metavar="CODE",
                    help="three catalogue codes, stage 1 first, e.g. 1D 2B 3C")
     p.add_argument("--coast1", type=float, default=0.0, help="coast after stage-1 burnout, s")
     p.add_argument("--coast2", type=float, default=0.0, help="coast after stage-2 burnout, s")
-    p.add_argument("--t-final", type=float, default=555.0, help="end of the flight, s")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--t-final", type=float, default=None,
+                   help="end of the flight, s (default: [scenario] t_final_s of --config, "
+                        "else 555)")
+    add_config_option(p, "fly uses every section: [vehicle], [scenario], [catalogue] (the "
+                         "motor codes) and [target] (the reach verdict).")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object: the final state and orbit, then suborbital "
+                        "(true/false; null for a failed flight), reached_target and warnings "
+                        "(a list of strings)")
     p.set_defaults(func=_cmd_fly)
 
 
-__all__ = ["CLIError", "register"]
+__all__ = ["CLIError", "JSON_KEYS", "phase_warnings", "register", "suborbital"]

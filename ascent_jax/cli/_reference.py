@@ -4,32 +4,59 @@ import json
 import math
 
 from .._records import REFERENCE_KEYS, bvp_solution_record
-from ._common import CLIError
+from ._common import CLIError, add_config_option, load_config_option
+
+APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf); the 2PBVP "
+           "has no vehicle, atmosphere or catalogue, leaves the launch angle free, and injects "
+           "at the fixed r = 6578.14 km, v = 7.75439 km/s, gamma = 0 (SPEC Table 3), so "
+           "[vehicle], [catalogue], gamma0_deg, the atmosphere and [target] do not apply.")
+
+
+def _target_note(config) -> str | None:
+    """A note when the file sets a target the 2PBVP cannot fly to (it is ignored)."""
+    from .._bvp import R_TARGET_KM
+    from .._target import TARGET
+
+    rp, ra = float(config.target.rp_km), float(config.target.ra_km)
+    if rp == float(TARGET.rp_km) and ra == float(TARGET.ra_km):
+        return None
+    return (f"note: [target] rp_km = {rp:g}, ra_km = {ra:g} of {config.path} does not apply to "
+            f"reference: the 2PBVP injects at the fixed r = {R_TARGET_KM:g} km (SPEC Table 3)")
 
 
 def _cmd_reference(args) -> int:
+    import sys
+
     from .._bvp import solve_reference, solve_reference_for_gamma0
 
     if args.tf is not None and args.gamma0 is not None:
         raise CLIError("--tf and --gamma0 are exclusive; give one")
-    if not (math.isfinite(args.v0) and args.v0 > 0):
+    if args.v0 is not None and not (math.isfinite(args.v0) and args.v0 > 0):
         raise CLIError(f"--v0 = {args.v0:g} is outside the valid range (0, inf)")
+    if args.tf is not None and not (math.isfinite(args.tf) and args.tf > 0):
+        raise CLIError(f"--tf = {args.tf:g} is outside the valid range (0, inf)")
+    if args.gamma0 is not None and not (math.isfinite(args.gamma0) and 0 < args.gamma0 < 90):
+        raise CLIError(f"--gamma0 = {args.gamma0:g} is outside the valid range (0, 90)")
+    config = load_config_option(args)
+    v0 = float(config.scenario.v0_kms) if args.v0 is None else args.v0
+    tf = float(config.scenario.t_final_s) if args.tf is None else args.tf
+    if args.gamma0 is None and not (math.isfinite(tf) and tf > 0):
+        raise CLIError(f"tf = {tf:g} ([scenario] t_final_s of {config.path}) is outside the "
+                       "valid range (0, inf) for the reference")
+    note = _target_note(config)
+    if note:
+        print(note, file=sys.stderr)
     if args.gamma0 is not None:
-        if not (math.isfinite(args.gamma0) and 0 < args.gamma0 < 90):
-            raise CLIError(f"--gamma0 = {args.gamma0:g} is outside the valid range (0, 90)")
-        sol = solve_reference_for_gamma0(args.gamma0, v0_kms=args.v0)
+        sol = solve_reference_for_gamma0(args.gamma0, v0_kms=v0)
         mode = f"tf for gamma(0) = {args.gamma0:g} deg"
     else:
-        tf = 555.0 if args.tf is None else args.tf
-        if not (math.isfinite(tf) and tf > 0):
-            raise CLIError(f"--tf = {tf:g} is outside the valid range (0, inf)")
-        sol = solve_reference(tf, v0_kms=args.v0, continuation_from=400.0 if tf > 400 else None)
+        sol = solve_reference(tf, v0_kms=v0, continuation_from=400.0 if tf > 400 else None)
         mode = f"given tf = {tf:g} s"
     record = bvp_solution_record(sol)
     if args.json:
         print(json.dumps(record))
     else:
-        print(f"2PBVP reference ({mode}, V0 = {args.v0:g} km/s): {record['status']}")
+        print(f"2PBVP reference ({mode}, V0 = {v0:g} km/s): {record['status']}")
         for key in REFERENCE_KEYS[2:-1]:
             value = record[key]
             print(f"  {key:<16} {'—' if value is None else f'{value:.10g}'}")
@@ -44,11 +71,14 @@ def _cmd_reference(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("reference", help="solve the minimum-effort 2PBVP reference ascent")
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--tf", type=float, default=None, help="final time, s (default 555)")
+    group.add_argument("--tf", type=float, default=None,
+                       help="final time, s (default: [scenario] t_final_s of --config, else 555)")
     group.add_argument("--gamma0", type=float, default=None,
                        help="find the tf (in 300–800 s) whose optimal launch angle is this, "
                             "deg, in (0, 90) (e.g. 70.1); exit status 1 with status "
                             "gamma0_not_reached and the reachable range if none")
-    p.add_argument("--v0", type=float, default=0.01, help="launch speed, km/s (default 0.01)")
+    p.add_argument("--v0", type=float, default=None,
+                   help="launch speed, km/s (default: [scenario] v0_kms of --config, else 0.01)")
+    add_config_option(p, APPLIES)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_reference)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ._common import ALL_CORES_HELP, CLIError
+from ._common import ALL_CORES_HELP, CLIError, add_config_option, load_config_option
 
 CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "r_km",
                "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km", "max_alt_km")
@@ -76,13 +76,13 @@ def write_csv(result, out, name: str = "sweep.csv") -> str:
 
 
 def _cmd_sweep(args) -> int:
-    from .._catalogue import load_catalogue
     from .._output import OutputFolder
     from ..batch import sweep
 
     c1 = parse_grid("--coast1", args.coast1)
     c2 = parse_grid("--coast2", args.coast2)
-    catalogue = load_catalogue()
+    config = load_config_option(args)
+    catalogue = config.catalogue
     s1 = _codes("--stage1", args.stage1, 1, catalogue)
     s2 = _codes("--stage2", args.stage2, 2, catalogue)
     s3 = _codes("--stage3", args.stage3, 3, catalogue)
@@ -92,7 +92,8 @@ def _cmd_sweep(args) -> int:
         raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
     # The folder is checked and held before any work: a second run into it refuses at once.
     with OutputFolder(args.out) as out:
-        result = sweep(c1, c2, s1, s2, s3, catalogue=catalogue, rtol=args.rtol,
+        result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=config.scenario,
+                       catalogue=catalogue, rtol=args.rtol,
                        atol=args.rtol, chunk_size=args.chunk_size, progress=not args.quiet)
         path = write_csv(result, out)
     t = result.timing
@@ -117,4 +118,7 @@ def register(subparsers) -> None:
     p.add_argument("--chunk-size", type=int, default=65536, help="flights per batched call")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_config_option(p, "sweep uses [vehicle], [scenario] and [catalogue] (the motors of "
+                         "--stage1/2/3 and the default 'all'); [target] does not apply (the "
+                         "CSV holds the orbits, not a verdict).")
     p.set_defaults(func=_cmd_sweep)

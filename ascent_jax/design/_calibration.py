@@ -36,6 +36,7 @@ import optimistix as optx
 
 from .._flight import Design, Scenario, fly
 from .._parameters import set_values
+from .._repr import numeric_repr
 from .._validation import check_count, check_tolerance
 from .._vehicle import Vehicle
 
@@ -180,6 +181,9 @@ class CalibrationResult:
     iterations: int
     wall_s: float
     free: tuple[str, ...]
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     @property
     def chi2_per_dof(self) -> float:

@@ -34,6 +34,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .._constants import MU_KM3_S2, R_EARTH_KM
 from .._flight import Design, Flight, Scenario, Status, fly, phase_plan
 from .._orbit import orbital_elements
+from .._repr import numeric_repr
 from .._target import TARGET, OrbitTarget
 from .._vehicle import Vehicle
 
@@ -79,6 +80,10 @@ class ObjectiveTerms(eqx.Module):
     """Last burnout after t_final, s."""
     flight: Flight
     """The flight (flown without peak-altitude samples: its max_alt_km is NaN)."""
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
 
 
 def design_objective(

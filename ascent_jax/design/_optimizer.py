@@ -28,7 +28,9 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float
 
+from .._export import persistent_jit
 from .._flight import Design, Flight, Scenario, Status, fly
+from .._repr import numeric_repr
 from .._target import TARGET, OrbitTarget, reached_target
 from .._validation import check_choice, check_count, check_range, check_tolerance
 from .._vehicle import Vehicle
@@ -101,9 +103,18 @@ def _cosine_lr(step, lr0, total):
 
 
 @eqx.filter_jit
+def _objective(problem, u):
+    # Jitted on its own so that the flight is traced once: L-BFGS's line search asks for the
+    # value and the gradient again in its own branches, and each plain call would retrace the
+    # whole simulator (seconds, on every run: a persistent cache skips compilation, not
+    # tracing). JAX reuses a jitted function's trace for arguments of the same types.
+    return problem.objective(u)
+
+
+@persistent_jit("design_chunk")
 def _run_chunk(u, opt_state, step0, problem, hyper, method):
     lr0, total, tol, n_max = hyper
-    value_and_grad = jax.value_and_grad(lambda w: problem.objective(w), has_aux=True)
+    value_and_grad = jax.value_and_grad(lambda w: _objective(problem, w), has_aux=True)
 
     def cond(c):
         return (c["i"] < _CHUNK) & ~c["done"] & (step0 + c["i"] <= n_max)
@@ -125,7 +136,7 @@ def _run_chunk(u, opt_state, step0, problem, hyper, method):
             else:
                 step, new_state = opt.update(
                     grad, opt_state, u, value=value, grad=grad,
-                    value_fn=lambda w: problem.objective(w)[0],
+                    value_fn=lambda w: _objective(problem, w)[0],
                 )
         new_u = _box(u + jnp.where(problem.mask, step, 0.0))
         keep = lambda old, new: jax.tree_util.tree_map(  # noqa: E731
@@ -246,6 +257,9 @@ class OptimizeResult:
     wall_s: float
     stop: str
     method: str
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     @property
     def converged(self) -> bool:

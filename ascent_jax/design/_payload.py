@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._flight import Design, Flight, Scenario, status_name
+from .._repr import numeric_repr
 from .._target import TARGET, OrbitTarget, reached_target
 from .._validation import check_count, check_range, check_tolerance
 from .._vehicle import Vehicle
@@ -80,6 +81,9 @@ class PayloadResult:
     history: list
     space: DesignSpace
     u: jax.Array
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
     def record(self) -> dict:
         """Plain data: the study record of the payload experiment."""

@@ -116,7 +116,8 @@ def design_bounds(
     coast_max_s: float | None = None,
     scenario: Scenario | None = None,
 ) -> DesignBounds:
-    """SPEC §9 bounds: Isp ∈ `isp_s` (s); ṁ_n ∈ `mdot_kgs[n]` (kg/s; default: stage n's
+    """docs/model.md, "Design" bounds: Isp ∈ `isp_s` (s); ṁ_n ∈ `mdot_kgs[n]` (kg/s; default: stage
+    n's
     catalogue range); t_c1, t_c2 ∈ [0, `coast_max_s`] (s; default: the scenario's t_final).
 
     Raises:

@@ -1,10 +1,26 @@
-"""Figures of the design studies (issue #5): catalogue pick vs optimised, objective history."""
+"""Figures of the design studies: catalogue pick against optimised design, objective history,
+payload trade.
+
+Units: time s, downrange and altitude km, thrust kN, payload kg.
+"""
 
 from collections.abc import Mapping, Sequence
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from ._style import TARGET_APOGEE_ALT_KM, TARGET_PERIGEE_ALT_KM, altitude_km, new_figure, save
+from ._style import (
+    LEGEND,
+    TARGET_APOGEE_ALT_KM,
+    altitude_km,
+    mark_target_altitudes,
+    new_figure,
+    save,
+)
+from ._thrust import thrust_rows
+
+__all__ = ["plot_altitude_downrange", "plot_objective_history", "plot_payload_trade",
+           "plot_thrust_time"]
 
 
 def _flat(flight):
@@ -16,35 +32,47 @@ def _flat(flight):
             np.asarray(traj.thrust_kN))
 
 
-def _mark_target(ax):
-    # The orbit's apsis altitudes: injection at apocentre sits on the upper line.
-    ax.axhline(TARGET_APOGEE_ALT_KM, color="k", ls="--", lw=0.8,
-               label=f"target apocentre {TARGET_APOGEE_ALT_KM:g} km")
-    ax.axhline(TARGET_PERIGEE_ALT_KM, color="k", ls=":", lw=0.8,
-               label=f"target pericentre {TARGET_PERIGEE_ALT_KM:g} km")
-
-
 def plot_altitude_downrange(flights: Mapping[str, object], path, *, title: str) -> str:
-    """Altitude (km) vs downrange (km) of labelled flights (each flown with n_save > 0)."""
-    fig, ax = new_figure(title, "downrange x (km)", "altitude h (km)")
-    for label, flight in flights.items():
-        _, x, r, _ = _flat(flight)
-        ax.plot(x, altitude_km(r), label=label)
-    _mark_target(ax)
-    ax.set_ylim(bottom=0.0)
-    ax.legend(fontsize=8)
+    """Altitude (km) against downrange (km) of labelled flights (each flown with n_save > 0),
+    with the target's apsis altitudes.
+
+    When one flight climbs far above the others (a catalogue start peaking near 1,800 km
+    beside an optimised ascent to 200 km), a second panel zooms on the lowest flight's
+    altitudes, so that the optimised trajectory is not squashed against the axis."""
+    curves = {label: _flat(f) for label, f in flights.items()}
+    peaks = [float(np.max(altitude_km(r))) for _, _, r, _ in curves.values()]
+    zoom_top = 1.15 * max(TARGET_APOGEE_ALT_KM, min(peaks))
+    zoom = max(peaks) > 2.0 * zoom_top
+    fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(12.0 if zoom else 7.0, 4.8),
+                             constrained_layout=True, squeeze=False)
+    for ax in axes[0]:
+        for label, (_, x, r, _) in curves.items():
+            ax.plot(x, altitude_km(r), label=label)
+        mark_target_altitudes(ax)
+        ax.set_ylim(bottom=0.0)
+        ax.set_xlabel("downrange x (km)")
+        ax.set_ylabel("altitude h (km)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(**LEGEND)
+    if zoom:
+        axes[0, 0].set_title("whole flights")
+        axes[0, 1].set_ylim(0.0, zoom_top)
+        axes[0, 1].set_title(f"zoom on altitudes below {zoom_top:.0f} km")
+        fig.suptitle(title)
+    else:
+        axes[0, 0].set_title(title)
     return save(fig, path)
 
 
 def plot_thrust_time(flights: Mapping[str, object], path, *, title: str) -> str:
-    """Thrust (kN) vs time (s) of labelled flights; burnouts show as vertical drops."""
-    fig, ax = new_figure(title, "time t (s)", "thrust T (kN)")
+    """Thrust (kN) against time (s) of labelled flights (each flown with n_save > 0): one row
+    per flight, one panel per burn, each zoomed on its burn (a stage burns 1–40 s of a 555 s
+    flight), thrust on a symlog scale."""
+    curves = {}
     for label, flight in flights.items():
         t, _, _, thrust = _flat(flight)
-        ax.step(t, thrust, where="post", label=label)
-    ax.set_yscale("symlog", linthresh=10.0)
-    ax.legend(fontsize=8)
-    return save(fig, path)
+        curves[label] = (t, thrust)
+    return thrust_rows(curves, path, title=title)
 
 
 def plot_objective_history(histories: Mapping[str, Sequence[float]], path, *,
@@ -55,11 +83,8 @@ def plot_objective_history(histories: Mapping[str, Sequence[float]], path, *,
         h = np.asarray(hist, dtype=float)
         ax.semilogy(np.arange(h.size), np.maximum(h, 1e-6), label=label)
     ax.axhline(1.0, color="k", ls="--", lw=0.8, label="1 km (reach criterion on ra)")
-    ax.legend(fontsize=8)
+    ax.legend(**LEGEND)
     return save(fig, path)
-
-
-__all__ = ["plot_altitude_downrange", "plot_objective_history", "plot_thrust_time"]
 
 
 def plot_payload_trade(points, path) -> str:
@@ -77,5 +102,5 @@ def plot_payload_trade(points, path) -> str:
     for a, p in zip(alt, pay, strict=True):
         ax.annotate(f"{p:.1f}", (a, p), textcoords="offset points", xytext=(0, 6), ha="center",
                     fontsize=8)
-    ax.legend(fontsize=8)
+    ax.legend(**LEGEND)
     return save(fig, path)

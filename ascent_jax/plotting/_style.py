@@ -1,4 +1,7 @@
-"""Shared figure conventions. Plotting imports physics; physics never imports plotting."""
+"""Shared figure conventions. Plotting imports physics; physics never imports plotting.
+
+Units everywhere: time s, distance and altitude km, speed km/s, thrust kN, angles degrees.
+"""
 
 import matplotlib
 
@@ -10,6 +13,8 @@ from .._constants import R_EARTH_KM  # noqa: E402
 
 TARGET_PERIGEE_ALT_KM = 100.0
 TARGET_APOGEE_ALT_KM = 200.0
+LEGEND = dict(fontsize=8, framealpha=0.85)
+"""Keyword arguments of every legend: small, on a nearly opaque box."""
 
 
 def new_figure(title: str, xlabel: str, ylabel: str, *, figsize=(7.0, 4.5)):
@@ -31,4 +36,26 @@ def save(fig, path) -> str:
 
 
 def altitude_km(r_km):
+    """Altitude above the spherical Earth, km, from the radius r, km."""
     return r_km - R_EARTH_KM
+
+
+def mark_earth_radius(ax, **kw) -> None:
+    """A labelled horizontal line at R_E (for axes of radius in km): a perigee below it means
+    the conic meets the Earth."""
+    ax.axhline(R_EARTH_KM, color="tab:brown", lw=1.0, ls="-.",
+               label=f"R_E = {R_EARTH_KM:g} km (Earth's surface)", **kw)
+
+
+def mark_target_altitudes(ax) -> None:
+    """Labelled horizontal lines at the target orbit's apsis altitudes (km): injection at the
+    apocentre sits on the upper one."""
+    ax.axhline(TARGET_APOGEE_ALT_KM, color="k", ls="--", lw=0.8,
+               label=f"target apocentre {TARGET_APOGEE_ALT_KM:g} km")
+    ax.axhline(TARGET_PERIGEE_ALT_KM, color="k", ls=":", lw=0.8,
+               label=f"target pericentre {TARGET_PERIGEE_ALT_KM:g} km")
+
+
+def colours() -> list[str]:
+    """The colour cycle, for pairing lines across panels."""
+    return plt.rcParams["axes.prop_cycle"].by_key()["color"]

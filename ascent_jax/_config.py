@@ -1,0 +1,409 @@
+"""Configuration files: the vehicle, scenario, motor catalogue and target orbit in one TOML.
+
+    [vehicle]    total_mass_kg, stage_shares, structural_efficiency, payload_kg, reading,
+                 reference_area_m2, drag_coefficient        (Vehicle.from_shares)
+    [scenario]   v0_kms, gamma0_deg, t_final_s, atmosphere ("exponential" | "us1976"),
+                 scale_height_km (exponential only)          (Scenario)
+    [catalogue]  path (a motor CSV; relative to the TOML file's folder; "" = the packaged one)
+    [target]     rp_km, ra_km                                (OrbitTarget)
+
+Every section and key is optional; a missing one keeps the library default, so an empty file
+is the default configuration. `default_config_toml()` (`python -m ascent_jax config --print`)
+writes every key with its default and a one-line comment. An unknown section or key, a value
+of the wrong type, an out-of-range value and a TOML syntax error are each one ValueError line
+that names the file, `[section] key`, the value and the valid range.
+"""
+
+import dataclasses
+import difflib
+import inspect
+import json
+import math
+import os
+import re
+import tomllib
+from collections.abc import Mapping
+
+import equinox as eqx
+
+from ._atmosphere import ExponentialAtmosphere, USStandardAtmosphere1976
+from ._catalogue import Catalogue, load_catalogue
+from ._constants import R_EARTH_KM
+from ._flight import Scenario
+from ._target import TARGET, OrbitTarget
+from ._vehicle import PAYLOAD_READINGS, Vehicle
+
+__all__ = ["Config", "default_config_toml", "load_config"]
+
+_MODEL_DOC = "docs/model.md"
+"""The model document; each key's comment names its section there."""
+
+ATMOSPHERES = ("exponential", "us1976")
+"""Values of `[scenario] atmosphere`."""
+
+
+@dataclasses.dataclass(frozen=True)
+class _Key:
+    name: str
+    kind: str  # "number", "numbers3", "number_or_numbers3", "choice", "path"
+    default: object
+    valid: str  # the valid range, as error messages and the commented TOML state it
+    comment: str  # one line: meaning and unit
+    doc: str  # the docs/model.md section
+    choices: tuple[str, ...] = ()
+
+
+def _from_shares_default(name):
+    return inspect.signature(Vehicle.from_shares).parameters[name].default
+
+
+def _scenario_default(name):
+    return {f.name: f.default for f in dataclasses.fields(Scenario)}[name]
+
+
+# The defaults are read from the library, so that the file and the code never disagree.
+_SCHEMA: dict[str, tuple[_Key, ...]] = {
+    "vehicle": (
+        _Key("total_mass_kg", "number", float(_from_shares_default("total_mass_kg")), "(0, inf)",
+             "kg, > 0: the mass the stages share (the liftoff mass under payload_in_stage3)",
+             "Vehicle"),
+        _Key("stage_shares", "numbers3",
+             tuple(float(x) for x in _from_shares_default("shares")),
+             "3 numbers, stage 1 first, each in (0, 1), summing to 1",
+             "each stage's share of total_mass_kg, stage 1 first; each in (0, 1), sum 1",
+             "Vehicle"),
+        _Key("structural_efficiency", "number_or_numbers3",
+             float(_from_shares_default("structural_efficiency")),
+             "[0, 1), one value or 3 (one per stage)",
+             "SE = m_c/(m_c + m_p) in [0, 1): one value, or one per stage [SE1, SE2, SE3]",
+             "Vehicle"),
+        _Key("payload_kg", "number", float(_from_shares_default("payload_kg")), "(0, inf)",
+             "kg, > 0: the payload", "Vehicle"),
+        _Key("reading", "choice", _from_shares_default("reading"),
+             " | ".join(f'"{r}"' for r in PAYLOAD_READINGS),
+             "where the payload sits: " + " | ".join(f'"{r}"' for r in PAYLOAD_READINGS),
+             "Vehicle", PAYLOAD_READINGS),
+        _Key("reference_area_m2", "number", float(_from_shares_default("reference_area_m2")),
+             "[0, inf)", "m², >= 0: the drag reference area S (default: 0.55 m diameter)",
+             "Vehicle"),
+        _Key("drag_coefficient", "number", float(_from_shares_default("drag_coefficient")),
+             "[0, inf)", "C_D, >= 0: the drag coefficient", "Vehicle"),
+    ),
+    "scenario": (
+        _Key("v0_kms", "number", float(_scenario_default("v0_kms")), "(0, inf)",
+             "km/s, > 0: the launch speed V0", "Equations of motion"),
+        _Key("gamma0_deg", "number", float(_scenario_default("gamma0_deg")), "[-90, 90]",
+             "deg, in [-90, 90]: the launch flight-path angle above the horizontal",
+             "Equations of motion"),
+        _Key("t_final_s", "number", float(_scenario_default("t_final_s")), "[0, inf)",
+             "s, >= 0: the end of the flight (a later last burnout ends it instead)",
+             "Phases and end of flight"),
+        _Key("atmosphere", "choice", "exponential", " | ".join(f'"{a}"' for a in ATMOSPHERES),
+             '"exponential" (rho0 exp(-h/H)) | "us1976" (U.S. Standard Atmosphere 1976)',
+             "Equations of motion", ATMOSPHERES),
+        _Key("scale_height_km", "number", float(ExponentialAtmosphere().scale_height_km),
+             "(0, inf)", 'km, > 0: the scale height H (only with atmosphere = "exponential")',
+             "Equations of motion"),
+    ),
+    "catalogue": (
+        _Key("path", "path", "", 'a CSV file, or "" for the packaged catalogue',
+             'a motor CSV, relative to this file\'s folder; "" = the packaged restored Table 2',
+             "Motor catalogue"),
+    ),
+    "target": (
+        _Key("rp_km", "number", float(TARGET.rp_km), f"({R_EARTH_KM:g}, inf)",
+             "km, > R_E: the target orbit's perigee radius (R_E + 100 km)", "Target orbit"),
+        _Key("ra_km", "number", float(TARGET.ra_km), "[rp_km, inf)",
+             "km, >= rp_km: the target orbit's apogee radius (R_E + 200 km)", "Target orbit"),
+    ),
+}
+
+_SECTION_TITLES = {
+    "vehicle": "The three-stage vehicle: mass model and aerodynamics (Vehicle.from_shares).",
+    "scenario": "Launch state, end of flight and atmosphere (Scenario).",
+    "catalogue": "The solid-motor catalogue that motor codes refer to (load_catalogue).",
+    "target": "The target orbit: the reach criterion and the design objective (OrbitTarget).",
+}
+
+# Library argument names that differ from the file's keys (for error messages).
+_LIBRARY_NAMES = {"vehicle": {"shares": "stage_shares"}}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Config:
+    """A loaded configuration: the objects the library takes, and where they came from.
+
+    vehicle, scenario, catalogue, target: pass them on (`fly(design, c.vehicle, c.scenario)`,
+        `sweep(..., vehicle=c.vehicle, scenario=c.scenario, catalogue=c.catalogue)`,
+        `reached_target(flight, c.target)`, ...).
+    path: the TOML file (None: the defaults, no file).
+    settings: the effective value of every key, by section then key (the file's names; the
+        catalogue path resolved, "" for the packaged one).
+    given: the "section.key" names that the file set.
+
+    Two Configs are equal when their vehicle, scenario, catalogue and target are (the path,
+    the settings and `given` are not compared).
+    """
+
+    vehicle: Vehicle
+    scenario: Scenario
+    catalogue: Catalogue
+    target: OrbitTarget
+    path: str | None = None
+    settings: Mapping = dataclasses.field(default_factory=dict)
+    given: frozenset = frozenset()
+
+    def __eq__(self, other):
+        if not isinstance(other, Config):
+            return NotImplemented
+        return (bool(eqx.tree_equal(self.vehicle, other.vehicle))
+                and bool(eqx.tree_equal(self.scenario, other.scenario))
+                and bool(eqx.tree_equal(self.target, other.target))
+                and dict(self.catalogue) == dict(other.catalogue))
+
+    __hash__ = None
+
+    def vehicle_kwargs(self, **overrides) -> dict:
+        """The keyword arguments of `Vehicle.from_shares` that give `vehicle`, with `overrides`
+        replacing some, e.g. the same vehicle with another payload:
+        `Vehicle.from_shares(**c.vehicle_kwargs(payload_kg=80.0), warn=False)`."""
+        v = self.settings.get("vehicle")
+        if not v:
+            raise ValueError("this Config was not made by load_config; its vehicle has no "
+                             "from_shares settings")
+        kwargs = {("shares" if k == "stage_shares" else k): val for k, val in v.items()}
+        kwargs.update(overrides)
+        return {k: list(val) if isinstance(val, tuple) else val for k, val in kwargs.items()}
+
+    def record(self) -> dict:
+        """A JSON-ready record for result files: the file and every effective setting."""
+        return {"path": None if self.path is None else os.path.abspath(self.path),
+                **{s: {k: list(v) if isinstance(v, tuple) else v for k, v in keys.items()}
+                   for s, keys in self.settings.items()}}
+
+    def to_toml(self) -> str:
+        """The effective settings as a commented TOML file (`load_config` of it gives an equal
+        Config)."""
+        if not self.settings:
+            raise ValueError("this Config was not made by load_config; it has no settings to "
+                             "write")
+        return _render(self.settings, source=self.path)
+
+
+def load_config(path: str | os.PathLike | None = None) -> Config:
+    """Read a configuration TOML (see the module docstring); None gives the defaults.
+
+    Raises ValueError, one line naming the file: a file that cannot be read, a TOML syntax
+    error (with its line and column), an unknown section or key (with the valid ones), a value
+    of the wrong type or out of range (naming `[section] key`, the value and the valid range),
+    `scale_height_km` with the us1976 atmosphere, or a catalogue that does not load.
+    """
+    if path is None:
+        return _build({}, name="(defaults)", folder=os.getcwd(), path=None)
+    name = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as err:
+        raise ValueError(f"{name}: cannot read the configuration ({err.strerror or err})") \
+            from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{name}: not a UTF-8 text file; a configuration is TOML (see "
+                         "`python -m ascent_jax config --print`)") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(_syntax_error(name, err)) from None
+    folder = os.path.dirname(os.path.abspath(name))
+    return _build(data, name=name, folder=folder, path=name)
+
+
+def default_config_toml() -> str:
+    """The default configuration as a commented TOML file: every key with its default value
+    and a one-line comment (unit, meaning, valid range, docs/model.md section).
+    `load_config` of it gives the default Config."""
+    settings = {s: {k.name: k.default for k in keys} for s, keys in _SCHEMA.items()}
+    return _render(settings, source=None)
+
+
+# ---- reading ---------------------------------------------------------------------------------
+
+def _syntax_error(name: str, err: Exception) -> str:
+    msg = " ".join(str(err).split())
+    m = re.search(r"\s*\(at line (\d+), column (\d+)\)$", msg)
+    if m:
+        return (f"{name}: line {m.group(1)}, column {m.group(2)}: not valid TOML "
+                f"({msg[:m.start()]})")
+    return f"{name}: not valid TOML ({msg})"
+
+
+def _toml_value(value) -> str:
+    """`value` as TOML writes it (for messages and the rendered file)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
+def _suggest(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _convert(section: str, key: _Key, value, name: str):
+    where = f"{name}: [{section}] {key.name} = {_toml_value(value)}"
+    if key.kind == "number":
+        if not _is_number(value):
+            raise ValueError(f"{where} is not a number; valid range {key.valid}")
+        if not math.isfinite(value):
+            raise ValueError(f"{where} is not finite; valid range {key.valid}")
+        return float(value)
+    if key.kind in ("numbers3", "number_or_numbers3"):
+        if key.kind == "number_or_numbers3" and _is_number(value):
+            return float(value)
+        if not (isinstance(value, list) and len(value) == 3 and all(map(_is_number, value))):
+            what = ("a number or a list of 3 numbers" if key.kind == "number_or_numbers3"
+                    else "a list of 3 numbers")
+            raise ValueError(f"{where} is not {what}; valid: {key.valid}")
+        return tuple(float(v) for v in value)
+    if key.kind == "choice":
+        if value not in key.choices:
+            raise ValueError(f"{where} is not one of {key.valid}")
+        return value
+    if key.kind == "path":
+        if not isinstance(value, str):
+            raise ValueError(f"{where} is not a string; valid: {key.valid}")
+        return value
+    raise AssertionError(key.kind)
+
+
+def _check_layout(data: dict, name: str) -> None:
+    sections = ", ".join(f"[{s}]" for s in _SCHEMA)
+    for section, table in data.items():
+        if section not in _SCHEMA:
+            if isinstance(table, dict):
+                raise ValueError(f"{name}: unknown section [{section}]"
+                                 f"{_suggest(section, _SCHEMA)}; valid sections: {sections}")
+            raise ValueError(f"{name}: unknown key {section} = {_toml_value(table)} outside "
+                             f"any section; valid sections: {sections}")
+        if not isinstance(table, dict):
+            raise ValueError(f"{name}: {section} = {_toml_value(table)} is not a section; "
+                             f"write it as [{section}] with its keys below")
+        valid = [k.name for k in _SCHEMA[section]]
+        for key, value in table.items():
+            if key not in valid:
+                raise ValueError(f"{name}: unknown key [{section}] {key} = "
+                                 f"{_toml_value(value)}{_suggest(key, valid)}; valid keys: "
+                                 f"{', '.join(valid)}")
+
+
+def _library_error(name: str, section: str, err: Exception, prefix: str = "") -> ValueError:
+    msg = " ".join(str(err).split())
+    for lib, key in _LIBRARY_NAMES.get(section, {}).items():
+        if msg.startswith(lib + " ") or msg.startswith(lib + "["):
+            msg = key + msg[len(lib):]
+    return ValueError(f"{name}: [{section}] {prefix}{msg}")
+
+
+def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
+    _check_layout(data, name)
+    given = frozenset(f"{s}.{k}" for s, table in data.items() for k in table)
+    values = {s: {k.name: _convert(s, k, data[s][k.name], name)
+                  for k in keys if k.name in data.get(s, {})}
+              for s, keys in _SCHEMA.items()}
+    settings = {s: {k.name: values[s].get(k.name, k.default) for k in keys}
+                for s, keys in _SCHEMA.items()}
+
+    # [vehicle]: only the given keys, so that an empty section is exactly the default vehicle.
+    kwargs = {("shares" if k == "stage_shares" else k): v for k, v in values["vehicle"].items()}
+    try:
+        vehicle = Vehicle.from_shares(**kwargs, warn=False)
+    except ValueError as err:
+        raise _library_error(name, "vehicle", err) from None
+
+    sc = values["scenario"]
+    atmosphere = sc.get("atmosphere", "exponential")
+    if atmosphere == "us1976":
+        if "scale_height_km" in sc:
+            raise ValueError(f"{name}: [scenario] scale_height_km = "
+                             f"{_toml_value(sc['scale_height_km'])} applies only to atmosphere "
+                             '= "exponential", not "us1976"; remove it')
+        del settings["scenario"]["scale_height_km"]
+    kw = {k: sc[k] for k in ("v0_kms", "gamma0_deg", "t_final_s") if k in sc}
+    try:
+        if atmosphere == "us1976":
+            kw["atmosphere"] = USStandardAtmosphere1976()
+        elif "scale_height_km" in sc:
+            kw["atmosphere"] = ExponentialAtmosphere(scale_height_km=sc["scale_height_km"])
+        elif "atmosphere" in sc:
+            kw["atmosphere"] = ExponentialAtmosphere()
+        scenario = Scenario(**kw)
+    except ValueError as err:
+        raise _library_error(name, "scenario", err) from None
+
+    cat_path = settings["catalogue"]["path"]
+    if cat_path:
+        resolved = os.path.expanduser(cat_path)
+        if not os.path.isabs(resolved):
+            resolved = os.path.join(folder, resolved)
+        resolved = os.path.normpath(resolved)
+        try:
+            catalogue = load_catalogue(resolved)
+        except ValueError as err:
+            raise _library_error(name, "catalogue", err,
+                                 prefix=f"path = {_toml_value(cat_path)}: ") from None
+        settings["catalogue"]["path"] = resolved
+    else:
+        catalogue = load_catalogue()
+
+    tg = values["target"]
+    if tg:
+        try:
+            target = OrbitTarget(rp_km=tg.get("rp_km", float(TARGET.rp_km)),
+                                 ra_km=tg.get("ra_km", float(TARGET.ra_km)))
+        except ValueError as err:
+            raise _library_error(name, "target", err) from None
+    else:
+        target = TARGET
+
+    return Config(vehicle=vehicle, scenario=scenario, catalogue=catalogue, target=target,
+                  path=path, settings=settings, given=given)
+
+
+# ---- writing ---------------------------------------------------------------------------------
+
+def _render(settings: Mapping, *, source: str | None) -> str:
+    lines = [
+        "# ascent_jax configuration (TOML). Every section and key is optional: a missing one",
+        "# keeps the library default. Use it with `python -m ascent_jax fly|sweep|reference",
+        "# --config FILE.toml` or an experiment's --config; flags given on the command line",
+        "# override the file. The model is described in docs/model.md.",
+    ]
+    if source is None:
+        lines.append("# These are the defaults (python -m ascent_jax config --print).")
+    else:
+        lines.append(f"# The effective settings of {os.path.abspath(source)}.")
+    for section, keys in _SCHEMA.items():
+        lines += ["", f"# {_SECTION_TITLES[section]}", f"[{section}]"]
+        for key in keys:
+            lines.append(f'# {key.comment}; {_MODEL_DOC}, "{key.doc}"')
+            if key.name in settings.get(section, {}):
+                lines.append(f"{key.name} = {_toml_value(settings[section][key.name])}")
+            else:
+                lines.append(f"# {key.name} = {_toml_value(key.default)}")
+    return "\n".join(lines) + "\n"

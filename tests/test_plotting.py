@@ -1,0 +1,109 @@
+"""Figures: every plotting function writes a PNG, burns are found, and no figure text cites the
+internal model notes (users read docs/model.md)."""
+
+import io
+import re
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+import ascent_jax as aj
+import ascent_jax.plotting as figs
+from ascent_jax.plotting._thrust import burns
+
+PNG = b"\x89PNG"
+INTERNAL = re.compile(r"SPEC|§|issue\s*#", re.IGNORECASE)
+
+
+@pytest.fixture(scope="module")
+def flights():
+    veh = aj.Vehicle.from_shares(warn=False)
+    return {label: aj.fly(aj.Design.from_catalogue(aj.STUDY_PICKS, c), veh, n_save=12)
+            for label, c in (("no coast", 0.0), ("coast 270 s", 270.0))}
+
+
+@pytest.fixture(autouse=True)
+def no_internal_citations(monkeypatch):
+    """Every text drawn on a saved figure is free of internal citations."""
+    seen = []
+    original = figs._style.save
+
+    def checked(fig, path):
+        for text in fig.findobj(match=lambda a: hasattr(a, "get_text")):
+            seen.append(text.get_text())
+        return original(fig, path)
+
+    for mod in (figs._style, figs._sweep, figs._design, figs._reference, figs._thrust):
+        monkeypatch.setattr(mod, "save", checked)
+    yield
+    bad = [t for t in seen if INTERNAL.search(t)]
+    assert not bad, bad
+    assert not plt.get_fignums(), "a figure was left open"
+
+
+def _png():
+    return io.BytesIO()
+
+
+def test_burns_separate_back_to_back_stages(flights):
+    tr = flights["no coast"].trajectory.flat()
+    b = burns(tr.t_s, tr.thrust_kN)
+    assert len(b) == 3
+    phase_end = np.asarray(flights["no coast"].phase_end_t_s)
+    np.testing.assert_allclose([x[1] for x in b], phase_end[[0, 2, 4]], rtol=1e-12)
+    np.testing.assert_allclose([x[0] for x in b], [0.0, *phase_end[[1, 3]]], rtol=1e-12)
+    assert b[1][2] == pytest.approx(1411.9, abs=0.1)  # 2B
+
+
+def test_burns_of_a_flight_cut_by_impact():
+    t = np.array([0.0, 4.5, 4.5, 4.5])
+    assert burns(t, np.array([150.0, 0.0, 0.0, 0.0])) == [(0.0, 4.5, 150.0)]
+    assert burns(t, np.zeros(4)) == []
+
+
+def test_design_figures(flights):
+    for fn in (figs.plot_altitude_downrange, figs.plot_thrust_time):
+        fh = _png()
+        fn(flights, fh, title="a title")
+        assert fh.getvalue().startswith(PNG)
+    fh = _png()
+    figs.plot_objective_history({"a": [10.0, 1.0, 0.1]}, fh)
+    assert fh.getvalue().startswith(PNG)
+
+
+def test_sweep_figures(flights):
+    curves, thrust = {}, {}
+    for label, f in flights.items():
+        tr = f.trajectory.flat()
+        curves[label] = (np.asarray(tr.state.x_km), np.asarray(tr.state.altitude_km))
+        thrust[label] = (np.asarray(tr.t_s), np.asarray(tr.thrust_kN))
+    ref = (np.linspace(0.0, 2500.0, 50), 200.0 * (1.0 - np.exp(-np.linspace(0.0, 5.0, 50))))
+    calls = [
+        lambda fh: figs.stage_trajectories(curves, 2, fh, picked="no coast", reference=ref,
+                                           distances={"no coast": 1000.0,
+                                                      "coast 270 s": float("inf")},
+                                           burnouts={"no coast": (10.0, 20.0)},
+                                           notes={"coast 270 s": "impact at t = 4.5 s"}),
+        lambda fh: figs.thrust_profiles(thrust, 2, fh, picked="no coast"),
+        lambda fh: figs.with_and_without_coast(curves, fh, kind="trajectory", reference=ref),
+        lambda fh: figs.with_and_without_coast(thrust, fh, kind="thrust"),
+        lambda fh: figs.perigee_apogee_vs_coast(np.arange(3.0), np.full(3, 3000.0),
+                                                np.full(3, 7000.0), fh,
+                                                study=([0.0], [722.0], [7087.0]),
+                                                best=(1.0, 3000.0), study_best=(2.0, 3593.0)),
+    ]
+    for call in calls:
+        fh = _png()
+        call(fh)
+        assert fh.getvalue().startswith(PNG)
+
+
+def test_gamma0_figure_marks_the_crossing():
+    tf = np.array([300.0, 350.0, 400.0])
+    g0 = np.array([62.3, 71.3, 81.0])
+    assert figs._reference._crossing(tf, g0, 70.1) == pytest.approx(350.0 - 50.0 * 1.2 / 9.0)
+    assert figs._reference._crossing(tf, g0, 95.0) is None
+    fh = _png()
+    figs.gamma0_vs_tf(tf, g0, fh, target_deg=70.1, used=(555.0, 88.92), study=(555.0, 70.1))
+    assert fh.getvalue().startswith(PNG)
