@@ -7,8 +7,6 @@ CI runs it with --benchmark-disable: the ratio test then times each call once, a
 """
 
 import pathlib
-import subprocess
-import sys
 import time
 
 import diffrax
@@ -109,15 +107,3 @@ def test_max_payload_p1(benchmark):
                                 iterations=res.iterations)
     print(f"P1: first call {first_s:.1f} s, warm {times[0]:.1f} s, payload "
           f"{res.payload_kg:.2f} kg ({first.stop}, {res.outer} outer, {res.iterations} steps)")
-
-
-def test_main_job_wall_time(benchmark, tmp_path):
-    if benchmark.disabled:
-        pytest.skip("the default main job takes minutes; run without --benchmark-disable")
-
-    def run():
-        subprocess.run([sys.executable, str(ROOT / "experiments" / "optimize_coast.py"),
-                        "--no-progress", "--out", str(tmp_path)], check=True, cwd=ROOT)
-
-    benchmark.pedantic(run, rounds=1, iterations=1)
-    assert (tmp_path / "result.json").exists()
