@@ -23,6 +23,8 @@ from pathlib import Path
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
+import numpy as np
 
 __all__ = ["persistent_jit"]
 
@@ -92,25 +94,19 @@ def _key(name: str, static, in_tree, leaves) -> str:
     return h.hexdigest()[:32]
 
 
-def _export(fun, args, name: str, path: Path):
-    # `args` is the pair (positional, keyword) of the call.
-    dynamic, static = eqx.partition(args, eqx.is_array)
-    leaves, in_tree = jax.tree.flatten(dynamic)
+def _export(build, specs, name: str, path: Path):
+    """Trace `build(leaves) -> outputs` over the argument `specs` and store it; returns
+    (exported, output tree structure, output static part)."""
     out_info = {}
 
     def flat(*flat_leaves):
-        positional, keyword = eqx.combine(jax.tree.unflatten(in_tree, flat_leaves), static)
-        out = fun(*positional, **keyword)
-        out_dynamic, out_static = eqx.partition(out, eqx.is_array)
+        out_dynamic, out_info["static"] = eqx.partition(build(flat_leaves), eqx.is_array)
         out_leaves, out_info["tree"] = jax.tree.flatten(out_dynamic)
-        out_info["static"] = out_static
         return out_leaves
 
-    exported = jax.export.export(jax.jit(flat))(*[jax.ShapeDtypeStruct(x.shape, x.dtype)
-                                                  for x in leaves])
-    record = _dumps(dict(name=name, exported=exported.serialize(), tree=out_info["tree"],
-                         static=out_info["static"]))
-    _write(path, record)
+    exported = jax.export.export(jax.jit(flat))(*specs)
+    _write(path, _dumps(dict(name=name, exported=exported.serialize(), tree=out_info["tree"],
+                             static=out_info["static"])))
     return exported, out_info["tree"], out_info["static"]
 
 
@@ -131,15 +127,16 @@ def _load(path: Path):
         return None
 
 
-def _entry(fun, args, name: str, path: Path):
+def _entry(build, specs, name: str, path: Path):
+    """The stored entry at `path`, or a new one traced by `_export`; None when the function
+    cannot be exported (the caller then takes its ordinary path, which raises or runs)."""
     entry = _load(path) if path.exists() else None
     if entry is None:
         try:
-            entry = _export(fun, args, name, path)
-        except Exception:  # noqa: BLE001 - not exportable: the plain jit path raises or runs
+            entry = _export(build, specs, name, path)
+        except Exception:  # noqa: BLE001 - not exportable
             return None
-    exported, out_tree, out_static = entry
-    return jax.jit(exported.call), out_tree, out_static
+    return entry
 
 
 def persistent_jit(name: str):
@@ -162,17 +159,25 @@ def persistent_jit(name: str):
                 return jitted(*args, **kwargs)
             key = _key(name, static, in_tree, leaves)
             if key not in calls:
-                calls[key] = _entry(fun, (args, kwargs), name, folder / f"{name}-{key}.jaxexport")
+                def build(flat_leaves):
+                    positional, keyword = eqx.combine(jax.tree.unflatten(in_tree, flat_leaves),
+                                                      static)
+                    return fun(*positional, **keyword)
+
+                specs = [jax.ShapeDtypeStruct(x.shape, x.dtype) for x in leaves]
+                entry = _entry(build, specs, name, folder / f"{name}-{key}.jaxexport")
+                calls[key] = None if entry is None else (jax.jit(entry[0].call), *entry[1:])
             if calls[key] is None:
                 return jitted(*args, **kwargs)
             run, out_tree, out_static = calls[key]
-            # Committed to one device, always: a mix of fresh (uncommitted) and returned
-            # (committed) arrays would lower, and compile, the same computation twice.
-            device = jax.local_devices()[0]
-            out = jax.tree.unflatten(out_tree, run(*jax.device_put(leaves, device)))
+            # Uncommitted arrays in and out, as on the plain path (they are small): a loaded
+            # computation returns arrays committed to its device, and a mix of committed and
+            # uncommitted arguments compiles the same computation twice, here and in whatever
+            # jitted code takes the outputs next.
+            out_leaves = run(*[np.asarray(x) for x in leaves])
+            out = jax.tree.unflatten(out_tree, [jnp.asarray(np.asarray(x)) for x in out_leaves])
             return eqx.combine(out, out_static)
 
-        call.jitted = jitted
         return call
 
     return wrap
@@ -188,24 +193,10 @@ def compile_ahead(fn, args, name: str):
         return fn.lower(*args).compile()
     shardings = tuple(str(x.sharding) for x in leaves)
     path = folder / f"{name}-{_key(name, shardings, in_tree, leaves)}.jaxexport"
-    entry = _load(path) if path.exists() else None
+    specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in leaves]
+    entry = _entry(lambda flat: fn(*jax.tree.unflatten(in_tree, flat)), specs, name, path)
     if entry is None:
-        out_info = {}
-
-        def flat(*flat_leaves):
-            out_leaves, out_info["tree"] = jax.tree.flatten(
-                fn(*jax.tree.unflatten(in_tree, flat_leaves)))
-            return out_leaves
-
-        specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in leaves]
-        try:
-            exported = jax.export.export(jax.jit(flat))(*specs)
-            record = _dumps(dict(name=name, exported=exported.serialize(),
-                                 tree=out_info["tree"], static=None))
-        except Exception:  # noqa: BLE001 - not exportable: compile it the ordinary way
-            return fn.lower(*args).compile()
-        _write(path, record)
-        entry = (exported, out_info["tree"], None)
-    exported, out_tree = entry[0], entry[1]
+        return fn.lower(*args).compile()
+    exported, out_tree, _ = entry
     exe = jax.jit(exported.call).lower(*leaves).compile()
     return lambda *a: jax.tree.unflatten(out_tree, exe(*jax.tree.leaves(a)))

@@ -30,7 +30,7 @@ def _array_text(x) -> str:
     return f"{a.dtype.str[1:]}{list(a.shape)}{span}"
 
 
-def _value_text(value, indent: str, names) -> str:
+def _value_text(value, indent: str) -> str:
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return numeric_repr(value, indent=indent)
     if hasattr(value, "shape") and hasattr(value, "dtype"):
@@ -55,7 +55,7 @@ def numeric_repr(obj, indent: str = "", names: dict | None = None) -> str:
     lines = []
     for field in dataclasses.fields(obj):
         value = getattr(obj, field.name, None)
-        text = _value_text(value, inner, names)
+        text = _value_text(value, inner)
         if field.name in names and value is not None:
             try:
                 text = f"{text} ({names[field.name](value)})"

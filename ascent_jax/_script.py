@@ -19,7 +19,14 @@ CACHE_HELP = ("do not use the persistent compilation cache (default: on, in "
               "~/.cache/ascent_jax)")
 
 
-class ScriptParser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit status 2), like every other error."""
+
+    def error(self, message):
+        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+
+class ScriptParser(OneLineParser):
     """An experiment's argument parser: `--no-cache` and `--config FILE.toml` besides the
     experiment's own options, usage errors on one line with exit status 2, and the compilation
     cache turned on (or off) as soon as the arguments are parsed, before anything is compiled.
@@ -34,9 +41,6 @@ class ScriptParser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self.add_argument("--no-cache", action="store_true", help=CACHE_HELP)
         self.add_argument("--config", metavar="FILE.toml", default=None, help=CONFIG_HELP)
-
-    def error(self, message):
-        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
 
     def parse_args(self, args=None, namespace=None):
         parsed = super().parse_args(args, namespace)

@@ -8,23 +8,16 @@ import argparse
 import sys
 
 from .._cache import use_compilation_cache
-from .._script import CACHE_HELP
+from .._script import CACHE_HELP, OneLineParser
 from ._common import ALL_CORES_HELP, CLIError
 
 __all__ = ["build_parser", "main"]
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with its usage errors on one line (exit status 2), like every other error."""
-
-    def error(self, message):
-        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
     from . import _calibrate, _config, _dispersion, _fly, _reference, _sweep
 
-    parser = _Parser(
+    parser = OneLineParser(
         prog="python -m ascent_jax",
         description="Simulate, sweep and design the ascent of a three-stage solid launcher. "
                     "The model is described in docs/model.md.",
