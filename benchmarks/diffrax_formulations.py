@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from equinox.internal import ω
 
 import ascent_jax as aj
-from ascent_jax._flight import phase_plan
+from ascent_jax.flight import phase_plan
 
 _TAB = diffrax.Dopri8.tableau
 _A = [[float(v) for v in row] for row in _TAB.a_lower]

@@ -12,7 +12,7 @@ import time
 import jax
 import numpy as np
 
-from ascent_jax._bvp import BVPStatus, solve_reference
+from ascent_jax.reference import BVPStatus, solve_reference
 from tests.scipy_bvp import _scipy_linear_guess, scipy_solve
 
 TF = 400.0

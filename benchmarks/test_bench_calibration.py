@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import ascent_jax as aj
-from ascent_jax.design._calibration import _apply, _layout, _model
+from ascent_jax.calibration._fit import _apply, _layout, _model
 
 V = aj.Vehicle.from_shares(warn=False)
 S = aj.Scenario()

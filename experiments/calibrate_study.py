@@ -23,7 +23,9 @@ import numpy as np
 
 import ascent_jax as aj
 import ascent_jax.plotting as figs
+from ascent_jax.cli import ScriptParser, run_script
 from ascent_jax.design import fitted_flights
+from ascent_jax.io import provenance
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
@@ -39,7 +41,7 @@ QUANTITIES = ("r_km", "V_kms", "gamma_deg")
 
 
 def parse_args(argv=None):
-    p = aj.ScriptParser(description=__doc__)
+    p = ScriptParser(description=__doc__)
     p.add_argument("--out", default="results/calibration", help="output folder")
     p.add_argument("--max-steps", type=int, default=200, help="Levenberg-Marquardt steps")
     return p.parse_args(argv)
@@ -58,7 +60,7 @@ def study_observations(catalogue=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    with aj.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out) as out:
         return _run(args, out)
 
 
@@ -106,8 +108,9 @@ def _report(results, obs, defaults):
             ident = ("no (with " + ", ".join(q for q in res.unidentifiable if q != p) + ")"
                      if p in res.unidentifiable else
                      "at a bound" if p in res.at_bound else "yes")
+            lo, hi = spec.bounds
             lines.append(f"| {p} | {defaults[name][p]:.6g} | {res.parameters[p]:.6g} | "
-                         f"{res.sigma[p]:.3g} | {spec.lower:g} .. {spec.upper:g} | {ident} |")
+                         f"{res.sigma[p]:.3g} | {lo:g} .. {hi:g} | {ident} |")
         lines += ["", "| coast (s) | r study | r resid. default | r resid. fitted | V resid. "
                   "default | V resid. fitted | γ resid. default | γ resid. fitted |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -123,9 +126,9 @@ def _report(results, obs, defaults):
     for name, res in results.items():
         for p in res.at_bound:
             spec = aj.CALIBRATION_PARAMETERS[p]
-            side = "below" if res.parameters[p] - spec.lower < spec.upper - res.parameters[p] \
-                else "above"
-            edge = spec.lower if side == "below" else spec.upper
+            lo, hi = spec.bounds
+            side = "below" if res.parameters[p] - lo < hi - res.parameters[p] else "above"
+            edge = lo if side == "below" else hi
             lines.append(f"- Fit \"{name}\": {p} sits on its bound {edge:g}; the data pull it "
                          f"{side} its physical range.")
         if res.unidentifiable:
@@ -194,7 +197,7 @@ def _run(args, out) -> int:
                                                for r in res.residuals_physical])
               for name, res in results.items()}
     out.write_json("fit.json", dict(record, data="the study's Table 6 (docs/model.md)",
-                                    provenance=aj.provenance(cfg.catalogue),
+                                    provenance=provenance(cfg.catalogue),
                                     config=cfg.record(), wall_s=time.perf_counter() - t0))
     out.write_text("report.md", _report(results, obs, defaults))
     print(f"wrote {args.out}/report.md, fit.json and figures in "
@@ -203,4 +206,4 @@ def _run(args, out) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(aj.run_script(main))
+    sys.exit(run_script(main))

@@ -20,7 +20,9 @@ import numpy as np
 
 import ascent_jax as aj
 import ascent_jax.plotting as figs
+from ascent_jax.cli import ScriptParser, run_script
 from ascent_jax.design import PAYLOAD_FREE, catalogue_screen, maximize_payload
+from ascent_jax.io import provenance
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
@@ -39,7 +41,7 @@ N_SAVE = 121
 
 
 def parse_args(argv=None):
-    p = aj.ScriptParser(description=__doc__)
+    p = ScriptParser(description=__doc__)
     p.add_argument("--out", default="results/max_payload", help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p.parse_args(argv)
@@ -47,7 +49,7 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    with aj.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out) as out:
         return _run(args, out)
 
 
@@ -189,7 +191,7 @@ def _run(args, out) -> int:
         criterion=dict(status="ok", ra_tol_km=aj.REACH_RA_TOL_KM, rp_min_km=aj.REACH_RP_MIN_KM),
         constraint="the flight ends in the target orbit (rp, ra) = (rp*, ra*); the reach "
                    "criterion then holds with its slack unused (docs/model.md, Payload)",
-        provenance=aj.provenance(cfg.catalogue, rtol=1e-12, optimiser_rtol=1e-10),
+        provenance=provenance(cfg.catalogue, rtol=1e-12, optimiser_rtol=1e-10),
         config=cfg.record(), **records, trade=trade, wall_s=time.perf_counter() - t0)
     print(_summary({k: v for k, v in records.items() if v.get("payload_kg") is not None},
                    trade, p3_note, cfg.target))
@@ -200,4 +202,4 @@ def _run(args, out) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(aj.run_script(main))
+    sys.exit(run_script(main))

@@ -37,10 +37,11 @@ from ascent_jax import (
     design_bounds,
     fly,
     optimize_design,
-    provenance,
     status_name,
     sweep,
 )
+from ascent_jax.cli import ScriptParser, run_script
+from ascent_jax.io import OutputFolder, provenance
 from ascent_jax.plotting import (
     plot_altitude_downrange,
     plot_objective_history,
@@ -50,7 +51,6 @@ from ascent_jax.plotting import (
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
 
-STUDY_PICK = ("1D", "2B", "3C")
 N_SAVE = 121
 # Each optimised design is judged by a plain re-flight at this tolerance.
 CONFIRM_RTOL = 1e-12
@@ -59,7 +59,7 @@ OPTIMISER_RTOL = 1e-10
 
 
 def parse_args(argv=None):
-    p = aj.ScriptParser(description=__doc__)
+    p = ScriptParser(description=__doc__)
     p.add_argument("--studies", default="a,b",
                    help="comma-separated studies among a, b, c (default: a,b)")
     p.add_argument("--out", default="results/optimize_coast",
@@ -164,14 +164,14 @@ def nearest_motors(design, catalogue) -> list[dict]:
 
 
 def plan_studies(args, cfg) -> dict:
-    pick = Design.from_catalogue(STUDY_PICK, catalogue=cfg.catalogue)
+    pick = Design.from_catalogue(aj.STUDY_PICKS, catalogue=cfg.catalogue)
     plans = {}
     if "a" in args.studies:
         plans["a"] = dict(start=Design(pick.isp_s, pick.mdot_kgs, [args.coast1_start, 0.0]),
-                          free="coast", label="a: coasts only, 1D+2B+3C", codes=STUDY_PICK)
+                          free="coast", label="a: coasts only, 1D+2B+3C", codes=aj.STUDY_PICKS)
     if "b" in args.studies:
         plans["b"] = dict(start=pick, free="all", label="b: full design from 1D+2B+3C",
-                          codes=STUDY_PICK)
+                          codes=aj.STUDY_PICKS)
     if "c" in args.studies:
         best = best_catalogue_combination(cfg.vehicle, cfg.scenario, cfg.catalogue, cfg.target)
         print(f"best catalogue combination ({best['source']}, {best['flights']} flights, "
@@ -243,7 +243,7 @@ def print_summary(records, target, path, wall_s):
 def main(argv=None) -> int:
     args = parse_args(argv)
     # Checked before any work, held for the run: a second run into the folder refuses.
-    with aj.OutputFolder(args.out) as out:
+    with OutputFolder(args.out) as out:
         return _run(args, out)
 
 
@@ -276,4 +276,4 @@ def _run(args, out) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(aj.run_script(main))
+    sys.exit(run_script(main))

@@ -18,6 +18,7 @@ import numpy as np
 
 import ascent_jax as aj
 import ascent_jax.plotting as figs
+from ascent_jax.cli import ScriptParser, run_script
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
@@ -29,7 +30,7 @@ STUDY_TF_S, STUDY_GAMMA0_DEG = 555.0, 70.1
 
 
 def parse_args(argv=None):
-    p = aj.ScriptParser(description=__doc__.split("\n\n")[0])
+    p = ScriptParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="results/reference", help="output folder")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--tf", type=float, default=None, help="final time, s (default 555)")
@@ -66,7 +67,7 @@ def gamma0_curve(tfs, v0):
 def main(argv=None):
     args = parse_args(argv)
     # Checked before any work, held for the run: a second run into the folder refuses.
-    with aj.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out) as out:
         return _run(args, out)
 
 
@@ -129,7 +130,7 @@ def _run(args, out):
     gamma_f = float(np.rad2deg(final.gamma_rad))
     record = {
         "mode": mode,
-        "solution": aj.bvp_solution_record(sol),
+        "solution": sol.record(),
         "v0_kms": args.v0,
         "reference_flight": {
             "r_km": float(final.r_km), "V_kms": float(final.v_kms), "gamma_deg": gamma_f,
@@ -160,4 +161,4 @@ def _run(args, out):
 
 
 if __name__ == "__main__":
-    sys.exit(aj.run_script(main))
+    sys.exit(run_script(main))

@@ -21,7 +21,8 @@ from scipy.optimize import minimize_scalar
 import ascent_jax as aj
 import ascent_jax.plotting as figs
 from ascent_jax import STUDY_PICKS, select_motors, sweep
-from ascent_jax._study import table6_array
+from ascent_jax.cli import ScriptParser, run_script
+from ascent_jax.study import table6_array
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
@@ -56,7 +57,7 @@ def dense(codes, coast1=0.0, n_save=80):
 
 
 def main(argv=None):
-    ap = aj.ScriptParser(description=__doc__.split("\n\n")[0])
+    ap = ScriptParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--reference", default=None,
                     help="CSV with downrange_km, altitude_km (default: the 2PBVP at tf = 555 s, "
@@ -69,7 +70,7 @@ def main(argv=None):
                  "own model and takes no configuration (use fly, sweep or optimize_coast.py "
                  "for other vehicles)")
     # Checked before any work, held for the run: a second run into the folder refuses.
-    with aj.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out) as out:
         return _run(args, out)
 
 
@@ -535,4 +536,4 @@ def _distance_section(sel, ref):
 
 
 if __name__ == "__main__":
-    sys.exit(aj.run_script(main))
+    sys.exit(run_script(main))

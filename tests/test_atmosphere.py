@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ascent_jax import _atmosphere as atm
-from ascent_jax._atmosphere import ExponentialAtmosphere, USStandardAtmosphere1976
+from ascent_jax.model import ExponentialAtmosphere, USStandardAtmosphere1976
 
 from .helpers import central_difference, rel_err
 

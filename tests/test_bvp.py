@@ -7,7 +7,7 @@ import pytest
 
 import ascent_jax as aj
 from ascent_jax import _bvp
-from ascent_jax._bvp import (
+from ascent_jax.reference import (
     BVPStatus,
     costate_rhs,
     hamiltonian,

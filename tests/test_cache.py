@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ascent_jax import _export
-from ascent_jax._cache import cache_dir
+from ascent_jax.io import cache_dir
 
 
 class _Box(eqx.Module):

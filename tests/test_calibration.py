@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
+from ascent_jax.calibration._fit import _apply, _layout, _model
 from ascent_jax.cli import main as cli_main
-from ascent_jax.design._calibration import _apply, _layout, _model
 
 V = aj.Vehicle.from_shares(warn=False)
 S = aj.Scenario()
@@ -229,7 +229,7 @@ def test_observation_file_defaults_and_codes(tmp_path):
     obs = aj.load_observations(write(tmp_path, HEADER + "1d,2b,3c,50,0,10,6380.9,,0.9,\n"
                                      "1D,2B,3C,50,0,20,6390.3,0.2,2.1,50\n"))
     assert obs.n == 2 and len(obs.labels) == 1
-    np.testing.assert_array_equal(obs.sigma[:, 1], [aj.design._calibration.DEFAULT_SIGMA[
+    np.testing.assert_array_equal(obs.sigma[:, 1], [aj.calibration.DEFAULT_SIGMA[
         "r_km"], 0.2])
     assert np.isnan(obs.values[0, 3]) and obs.values[1, 3] == 50.0
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from ascent_jax._catalogue import Catalogue, Motor, UnknownMotorError, load_catalogue
+from ascent_jax.model import Catalogue, Motor, UnknownMotorError, load_catalogue
 
 G0_MS2 = 9.80665
 M_P1_KG = 9318.4  # SPEC §2, default payload_in_stage3 reading

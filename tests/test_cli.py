@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from ascent_jax._records import FLY_KEYS
 from ascent_jax.cli import main as cli_main
 from ascent_jax.cli._fly import JSON_KEYS
+from ascent_jax.flight import FLY_KEYS
 
 
 def run(*args):

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax._config import _SCHEMA
-from ascent_jax._records import flight_record
+from ascent_jax.cli import ScriptParser
 from ascent_jax.cli import main as cli_main
 from ascent_jax.cli._fly import JSON_KEYS
+from ascent_jax.io._config import _SCHEMA
 
 NON_DEFAULT = textwrap.dedent("""\
     [vehicle]
@@ -142,7 +142,7 @@ def test_fly_config_prints_the_flight_of_the_file(tmp_path, capsys):
     assert rc == 0 and out.err == ""
     record = json.loads(out.out)
     assert tuple(record) == JSON_KEYS
-    expected = flight_record(aj.fly(design, config.vehicle, config.scenario))
+    expected = aj.fly(design, config.vehicle, config.scenario).record()
     # The command flies one jit-compiled flight, the library call here runs op by op: the two
     # may round the last bit differently.
     for key, value in expected.items():
@@ -271,7 +271,7 @@ def test_a_bad_config_file_is_one_line_and_exit_status_2(tmp_path, capsys, comma
 
 
 def test_script_parser_gives_a_config(tmp_path, capsys):
-    parser = aj.ScriptParser(prog="experiment")
+    parser = ScriptParser(prog="experiment")
     assert parser.parse_args(["--no-cache"]).config == aj.load_config()
     path = write(tmp_path, NON_DEFAULT)
     args = parser.parse_args(["--no-cache", "--config", str(path)])

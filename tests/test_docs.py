@@ -302,7 +302,7 @@ def test_motor_table_thrust_and_burn_time():
 
 
 def test_study_table6_matches_data_file():
-    from ascent_jax._study import TABLE6_COLUMNS, study_table6
+    from ascent_jax.study import TABLE6_COLUMNS, study_table6
 
     header, rows = _table_with(_section(_doc_text(), "The study and its restoration"),
                                "coast (s)")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax._dynamics import equations_of_motion, polar_equations_of_motion
+from ascent_jax.model import equations_of_motion, polar_equations_of_motion
 
 VEHICLE = aj.Vehicle.from_shares(warn=False)
 

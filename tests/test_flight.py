@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ascent_jax import Design, Scenario, Status, Vehicle, fly
-from ascent_jax._dynamics import V_FLOOR_KMS
+from ascent_jax.model import V_FLOOR_KMS
 
 from .helpers import central_difference, tree_allclose
 

@@ -195,7 +195,7 @@ def test_sweep_refuses_bad_options(data, field):
 
 
 def test_sweep_refuses_a_catalogue_without_a_stage(tmp_path):
-    text = open(aj._catalogue._default_path(), encoding="utf-8").read().splitlines()
+    text = open(aj.model._catalogue._default_path(), encoding="utf-8").read().splitlines()
     kept = [line for line in text if not line.startswith("3")]
     path = tmp_path / "no_stage3.csv"
     path.write_text("\n".join(kept) + "\n")
@@ -248,7 +248,7 @@ def test_optimize_design_refuses_bad_options_at_once(data, field):
 
 
 def test_catalogue_with_a_byte_order_mark_loads(tmp_path):
-    text = open(aj._catalogue._default_path(), encoding="utf-8").read()
+    text = open(aj.model._catalogue._default_path(), encoding="utf-8").read()
     path = tmp_path / "bom.csv"
     path.write_bytes(b"\xef\xbb\xbf" + text.encode())
     assert aj.load_catalogue(path).codes == aj.load_catalogue().codes

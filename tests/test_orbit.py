@@ -10,8 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ascent_jax._constants import MU_KM3_S2
-from ascent_jax._orbit import Conic, OrbitalElements, orbital_elements, state_from_elements
+from ascent_jax.model import (
+    MU_KM3_S2,
+    Conic,
+    OrbitalElements,
+    orbital_elements,
+    state_from_elements,
+)
 
 from .helpers import central_difference, rel_err, tree_allclose
 

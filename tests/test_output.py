@@ -16,7 +16,7 @@ from ascent_jax.cli import main as cli_main
 HOLD = textwrap.dedent("""
     import sys, time
     import ascent_jax as aj
-    with aj.OutputFolder(sys.argv[1]) as out:
+    with aj.io.OutputFolder(sys.argv[1]) as out:
         print("held", flush=True)
         if len(sys.argv) > 2:
             # Write a large file slowly, to be interrupted in the middle.
@@ -52,11 +52,11 @@ def test_a_second_run_into_a_held_folder_refuses_at_once(tmp_path, capsys):
 
 
 def test_in_process_second_holder_refuses(tmp_path):
-    with aj.OutputFolder(tmp_path):
-        with pytest.raises(aj.FolderInUse, match="in use"):
-            with aj.OutputFolder(tmp_path):
+    with aj.io.OutputFolder(tmp_path):
+        with pytest.raises(aj.io.FolderInUse, match="in use"):
+            with aj.io.OutputFolder(tmp_path):
                 pass
-    with aj.OutputFolder(tmp_path) as out:  # free again after the first run
+    with aj.io.OutputFolder(tmp_path) as out:  # free again after the first run
         out.write_text("a.txt", "ok")
     assert sorted(os.listdir(tmp_path)) == ["a.txt"]
 
@@ -65,7 +65,7 @@ def test_in_process_second_holder_refuses(tmp_path):
 def test_files_get_the_mode_of_the_umask(tmp_path, umask, mode):
     old = os.umask(umask)
     try:
-        with aj.OutputFolder(tmp_path) as out:
+        with aj.io.OutputFolder(tmp_path) as out:
             out.write_csv("t.csv", ["a"], [[1]])
             with out.open("f.png") as fh:
                 fh.write(b"png")
@@ -81,7 +81,7 @@ def test_an_error_while_writing_leaves_no_file_and_no_temp(tmp_path):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        with aj.OutputFolder(tmp_path) as out:
+        with aj.io.OutputFolder(tmp_path) as out:
             out.write_text("done.txt", "kept")
             out.write_csv("partial.csv", ["a"], rows())
     assert sorted(os.listdir(tmp_path)) == ["done.txt"]
@@ -102,7 +102,7 @@ def test_a_temp_file_left_by_sigkill_is_removed_by_the_next_run(tmp_path):
     p.kill()
     p.wait()
     assert any(n.startswith(".tmp-") for n in os.listdir(tmp_path))
-    with aj.OutputFolder(tmp_path) as out:
+    with aj.io.OutputFolder(tmp_path) as out:
         out.write_text("x.txt", "x")
     assert sorted(os.listdir(tmp_path)) == ["x.txt"]
 

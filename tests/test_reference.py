@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax._records import REFERENCE_KEYS
+from ascent_jax.reference import REFERENCE_KEYS
 
 G0, MU, RE = 9.80665e-3, 398600.4418, 6378.14
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax._selection import select_motors, trajectory_distance
+from ascent_jax.reference import select_motors, trajectory_distance
 
 CANDIDATES = dict(stage1=["1A", "1D", "1E"], stage2=["2B", "2F", "2H"], stage3=["3C", "3F"])
 

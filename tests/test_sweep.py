@@ -121,7 +121,7 @@ def test_coast_grid_inclusive():
 
 
 def test_csv_columns_rows(result, tmp_path):
-    with aj.OutputFolder(tmp_path) as out:
+    with aj.io.OutputFolder(tmp_path) as out:
         path = _sweep_cli.write_csv(result, out)
     lines = open(path).read().splitlines()
     assert lines[0] == ("stage1,stage2,stage3,coast1_s,coast2_s,status,r_km,V_kms,gamma_deg,"
@@ -143,7 +143,7 @@ def test_csv_atomic_on_interrupt(result, tmp_path, monkeypatch):
 
     monkeypatch.setattr(_sweep_cli, "csv_rows", boom)
     with pytest.raises(KeyboardInterrupt):
-        with aj.OutputFolder(tmp_path) as out:
+        with aj.io.OutputFolder(tmp_path) as out:
             _sweep_cli.write_csv(result, out)
     assert os.listdir(tmp_path) == [] and not target.exists()
 

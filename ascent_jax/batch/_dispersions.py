@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._parameters import PARAMETER_NAMES, PARAMETERS, parameter
+from ..io._memo import memo
+from ..model import PARAMETER_NAMES, PARAMETERS, parameter
 
 __all__ = ["DEFAULT_DISPERSIONS", "Dispersions", "Normal", "SAMPLE_BLOCK", "TruncatedNormal",
            "Uniform", "load_dispersions"]
@@ -279,14 +280,9 @@ def _draw(key, index, codes, a, b):
     return jnp.stack(out) if out else jnp.zeros((0,))
 
 
-_SAMPLERS: dict = {}
-
-
 def _sampler(codes):
-    if codes not in _SAMPLERS:
-        _SAMPLERS[codes] = jax.jit(jax.vmap(lambda key, i, a, b: _draw(key, i, codes, a, b),
-                                            in_axes=(None, 0, None, None)))
-    return _SAMPLERS[codes]
+    return memo("dispersion_sampler", codes, lambda: jax.jit(jax.vmap(
+        lambda key, i, a, b: _draw(key, i, codes, a, b), in_axes=(None, 0, None, None))))
 
 
 def draw_deviations(spec: Dispersions, seed: int, start: int, stop: int,

@@ -21,11 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .._constants import R_EARTH_KM
-from .._export import compile_ahead
-from .._flight import Design, Flight, Scenario, State, Status, inputs_finite, phase_plan
-from .._orbit import orbital_elements
-from .._vehicle import Vehicle
+from ..flight import N_PHASES, Flight, inputs_finite, phase_plan
+from ..io._export import compile_ahead
+from ..io._memo import memo
+from ..model import R_EARTH_KM, Design, Scenario, State, Status, Vehicle, orbital_elements
 from . import _kernel
 
 __all__ = ["BatchFlight", "BatchTiming", "fly_batch"]
@@ -147,9 +146,6 @@ def pad_rows(a, size: int):
     return np.concatenate([a, np.repeat(a[:1], size - a.shape[0], axis=0)], axis=0)
 
 
-_EXECUTABLES: dict = {}
-
-
 def compiled(fn, args, name: str | None = None):
     """AOT-compiled `fn` for these argument shapes (cached), and the seconds compiling took.
     With a `name` (which must fix everything static about `fn`), the traced computation is
@@ -157,16 +153,16 @@ def compiled(fn, args, name: str | None = None):
     key = (id(fn), jax.tree_util.tree_structure(args),
            tuple((np.shape(a), str(getattr(a, "dtype", type(a))), str(getattr(a, "sharding", "")))
                  for a in jax.tree_util.tree_leaves(args)))
-    hit = _EXECUTABLES.get(key)
-    if hit is not None and hit[0] is fn:
-        return hit[1], 0.0
     t0 = time.perf_counter()
-    exe = fn.lower(*args).compile() if name is None else compile_ahead(fn, args, name)
-    _EXECUTABLES[key] = (fn, exe)
-    return exe, time.perf_counter() - t0
+    built = []
 
+    def build():
+        built.append(True)
+        # The function itself is kept with its executable, so that its id is never reused.
+        return fn, (fn.lower(*args).compile() if name is None else compile_ahead(fn, args, name))
 
-_JITTED: dict = {}
+    _, exe = memo("executable", key, build)
+    return exe, (time.perf_counter() - t0) if built else 0.0
 
 
 def _liftoff_start(design, vehicle, scenario):
@@ -174,8 +170,8 @@ def _liftoff_start(design, vehicle, scenario):
     plan = phase_plan(design, vehicle, scenario)
     y0 = scenario.initial_state(vehicle).to_array()
     good = inputs_finite(plan, y0, vehicle, scenario)
-    status0 = jnp.where(good, _kernel.RUNNING, Status.NONFINITE)
-    zeros = jnp.zeros((_kernel.N_PHASES, 5)), jnp.zeros(_kernel.N_PHASES)
+    status0 = jnp.where(good, Status.RUNNING, Status.NONFINITE)
+    zeros = jnp.zeros((N_PHASES, 5)), jnp.zeros(N_PHASES)
     return dict(y0=y0, t0=jnp.zeros(()), p0=jnp.array(0, jnp.int32), ends=zeros[0],
                 ends_t=zeros[1], peak_r=y0[1], status0=status0), plan
 
@@ -188,8 +184,7 @@ def _member_init(design, vehicle, scenario, start):
         plan = phase_plan(design, vehicle, scenario)
     return _kernel.init_member(
         start["y0"], start["t0"], start["p0"], start["ends"], start["ends_t"],
-        start["peak_r"], plan.duration_s, plan.thrust_kN, plan.mdot_kgs, plan.drop_kg,
-        vehicle, scenario, start["status0"])
+        start["peak_r"], plan, vehicle, scenario, start["status0"])
 
 
 def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
@@ -198,21 +193,25 @@ def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_di
     None); `live` marks the real members, the others (padding) are never integrated.
     """
     key = (rtol, atol, max_steps, first_cap, straggler_div, tuple(mesh.devices.flat))
-    if key not in _JITTED:
-        spec = PartitionSpec("batch")
+    return memo("engine_chunk", key, lambda: _chunk_function(mesh, rtol=rtol, atol=atol,
+                                                             max_steps=max_steps,
+                                                             first_cap=first_cap,
+                                                             straggler_div=straggler_div))
 
-        def local(live, design, vehicle, scenario, start):
-            carry = jax.vmap(_member_init)(design, vehicle, scenario, start)
-            # Padding starts finished: the straggler rounds only ever pick pending members,
-            # so a chunk that is mostly padding costs about what its real members cost.
-            carry["status"] = jnp.where(live, carry["status"], Status.OK).astype(jnp.int32)
-            return _kernel.run_batch(carry, first_cap=first_cap, max_steps=max_steps,
-                                     straggler_div=straggler_div, rtol=rtol, atol=atol)
 
-        sharded = jax.shard_map(local, mesh=mesh, in_specs=spec, out_specs=spec,
-                                check_vma=False)
-        _JITTED[key] = jax.jit(sharded, out_shardings=NamedSharding(mesh, spec))
-    return _JITTED[key]
+def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
+    spec = PartitionSpec("batch")
+
+    def local(live, design, vehicle, scenario, start):
+        carry = jax.vmap(_member_init)(design, vehicle, scenario, start)
+        # Padding starts finished: the straggler rounds only ever pick pending members,
+        # so a chunk that is mostly padding costs about what its real members cost.
+        carry = carry.replace(status=jnp.where(live, carry.status, Status.OK).astype(jnp.int32))
+        return _kernel.run_batch(carry, first_cap=first_cap, max_steps=max_steps,
+                                 straggler_div=straggler_div, rtol=rtol, atol=atol)
+
+    sharded = jax.shard_map(local, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+    return jax.jit(sharded, out_shardings=NamedSharding(mesh, spec))
 
 
 def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="flights",
@@ -355,7 +354,7 @@ def fly_batch(
 
 
 def _check_options(**options):
-    from .._validation import check_count, check_tolerance
+    from .._util import check_count, check_tolerance
 
     for name in ("rtol", "atol"):
         check_tolerance(name, options[name])

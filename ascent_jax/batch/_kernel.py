@@ -22,15 +22,16 @@ semantics are `fly`'s:
   the last burnout comes after t_final.
 """
 
+import dataclasses
+
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jaxtyping import Array
 
-from .._constants import R_EARTH_KM
-from .._dynamics import polar_equations_of_motion
-from .._flight import Status
-
-N_PHASES = 6
+from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
+from ..model import Status, polar_equations_of_motion
 
 # Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
 _TAB = diffrax.Dopri8.tableau
@@ -39,15 +40,12 @@ _B = tuple(float(v) for v in _TAB.b_sol)
 _BE = tuple(float(v) for v in _TAB.b_error)
 _N_STAGES = 13  # b_sol and b_error vanish on the 14th (FSAL) stage, so it is never computed
 
-# The impact level of `fly`'s event: 1 mm below the surface, so the launch state is not an impact.
-_R_IMPACT_KM = R_EARTH_KM - 1e-6
 # The impact is located to this distance from that level, km (1 µm).
 _IMPACT_TOL_KM = 1e-9
 
 _GUESS = 0.01
 _H_MAX_FIRST = 0.1  # largest first step of a phase, in normalised phase time
 _H_MIN = 1e-14  # below this a member whose trial steps stay non-finite is NONFINITE
-RUNNING = -1
 
 # Rounds run a multiple of this many members: a group smaller than a vector register, or with
 # a ragged tail, makes XLA emit scalar code that rounds differently, and a member's adaptive
@@ -161,78 +159,121 @@ def _pick(values, p):
     return jnp.sum(jnp.where(ids == p, values, 0.0), axis=-1)
 
 
-def init_member(y0, t0, p0, ends, ends_t, peak_r, tau, thrust, mdot, drop, vehicle, scenario,
-                status0):
+class Member(eqx.Module):
+    """The loop state of one flight in the batched kernel (a vmapped batch of them is the carry
+    of the kernel's while-loops).
+
+    y: the state (x, r, v_r, v_t, m) in polar form, a tuple of five scalars (km, km, km/s,
+        km/s, kg). s: position in the current phase, normalised to [0, 1]. h: the next step
+        size, normalised. first: the next step is the first of its phase (Hairer's guess caps
+        it). phase: the current phase index (N_PHASES once finished).
+    t_start: time at the start of the current phase, s. ends, ends_t: the state (6, 5), polar,
+        and time (6,) at the end of each phase so far. peak_r: the peak radius so far, km.
+    iterations: step attempts so far. steps: accepted steps per phase (6,). status: a Status
+        code, RUNNING while integrated.
+    locating: an impact is being located; bracket_h, bracket_r, bracket_vr: the step, radius
+        and radial speed of the trial step that crossed the impact level (relative to y).
+    plan: the flight's PhasePlan. tau, thrust, mdot: the current phase's duration s, thrust kN
+        and mass flow kg/s. vehicle, scenario: the member's own.
+    """
+
+    y: tuple
+    s: Array
+    h: Array
+    first: Array
+    phase: Array
+    t_start: Array
+    ends: Array
+    ends_t: Array
+    peak_r: Array
+    iterations: Array
+    steps: Array
+    status: Array
+    locating: Array
+    bracket_h: Array
+    bracket_r: Array
+    bracket_vr: Array
+    plan: PhasePlan
+    tau: Array
+    thrust: Array
+    mdot: Array
+    vehicle: eqx.Module
+    scenario: eqx.Module
+
+    def replace(self, **changes) -> "Member":
+        return dataclasses.replace(self, **changes)
+
+
+def init_member(y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle, scenario,
+                status0) -> Member:
     """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0`
     ((x, r, V, γ, m), array (5,), any structure of earlier phases already dropped).
 
     ends, ends_t: the (6, 5) phase-end states and (6,) times known before p0 (the rest are
-    overwritten). tau, thrust, mdot, drop: the phase plan, each (6,). status0: RUNNING, or a
-    final status for a member that must not be integrated (its state is frozen at y0, t0).
+    overwritten). plan: the flight's phase plan. status0: RUNNING, or a final status for a
+    member that must not be integrated (its state is frozen at y0, t0).
     """
     # The kernel keeps phase ends in polar form, like its state.
     ends = jnp.stack(to_polar(jnp.asarray(ends, dtype=float)), axis=-1)
-    c = dict(
-        y=to_polar(y0), s=jnp.zeros(()), h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
-        p=jnp.asarray(p0, jnp.int32),
-        t_start=jnp.asarray(t0, dtype=float), ends=ends, ends_t=ends_t,
-        peak=jnp.asarray(peak_r, dtype=float), it=jnp.array(0, jnp.int32),
-        steps=jnp.zeros(N_PHASES, jnp.int32), status=jnp.asarray(status0, jnp.int32),
-        locating=jnp.array(False), h_hi=jnp.zeros(()), r_hi=jnp.zeros(()),
-        vr_hi=jnp.zeros(()), tau=tau, thrust=thrust, mdot=mdot, drop=drop,
-        ta=jnp.zeros(()), th=jnp.zeros(()), md=jnp.zeros(()),
+    zero = jnp.zeros(())
+    c = Member(
+        y=to_polar(y0), s=zero, h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
+        phase=jnp.asarray(p0, jnp.int32), t_start=jnp.asarray(t0, dtype=float), ends=ends,
+        ends_t=ends_t, peak_r=jnp.asarray(peak_r, dtype=float),
+        iterations=jnp.array(0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
+        status=jnp.asarray(status0, jnp.int32), locating=jnp.array(False), bracket_h=zero,
+        bracket_r=zero, bracket_vr=zero, plan=plan, tau=zero, thrust=zero, mdot=zero,
         vehicle=vehicle, scenario=scenario,
     )
-    frozen = c["status"] != RUNNING
-    c = _freeze(c, frozen, c["y"], c["t_start"])
+    c = _freeze(c, c.status != Status.RUNNING, c.y, c.t_start)
     # Enter the first phase that has a length (phases of zero length end where they start).
-    return _enter(c, c["p"] - 1, c["y"], c["t_start"], member_active(c))
+    return _enter(c, c.phase - 1, c.y, c.t_start, member_active(c))
 
 
-def _first_step(c, p_new):
+def _first_step(c: Member, p_new):
     """Upper bound of the first step of phase p_new, normalised: the last physical step carried
     over (a short burn after a long coast is then one step), at most _H_MAX_FIRST of the phase.
     `_rk_step` lowers it further to Hairer's starting guess."""
-    tau_new = _pick(c["tau"], p_new)
-    carried = c["h"] * c["ta"] / jnp.where(tau_new > 0, tau_new, 1.0)
-    # At liftoff there is no previous step (ta = 0): Hairer's guess alone.
-    return jnp.where(c["ta"] > 0, jnp.clip(carried, 1e-12, _H_MAX_FIRST), _H_MAX_FIRST)
+    tau_new = _pick(c.plan.duration_s, p_new)
+    carried = c.h * c.tau / jnp.where(tau_new > 0, tau_new, 1.0)
+    # At liftoff there is no previous step (tau = 0): Hairer's guess alone.
+    return jnp.where(c.tau > 0, jnp.clip(carried, 1e-12, _H_MAX_FIRST), _H_MAX_FIRST)
 
 
-def member_active(c):
-    return c["status"] == RUNNING
+def member_active(c: Member):
+    return c.status == Status.RUNNING
 
 
-def _freeze(c, stop, y, t):
+def _freeze(c: Member, stop, y, t) -> Member:
     """Where `stop`: phases from the current one on end at (y, t), and the state is y."""
-    later = (jnp.arange(N_PHASES, dtype=jnp.int32) >= c["p"]) & stop
-    ends = jnp.where(later[:, None], jnp.stack(y)[None, :], c["ends"])
-    ends_t = jnp.where(later, t, c["ends_t"])
-    return dict(c, ends=ends, ends_t=ends_t, y=tuple(jnp.where(stop, a, b)
-                                                     for a, b in zip(y, c["y"], strict=True)))
+    later = (jnp.arange(N_PHASES, dtype=jnp.int32) >= c.phase) & stop
+    ends = jnp.where(later[:, None], jnp.stack(y)[None, :], c.ends)
+    ends_t = jnp.where(later, t, c.ends_t)
+    return c.replace(ends=ends, ends_t=ends_t,
+                     y=tuple(jnp.where(stop, a, b) for a, b in zip(y, c.y, strict=True)))
 
 
-def _enter(c, p_done, y, t, go):
+def _enter(c: Member, p_done, y, t, go) -> Member:
     """Where `go`: the flight is at (y, t) after phase `p_done` (structure dropped). Enter the
     next phase with a length; the zero-length phases in between end at (y, t). After the last
     phase the member is OK."""
     ids = jnp.arange(N_PHASES, dtype=jnp.int32)
-    ahead = (ids > p_done) & (c["tau"] > 0.0)
+    ahead = (ids > p_done) & (c.plan.duration_s > 0.0)
     p_new = jnp.where(jnp.any(ahead), jnp.argmax(ahead).astype(jnp.int32), N_PHASES)
     skipped = ((ids > p_done) & (ids < p_new) & go)
-    ends = jnp.where(skipped[:, None], jnp.stack(y)[None, :], c["ends"])
-    ends_t = jnp.where(skipped, t, c["ends_t"])
-    status = jnp.where(go & (p_new >= N_PHASES), Status.OK, c["status"]).astype(jnp.int32)
+    ends = jnp.where(skipped[:, None], jnp.stack(y)[None, :], c.ends)
+    ends_t = jnp.where(skipped, t, c.ends_t)
+    status = jnp.where(go & (p_new >= N_PHASES), Status.OK, c.status).astype(jnp.int32)
 
     def sel(new, old):
         return jnp.where(go, new, old)
 
-    return dict(c, y=tuple(sel(a, b) for a, b in zip(y, c["y"], strict=True)), ends=ends,
-                ends_t=ends_t, status=status, p=sel(p_new, c["p"]), t_start=sel(t, c["t_start"]),
-                s=sel(0.0, c["s"]), h=sel(_first_step(c, p_new), c["h"]),
-                first=go | c["first"],
-                ta=sel(_pick(c["tau"], p_new), c["ta"]), th=sel(_pick(c["thrust"], p_new), c["th"]),
-                md=sel(_pick(c["mdot"], p_new), c["md"]))
+    return c.replace(y=tuple(sel(a, b) for a, b in zip(y, c.y, strict=True)), ends=ends,
+                     ends_t=ends_t, status=status, phase=sel(p_new, c.phase),
+                     t_start=sel(t, c.t_start), s=sel(0.0, c.s), h=sel(_first_step(c, p_new), c.h),
+                     first=go | c.first, tau=sel(_pick(c.plan.duration_s, p_new), c.tau),
+                     thrust=sel(_pick(c.plan.thrust_kN, p_new), c.thrust),
+                     mdot=sel(_pick(c.plan.mdot_kgs, p_new), c.mdot))
 
 
 def _velocity_as_speed_angle(y, dy):
@@ -276,23 +317,23 @@ def _error_norm(y, y_new, err, rtol, atol):
                        rtol, atol)
 
 
-def _step(c, rtol, atol):
+def _step(c: Member, rtol, atol) -> Member:
     """One step attempt of one member (a no-op once the member is done)."""
     active = member_active(c)
-    y, s, ta = c["y"], c["s"], c["ta"]
-    loc = c["locating"]
-    h_loc = _hermite_crossing(y[1], c["r_hi"], c["h_hi"] * ta * y[2],
-                              c["h_hi"] * ta * c["vr_hi"], _R_IMPACT_KM) * c["h_hi"]
-    h = jnp.where(loc, h_loc, jnp.minimum(c["h"], 1.0 - s))
-    y_new, err, h = _rk_step(y, h, ta, c["th"], c["md"], c["vehicle"], c["scenario"],
-                             c["first"] & ~loc, rtol, atol)
+    y, s, ta = c.y, c.s, c.tau
+    loc = c.locating
+    h_loc = _hermite_crossing(y[1], c.bracket_r, c.bracket_h * ta * y[2],
+                              c.bracket_h * ta * c.bracket_vr, IMPACT_RADIUS_KM) * c.bracket_h
+    h = jnp.where(loc, h_loc, jnp.minimum(c.h, 1.0 - s))
+    y_new, err, h = _rk_step(y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
+                             c.first & ~loc, rtol, atol)
 
     err_norm = _error_norm(y, y_new, err, rtol, atol)
     finite = jnp.all(jnp.isfinite(jnp.stack(y_new))) & jnp.isfinite(err_norm)
     # While locating an impact the steps are shorter than one already accepted.
     ok = active & finite & ((err_norm <= 1.0) | loc)
-    crossed = ok & (y_new[1] < _R_IMPACT_KM)
-    hit = ok & loc & ((jnp.abs(y_new[1] - _R_IMPACT_KM) <= _IMPACT_TOL_KM)
+    crossed = ok & (y_new[1] < IMPACT_RADIUS_KM)
+    hit = ok & loc & ((jnp.abs(y_new[1] - IMPACT_RADIUS_KM) <= _IMPACT_TOL_KM)
                       | (crossed & (h <= _H_MIN)))
     take = ok & ~crossed & ~hit  # an ordinary accepted step (or an advance while locating)
 
@@ -304,56 +345,57 @@ def _step(c, rtol, atol):
 
     seg_peak = hermite_max(y[1], y_new[1], h * ta * y[2], h * ta * y_new[2])
     moved = take | hit
-    peak = jnp.where(moved, jnp.maximum(c["peak"], seg_peak), c["peak"])
+    peak = jnp.where(moved, jnp.maximum(c.peak_r, seg_peak), c.peak_r)
     phase_ids = jnp.arange(N_PHASES, dtype=jnp.int32)
-    steps = c["steps"] + ((phase_ids == c["p"]) & moved).astype(jnp.int32)
+    steps = c.steps + ((phase_ids == c.phase) & moved).astype(jnp.int32)
     # The bracket of a crossing: its upper end is the crossing trial, relative to the base.
     new_hi = crossed & ~hit
-    h_hi = jnp.where(new_hi, h, jnp.where(take & loc, c["h_hi"] - h, c["h_hi"]))
+    h_hi = jnp.where(new_hi, h, jnp.where(take & loc, c.bracket_h - h, c.bracket_h))
     y_acc = tuple(jnp.where(moved, a, b) for a, b in zip(y_new, y, strict=True))
     s_acc = jnp.where(moved, s + h, s)
     locating = (loc | crossed) & ~hit
-    c = dict(c, y=y_acc, s=s_acc, h=jnp.where(take & ~loc, h_next, jnp.where(ok, c["h"], h_next)),
-             peak=peak, steps=steps, locating=locating, h_hi=h_hi, first=c["first"] & ~ok,
-             r_hi=jnp.where(new_hi, y_new[1], c["r_hi"]),
-             vr_hi=jnp.where(new_hi, y_new[2], c["vr_hi"]), it=c["it"] + active.astype(jnp.int32))
+    c = c.replace(y=y_acc, s=s_acc, h=jnp.where(take & ~loc, h_next, jnp.where(ok, c.h, h_next)),
+                  peak_r=peak, steps=steps, locating=locating, bracket_h=h_hi,
+                  first=c.first & ~ok, bracket_r=jnp.where(new_hi, y_new[1], c.bracket_r),
+                  bracket_vr=jnp.where(new_hi, y_new[2], c.bracket_vr),
+                  iterations=c.iterations + active.astype(jnp.int32))
 
     # An impact, or trial steps that stay non-finite down to a vanishing step: stop here.
     bad = active & ~finite & (h_next < _H_MIN)
-    c = _freeze(c, hit | bad, y_acc, c["t_start"] + ta * s_acc)
-    status = jnp.where(hit, Status.IMPACT, jnp.where(bad, Status.NONFINITE, c["status"]))
-    c = dict(c, status=status.astype(jnp.int32))
+    c = _freeze(c, hit | bad, y_acc, c.t_start + ta * s_acc)
+    status = jnp.where(hit, Status.IMPACT, jnp.where(bad, Status.NONFINITE, c.status))
+    c = c.replace(status=status.astype(jnp.int32))
 
     # The end of the phase: record it, drop the stage's structure, enter the next phase.
     done = take & ~locating & (s_acc >= 1.0 - 1e-12)
     ids = jnp.arange(N_PHASES, dtype=jnp.int32)
-    t_end = c["t_start"] + ta
-    at_p = (ids == c["p"]) & done
-    c = dict(c, ends=jnp.where(at_p[:, None], jnp.stack(y_acc)[None, :], c["ends"]),
-             ends_t=jnp.where(at_p, t_end, c["ends_t"]))
-    y_drop = y_acc[:4] + (y_acc[4] - _pick(c["drop"], c["p"]),)
-    return _enter(c, c["p"], y_drop, t_end, done)
+    t_end = c.t_start + ta
+    at_p = (ids == c.phase) & done
+    c = c.replace(ends=jnp.where(at_p[:, None], jnp.stack(y_acc)[None, :], c.ends),
+                  ends_t=jnp.where(at_p, t_end, c.ends_t))
+    y_drop = y_acc[:4] + (drop_structure(y_acc[4], _pick(c.plan.drop_kg, c.phase), True),)
+    return _enter(c, c.phase, y_drop, t_end, done)
 
 
-def run_member(c, cap, *, rtol, atol):
+def run_member(c: Member, cap, *, rtol, atol) -> Member:
     """Step one member until it is done or has made `cap` step attempts in all."""
-    return jax.lax.while_loop(lambda c: member_active(c) & (c["it"] < cap),
+    return jax.lax.while_loop(lambda c: member_active(c) & (c.iterations < cap),
                               lambda c: _step(c, rtol, atol), c)
 
 
-def stop_at_cap(c, max_steps):
+def stop_at_cap(c: Member, max_steps) -> Member:
     """A member still running after `max_steps` attempts becomes MAX_STEPS, frozen where it is."""
-    stop = member_active(c) & (c["it"] >= max_steps)
-    c = _freeze(c, stop, c["y"], c["t_start"] + c["ta"] * c["s"])
-    return dict(c, status=jnp.where(stop, Status.MAX_STEPS, c["status"]).astype(jnp.int32))
+    stop = member_active(c) & (c.iterations >= max_steps)
+    c = _freeze(c, stop, c.y, c.t_start + c.tau * c.s)
+    return c.replace(status=jnp.where(stop, Status.MAX_STEPS, c.status).astype(jnp.int32))
 
 
-def member_outputs(c):
+def member_outputs(c: Member):
     """The flight of one finished member: ends (6, 5) in (x, r, V, γ, m), their times (6,),
     the peak radius (km), the status, accepted steps per phase and step attempts."""
-    ends = from_polar(tuple(c["ends"][:, i] for i in range(5)))
-    return dict(ends=ends, ends_t=c["ends_t"], peak_r=c["peak"], status=c["status"],
-                steps=c["steps"], iterations=c["it"])
+    ends = from_polar(tuple(c.ends[:, i] for i in range(5)))
+    return dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
+                steps=c.steps, iterations=c.iterations)
 
 
 # --------------------------------------------------------------------------------------------
@@ -375,7 +417,7 @@ def run_batch(carry, *, first_cap, max_steps, straggler_div, rtol, atol):
     member's arithmetic is the same whichever round it runs in: the rounds change the time,
     not the result.
     """
-    n = carry["s"].shape[0]
+    n = carry.s.shape[0]
     m_fresh = _lanes(n // straggler_div, n)
     m_late = _lanes(m_fresh // 4, n)
 
@@ -391,9 +433,9 @@ def run_batch(carry, *, first_cap, max_steps, straggler_div, rtol, atol):
         return jax.lax.while_loop(lambda c: jnp.any(eligible(c)), body, carry)
 
     def pending(c):
-        return jax.vmap(member_active)(c) & (c["it"] < max_steps)
+        return jax.vmap(member_active)(c) & (c.iterations < max_steps)
 
-    carry = rounds(carry, m_fresh, first_cap, lambda c: pending(c) & (c["it"] == 0))
+    carry = rounds(carry, m_fresh, first_cap, lambda c: pending(c) & (c.iterations == 0))
     carry = rounds(carry, m_late, max_steps, pending)
     carry = jax.vmap(lambda c: stop_at_cap(c, max_steps))(carry)
     return jax.vmap(member_outputs)(carry)

@@ -19,13 +19,23 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .._flight import Design, Scenario, status_name
-from .._parameters import PARAMETERS, nominal, set_values
-from .._records import json_number
-from .._repr import numeric_repr
-from .._target import REACH_RA_TOL_KM, REACH_RP_MIN_KM, TARGET, OrbitTarget, reached
-from .._validation import check_count, check_range
-from .._vehicle import Vehicle
+from .._util import check_count, check_range, numeric_repr
+from ..flight import BURN_PHASES
+from ..io._records import json_number
+from ..model import (
+    PARAMETERS,
+    REACH_RA_TOL_KM,
+    REACH_RP_MIN_KM,
+    TARGET,
+    Design,
+    OrbitTarget,
+    Scenario,
+    Vehicle,
+    nominal,
+    reached,
+    set_values,
+    status_name,
+)
 from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 
@@ -96,7 +106,7 @@ class MonteCarloResult:
         f = self.flight
         columns = dict(rp_km=f.orbit.rp_km, ra_km=f.orbit.ra_km, a_km=f.orbit.a_km,
                        e=f.orbit.e)
-        for stage, k in ((1, 0), (2, 2), (3, 4)):
+        for stage, k in enumerate(BURN_PHASES, start=1):
             ends = f.phase_end
             columns[f"burnout{stage}_r_km"] = ends.r_km[:, k]
             columns[f"burnout{stage}_V_kms"] = ends.v_kms[:, k]
@@ -217,7 +227,7 @@ def monte_carlo(
 
 
 def _inserted(out, target):
-    from .._orbit import orbital_elements
+    from ..model import orbital_elements
 
     ends = out["ends"][:, -1]
     o = orbital_elements(ends[:, 1], ends[:, 2], ends[:, 3])

@@ -26,17 +26,29 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Float
 
-from .._catalogue import Catalogue, load_catalogue
-from .._constants import G0_KMS2, R_EARTH_KM
-from .._dynamics import equations_of_motion
-from .._flight import Design, Scenario, State, Status, impact_condition
-from .._orbit import OrbitalElements, orbital_elements
-from .._repr import numeric_repr
-from .._vehicle import Vehicle
+from .._util import numeric_repr
+from ..flight import BURN_PHASES, N_PHASES, drop_structure, impact_condition
+from ..io._memo import memo
+from ..model import (
+    G0_KMS2,
+    R_EARTH_KM,
+    Catalogue,
+    Design,
+    OrbitalElements,
+    Scenario,
+    State,
+    Status,
+    Vehicle,
+    load_catalogue,
+    orbital_elements,
+    phase_vector_field,
+)
 from . import _engine, _kernel
 
 __all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]
 
+# The prefix ends where burn 2 starts: its phases are burn 1 and coast 1.
+_BURN2 = BURN_PHASES[1]
 # Burn 1 is saved at this many points for the peak altitude of the flights that end in it.
 _N_BURN_SAVE = 129
 
@@ -138,8 +150,7 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
     Returns the burn-1 end state, its status, and the (_N_BURN_SAVE + len(s_save)) saves of
     (t, y) with inf after an impact.
     """
-    term = diffrax.ODETerm(lambda s, y, args: args[0] * equations_of_motion(
-        y, args[1], args[2], vehicle, scenario))
+    term = diffrax.ODETerm(phase_vector_field)
     solver = diffrax.Dopri8()
     controller = diffrax.PIDController(rtol=1e-12, atol=1e-12)
     event = diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
@@ -148,17 +159,17 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
     y0 = scenario.initial_state(vehicle).to_array()
     s_burn = jnp.linspace(0.0, 1.0, _N_BURN_SAVE)
     sol1 = diffrax.diffeqsolve(
-        term, solver, 0.0, 1.0, None, y0, args=(tb, thrust, mdot1),
+        term, solver, 0.0, 1.0, None, y0, args=(tb, thrust, mdot1, vehicle, scenario),
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_burn)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
     y_b = sol1.ys[0][-1]
     impact1 = sol1.result == diffrax.RESULTS.event_occurred
     ok1 = sol1.result == diffrax.RESULTS.successful
     t_b = tb * sol1.ts[0][-1]
-    y_c0 = y_b.at[4].add(-jnp.where(impact1, 0.0, vehicle.structure_kg[0]))
+    y_c0 = y_b.at[4].set(drop_structure(y_b[4], vehicle.structure_kg[0], ~impact1))
     tau_c = jnp.where(impact1 | ~ok1, 0.0, coast_max)
     sol2 = diffrax.diffeqsolve(
-        term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0),
+        term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0, vehicle, scenario),
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_save)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
     impact2 = sol2.result == diffrax.RESULTS.event_occurred
@@ -186,16 +197,11 @@ def _finite_rows(ys, fill):
     return np.where(ok[:, None], ys, fill)
 
 
-_PREFIX: dict = {}
-
-
 def _prefix_function():
-    if "prefix" not in _PREFIX:
-        _PREFIX["prefix"] = jax.jit(jax.vmap(
-            lambda vehicle, scenario, i, m, cm, s: _prefix_solve(
-                i, m, cm, s, vehicle=vehicle, scenario=scenario),
-            in_axes=(None, None, 0, 0, None, None)))
-    return _PREFIX["prefix"]
+    return memo("sweep_prefix", None, lambda: jax.jit(jax.vmap(
+        lambda vehicle, scenario, i, m, cm, s: _prefix_solve(
+            i, m, cm, s, vehicle=vehicle, scenario=scenario),
+        in_axes=(None, None, 0, 0, None, None))))
 
 
 @dataclasses.dataclass
@@ -320,13 +326,13 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     n = par.size
     design = Design(per_stage("isp_s"), per_stage("mdot_kgs"),
                     np.stack([c1[par % nc1], c2[kc]], -1))
-    ends = np.zeros((n, _kernel.N_PHASES, 5))
-    ends[:, :2] = pre.ends[par]
-    ends_t = np.zeros((n, _kernel.N_PHASES))
-    ends_t[:, :2] = pre.ends_t[par]
-    start = dict(y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, 2, np.int32),
+    ends = np.zeros((n, N_PHASES, 5))
+    ends[:, :_BURN2] = pre.ends[par]
+    ends_t = np.zeros((n, N_PHASES))
+    ends_t[:, :_BURN2] = pre.ends_t[par]
+    start = dict(y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, _BURN2, np.int32),
                  ends=ends, ends_t=ends_t, peak_r=pre.peak_r[par],
-                 status0=np.full(n, _kernel.RUNNING, np.int32))
+                 status0=np.full(n, int(Status.RUNNING), np.int32))
     veh, scn = _engine.broadcast_members(n, vehicle=vehicle, scenario=scenario)
     return (design, veh, scn, start), par * n_child + np.arange(n) % n_child, n_child
 

@@ -1,4 +1,5 @@
-"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate | config`.
+"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate | config`,
+and the parser and runner the experiments share (`ScriptParser`, `run_script`).
 
 One module per subcommand. Each validates its input and exits with status 2 and one line
 naming the field and the value on bad input; the physics lives in the library, not here.
@@ -7,11 +8,13 @@ naming the field and the value on bad input; the physics lives in the library, n
 import argparse
 import sys
 
-from .._cache import use_compilation_cache
-from .._script import CACHE_HELP, OneLineParser
+from ..io._cache import use_compilation_cache
 from ._common import ALL_CORES_HELP, CLIError
+from ._script import CACHE_HELP, OneLineParser
+from ._script import ScriptParser as ScriptParser
+from ._script import run_script as run_script
 
-__all__ = ["build_parser", "main"]
+__all__ = ["ScriptParser", "build_parser", "main", "run_script"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .._devices import use_all_cores
+    from ..io._devices import use_all_cores
 
     use_all_cores()
     parser = build_parser()

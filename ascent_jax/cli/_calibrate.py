@@ -5,16 +5,16 @@ Writes fit.json last (its presence means the run is complete), after the figures
 
 import json
 
-from .._records import json_safe
-from ..design._calibration import OBSERVABLES
+from ..calibration import OBSERVABLES
+from ..io._records import json_safe
 from ._common import ALL_CORES_HELP, CLIError
 
 JSON_KEYS = ("status", "parameters", "sigma", "chi2", "dof", "correlation")
 
 
 def _cmd_calibrate(args) -> int:
-    from .._output import OutputFolder
-    from ..design import CALIBRATION_PARAMETERS, calibrate, fitted_flights, load_observations
+    from ..calibration import CALIBRATION_PARAMETERS, calibrate, fitted_flights, load_observations
+    from ..io._output import OutputFolder
     from ..plotting import plot_calibration_fit, plot_calibration_residuals
 
     free = [n for item in args.free for n in item.replace(",", " ").split()]
@@ -41,7 +41,7 @@ def _cmd_calibrate(args) -> int:
         for name in free:
             p = CALIBRATION_PARAMETERS[name]
             print(f"  {name:<18} {res.parameters[name]:.6g} ± {res.sigma[name]:.2g} {p.unit}"
-                  f"   (bounds {p.lower:g} .. {p.upper:g})")
+                  f"   (bounds {p.bounds[0]:g} .. {p.bounds[1]:g})")
         if res.unidentifiable:
             print(f"  not identifiable together: {', '.join(res.unidentifiable)}")
         print(f"wrote {path} and figures")

@@ -52,6 +52,6 @@ def add_config_option(parser, applies: str) -> None:
 
 def load_config_option(args):
     """The Config of `--config` (the defaults when none was given); ValueError on a bad file."""
-    from .._config import load_config
+    from ..io._config import load_config
 
     return load_config(args.config)

@@ -18,8 +18,7 @@ FAN_SAMPLES = 200
 
 def _design_from_args(args):
     """The nominal Design and a description of where it came from."""
-    from .._catalogue import load_catalogue
-    from .._flight import Design
+    from ..model import Design, load_catalogue
 
     given = [name for name, value in (("--motors", args.motors), ("--isp/--mdot",
              args.isp or args.mdot), ("--design", args.design)) if value]
@@ -51,7 +50,7 @@ def _design_from_args(args):
 
 
 def _design_from_file(path, study):
-    from .._flight import Design
+    from ..model import Design
 
     if study is None:
         raise CLIError("--design needs --study NAME (a study of that result file, e.g. b)")
@@ -79,7 +78,7 @@ def _design_from_file(path, study):
 
 def sample_rows(result):
     """samples.csv rows: the sampled parameters (sample-table names), then the outcomes."""
-    from .._flight import status_name
+    from ..model import status_name
 
     f, o = result.flight, result.flight.orbit
     names = {int(s): status_name(s) for s in np.unique(f.status)}
@@ -92,10 +91,10 @@ def sample_rows(result):
 
 
 def _cmd_dispersion(args) -> int:
-    from .._flight import fly
-    from .._output import OutputFolder
     from ..batch import DEFAULT_DISPERSIONS, load_dispersions, monte_carlo
     from ..batch._monte_carlo import sample_members
+    from ..flight import fly
+    from ..io._output import OutputFolder
     from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan
 
     if args.n < 1:

@@ -11,8 +11,8 @@ import json
 
 import numpy as np
 
-from .._export import persistent_jit
-from .._records import FLY_KEYS
+from ..flight import FLY_KEYS, phase_warnings
+from ..io._export import persistent_jit
 from ._common import CLIError, add_config_option, load_config_option, motor_codes, nonnegative
 
 JSON_KEYS = (*FLY_KEYS, "suborbital", "reached_target", "warnings")
@@ -21,20 +21,16 @@ JSON_KEYS = (*FLY_KEYS, "suborbital", "reached_target", "warnings")
 @persistent_jit("cli_fly")
 def _fly_compiled(design, vehicle, scenario):
     # One traced and compiled flight, kept in the cache folder: a second `fly` skips both.
-    from .._flight import fly
+    from ..flight import fly
 
     return fly(design, vehicle, scenario)
-
-
-_PHASE_LABELS = ("burn 1", "coast 1", "burn 2", "coast 2", "burn 3", "the final coast")
 
 
 def suborbital(flight) -> bool | None:
     """True when the flight ends on a path that meets the ground: it struck the ground, or its
     final orbit's perigee lies below the Earth's surface (bound, or unbound and descending).
     None when the final orbit is not finite (a failed flight)."""
-    from .._constants import R_EARTH_KM
-    from .._flight import Status
+    from ..model import R_EARTH_KM, Status
 
     if int(flight.status) == Status.IMPACT:
         return True
@@ -46,65 +42,8 @@ def suborbital(flight) -> bool | None:
     return bool(rp < R_EARTH_KM and (bound or descending))
 
 
-def phase_warnings(flight, design, vehicle, scenario) -> list[str]:
-    """Warnings about the phase timing of one flight (`fly`'s phase plan and phase end times):
-    stages that never fired because the flight stopped first (and, when it was due after
-    t_final, why), stages that ignited after t_final, and a last burnout after t_final (the
-    flight then runs past t_final to that burnout)."""
-    from .._flight import Status, phase_plan, status_name
-
-    duration = np.asarray(phase_plan(design, vehicle, scenario).duration_s, dtype=float)
-    start = np.concatenate([[0.0], np.cumsum(duration)[:-1]])
-    end = np.asarray(flight.phase_end_t_s, dtype=float)
-    t_end = float(flight.t_s)
-    t_final = float(scenario.t_final_s)
-    status = int(flight.status)
-
-    def schedule(k: int) -> str:
-        parts = [f"{_PHASE_LABELS[i]} {duration[i]:.4g} s" for i in range(k) if duration[i] > 0]
-        return " + ".join(parts) or "at liftoff"
-
-    def stages(ns) -> str:
-        names = [str(n) for n in ns]
-        text = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-        return ("stage " if len(names) == 1 else "stages ") + text
-
-    warnings = []
-    # A stage fired if its burn phase lasted: a stopped flight's later phases have length 0.
-    never = [n for n in (1, 2, 3)
-             if not end[2 * (n - 1)] > (end[2 * (n - 1) - 1] if n > 1 else 0.0)]
-    if never:
-        first = never[0]
-        k_ign = 2 * (first - 1)
-        ignition = start[k_ign]
-        stop = int(np.argmax(end >= t_end))
-        why = ("struck the ground" if status == Status.IMPACT
-               else f"stopped with status {status_name(status)}")
-        due = f"at t = {ignition:.1f} s" if ignition > 0 else "at liftoff"
-        text = (f"{stages(never)} never fired: the flight {why} at t = {t_end:.1f} s during "
-                f"{_PHASE_LABELS[stop]}, before stage {first}'s ignition {due}")
-        if ignition > t_final:
-            text += (f", which the coasts and burns put after t_final = {t_final:g} s "
-                     f"({schedule(k_ign)})")
-        warnings.append(text)
-    late = [n for n in (2, 3) if n not in never and start[2 * (n - 1)] > t_final]
-    burnout3 = start[4] + duration[4]
-    if late:
-        times = " and ".join(f"stage {n} at t = {start[2 * (n - 1)]:.1f} s" for n in late)
-        warnings.append(f"ignition of {times}, after t_final = {t_final:g} s "
-                        f"({schedule(2 * (late[0] - 1))}): the flight runs past t_final to "
-                        f"stage-3 burnout at t = {t_end:.1f} s")
-    elif not never and burnout3 > t_final and status == Status.OK:
-        warnings.append(f"stage 3 burns out at t = {burnout3:.1f} s, after t_final = "
-                        f"{t_final:g} s: the flight ends at that burnout, not at t_final")
-    return warnings
-
-
 def _cmd_fly(args) -> int:
-    from .._constants import R_EARTH_KM
-    from .._flight import Design
-    from .._records import flight_record
-    from .._target import reached_target
+    from ..model import R_EARTH_KM, Design, reached_target
 
     nonnegative("--coast1", args.coast1)
     nonnegative("--coast2", args.coast2)
@@ -118,7 +57,7 @@ def _cmd_fly(args) -> int:
     if args.t_final is not None:
         scenario = dataclasses.replace(scenario, t_final_s=float(args.t_final))
     flight = _fly_compiled(design, config.vehicle, scenario)
-    record = flight_record(flight)
+    record = flight.record()
     record["suborbital"] = suborbital(flight)
     record["reached_target"] = reached_target(flight, config.target)
     record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)

@@ -3,7 +3,7 @@
 import json
 import math
 
-from .._records import REFERENCE_KEYS, bvp_solution_record
+from ..reference import REFERENCE_KEYS
 from ._common import CLIError, add_config_option, load_config_option
 
 APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf); the 2PBVP "
@@ -14,8 +14,8 @@ APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf)
 
 def _target_note(config) -> str | None:
     """A note when the file sets a target the 2PBVP cannot fly to (it is ignored)."""
-    from .._bvp import R_TARGET_KM
-    from .._target import TARGET
+    from ..model import TARGET
+    from ..reference._shooting import R_TARGET_KM
 
     rp, ra = float(config.target.rp_km), float(config.target.ra_km)
     if rp == float(TARGET.rp_km) and ra == float(TARGET.ra_km):
@@ -27,7 +27,7 @@ def _target_note(config) -> str | None:
 def _cmd_reference(args) -> int:
     import sys
 
-    from .._bvp import solve_reference, solve_reference_for_gamma0
+    from ..reference._shooting import solve_reference, solve_reference_for_gamma0
 
     if args.tf is not None and args.gamma0 is not None:
         raise CLIError("--tf and --gamma0 are exclusive; give one")
@@ -52,7 +52,7 @@ def _cmd_reference(args) -> int:
     else:
         sol = solve_reference(tf, v0_kms=v0, continuation_from=400.0 if tf > 400 else None)
         mode = f"given tf = {tf:g} s"
-    record = bvp_solution_record(sol)
+    record = sol.record()
     if args.json:
         print(json.dumps(record))
     else:

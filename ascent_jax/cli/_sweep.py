@@ -56,7 +56,7 @@ def _codes(field: str, codes, stage: int, catalogue):
 
 def csv_rows(result):
     """The CSV rows of a SweepResult, in CSV_COLUMNS order (strings; inf/nan as 'inf'/'nan')."""
-    from .._flight import status_name
+    from ..model import status_name
 
     f, o = result.final, result.orbit
     cols = [np.asarray(result.coast1_s), np.asarray(result.coast2_s), None,
@@ -76,8 +76,8 @@ def write_csv(result, out, name: str = "sweep.csv") -> str:
 
 
 def _cmd_sweep(args) -> int:
-    from .._output import OutputFolder
     from ..batch import sweep
+    from ..io._output import OutputFolder
 
     c1 = parse_grid("--coast1", args.coast1)
     c2 = parse_grid("--coast2", args.coast2)

@@ -1,12 +1,6 @@
 """Design by gradients through the simulator: the objective, the design space and its bounds,
 the projected optax optimiser, and the largest-payload problem."""
 
-from ._calibration import CALIBRATION_PARAMETERS as CALIBRATION_PARAMETERS
-from ._calibration import CalibrationResult as CalibrationResult
-from ._calibration import Observations as Observations
-from ._calibration import calibrate as calibrate
-from ._calibration import fitted_flights as fitted_flights
-from ._calibration import load_observations as load_observations
 from ._objective import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE
 from ._objective import ObjectiveTerms as ObjectiveTerms
 from ._objective import apsis_residual_km as apsis_residual_km
@@ -14,11 +8,13 @@ from ._objective import delta_v_budget as delta_v_budget
 from ._objective import design_objective as design_objective
 from ._optimizer import METHODS as METHODS
 from ._optimizer import OptimizeResult as OptimizeResult
+from ._optimizer import OptimizeStop as OptimizeStop
 from ._optimizer import objective_and_gradient as objective_and_gradient
 from ._optimizer import optimize_design as optimize_design
 from ._payload import PAYLOAD_FREE as PAYLOAD_FREE
 from ._payload import CatalogueScreen as CatalogueScreen
 from ._payload import PayloadResult as PayloadResult
+from ._payload import PayloadStop as PayloadStop
 from ._payload import catalogue_screen as catalogue_screen
 from ._payload import maximize_payload as maximize_payload
 from ._payload import payload_space as payload_space

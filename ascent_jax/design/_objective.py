@@ -31,12 +31,19 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._constants import MU_KM3_S2, R_EARTH_KM
-from .._flight import Design, Flight, Scenario, Status, fly, phase_plan
-from .._orbit import orbital_elements
-from .._repr import numeric_repr
-from .._target import TARGET, OrbitTarget
-from .._vehicle import Vehicle
+from .._util import numeric_repr
+from ..flight import BURN_PHASES, Flight, fly, phase_plan
+from ..model import (
+    MU_KM3_S2,
+    R_EARTH_KM,
+    TARGET,
+    Design,
+    OrbitTarget,
+    Scenario,
+    Status,
+    Vehicle,
+    orbital_elements,
+)
 
 __all__ = ["NONFINITE_OBJECTIVE", "ObjectiveTerms", "apsis_residual_km", "delta_v_budget",
            "design_objective"]
@@ -141,8 +148,7 @@ def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = Non
         gives the target orbit's energy: a lower bound for any ascent without losses.
     energy_deficit_km2s2: ε* − ε(final).
     """
-    from .._constants import G0_KMS2
-    from .._dynamics import drag_kN
+    from ..model import G0_KMS2, drag_kN
 
     if flight.trajectory is None:
         raise ValueError("flight.trajectory = None; fly the design with n_save > 0")
@@ -153,7 +159,7 @@ def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = Non
     mf = m0 - np.asarray(vehicle.propellant_kg)
     ideal = float(np.sum(G0_KMS2 * np.asarray(design.isp_s) * np.log(m0 / mf)))
     grav = drag = gain = 0.0
-    for p in (0, 2, 4):
+    for p in BURN_PHASES:
         t = np.asarray(traj.t_s[p])
         r, v = np.asarray(traj.state.r_km[p]), np.asarray(traj.state.v_kms[p])
         gam, m = np.asarray(traj.state.gamma_rad[p]), np.asarray(traj.state.m_kg[p])

@@ -17,6 +17,7 @@ Problem kinds:
 """
 
 import dataclasses
+import enum
 import time
 from collections.abc import Sequence
 from typing import Literal
@@ -28,17 +29,15 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float
 
-from .._export import persistent_jit
-from .._flight import Design, Flight, Scenario, Status, fly
-from .._repr import numeric_repr
-from .._target import TARGET, OrbitTarget, reached_target
-from .._validation import check_choice, check_count, check_range, check_tolerance
-from .._vehicle import Vehicle
+from .._util import check_choice, check_count, check_range, check_tolerance, numeric_repr
+from ..flight import Flight, fly
+from ..io._export import persistent_jit
+from ..model import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle, reached_target
 from ._objective import design_objective
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
 
-__all__ = ["METHODS", "OptimizeResult", "Problem", "minimize", "objective_and_gradient",
-           "optimize_design"]
+__all__ = ["METHODS", "OptimizeResult", "OptimizeStop", "Problem", "minimize",
+           "objective_and_gradient", "optimize_design"]
 
 _CHUNK = 25
 _STALL_RTOL = 1e-10
@@ -53,6 +52,18 @@ _OPTIMIZERS = {
         linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=20)),
 }
 METHODS: tuple[str, ...] = tuple(_OPTIMIZERS)
+
+
+class OptimizeStop(enum.StrEnum):
+    """Why a design optimisation stopped (a string: it prints and compares as its value)."""
+
+    TOLERANCE = "tolerance"
+    """The problem's tolerance was met (orbit: |ρ| ≤ tol on a flight with status OK;
+    payload: a stationary point of the augmented Lagrangian)."""
+    STALLED = "stalled"
+    """A chunk of 25 steps lowered the objective by less than a relative 1e-10."""
+    MAX_ITER = "max_iter"
+    """The step limit was reached first."""
 
 
 class Problem(eqx.Module):
@@ -166,7 +177,7 @@ class MinimizeResult:
     value_history: np.ndarray
     distance_history: np.ndarray
     iterations: int
-    stop: str  # "tolerance", "stalled" or "max_iter"
+    stop: OptimizeStop
 
 
 def _hyper(learning_rate, horizon, tol, n_max):
@@ -198,7 +209,7 @@ def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
     opt_state = initial_state(method, u)
     values, distances = [], []
     best_u, best_value = u, np.inf
-    stop, step = "max_iter", 0
+    stop, step = OptimizeStop.MAX_ITER, 0
     bar = tqdm(total=max_iter, desc=desc or method, disable=not progress, leave=False)
     while True:
         u, opt_state, n, done, f, d, s, chunk_best_u, _, _ = _run_chunk(
@@ -219,7 +230,7 @@ def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
                 converged = step + n - 1 < max_iter
                 if converged:
                     best_u = u  # the stationary point itself, not the lowest value seen
-            stop = "tolerance" if converged else "max_iter"
+            stop = OptimizeStop.TOLERANCE if converged else OptimizeStop.MAX_ITER
             step += n - 1
             bar.update(n - 1)
             break
@@ -227,7 +238,7 @@ def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
         bar.update(n)
         bar.set_postfix(dist_km=f"{float(d[-1]):.3g}", f=f"{float(f[-1]):.3g}")
         if not improved:
-            stop = "stalled"
+            stop = OptimizeStop.STALLED
             break
     bar.close()
     return MinimizeResult(u=jnp.where(problem.mask, _box(best_u), problem.base_u),
@@ -244,7 +255,7 @@ class OptimizeResult:
     reached: the reach criterion for `flight` (`ascent_jax.reached_target`).
     value_history: objective f (km²) of each evaluated iterate; distance_history: |ρ| (km).
     iterations: optimiser steps taken. wall_s: wall time, compile and confirmation included, s.
-    stop: why the loop ended: "tolerance", "stalled" or "max_iter".
+    stop: why the loop ended (`OptimizeStop`: "tolerance", "stalled" or "max_iter").
     """
 
     design: Design
@@ -263,7 +274,7 @@ class OptimizeResult:
 
     @property
     def converged(self) -> bool:
-        return self.stop == "tolerance"
+        return self.stop == OptimizeStop.TOLERANCE
 
 
 def _check_common(method, rtol, atol, target):

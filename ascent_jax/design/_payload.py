@@ -19,6 +19,7 @@ point of L, and the result is re-flown by `fly` at rtol 1e-12 and judged by the 
 """
 
 import dataclasses
+import enum
 import time
 from collections.abc import Sequence
 
@@ -27,15 +28,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._flight import Design, Flight, Scenario, status_name
-from .._repr import numeric_repr
-from .._target import TARGET, OrbitTarget, reached_target
-from .._validation import check_count, check_range, check_tolerance
-from .._vehicle import Vehicle
-from ._optimizer import Problem, _check_common, confirm, evaluate, minimize
+from .._util import check_count, check_range, check_tolerance, numeric_repr
+from ..flight import BURN_PHASES, Flight
+from ..model import (
+    TARGET,
+    Design,
+    OrbitTarget,
+    Scenario,
+    Status,
+    Vehicle,
+    reached_target,
+    status_name,
+)
+from ._optimizer import OptimizeStop, Problem, _check_common, confirm, evaluate, minimize
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
 
-__all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "catalogue_screen",
+__all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "PayloadStop", "catalogue_screen",
            "maximize_payload", "payload_space"]
 
 PAYLOAD_FREE = ("isp", "mdot", "coast", "gamma0", "payload")
@@ -46,6 +54,17 @@ PAYLOAD_FREE = ("isp", "mdot", "coast", "gamma0", "payload")
 _SETTLED_RTOL = 1e-5
 _MAX_PENALTY = 1e4
 """The variables of the payload problem P1: motors, coasts, launch angle and payload."""
+
+
+class PayloadStop(enum.StrEnum):
+    """Why a payload maximisation stopped (a string: it prints and compares as its value)."""
+
+    CONVERGED = "converged"
+    """|ρ| ≤ tol_km at a stationary point of the augmented Lagrangian, the payload settled."""
+    MAX_OUTER = "max_outer"
+    """The outer (multiplier) iteration limit was reached first."""
+    INFEASIBLE = "infeasible"
+    """|ρ| stayed large with the largest penalty: the target is out of reach in the box."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,7 +79,8 @@ class PayloadResult:
         inside their bounds (the augmented-Lagrangian iterate, noisier, is in `history`).
     stationarity: the relative residual |∇m_u − λᵀ∇ρ| / |∇m_u| of that fit.
     iterations: inner optimiser steps in all; outer: augmented-Lagrangian updates.
-    stop: "converged" (|ρ| ≤ tol at a stationary point), "max_outer" or "infeasible" (|ρ|
+    stop: a `PayloadStop`: "converged" (|ρ| ≤ tol at a stationary point), "max_outer" or
+        "infeasible" (|ρ|
         stays large with a large penalty: the target cannot be reached in the box).
     history: one dict per outer iteration (payload, |ρ|, λ, μ, inner steps).
     """
@@ -104,7 +124,8 @@ class PayloadResult:
             stationarity=float(self.stationarity),
             residual_km=np.asarray(self.residual_km).tolist(), stop=self.stop,
             status=None if self.flight is None else status_name(self.flight.status),
-            last_burnout_s=None if self.flight is None else float(self.flight.phase_end_t_s[4]))
+            last_burnout_s=None if self.flight is None
+            else float(self.flight.phase_end_t_s[BURN_PHASES[-1]]))
 
 
 def payload_space(*, bounds: DesignBounds | None = None, vehicle: Vehicle | None = None,
@@ -199,12 +220,49 @@ def maximize_payload(
         check_range("payload_kg", payload_kg, 0.0, lo_open=True)
         vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(payload_kg, float))
     space = payload_space(vehicle=vehicle, scenario=scenario) if space is None else space
-    mu = float(penalty)
     t0 = time.perf_counter()
     u = _box(space.to_unit(start, vehicle, scenario))
-    mask = free_mask(free, space.names)
-    lam = np.asarray(multiplier, dtype=float)
-    history, total, stop, prev, last_payload = [], 0, "max_outer", np.inf, np.inf
+    loop = _augmented_lagrangian(
+        space, u, free_mask(free, space.names), target, np.asarray(multiplier, dtype=float),
+        float(penalty), tol_km=tol_km, max_outer=max_outer, max_inner=max_inner,
+        inner_tol=inner_tol, rtol=rtol, atol=atol, method=method, progress=progress,
+        desc=desc)
+    problem, u, c = loop.problem, loop.u, loop.residual
+    lam_fit, stationarity = kkt_multiplier(problem, u, method)
+    design, vehicle_opt, scenario_opt = space.from_unit(u)
+    flight = None
+    if confirm_tol is not None:
+        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol)
+        jax.block_until_ready(flight)
+    return PayloadResult(
+        payload_kg=float(vehicle_opt.payload_kg), design=design, vehicle=vehicle_opt,
+        scenario=scenario_opt, flight=flight,
+        reached=flight is not None and reached_target(flight, target),
+        residual_km=c, multiplier_kg_per_km=lam_fit, stationarity=stationarity,
+        iterations=loop.iterations, outer=loop.outer,
+        wall_s=time.perf_counter() - t0, stop=loop.stop, history=loop.history, space=space, u=u)
+
+
+@dataclasses.dataclass
+class _Outer:
+    """Where the augmented-Lagrangian loop ended: the last inner problem, the point, ρ there,
+    the inner steps in all, the outer iterations, why it stopped, and one record per outer
+    iteration."""
+
+    problem: Problem
+    u: jax.Array
+    residual: np.ndarray
+    iterations: int
+    outer: int
+    stop: "PayloadStop"
+    history: list
+
+
+def _augmented_lagrangian(space, u, mask, target, lam, mu, *, tol_km, max_outer, max_inner,
+                          inner_tol, rtol, atol, method, progress, desc) -> _Outer:
+    """Maximise the payload subject to ρ = 0 from u: inner projected L-BFGS solves of
+    L = −m_u + λ·ρ + μ f, then λ ← λ + μ ρ, and μ × 10 when |ρ| does not fall fourfold."""
+    history, total, stop, prev, last_payload = [], 0, PayloadStop.MAX_OUTER, np.inf, np.inf
     for outer in range(1, max_outer + 1):
         problem = Problem(space=space, base_u=u, mask=mask, target=target,
                           multiplier=jnp.asarray(lam, dtype=float),
@@ -220,29 +278,18 @@ def maximize_payload(
                             penalty=mu, inner_steps=inner.iterations, inner_stop=inner.stop))
         lam = lam + mu * c
         settled = abs(payload - last_payload) <= _SETTLED_RTOL * max(payload, 1.0)
-        if size <= tol_km and inner.stop != "max_iter" and settled:
-            stop = "converged"
+        if size <= tol_km and inner.stop != OptimizeStop.MAX_ITER and settled:
+            stop = PayloadStop.CONVERGED
             break
         last_payload = payload
         if size > tol_km and size > 0.25 * prev:
             mu = min(10.0 * mu, _MAX_PENALTY)
         prev = size
         if mu >= _MAX_PENALTY and size > 1e3 * tol_km:
-            stop = "infeasible"
+            stop = PayloadStop.INFEASIBLE
             break
-    lam_fit, stationarity = kkt_multiplier(problem, u, method)
-    design, vehicle_opt, scenario_opt = space.from_unit(u)
-    flight = None
-    if confirm_tol is not None:
-        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol)
-        jax.block_until_ready(flight)
-    return PayloadResult(
-        payload_kg=float(vehicle_opt.payload_kg), design=design, vehicle=vehicle_opt,
-        scenario=scenario_opt, flight=flight,
-        reached=flight is not None and reached_target(flight, target),
-        residual_km=c, multiplier_kg_per_km=lam_fit, stationarity=stationarity,
-        iterations=total, outer=outer,
-        wall_s=time.perf_counter() - t0, stop=stop, history=history, space=space, u=u)
+    return _Outer(problem=problem, u=u, residual=c, iterations=total, outer=outer, stop=stop,
+                  history=history)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -288,8 +335,8 @@ def catalogue_screen(payloads_kg, *, gamma0_deg, coast1_s, coast2_s, catalogue=N
     """Fly every catalogue combination over the grid γ0 × coast 1 × coast 2 at each payload
     level with the batched engine (`fly_batch`), and keep per combination and level the
     flight nearest `target` (|ρ|, the design objective's residual)."""
-    from .._catalogue import load_catalogue
     from ..batch import fly_batch
+    from ..model import load_catalogue
     from ._objective import apsis_residual_km
 
     catalogue = load_catalogue() if catalogue is None else catalogue
@@ -313,7 +360,7 @@ def catalogue_screen(payloads_kg, *, gamma0_deg, coast1_s, coast2_s, catalogue=N
         f = fly_batch(design, veh, scen, progress=progress)
         rho = np.asarray(apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
                                            target))
-        d = np.where(f.status == 0, np.linalg.norm(rho, axis=-1), np.inf).reshape(nc, ng)
+        d = np.where(f.status == Status.OK, np.linalg.norm(rho, axis=-1), np.inf).reshape(nc, ng)
         k = np.argmin(d, axis=1)
         dist[:, j] = d[np.arange(nc), k]
         best[:, j] = np.stack([grid[0][k], grid[1][k], grid[2][k]], -1)

@@ -38,10 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from .._catalogue import ISP_RANGE_S, Catalogue, load_catalogue
-from .._flight import Design, Scenario
-from .._validation import check_range, check_shape
-from .._vehicle import Vehicle
+from .._util import check_range, check_shape
+from ..model import ISP_RANGE_S, Catalogue, Design, Scenario, Vehicle, load_catalogue
 
 __all__ = ["DESIGN_VARIABLES", "EXTRA_VARIABLES", "DesignBounds", "DesignSpace", "design_bounds",
            "design_space", "free_mask"]

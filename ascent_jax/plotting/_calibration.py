@@ -3,7 +3,7 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .._constants import R_EARTH_KM
+from ..model import R_EARTH_KM
 from ._style import save
 
 _QUANTITIES = (("x_km", "downrange x (km)", lambda s: s.x_km),

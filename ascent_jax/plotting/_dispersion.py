@@ -2,8 +2,7 @@
 
 import numpy as np
 
-from .._constants import R_EARTH_KM
-from .._target import REACH_RA_TOL_KM, REACH_RP_MIN_KM
+from ..model import R_EARTH_KM, REACH_RA_TOL_KM, REACH_RP_MIN_KM
 from ._style import altitude_km, new_figure, save
 
 

@@ -9,7 +9,7 @@ matplotlib.use("Agg")  # files, not windows: the users run sweeps headless
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .._constants import R_EARTH_KM  # noqa: E402
+from ..model import R_EARTH_KM  # noqa: E402
 
 TARGET_PERIGEE_ALT_KM = 100.0
 TARGET_APOGEE_ALT_KM = 200.0

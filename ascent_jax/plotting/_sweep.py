@@ -8,7 +8,7 @@ import math
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .._constants import R_EARTH_KM
+from ..model import R_EARTH_KM
 from ._style import (
     LEGEND,
     TARGET_PERIGEE_ALT_KM,

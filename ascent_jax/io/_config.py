@@ -26,12 +26,18 @@ from collections.abc import Mapping
 
 import equinox as eqx
 
-from ._atmosphere import ExponentialAtmosphere, USStandardAtmosphere1976
-from ._catalogue import Catalogue, load_catalogue
-from ._constants import R_EARTH_KM
-from ._flight import Scenario
-from ._target import TARGET, OrbitTarget
-from ._vehicle import PAYLOAD_READINGS, Vehicle
+from ..model import (
+    PAYLOAD_READINGS,
+    R_EARTH_KM,
+    TARGET,
+    Catalogue,
+    ExponentialAtmosphere,
+    OrbitTarget,
+    Scenario,
+    USStandardAtmosphere1976,
+    Vehicle,
+    load_catalogue,
+)
 
 __all__ = ["Config", "default_config_toml", "load_config"]
 

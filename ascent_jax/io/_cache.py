@@ -10,6 +10,7 @@ A user's own `EQX_ON_ERROR` is kept as given.
 """
 
 import os
+import warnings
 from pathlib import Path
 
 __all__ = ["cache_dir", "use_compilation_cache"]
@@ -26,14 +27,27 @@ def cache_dir() -> Path:
     return Path(base).expanduser() / "ascent_jax"
 
 
-def _checks_as_nan() -> None:
+def _checks_as_nan() -> bool:
+    """Switch equinox's runtime checks to NaN mode for this process; True when they are (or
+    the user's own EQX_ON_ERROR decides). equinox reads the module global `EQX_ON_ERROR` of
+    its private `_errors` module each time a check is traced; the environment variable only
+    sets it at import, which has already happened. Where that global is gone (another equinox),
+    the checks stay host callbacks: nothing breaks, but JAX then keeps no executable that holds
+    one, and this says so once."""
     if "EQX_ON_ERROR" in os.environ:
-        return
-    # equinox reads this module global each time a check is traced; the environment variable
-    # only sets it at import, which has already happened.
-    from equinox import _errors
-
+        return True
+    try:
+        from equinox import _errors
+    except ImportError:
+        _errors = None
+    if _errors is None or not isinstance(getattr(_errors, "EQX_ON_ERROR", None), str):
+        warnings.warn("this equinox has no EQX_ON_ERROR switch: its runtime checks stay host "
+                      "callbacks, and executables that contain one are not cached (results "
+                      "are unchanged; set EQX_ON_ERROR=nan before starting Python to cache "
+                      "them)", RuntimeWarning, stacklevel=3)
+        return False
     _errors.EQX_ON_ERROR = "nan"
+    return True
 
 
 def use_compilation_cache(enabled: bool = True) -> Path | None:
@@ -43,7 +57,7 @@ def use_compilation_cache(enabled: bool = True) -> Path | None:
     """
     import jax
 
-    from . import _export
+    from .. import _export
 
     _checks_as_nan()
     if not enabled:

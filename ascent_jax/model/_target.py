@@ -6,16 +6,20 @@ The design target is the 100 × 200 km orbit: rp = 6478.14 km, ra = 6578.14 km. 
 a Monte Carlo sample and a payload optimum.
 """
 
+from typing import NamedTuple
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._util import as_float_numpy, check_range
 from ._constants import MU_KM3_S2, R_EARTH_KM
-from ._validation import as_float_numpy, check_range
+from ._status import Status
 
-__all__ = ["REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "TARGET", "OrbitTarget", "reached",
+__all__ = ["INJECTION", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "TARGET", "InjectionState",
+           "OrbitTarget", "reached",
            "reached_target"]
 
 REACH_RA_TOL_KM = 1.0
@@ -66,12 +70,25 @@ TARGET = OrbitTarget(rp_km=R_EARTH_KM + 100.0, ra_km=R_EARTH_KM + 200.0)
 """The 100 × 200 km orbit: rp = 6478.14 km, ra = 6578.14 km (a = 6528.14 km, e = 0.0077)."""
 
 
+class InjectionState(NamedTuple):
+    """The state at injection into the target orbit: radius km, speed km/s, flight-path angle
+    rad."""
+
+    r_km: float
+    v_kms: float
+    gamma_rad: float
+
+
+INJECTION = InjectionState(r_km=float(TARGET.ra_km), v_kms=7.75439, gamma_rad=0.0)
+"""Injection at the target's apocentre (docs/model.md, "Reference trajectory"): r = ra* =
+6578.14 km, V = 7.75439 km/s (the study's printed value; the vis-viva speed at ra* is 7.754379),
+γ = 0. The 2PBVP's terminal condition."""
+
+
 def reached(status, rp_km, ra_km, target: OrbitTarget = TARGET, *,
             ra_tol_km: float = REACH_RA_TOL_KM, rp_min_km: float = REACH_RP_MIN_KM):
     """The reach criterion elementwise (NumPy): status OK, bound (finite ra),
     |ra − ra*| ≤ ra_tol_km and rp ≥ rp_min_km."""
-    from ._flight import Status
-
     ra = np.asarray(ra_km, dtype=float)
     return ((np.asarray(status) == int(Status.OK)) & np.isfinite(ra)
             & (np.abs(ra - float(target.ra_km)) <= ra_tol_km)

@@ -40,8 +40,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from .._util._repr import numeric_repr
 from ._constants import MU_KM3_S2
-from ._repr import numeric_repr
 
 __all__ = ["Conic", "OrbitalElements", "orbital_elements", "state_from_elements"]
 

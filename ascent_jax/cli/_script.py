@@ -4,9 +4,9 @@ status 2 on bad input."""
 import argparse
 import sys
 
-from ._cache import use_compilation_cache
-from ._config import load_config
-from ._devices import use_all_cores
+from ..io._cache import use_compilation_cache
+from ..io._config import load_config
+from ..io._devices import use_all_cores
 
 __all__ = ["ScriptParser", "run_script"]
 

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._validation import (
+from .._util._checks import (
     as_float_array,
     as_float_numpy,
     check_batch_shapes,

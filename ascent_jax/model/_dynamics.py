@@ -22,6 +22,7 @@ __all__ = [
     "density_kgm3",
     "drag_kN",
     "equations_of_motion",
+    "phase_vector_field",
     "polar_equations_of_motion",
     "specific_forces",
 ]
@@ -112,3 +113,11 @@ def polar_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
         a_over_v * vt - vr * vt * inv_r,
         -mdot_kgs + 0.0 * m,
     )
+
+
+def phase_vector_field(s, y, args):
+    """dy/ds = τ f(y), the vector field in a phase's normalised time s ∈ [0, 1] that every
+    per-phase diffrax solve integrates (`fly`, the sweep's prefix). args = (τ s, thrust kN,
+    ṁ kg/s, vehicle, scenario); a phase of τ = 0 is a solve of zero length."""
+    tau, thrust, mdot, vehicle, scenario = args
+    return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario)

@@ -19,19 +19,26 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from ._bvp import BVPSolution
-from ._constants import G0_KMS2, R_EARTH_KM
-from ._dynamics import drag_kN, equations_of_motion
-from ._flight import Scenario, State
-from ._orbit import OrbitalElements, orbital_elements
-from ._repr import numeric_repr
-from ._vehicle import Vehicle
+from .._util import numeric_repr
+from ..flight import drop_structure
+from ..model import (
+    G0_KMS2,
+    R_EARTH_KM,
+    OrbitalElements,
+    Scenario,
+    State,
+    Vehicle,
+    drag_kN,
+    equations_of_motion,
+    orbital_elements,
+)
+from ._shooting import BVPSolution
 
 
 def catalogue_mean_isp(catalogue=None) -> Float[Array, "3"]:
     """Mean specific impulse of each stage's catalogue motors, s (docs/model.md, "Reference
     trajectory"'s Isp guess)."""
-    from ._catalogue import load_catalogue
+    from ..model import load_catalogue
 
     catalogue = load_catalogue() if catalogue is None else catalogue
     return jnp.asarray([np.mean([m.isp_s for m in catalogue.stage(n)]) for n in (1, 2, 3)])
@@ -105,54 +112,11 @@ def reference_flight(
     def u1(t):
         return control.evaluate(jnp.clip(t, 0.0, tf))[0]
 
-    def field(t, y, args):
-        isp_n, thrusting = args
-        drag = drag_kN(y[1] - R_EARTH_KM, y[2], vehicle, scenario)
-        thrust = jnp.where(thrusting, y[4] * u1(t) + drag, 0.0)
-        flow = thrust / (G0_KMS2 * isp_n)
-        # The sixth state counts the current stage's propellant used.
-        return jnp.concatenate([equations_of_motion(y[:5], thrust, flow, vehicle, scenario),
-                                flow[None]])
-
-    term = diffrax.ODETerm(field)
-    controller = diffrax.PIDController(rtol=rtol, atol=atol)
-    y = jnp.stack([0.0, R_EARTH_KM, solution.v0 + 0.0 * tf, solution.gamma0,
-                   vehicle.liftoff_mass_kg, 0.0])
-    t = jnp.zeros(())
-    pieces, burnouts = [], []
-    # Stages 1–3 burn while their propellant lasts; a fourth piece covers the rest of [0, tf]
-    # if stage 3 runs dry first, thrusting without mass flow (Isp = inf) or coasting.
     continue_after = after_exhaustion == "continue"
-    for n in range(4):
-        thrusting = n < 3 or continue_after
-        isp_n = isp[n] if n < 3 else jnp.inf
-        m_p = vehicle.propellant_kg[n] if n < 3 else jnp.inf
-        event = diffrax.Event(lambda t, y, args, m_p=m_p, **kw: y[5] - m_p,
-                              root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
-        sol = diffrax.diffeqsolve(
-            term, diffrax.Dopri8(), t, tf, None, y, args=(isp_n, thrusting),
-            saveat=diffrax.SaveAt(t1=True, dense=True), stepsize_controller=controller,
-            event=event if n < 3 else None, max_steps=100_000, throw=False,
-        )
-        t_end = sol.ts[-1]
-        pieces.append((t, t_end, sol, n))
-        y_end = sol.ys[-1]
-        if n < 3:
-            ran_out = sol.result == diffrax.RESULTS.event_occurred
-            burnouts.append(jnp.where(ran_out, t_end, jnp.inf))
-            y = y_end.at[4].add(-jnp.where(ran_out, vehicle.structure_kg[n], 0.0)).at[5].set(0.0)
-        t = t_end
-
+    pieces, burnouts = _fly_stages(solution, tf, u1, isp, vehicle, scenario, rtol, atol,
+                                   continue_after)
     ts = jnp.linspace(0.0, tf, n_save)
-    ys = jnp.zeros((n_save, 6))
-    stage = jnp.zeros(n_save, dtype=jnp.int32)
-    for t0, t1, sol, n in pieces:
-        inside = (ts >= t0) & (ts <= t1) & (t1 > t0)
-        tq = jnp.clip(ts, t0, jnp.maximum(t1, t0))
-        vals = jax.vmap(sol.evaluate)(tq)
-        ys = jnp.where(inside[:, None], vals, ys)
-        stage = jnp.where(inside, n + 1, stage)
-    state = State.from_array(ys[:, :5])
+    state, stage = _sample_pieces(pieces, ts)
     drag = drag_kN(state.r_km - R_EARTH_KM, state.v_kms, vehicle, scenario)
     u = jax.vmap(u1)(ts)
     thrust = jnp.where((stage <= 3) | continue_after, state.m_kg * u + drag, 0.0)
@@ -170,3 +134,61 @@ def reference_flight(
         propellant_exhausted=jnp.isfinite(burnout[2]) & (burnout[2] < tf),
         negative_thrust=jnp.any(thrust < 0.0),
     )
+
+
+def _fly_stages(solution, tf, u1, isp, vehicle, scenario, rtol, atol, continue_after):
+    """The reference flight as pieces (t0, t1, diffrax solution, stage index): stages 1–3 burn
+    while their propellant lasts; a fourth piece covers the rest of [0, tf] if stage 3 runs dry
+    first, thrusting without mass flow (Isp = inf) or coasting. Also each stage's burnout time
+    (inf if it did not run dry)."""
+
+    def field(t, y, args):
+        isp_n, thrusting = args
+        drag = drag_kN(y[1] - R_EARTH_KM, y[2], vehicle, scenario)
+        thrust = jnp.where(thrusting, y[4] * u1(t) + drag, 0.0)
+        flow = thrust / (G0_KMS2 * isp_n)
+        # The sixth state counts the current stage's propellant used.
+        return jnp.concatenate([equations_of_motion(y[:5], thrust, flow, vehicle, scenario),
+                                flow[None]])
+
+    term = diffrax.ODETerm(field)
+    controller = diffrax.PIDController(rtol=rtol, atol=atol)
+    y = jnp.stack([0.0, R_EARTH_KM, solution.v0 + 0.0 * tf, solution.gamma0,
+                   vehicle.liftoff_mass_kg, 0.0])
+    t = jnp.zeros(())
+    pieces, burnouts = [], []
+    for n in range(4):
+        thrusting = n < 3 or continue_after
+        isp_n = isp[n] if n < 3 else jnp.inf
+        m_p = vehicle.propellant_kg[n] if n < 3 else jnp.inf
+        event = diffrax.Event(lambda t, y, args, m_p=m_p, **kw: y[5] - m_p,
+                              root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
+        sol = diffrax.diffeqsolve(
+            term, diffrax.Dopri8(), t, tf, None, y, args=(isp_n, thrusting),
+            saveat=diffrax.SaveAt(t1=True, dense=True), stepsize_controller=controller,
+            event=event if n < 3 else None, max_steps=100_000, throw=False,
+        )
+        t_end = sol.ts[-1]
+        pieces.append((t, t_end, sol, n))
+        y_end = sol.ys[-1]
+        if n < 3:
+            ran_out = sol.result == diffrax.RESULTS.event_occurred
+            burnouts.append(jnp.where(ran_out, t_end, jnp.inf))
+            m = drop_structure(y_end[4], vehicle.structure_kg[n], ran_out)
+            y = y_end.at[4].set(m).at[5].set(0.0)
+        t = t_end
+    return pieces, burnouts
+
+
+def _sample_pieces(pieces, ts):
+    """The state (x, r, V, γ, m) and the burning stage (1–3; 4 after stage 3) at times ts."""
+    n_save = ts.shape[0]
+    ys = jnp.zeros((n_save, 6))
+    stage = jnp.zeros(n_save, dtype=jnp.int32)
+    for t0, t1, sol, n in pieces:
+        inside = (ts >= t0) & (ts <= t1) & (t1 > t0)
+        tq = jnp.clip(ts, t0, jnp.maximum(t1, t0))
+        vals = jax.vmap(sol.evaluate)(tq)
+        ys = jnp.where(inside[:, None], vals, ys)
+        stage = jnp.where(inside, n + 1, stage)
+    return State.from_array(ys[:, :5]), stage

@@ -6,10 +6,11 @@ as dtype[shape] with their range, nested results indented, status codes with the
 """
 
 import dataclasses
+import math
 
 import numpy as np
 
-__all__ = ["numeric_repr"]
+__all__ = ["json_number", "numeric_repr"]
 
 _SHORT = 8  # arrays up to this many elements print in full
 
@@ -63,3 +64,9 @@ def numeric_repr(obj, indent: str = "", names: dict | None = None) -> str:
                 pass
         lines.append(f"{inner}{field.name}={text}")
     return f"{type(obj).__name__}(\n" + ",\n".join(lines) + f"\n{indent})"
+
+
+def json_number(x) -> float | None:
+    """`x` as a float, or None where it is not finite (JSON has no NaN or Infinity)."""
+    x = float(x)
+    return x if math.isfinite(x) else None

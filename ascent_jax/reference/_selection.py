@@ -24,15 +24,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._catalogue import Catalogue, load_catalogue
-from ._flight import Design, Scenario, Status, fly
-from ._repr import numeric_repr
-from ._vehicle import Vehicle
+from .._util import numeric_repr
+from ..flight import BURN_PHASES, fly
+from ..io._memo import memo
+from ..model import Catalogue, Design, Scenario, Status, Vehicle, load_catalogue
+from ..study import STUDY_PICKS
 
 __all__ = ["SelectionResult", "select_motors", "trajectory_distance"]
 
-STUDY_PICKS = ("1D", "2B", "3C")
-"""The study's stage-by-stage picks (study §4.3)."""
 
 
 def trajectory_distance(ref_x_km, ref_h_km, cand_x_km, cand_h_km, x_start_km=0.0) -> float:
@@ -84,16 +83,10 @@ METRIC = ("RMS over reference samples with downrange >= the candidate's stage-n 
           "downrange of (candidate altitude interpolated at the reference downrange − reference "
           "altitude), km; non-flying candidates excluded")
 
-_FLY_DENSE: dict = {}
-
-
 def _fly_dense(n_save, rtol):
-    key = (n_save, rtol)
-    if key not in _FLY_DENSE:
-        _FLY_DENSE[key] = jax.jit(jax.vmap(
-            lambda v, s, d: fly(d, v, s, rtol=rtol, atol=rtol, n_save=n_save),
-            in_axes=(None, None, 0)))
-    return _FLY_DENSE[key]
+    return memo("selection_flights", (n_save, rtol), lambda: jax.jit(jax.vmap(
+        lambda v, s, d: fly(d, v, s, rtol=rtol, atol=rtol, n_save=n_save),
+        in_axes=(None, None, 0))))
 
 
 def select_motors(
@@ -132,34 +125,10 @@ def select_motors(
     if ref_x.ndim != 1 or ref_x.shape != ref_h.shape or ref_x.size < 2:
         raise ValueError(f"reference has shapes {ref_x.shape} and {ref_h.shape}; expected two "
                          "1-D arrays of the same length >= 2")
-    cands = []
-    for n, codes in ((1, stage1), (2, stage2), (3, stage3)):
-        valid = [m.code for m in catalogue.stage(n)]
-        codes = valid if codes is None else list(codes)
-        for c in codes:
-            if c not in valid:
-                raise ValueError(f"stage{n} = {c!r} is not a stage-{n} motor")
-        cands.append(codes)
-    for n, c in enumerate(baseline, start=1):
-        if c not in cands[n - 1]:
-            cands[n - 1].append(c)
+    cands = _candidates(catalogue, (stage1, stage2, stage3), baseline)
     combos = list(itertools.product(*cands))
-    designs = [Design.from_catalogue(c, coast1_s, coast2_s, catalogue) for c in combos]
-    batch = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *designs)
-    flights = _fly_dense(n_save, rtol)(vehicle, scenario, batch)
-    status = np.asarray(flights.status)
-    traj = flights.trajectory.flat()
-    xs = np.asarray(traj.state.x_km)
-    hs = np.asarray(traj.state.altitude_km)
-    x_bo = np.asarray(flights.phase_end.x_km)[:, [0, 2, 4]]
-    index = {c: i for i, c in enumerate(combos)}
-
-    def dist(combo, stage):
-        i = index[combo]
-        if status[i] != Status.OK:
-            return float("inf")
-        return trajectory_distance(ref_x, ref_h, xs[i], hs[i], x_bo[i, stage - 1])
-
+    dist = _distances(combos, ref_x, ref_h, coast1_s, coast2_s, vehicle, scenario, catalogue,
+                      n_save, rtol)
     picks = list(baseline)
     stage_d = {}
     for stage in (1, 2, 3):
@@ -177,3 +146,41 @@ def select_motors(
     return SelectionResult(picks=tuple(picks), stage_distances=stage_d, best_overall=best,
                            best_overall_distance=all_d[best], all_distances=all_d,
                            metric=METRIC)
+
+
+def _candidates(catalogue, per_stage, baseline):
+    """Candidate codes per stage (default: all of the stage), the baseline's included."""
+    cands = []
+    for n, codes in zip((1, 2, 3), per_stage, strict=True):
+        valid = [m.code for m in catalogue.stage(n)]
+        codes = valid if codes is None else list(codes)
+        for c in codes:
+            if c not in valid:
+                raise ValueError(f"stage{n} = {c!r} is not a stage-{n} motor")
+        cands.append(codes)
+    for n, c in enumerate(baseline, start=1):
+        if c not in cands[n - 1]:
+            cands[n - 1].append(c)
+    return cands
+
+
+def _distances(combos, ref_x, ref_h, coast1_s, coast2_s, vehicle, scenario, catalogue, n_save,
+               rtol):
+    """Fly every combination once (one vmapped `fly`) and return d(combo, stage), km."""
+    designs = [Design.from_catalogue(c, coast1_s, coast2_s, catalogue) for c in combos]
+    batch = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *designs)
+    flights = _fly_dense(n_save, rtol)(vehicle, scenario, batch)
+    status = np.asarray(flights.status)
+    traj = flights.trajectory.flat()
+    xs = np.asarray(traj.state.x_km)
+    hs = np.asarray(traj.state.altitude_km)
+    x_bo = np.asarray(flights.phase_end.x_km)[:, list(BURN_PHASES)]
+    index = {c: i for i, c in enumerate(combos)}
+
+    def dist(combo, stage):
+        i = index[combo]
+        if status[i] != Status.OK:
+            return float("inf")
+        return trajectory_distance(ref_x, ref_h, xs[i], hs[i], x_bo[i, stage - 1])
+
+    return dist

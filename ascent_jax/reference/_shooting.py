@@ -1,17 +1,5 @@
-"""Reference trajectory: the optimal-control two-point boundary-value problem (docs/model.md,
-"Reference trajectory").
-
-States x = (r, v, γ) in (km, km/s, rad), control u1 (net longitudinal acceleration, km/s²):
-
-    ṙ = v sin γ,   v̇ = u1 − (μ/r²) sin γ,   γ̇ = (v/r − μ/(r² v)) cos γ,
-
-cost J = ∫ R u1² dt (km²/s³ for R = 1). The Hamiltonian `hamiltonian` is written once; the
-state equations are ∂H/∂λ and the costate equations λ̇ = −∂H/∂x both come from `jax.grad`
-of it, and u1* = −λ_v/(2R) from ∂H/∂u1 = 0.
-
-Boundary conditions (docs/model.md, "Reference trajectory"): r(0) = R_E, v(0) = V0, γ(0) free (so
-λ_γ(0) = 0);
-r(tf) = 6578.14 km, v(tf) = 7.75439 km/s, γ(tf) = 0.
+"""Reference trajectory: the 2PBVP of `_problem` (docs/model.md, "Reference trajectory"),
+solved by multiple shooting, for a given final time tf or for the tf that yields a given γ(0).
 
 Numerics. The problem is solved by multiple shooting on a uniform grid of the normalised
 time s = t/tf ∈ [0, 1], in nondimensional units (length R_E, speed sqrt(μ/R_E), time
@@ -43,35 +31,39 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._constants import MU_KM3_S2, R_EARTH_KM
-from ._export import persistent_jit
-from ._repr import numeric_repr
-from ._validation import check_choice, check_count, check_range, check_tolerance
+from .._util import (
+    check_choice,
+    check_count,
+    check_range,
+    check_tolerance,
+    json_number,
+    numeric_repr,
+)
+from ..io._export import persistent_jit
+from ..model import INJECTION, MU_KM3_S2, R_EARTH_KM
+from ._problem import (
+    BVPStatus,
+    bvp_status_name,
+    hamiltonian,
+    optimal_control,
+    state_costate_rhs,
+    status_message,
+)
 
 __all__ = [
-    "BVPStatus",
     "BVPSolution",
     "BVPTrajectory",
-    "bvp_status_name",
+    "REFERENCE_KEYS",
     "R_TARGET_KM",
     "V_TARGET_KMS",
     "GAMMA_TARGET_RAD",
-    "dynamics",
-    "hamiltonian",
-    "optimal_control",
-    "costate_rhs",
-    "state_costate_rhs",
     "linear_guess",
     "solve_reference",
     "solve_reference_for_gamma0",
 ]
 
-R_TARGET_KM = 6578.14
-"""Injection radius r(tf), km (200 km altitude, docs/model.md, "Reference trajectory")."""
-V_TARGET_KMS = 7.75439
-"""Injection speed v(tf), km/s (docs/model.md, "Reference trajectory")."""
-GAMMA_TARGET_RAD = 0.0
-"""Injection flight-path angle γ(tf), rad."""
+R_TARGET_KM, V_TARGET_KMS, GAMMA_TARGET_RAD = INJECTION
+# The terminal condition r(tf), v(tf), γ(tf): the target's injection state (km, km/s, rad).
 
 # Nondimensional units: μ = 1 in them, so the same `hamiltonian` serves with mu=1.
 _L = R_EARTH_KM  # km
@@ -84,78 +76,6 @@ _A = _V / _T  # km/s², equals μ/R_E²
 # the Levenberg–Marquardt damping and for the convergence test (Newton itself is affine
 # invariant).
 _COSTATE_SCALE = np.array([100.0, 10.0, 10.0])
-
-
-class BVPStatus(eqx.Enumeration):
-    """Outcome of a reference-trajectory solve."""
-
-    success = "converged: shooting residual below tolerance"
-    failed_to_converge = "the root finder hit max_steps before the residual met tolerance"
-    nonfinite = "the shooting residual became NaN or inf (e.g. v crossed 0 in a segment)"
-    integration_failed = "a segment integration failed (diffrax step limit or step too small)"
-    gamma0_not_reached = "the outer root find on tf did not reach the requested gamma(0)"
-
-
-_STATUS_NAMES = ("success", "failed_to_converge", "nonfinite", "integration_failed",
-                 "gamma0_not_reached")
-
-
-def bvp_status_name(status) -> str:
-    """Name of a BVPStatus value, e.g. 'success'."""
-    for name in _STATUS_NAMES:
-        if bool(status == getattr(BVPStatus, name)):
-            return name
-    raise ValueError(f"status = {status!r} is not a BVPStatus")
-
-
-# --------------------------------------------------------------------------------------------
-# The optimal-control problem.
-
-
-def dynamics(x: Float[Array, "3"], u1: Float[ArrayLike, ""], mu: float = MU_KM3_S2):
-    """f(x, u1) = (ṙ, v̇, γ̇) for x = (r km, v km/s, γ rad), u1 in km/s²; μ in km³/s²."""
-    r, v, gam = x[0], x[1], x[2]
-    g = mu / r**2
-    return jnp.stack(
-        [v * jnp.sin(gam), u1 - g * jnp.sin(gam), (v / r - g / v) * jnp.cos(gam)]
-    )
-
-
-def hamiltonian(
-    x: Float[Array, "3"],
-    lam: Float[Array, "3"],
-    u1: Float[ArrayLike, ""],
-    mu: float = MU_KM3_S2,
-    R: float = 1.0,
-) -> Float[Array, ""]:
-    """H = R u1² + λ·f(x, u1). Units: those of R u1², i.e. R·km²/s⁴ in km-s units."""
-    return R * u1**2 + jnp.dot(lam, dynamics(x, u1, mu))
-
-
-def optimal_control(lam: Float[Array, "3"], R: float = 1.0) -> Float[Array, ""]:
-    """u1* = −λ_v/(2R), from ∂H/∂u1 = 0 (H is convex in u1 for R > 0)."""
-    return -lam[1] / (2.0 * R)
-
-
-def costate_rhs(
-    x: Float[Array, "3"], lam: Float[Array, "3"], mu: float = MU_KM3_S2, R: float = 1.0
-) -> Float[Array, "3"]:
-    """λ̇ = −∂H/∂x at u1 = u1*(λ), by `jax.grad` of `hamiltonian`.
-
-    u1* depends on λ only, so holding it fixed while differentiating in x is exact.
-    """
-    u = optimal_control(lam, R)
-    return -jax.grad(hamiltonian, argnums=0)(x, lam, u, mu, R)
-
-
-def state_costate_rhs(
-    z: Float[Array, "6"], mu: float = MU_KM3_S2, R: float = 1.0
-) -> Float[Array, "6"]:
-    """d/dt of z = (r, v, γ, λ_r, λ_v, λ_γ) along the extremal: (∂H/∂λ, −∂H/∂x) at u1*."""
-    x, lam = z[:3], z[3:]
-    u = optimal_control(lam, R)
-    xdot = jax.grad(hamiltonian, argnums=1)(x, lam, u, mu, R)
-    return jnp.concatenate([xdot, costate_rhs(x, lam, mu, R)])
 
 
 # --------------------------------------------------------------------------------------------
@@ -307,6 +227,11 @@ def _residual(y, args):
 # Results.
 
 
+REFERENCE_KEYS = ("status", "mode", "tf_s", "gamma0_deg", "J", "residual", "r_final_km",
+                  "v_final_kms", "gamma_final_deg", "gamma0_range_deg")
+"""Keys of `BVPSolution.record`, in order."""
+
+
 class BVPTrajectory(eqx.Module):
     """The extremal on a time grid; leading axis is time. Units km, km/s, rad, s, km/s²."""
 
@@ -326,7 +251,7 @@ class BVPSolution(eqx.Module):
     not raised, and says why in `status`.
     """
 
-    status: BVPStatus
+    status: Int[Array, ""]  # a BVPStatus code
     residual_norm: Float[Array, ""]  # max-norm of the scaled shooting residual (≈ nondim)
     tf: Float[Array, ""]  # s
     gamma0: Float[Array, ""]  # rad
@@ -353,6 +278,25 @@ class BVPSolution(eqx.Module):
     def ok(self) -> Array:
         return self.status == BVPStatus.success
 
+    def record(self) -> dict:
+        """Plain data (keys REFERENCE_KEYS): status name, mode, tf, γ(0) and the terminal
+        state in degrees, non-finite numbers as None."""
+        r, v, gamma = np.asarray(self.x_nodes)[-1]
+        span = self.gamma0_range_deg
+        return {
+            "status": bvp_status_name(self.status),
+            "mode": self.mode,
+            "tf_s": json_number(self.tf),
+            "gamma0_deg": json_number(np.rad2deg(float(self.gamma0))),
+            "J": json_number(self.J),
+            "residual": json_number(self.residual_norm),
+            "r_final_km": json_number(r),
+            "v_final_kms": json_number(v),
+            "gamma_final_deg": json_number(np.rad2deg(gamma)),
+            "gamma0_range_deg": None if span is None else [json_number(span[0]),
+                                                            json_number(span[1])],
+        }
+
     @property
     def gamma0_deg(self) -> Array:
         return jnp.rad2deg(self.gamma0)
@@ -360,7 +304,7 @@ class BVPSolution(eqx.Module):
     @property
     def message(self) -> str:
         """Human-readable status (not jittable)."""
-        return BVPStatus[self.status]
+        return status_message(self.status)
 
     def _nd_nodes(self):
         xs = self.x_nodes / jnp.asarray(_state_units())
@@ -468,15 +412,10 @@ def _status_from(sol_result, ode_results, res_norm, tol_res):
     ode_ok = jnp.all(ode_results == dfx.RESULTS.successful)
     finite = jnp.isfinite(res_norm)
     conv = (sol_result == optx.RESULTS.successful) & (res_norm <= tol_res)
-    return BVPStatus.where(
-        ~finite,
-        BVPStatus.nonfinite,
-        BVPStatus.where(
-            ~ode_ok,
-            BVPStatus.integration_failed,
-            BVPStatus.where(conv, BVPStatus.success, BVPStatus.failed_to_converge),
-        ),
-    )
+    status = jnp.select([~finite, ~ode_ok, conv],
+                        [BVPStatus.nonfinite, BVPStatus.integration_failed, BVPStatus.success],
+                        BVPStatus.failed_to_converge)
+    return status.astype(jnp.int32)
 
 
 def _inner_solve(y0, tf_nd, prob: _Problem, method: str, tol: float, max_steps: int):
@@ -496,9 +435,8 @@ def _finish(y, tf_nd, prob, result, nsteps, R, v0, tol_res, cfg, mode, extra_fai
     res_norm = optx.max_norm(res)
     status = _status_from(result, ode_res, res_norm, tol_res)
     if extra_fail is not None:
-        status = BVPStatus.where(
-            (status == BVPStatus.success) & extra_fail, BVPStatus.gamma0_not_reached, status
-        )
+        status = jnp.where((status == BVPStatus.success) & extra_fail,
+                           BVPStatus.gamma0_not_reached, status).astype(jnp.int32)
     J = jnp.sum(ends[:, 6]) * (R * _A**2 * _T)
     # The node after the last segment is the terminal state from the last flow.
     z_all = jnp.concatenate([z, ends[-1:, :6]], axis=0)
@@ -645,6 +583,34 @@ def solve_reference(
     if guess is not None and not isinstance(guess, BVPSolution):
         raise ValueError(f"guess = {type(guess).__name__} is not a BVPSolution")
     _check_tf(tf_s)
+    options = dict(v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
+                   atol=atol, R=R, guess=guess, continuation_from=continuation_from,
+                   continuation_steps=continuation_steps, tol=tol, max_steps_ode=max_steps_ode)
+    if method == "auto":
+        return _solve_auto(tf_s, max_steps, options)
+    return _solve_with(tf_s, method, max_steps, **options)
+
+
+def _solve_auto(tf_s, max_steps, options) -> BVPSolution:
+    """Newton, and where it fails Levenberg–Marquardt from the same guess, member by member."""
+    first = _solve_with(tf_s, "newton", min(max_steps, 20), **options)
+    if bool(jnp.all(first.ok)):
+        return first
+    # Plain Newton has no globalisation; Levenberg–Marquardt's trust region converges
+    # from the linear guess where Newton diverges (tf ≳ 500 s), at ~6× the iterations.
+    second = _solve_with(tf_s, "lm", max(max_steps, 100), **options)
+    ok = first.ok
+
+    def pick(a, b):
+        # `ok` has the batch shape; each leaf has it as leading axes.
+        return jnp.where(jnp.reshape(ok, ok.shape + (1,) * (jnp.ndim(a) - ok.ndim)), a, b)
+
+    return jax.tree.map(pick, first, second)
+
+
+def _solve_with(tf_s, method, max_steps, *, v0_kms, n_segments, node_power, rtol, atol, R,
+                guess, continuation_from, continuation_steps, tol, max_steps_ode):
+    """`solve_reference` with one root finder ("newton" or "lm"); inputs already checked."""
     cfg = (int(n_segments), float(rtol), float(atol), int(max_steps_ode), float(node_power))
     tf_arr = jnp.asarray(tf_s, dtype=jnp.float64)
     y0 = (
@@ -652,30 +618,6 @@ def solve_reference(
         if guess is None
         else _guess_from_solution(guess, n_segments, node_power)
     )
-    if method == "auto":
-        first = solve_reference(
-            tf_s, v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
-            atol=atol, R=R, guess=guess, continuation_from=continuation_from,
-            continuation_steps=continuation_steps, method="newton", tol=tol,
-            max_steps=min(max_steps, 20), max_steps_ode=max_steps_ode,
-        )
-        if bool(jnp.all(first.ok)):
-            return first
-        # Plain Newton has no globalisation; Levenberg–Marquardt's trust region converges
-        # from the linear guess where Newton diverges (tf ≳ 500 s), at ~6× the iterations.
-        second = solve_reference(
-            tf_s, v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
-            atol=atol, R=R, guess=guess, continuation_from=continuation_from,
-            continuation_steps=continuation_steps, method="lm", tol=tol,
-            max_steps=max(max_steps, 100), max_steps_ode=max_steps_ode,
-        )
-        ok = first.ok
-
-        def pick(a, b):
-            # `ok` has the batch shape; each leaf has it as leading axes.
-            return jnp.where(jnp.reshape(ok, ok.shape + (1,) * (jnp.ndim(a) - ok.ndim)), a, b)
-
-        return jax.tree.map(pick, first, second)
     kw = dict(method=method, tol=float(tol), max_steps=int(max_steps), tol_res=100.0 * tol)
     if continuation_from is not None:
         if tf_arr.ndim != 0:
@@ -809,5 +751,6 @@ def _refine_gamma0(a, b, target, tol_deg, max_refine, kw):
 
 def _as_gamma0_result(sol: BVPSolution, span, reached: bool) -> BVPSolution:
     # A converged solve at the wrong angle is "not reached"; a failed one keeps its reason.
-    status = BVPStatus.gamma0_not_reached if bool(sol.ok) and not reached else sol.status
+    status = (jnp.asarray(BVPStatus.gamma0_not_reached, jnp.int32)
+              if bool(sol.ok) and not reached else sol.status)
     return dataclasses.replace(sol, status=status, mode="tf for gamma0", gamma0_range_deg=span)

@@ -8,21 +8,21 @@ staging event alike, never from a flight cut short at t.
 
 The free parameters are chosen by name (`CALIBRATION_PARAMETERS`): drag_coefficient,
 reference_area_m2, scale_height_km, density_scale, v0_kms, gamma0_deg, isp_scale{n} and
-mdot_scale{n} (factors on stage n's Isp and ṁ in every observed flight). Each has physical
-bounds and starts at the model's default. Inside the solver a parameter θ ∈ (lo, hi) is
+mdot_scale{n} (factors on stage n's Isp and ṁ in every observed flight). Each searches the
+default bounds of its entry in the parameter registry (`ascent_jax.PARAMETERS`) and starts at
+the model's default. Inside the solver a parameter θ ∈ (lo, hi) is
 z = logit((θ − lo)/(hi − lo)), so that every iterate is physical.
 
     minimise  Σ_i Σ_q ((model_q(t_i; θ) − obs_q,i) / σ_q,i)²
 
 The result gives θ, the residuals (normalised and physical), χ² and its degrees of freedom,
 and the covariance (JᵀJ)⁻¹ of θ from the Jacobian J = ∂(residual)/∂θ at the optimum (σ taken as
-known; multiply by χ²/dof for the scaled version) with 1σ errors and correlations. The status
-is "converged", "at_bound" (a parameter within 1e-4 of its range's width of a bound: its error
-is then not meaningful), "not_identifiable" (J is rank-deficient: the parameters named in
-`unidentifiable` move the residuals only together) or "not_converged".
+known; multiply by χ²/dof for the scaled version) with 1σ errors and correlations, and a
+`FitStatus`.
 """
 
 import dataclasses
+import enum
 import math
 import time
 from collections.abc import Sequence
@@ -34,127 +34,42 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from .._flight import Design, Scenario, fly
-from .._parameters import set_values
-from .._repr import numeric_repr
-from .._validation import check_count, check_tolerance
-from .._vehicle import Vehicle
+from .._util import check_count, check_tolerance, numeric_repr
+from ..flight import fly
+from ..io._memo import memo
+from ..model import PARAMETERS, Design, Scenario, Vehicle, nominal, set_values
+from ._observations import Observations
 
-__all__ = ["CALIBRATION_PARAMETERS", "DEFAULT_SIGMA", "OBSERVABLES", "OBSERVATION_COLUMNS",
-           "CalibrationResult", "Observations", "calibrate", "fitted_flights",
-           "load_observations"]
+__all__ = ["CALIBRATION_PARAMETERS", "CalibrationResult", "FitStatus", "calibrate",
+           "fitted_flights"]
 
-OBSERVABLES = ("x_km", "r_km", "V_kms", "gamma_deg")
-"""What an observation may measure, in this order."""
-
-DEFAULT_SIGMA = dict(x_km=0.5, r_km=0.1, V_kms=0.001, gamma_deg=0.05)
-"""σ of a measurement that gives none: tracking-radar-like accuracies (km, km, km/s, deg)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class CalibrationParameter:
-    name: str
-    lower: float
-    upper: float
-    unit: str
-    description: str
+CALIBRATION_PARAMETERS = {name: PARAMETERS[name] for name in (
+    "drag_coefficient", "reference_area_m2", "scale_height_km", "density_scale", "v0_kms",
+    "gamma0_deg", "isp_scale1", "isp_scale2", "isp_scale3", "mdot_scale1", "mdot_scale2",
+    "mdot_scale3")}
+"""The parameters a calibration may free (registry entries; each searches its `bounds`)."""
 
 
-def _p(name, lo, hi, unit, text):
-    return name, CalibrationParameter(name, lo, hi, unit, text)
+class FitStatus(enum.StrEnum):
+    """How a calibration ended (a string: it prints and compares as its value)."""
 
-
-CALIBRATION_PARAMETERS = dict([
-    _p("drag_coefficient", 0.1, 2.0, "", "drag coefficient C_D"),
-    _p("reference_area_m2", 0.05, 1.0, "m²", "reference area S (diameter 0.25–1.13 m)"),
-    _p("scale_height_km", 5.0, 10.0, "km", "scale height of the exponential atmosphere"),
-    _p("density_scale", 0.3, 3.0, "", "factor on the atmosphere's density"),
-    _p("v0_kms", 0.001, 0.3, "km/s", "launch speed"),
-    _p("gamma0_deg", 45.0, 89.9, "deg", "launch flight-path angle"),
-    *[_p(f"isp_scale{n}", 0.8, 1.2, "", f"factor on stage {n}'s Isp") for n in (1, 2, 3)],
-    *[_p(f"mdot_scale{n}", 0.5, 2.0, "", f"factor on stage {n}'s mass flow")
-      for n in (1, 2, 3)],
-])
-"""The parameters a calibration may free, with their physical bounds."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Observations:
-    """Observed trajectory points of F flights.
-
-    designs: the observed flights' nominal designs, a Design with leading axis F.
-    flight: (N,) index of each observation's flight. t_s: (N,) its time, s.
-    values: (N, 4) measured x km, r km, V km/s, γ deg (NaN where not measured).
-    sigma: (N, 4) their standard deviations (NaN where not measured).
-    labels: (F,) a name per flight (e.g. "1D+2B+3C, coast 214 s").
-    """
-
-    designs: Design
-    flight: np.ndarray
-    t_s: np.ndarray
-    values: np.ndarray
-    sigma: np.ndarray
-    labels: tuple[str, ...]
-
-    def __post_init__(self):
-        n = self.t_s.shape[0]
-        if self.values.shape != (n, 4) or self.sigma.shape != (n, 4):
-            raise ValueError(f"values and sigma must have shape ({n}, 4)")
-        measured = np.isfinite(self.values)
-        if not measured.any():
-            raise ValueError("observations measure nothing; give at least one of "
-                             f"{', '.join(OBSERVABLES)}")
-        bad = measured & ~(np.isfinite(self.sigma) & (self.sigma > 0))
-        if bad.any():
-            i, q = np.argwhere(bad)[0]
-            raise ValueError(f"observation {i}: sigma_{OBSERVABLES[q]} = {self.sigma[i, q]!r} "
-                             "is outside the valid range (0, inf)")
-        if np.any(~np.isfinite(self.t_s)) or np.any(self.t_s < 0):
-            i = int(np.flatnonzero(~np.isfinite(self.t_s) | (self.t_s < 0))[0])
-            raise ValueError(f"observation {i}: t_s = {self.t_s[i]!r} is outside the valid "
-                             "range [0, inf)")
-
-    @property
-    def n(self) -> int:
-        return int(self.t_s.shape[0])
-
-    @property
-    def n_measurements(self) -> int:
-        return int(np.isfinite(self.values).sum())
-
-    @classmethod
-    def from_rows(cls, rows) -> "Observations":
-        """From rows (design, t_s, {quantity: value}, {quantity: sigma}[, label]); rows with
-        equal designs share one flight, named by its first label. A quantity without a σ gets
-        DEFAULT_SIGMA."""
-        designs, keys, labels, flight, t, values, sigma = [], [], [], [], [], [], []
-        for row in rows:
-            design, t_s, measured, sig = row[:4]
-            key = tuple(np.round(np.concatenate([np.asarray(design.isp_s), np.asarray(
-                design.mdot_kgs), np.asarray(design.coast_s)]), 12))
-            if key not in keys:
-                keys.append(key)
-                designs.append(design)
-                labels.append(row[4] if len(row) > 4 else f"flight {len(keys) - 1}")
-            flight.append(keys.index(key))
-            t.append(float(t_s))
-            values.append([measured.get(q, np.nan) for q in OBSERVABLES])
-            sigma.append([(sig or {}).get(q, DEFAULT_SIGMA[q]) if q in measured else np.nan
-                          for q in OBSERVABLES])
-        if not designs:
-            raise ValueError("observations = [] is empty; give at least one")
-        stacked = jax.tree_util.tree_map(lambda *a: np.stack([np.asarray(x) for x in a]),
-                                         *designs)
-        return cls(designs=stacked, flight=np.asarray(flight), t_s=np.asarray(t, dtype=float),
-                   values=np.asarray(values, dtype=float), sigma=np.asarray(sigma, dtype=float),
-                   labels=tuple(labels))
+    CONVERGED = "converged"
+    """The solver converged, every parameter is identified and inside its bounds."""
+    AT_BOUND = "at_bound"
+    """A parameter ends within 1e-4 of its range's width of a bound: its error is then not
+    meaningful."""
+    NOT_IDENTIFIABLE = "not_identifiable"
+    """The Jacobian is rank-deficient: the parameters named in `unidentifiable` move the
+    residuals only together."""
+    NOT_CONVERGED = "not_converged"
+    """The solver stopped before converging (its step limit) or χ² is not finite."""
 
 
 @dataclasses.dataclass(frozen=True)
 class CalibrationResult:
     """Outcome of `calibrate` (see the module docstring). Arrays are NumPy."""
 
-    status: str
+    status: FitStatus
     parameters: dict
     sigma: dict
     start: dict
@@ -200,8 +115,7 @@ class CalibrationResult:
                          for i, a in enumerate(names)},
             unidentifiable=list(self.unidentifiable), at_bound=list(self.at_bound),
             iterations=self.iterations, wall_s=self.wall_s,
-            bounds={n: [CALIBRATION_PARAMETERS[n].lower, CALIBRATION_PARAMETERS[n].upper]
-                    for n in names})
+            bounds={n: list(CALIBRATION_PARAMETERS[n].bounds) for n in names})
 
 
 def _check_free(free):
@@ -219,31 +133,14 @@ def _check_free(free):
 
 
 def _defaults(free, vehicle, scenario):
-    from .._parameters import nominal
-
-    out = []
-    for name in free:
-        if name.startswith(("isp_scale", "mdot_scale")):
-            out.append(1.0)
-        else:
-            out.append(float(np.asarray(nominal(name, Design([1.0] * 3, [1.0] * 3), vehicle,
-                                                scenario))))
-    return np.asarray(out)
+    return np.asarray([float(np.asarray(nominal(name, Design([1.0] * 3, [1.0] * 3), vehicle,
+                                                scenario))) for name in free])
 
 
 def _apply(theta, free, design, vehicle, scenario):
     """(design, vehicle, scenario) of one flight with the parameters θ (named by `free`)."""
-    isp, mdot = design.isp_s, design.mdot_kgs
-    named = {}
-    for k, name in enumerate(free):
-        if name.startswith("isp_scale"):
-            isp = isp * jnp.where(jnp.arange(3) == int(name[-1]) - 1, theta[k], 1.0)
-        elif name.startswith("mdot_scale"):
-            mdot = mdot * jnp.where(jnp.arange(3) == int(name[-1]) - 1, theta[k], 1.0)
-        else:
-            named[name] = theta[k]
-    design = eqx.tree_at(lambda d: (d.isp_s, d.mdot_kgs), design, (isp, mdot))
-    return set_values(named, design, vehicle, scenario)
+    return set_values({name: theta[k] for k, name in enumerate(free)}, design, vehicle,
+                      scenario)
 
 
 def _model(theta, free, obs_struct, vehicle, scenario, rtol, atol):
@@ -307,8 +204,8 @@ def calibrate(
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     t0 = time.perf_counter()
-    lo = np.array([CALIBRATION_PARAMETERS[n].lower for n in free])
-    hi = np.array([CALIBRATION_PARAMETERS[n].upper for n in free])
+    lo = np.array([CALIBRATION_PARAMETERS[n].bounds[0] for n in free])
+    hi = np.array([CALIBRATION_PARAMETERS[n].bounds[1] for n in free])
     theta0 = _defaults(free, vehicle, scenario)
     for k, name in enumerate(free):
         if start and name in start:
@@ -330,14 +227,12 @@ def calibrate(
                    free, lo, hi, rank_tol, time.perf_counter() - t0, theta0)
 
 
-_FITS: dict = {}
-
-
 def _compiled_fit(free, rtol, atol, tol, max_steps):
-    key = (free, rtol, atol, tol, max_steps)
-    if key in _FITS:
-        return _FITS[key]
+    return memo("calibration_fit", (free, rtol, atol, tol, max_steps),
+                lambda: _build_fit(free, rtol, atol, tol, max_steps))
 
+
+def _build_fit(free, rtol, atol, tol, max_steps):
     @eqx.filter_jit
     def fit(theta0, lo, hi, struct, obs_v, inv_sigma, vehicle, scenario):
         def theta_of(z):
@@ -360,7 +255,6 @@ def _compiled_fit(free, rtol, atol, tol, max_steps):
         return (theta, model, jac, model_of(theta0), sol.stats["num_steps"],
                 sol.result == optx.RESULTS.successful)
 
-    _FITS[key] = fit
     return fit
 
 
@@ -390,16 +284,16 @@ def _result(theta, model, jac, model0, n_steps, ok, obs, measured, free, lo, hi,
         corr = cov / np.outer(err, err)
     corr[~np.isfinite(corr)] = np.nan
     if unident:
-        status = "not_identifiable"
+        status = FitStatus.NOT_IDENTIFIABLE
         for k, name in enumerate(free):
             if name in unident:
                 err[k] = np.inf
     elif bound:
-        status = "at_bound"
+        status = FitStatus.AT_BOUND
     elif not ok or not np.isfinite(chi2):
-        status = "not_converged"
+        status = FitStatus.NOT_CONVERGED
     else:
-        status = "converged"
+        status = FitStatus.CONVERGED
     return CalibrationResult(
         status=status, parameters={n: float(v) for n, v in zip(free, theta, strict=True)},
         start={n: float(v) for n, v in zip(free, theta0, strict=True)},
@@ -408,94 +302,6 @@ def _result(theta, model, jac, model0, n_steps, ok, obs, measured, free, lo, hi,
         model=model, start_residuals=resid0, jacobian=jac, singular_values=sw,
         unidentifiable=tuple(unident),
         at_bound=bound, iterations=n_steps, wall_s=wall, free=tuple(free))
-
-
-OBSERVATION_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "t_s")
-"""Required columns of an observation CSV; then any of OBSERVABLES, each with an optional
-sigma_<column>."""
-
-
-def load_observations(path, catalogue=None) -> Observations:
-    """Observations from a CSV file (OBSERVATION_COLUMNS, then any of x_km, r_km, V_kms,
-    gamma_deg, each with an optional sigma_<column>; DEFAULT_SIGMA where σ is absent or
-    empty). Motor codes are case-insensitive. ValueError naming the row and the field on bad
-    input (the header is row 1)."""
-    import csv
-
-    from .._catalogue import load_catalogue
-
-    catalogue = load_catalogue() if catalogue is None else catalogue
-    try:
-        with open(path, encoding="utf-8-sig", newline="") as fh:
-            text = fh.read()
-    except OSError as err:
-        raise ValueError(f"{path}: cannot read the observations ({err.strerror})") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: not a UTF-8 text file; observations are a CSV") from None
-    reader = csv.DictReader(text.splitlines())
-    columns = [c.strip() for c in (reader.fieldnames or [])]
-    missing = [c for c in OBSERVATION_COLUMNS if c not in columns]
-    if missing:
-        raise ValueError(f"{path}: missing column(s) {', '.join(missing)}; required: "
-                         f"{', '.join(OBSERVATION_COLUMNS)}, then any of {', '.join(OBSERVABLES)}")
-    known = set(OBSERVATION_COLUMNS) | set(OBSERVABLES) | {f"sigma_{q}" for q in OBSERVABLES}
-    unknown = [c for c in columns if c not in known]
-    if unknown:
-        raise ValueError(f"{path}: column {unknown[0]!r} is not one of {', '.join(sorted(known))}")
-    if not any(q in columns for q in OBSERVABLES):
-        raise ValueError(f"{path}: no measurement column; give any of {', '.join(OBSERVABLES)}")
-    reader.fieldnames = columns
-    rows = [_observation_row(row, line, path, catalogue)
-            for line, row in enumerate(reader, start=2)]
-    if not rows:
-        raise ValueError(f"{path}: no observations")
-    return Observations.from_rows(rows)
-
-
-def _number(row, field, line, path, lo=None, lo_open=False, required=True):
-    text = (row.get(field) or "").strip()
-    if not text:
-        if required:
-            raise ValueError(f"{path}: row {line}: field {field!r} is empty")
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"{path}: row {line}: field {field!r} = {text!r} is not a "
-                         "number") from None
-    if not math.isfinite(value) or (lo is not None and (value <= lo if lo_open else value < lo)):
-        bracket = "(" if lo_open else "["
-        raise ValueError(f"{path}: row {line}: field {field!r} = {text!r} is outside the valid "
-                         f"range {bracket}{lo:g}, inf)")
-    return value
-
-
-def _observation_row(row, line, path, catalogue):
-    codes = []
-    for stage in (1, 2, 3):
-        code = (row.get(f"stage{stage}") or "").strip().upper()
-        valid = [m.code for m in catalogue.stage(stage)]
-        if code not in valid:
-            raise ValueError(f"{path}: row {line}: field 'stage{stage}' = {code!r} is not a "
-                             f"stage-{stage} motor; valid codes: {', '.join(valid)}")
-        codes.append(code)
-    c1 = _number(row, "coast1_s", line, path, lo=0.0)
-    c2 = _number(row, "coast2_s", line, path, lo=0.0)
-    t = _number(row, "t_s", line, path, lo=0.0)
-    measured, sigma = {}, {}
-    for q in OBSERVABLES:
-        value = _number(row, q, line, path, required=False)
-        if value is None:
-            continue
-        measured[q] = value
-        s = _number(row, f"sigma_{q}", line, path, lo=0.0, lo_open=True, required=False)
-        if s is not None:
-            sigma[q] = s
-    if not measured:
-        raise ValueError(f"{path}: row {line}: no measurement; give any of "
-                         f"{', '.join(OBSERVABLES)}")
-    design = Design.from_catalogue(codes, c1, c2, catalogue)
-    return design, t, measured, sigma, f"{'+'.join(codes)}, coasts {c1:g} / {c2:g} s"
 
 
 def fitted_flights(observations: Observations, result: CalibrationResult, *,

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._validation import check_range
+from .._util._checks import check_range
 
 # A flight may be evaluated a few metres under ground just before its impact event fires, and
 # an adaptive solver may probe further. Clamping keeps exp(-h/H) and the power laws finite

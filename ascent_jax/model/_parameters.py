@@ -1,11 +1,20 @@
-"""Named model parameters: where each lives in (Design, Vehicle, Scenario), its unit and domain.
+"""The one registry of named model parameters: where each lives in (Design, Vehicle,
+Scenario), its unit, its physical domain and its default bounds.
 
-Dispersions and calibration address the model by these names, the same names that head the
-columns of a Monte Carlo sample table:
+Dispersions, design and calibration address the model by these names, the same names that head
+the columns of a Monte Carlo sample table:
 
     isp{n}_s, mdot{n}_kgs (stage n = 1, 2, 3), coast1_s, coast2_s,
     gamma0_deg, v0_kms, payload_kg, structure{n}_kg, propellant{n}_kg,
-    drag_coefficient, reference_area_m2, scale_height_km, density_scale.
+    drag_coefficient, reference_area_m2, scale_height_km, density_scale,
+
+then the factors isp_scale{n} and mdot_scale{n} (a factor on stage n's Isp and mass flow) and the
+design's stage-split coordinates split1, split2. The order is fixed: a Monte Carlo sample draws
+parameter j with `fold_in(key_i, j)`, j its position here, so new parameters go at the end.
+
+`bounds` are the default search box of a design or a calibration (docs/model.md, "Design" and
+"Calibration"); None where the box depends on the problem (a stage's mass flow: its catalogue
+range; a coast: [0, t_final]) or the parameter is not searched.
 
 `set_values` writes a value (or a batch of values, leading axis n) into copies of the three
 pytrees; `nominal` reads one back. Both work on NumPy and JAX arrays, inside jit and grad.
@@ -21,8 +30,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._atmosphere import ExponentialAtmosphere
+from ._catalogue import ISP_RANGE_S
 
-__all__ = ["PARAMETERS", "PARAMETER_NAMES", "Parameter", "nominal", "set_values"]
+__all__ = ["PARAMETERS", "PARAMETER_NAMES", "Parameter", "nominal", "parameter", "set_values"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,21 +40,27 @@ class Parameter:
     """One named parameter.
 
     name: its name (a sample-table column). unit: its unit, for tables and plots.
-    tree: "design", "vehicle" or "scenario". path: attribute path inside that tree.
+    tree: "design", "vehicle" or "scenario" (None: a design-space coordinate with no single
+        home, the stage split). path: attribute path inside that tree.
     index: the stage or coast index for a per-stage field, else None.
     lower, upper: the physical domain (a value outside it is refused).
     lower_open: whether `lower` itself is outside the domain.
+    bounds: the default search box (lo, hi), or None (see the module docstring).
+    factor: True when the parameter multiplies the value at `path` instead of replacing it
+        (isp_scale{n}, mdot_scale{n}; nominal 1).
     """
 
     name: str
     unit: str
     description: str
-    tree: str
+    tree: str | None
     path: tuple[str, ...]
     index: int | None
     lower: float
     upper: float = math.inf
     lower_open: bool = False
+    bounds: tuple[float, float] | None = None
+    factor: bool = False
 
     def contains(self, value) -> np.ndarray:
         """Elementwise: the value lies in the domain."""
@@ -58,35 +74,45 @@ class Parameter:
         return f"{left}{self.lower:g}, {self.upper:g}{right}"
 
 
-def _stage(prefix, unit, description, tree, path, lower, lower_open):
+def _stage(prefix, unit, description, tree, path, lower, lower_open, **kw):
     return [Parameter(f"{prefix[0]}{n}{prefix[1]}", unit, f"{description}, stage {n}", tree,
-                      path, n - 1, lower, lower_open=lower_open) for n in (1, 2, 3)]
+                      path, n - 1, lower, lower_open=lower_open, **kw) for n in (1, 2, 3)]
 
 
 _ALL = [
-    *_stage(("isp", "_s"), "s", "specific impulse", "design", ("isp_s",), 0.0, True),
+    *_stage(("isp", "_s"), "s", "specific impulse", "design", ("isp_s",), 0.0, True,
+            bounds=ISP_RANGE_S),
     *_stage(("mdot", "_kgs"), "kg/s", "propellant mass flow", "design", ("mdot_kgs",), 0.0,
             True),
     Parameter("coast1_s", "s", "coast after stage-1 burnout", "design", ("coast_s",), 0, 0.0),
     Parameter("coast2_s", "s", "coast after stage-2 burnout", "design", ("coast_s",), 1, 0.0),
     Parameter("gamma0_deg", "deg", "launch flight-path angle", "scenario", ("gamma0_deg",), None,
-              -90.0, 90.0),
+              -90.0, 90.0, bounds=(50.0, 89.0)),
     Parameter("v0_kms", "km/s", "launch speed", "scenario", ("v0_kms",), None, 0.0,
-              lower_open=True),
+              lower_open=True, bounds=(0.001, 0.3)),
     Parameter("payload_kg", "kg", "payload on top of the stages", "vehicle", ("payload_kg",),
-              None, 0.0),
+              None, 0.0, bounds=(0.1, 400.0)),
     *_stage(("structure", "_kg"), "kg", "structure mass", "vehicle", ("structure_kg",), 0.0,
             False),
     *_stage(("propellant", "_kg"), "kg", "propellant mass", "vehicle", ("propellant_kg",), 0.0,
             True),
     Parameter("drag_coefficient", "", "drag coefficient C_D", "vehicle", ("drag_coefficient",),
-              None, 0.0),
-    Parameter("reference_area_m2", "m²", "reference area S", "vehicle", ("reference_area_m2",),
-              None, 0.0),
+              None, 0.0, bounds=(0.1, 2.0)),
+    Parameter("reference_area_m2", "m²", "reference area S (diameter 0.25–1.13 m)", "vehicle",
+              ("reference_area_m2",), None, 0.0, bounds=(0.05, 1.0)),
     Parameter("scale_height_km", "km", "scale height of the exponential atmosphere",
-              "scenario", ("atmosphere", "scale_height_km"), None, 0.0, lower_open=True),
+              "scenario", ("atmosphere", "scale_height_km"), None, 0.0, lower_open=True,
+              bounds=(5.0, 10.0)),
     Parameter("density_scale", "", "factor on the atmosphere's density", "scenario",
-              ("density_scale",), None, 0.0),
+              ("density_scale",), None, 0.0, bounds=(0.3, 3.0)),
+    *_stage(("isp_scale", ""), "", "factor on the specific impulse", "design", ("isp_s",), 0.0,
+            True, bounds=(0.8, 1.2), factor=True),
+    *_stage(("mdot_scale", ""), "", "factor on the propellant mass flow", "design",
+            ("mdot_kgs",), 0.0, True, bounds=(0.5, 2.0), factor=True),
+    Parameter("split1", "", "stage-split coordinate: stage 1's share", None, (), None, 0.0, 1.0,
+              bounds=(0.0, 1.0)),
+    Parameter("split2", "", "stage-split coordinate: stage 2's share of the rest", None, (),
+              None, 0.0, 1.0, bounds=(0.0, 1.0)),
 ]
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in _ALL}
@@ -104,6 +130,9 @@ def parameter(name: str) -> Parameter:
 
 
 def _get_leaf(trees, p: Parameter):
+    if p.tree is None:
+        raise ValueError(f"parameter {p.name!r} is a design-space coordinate, not a field of "
+                         "the design, vehicle or scenario")
     node = trees[p.tree]
     for attr in p.path:
         if p.path[-1] == "scale_height_km" and attr == "atmosphere" and not isinstance(
@@ -115,8 +144,11 @@ def _get_leaf(trees, p: Parameter):
 
 
 def nominal(name: str, design, vehicle, scenario):
-    """The value of parameter `name` in these pytrees (an array, batched if they are)."""
+    """The value of parameter `name` in these pytrees (an array, batched if they are); 1 for a
+    factor (its nominal value)."""
     p = parameter(name)
+    if p.factor:
+        return 1.0
     leaf = _get_leaf(dict(design=design, vehicle=vehicle, scenario=scenario), p)
     xp = np if isinstance(leaf, np.ndarray | float | int) else jnp
     leaf = xp.asarray(leaf, dtype=float)
@@ -127,7 +159,8 @@ def set_values(values: Mapping[str, object], design, vehicle, scenario):
     """Copies of (design, vehicle, scenario) with the named parameters set to `values`.
 
     A value may be a scalar or an array with a leading batch axis (n,); the pytree leaf it goes
-    into is broadcast to that batch. NumPy in, NumPy out (for the batched engine); JAX arrays
+    into is broadcast to that batch. A factor (isp_scale{n}, mdot_scale{n}) multiplies its leaf
+    instead of replacing it. NumPy in, NumPy out (for the batched engine); JAX arrays
     and tracers work too (for gradients).
     """
     trees = dict(design=design, vehicle=vehicle, scenario=scenario)
@@ -145,7 +178,10 @@ def set_values(values: Mapping[str, object], design, vehicle, scenario):
             batch = np.broadcast_shapes(value.shape, leaf.shape[:-1])
             full = xp.broadcast_to(leaf, batch + leaf.shape[-1:])
             mask = np.arange(leaf.shape[-1]) == p.index
-            new = xp.where(mask, xp.asarray(value)[..., None], full)
+            if p.factor:
+                new = full * xp.where(mask, xp.asarray(value)[..., None], 1.0)
+            else:
+                new = xp.where(mask, xp.asarray(value)[..., None], full)
         trees[p.tree] = eqx.tree_at(lambda t, path=p.path: _walk(t, path), trees[p.tree], new)
     return trees["design"], trees["vehicle"], trees["scenario"]
 

@@ -7,10 +7,11 @@ import importlib.resources
 
 import numpy as np
 
-__all__ = ["STUDY_MOTORS", "StudyRow", "printed_sigma", "study_table6"]
+__all__ = ["STUDY_PICKS", "TABLE6_COLUMNS", "StudyRow", "printed_sigma", "study_table6",
+           "table6_array"]
 
-STUDY_MOTORS = ("1D", "2B", "3C")
-"""The study's vehicle: its stage-by-stage picks."""
+STUDY_PICKS = ("1D", "2B", "3C")
+"""The study's vehicle: its stage-by-stage picks (study §4.3)."""
 
 TABLE6_COLUMNS = ("r_km", "V_kms", "gamma_deg", "h_km2s", "a_km", "e", "rp_km", "ra_km")
 

@@ -1,0 +1,327 @@
+"""Point-mass gravity-turn flight of a three-stage solid launcher (docs/model.md, "Equations of
+motion" and "Phases and end of flight").
+
+One diffeqsolve per phase (burn 1, coast 1, burn 2, coast 2, burn 3, final coast), chained by a
+`lax.scan`. Each phase is integrated in normalised time s ∈ [0, 1] with dy/ds = τ f(y), where τ
+is the phase's duration. Two reasons:
+- a duration (a coast, or a burn time m_p/ṁ) enters only as a factor of the vector field, so
+  its gradient is an ordinary parameter gradient, and a zero-length phase is an ordinary solve;
+- every phase has the same shape, so one compiled body serves all six.
+A prior experiment found that one solve over all phases with `jump_ts` gives switch-time
+gradients 1–7 % off; chained per-phase solves match finite differences.
+"""
+
+from typing import ClassVar
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jaxtyping import Array, Float, Int
+
+from .._util import check_count, check_tolerance, json_number, numeric_repr
+from ..model import (
+    R_EARTH_KM,
+    Design,
+    OrbitalElements,
+    Scenario,
+    State,
+    Status,
+    Vehicle,
+    orbital_elements,
+    phase_vector_field,
+    status_name,
+)
+from ._phases import drop_structure, impact_condition, inputs_finite, phase_plan
+
+FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
+            "a_km", "e", "rp_km", "ra_km")
+"""Keys of `Flight.record`, in order."""
+
+
+class Trajectory(eqx.Module):
+    """Dense samples of a flight: `n` points per phase, each array of shape (6, n).
+
+    Samples after an impact or failure repeat the last reached state.
+    """
+
+    t_s: Float[Array, "6 n"]
+    state: State
+    thrust_kN: Float[Array, "6 n"]
+
+    def flat(self) -> "Trajectory":
+        """The same samples with the phase axis merged into time, shape (6 n,)."""
+        return jax.tree_util.tree_map(lambda a: a.reshape(a.shape[:-2] + (-1,)), self)
+
+
+class Flight(eqx.Module):
+    """Result of `fly`. Fields are arrays; a vmapped flight gives a leading batch axis.
+
+    status: a Status value (int).
+    t_s: time at the end of the flight (t_final, last burnout, or impact), s.
+    final: the state at t_s.
+    orbit: orbital elements of `final` (docs/model.md, "Orbit").
+    phase_end_t_s: time at the end of each phase, shape (6,), s.
+    phase_end: state at the end of each phase, before the structure drop, shape (6,).
+        Burnouts of stages 1, 2, 3 are indices 0, 2, 4.
+    max_alt_km: peak altitude, km, from `n_peak` samples per phase refined by a parabola.
+    num_steps: accepted solver steps in each phase, shape (6,).
+    trajectory: dense samples (None unless `n_save > 0`).
+    """
+
+    status: Int[Array, ""]
+    t_s: Float[Array, ""]
+    final: State
+    orbit: OrbitalElements
+    phase_end_t_s: Float[Array, "6"]
+    phase_end: State
+    max_alt_km: Float[Array, ""]
+    num_steps: Int[Array, "6"]
+    trajectory: Trajectory | None
+    samples: State | None = None
+    """The state at the times `t_samples_s` given to `fly`, shape (K,) (None if none)."""
+
+    _repr_names: ClassVar[dict] = {"status": status_name}
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
+    @property
+    def ok(self) -> Array:
+        return self.status == Status.OK
+
+    def record(self) -> dict:
+        """Plain data (keys FLY_KEYS): the status name, the final state (γ in degrees) and the
+        orbit, non-finite numbers as None. One flight, not a batch."""
+        f, o = self.final, self.orbit
+        values = dict(t_s=self.t_s, x_km=f.x_km, r_km=f.r_km, V_kms=f.v_kms,
+                      gamma_deg=np.rad2deg(np.asarray(f.gamma_rad)), m_kg=f.m_kg,
+                      a_km=o.a_km, e=o.e, rp_km=o.rp_km, ra_km=o.ra_km)
+        record = {"status": status_name(self.status)}
+        record.update({k: json_number(v) for k, v in values.items()})
+        return {k: record[k] for k in FLY_KEYS}
+
+
+def _peak(r: Float[Array, " n"]) -> Float[Array, ""]:
+    """Largest value of equally spaced samples, refined by the parabola through its neighbours."""
+    i = jnp.argmax(r)
+    n = r.shape[0]
+    lo, mid, hi = r[jnp.clip(i - 1, 0, n - 1)], r[i], r[jnp.clip(i + 1, 0, n - 1)]
+    interior = (i > 0) & (i < n - 1)
+    curvature = lo - 2.0 * mid + hi
+    ok = interior & (curvature < 0.0)
+    safe_curv = jnp.where(ok, curvature, -1.0)
+    delta = jnp.clip((lo - hi) / (2.0 * safe_curv), -1.0, 1.0)
+    return jnp.where(ok, mid - 0.25 * (lo - hi) * delta, mid)
+
+
+class _Solver(eqx.Module):
+    """What every phase's diffeqsolve shares: the solver, its controller and impact event, the
+    saves (end, peak samples, dense samples) and the sample times."""
+
+    solver: diffrax.AbstractSolver
+    adjoint: diffrax.AbstractAdjoint
+    controller: diffrax.PIDController
+    event: diffrax.Event
+    subs: list
+    t_samples: Array | None
+    vehicle: Vehicle
+    scenario: Scenario
+    max_steps: int = eqx.field(static=True)
+    n_peak: int = eqx.field(static=True)
+    n_save: int = eqx.field(static=True)
+
+
+class _PhaseEnd(eqx.Module):
+    """What one phase leaves: its end state (before the structure drop) and time, the peak
+    radius sampled in it, its accepted steps, and the samples it holds (None if not asked)."""
+
+    y_end: Array
+    t_end: Array
+    peak: Array
+    steps: Array
+    obs: Array | None = None
+    obs_in: Array | None = None
+    dense: Array | None = None
+    dense_t: Array | None = None
+    dense_thrust: Array | None = None
+
+
+def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save):
+    for name, value in (("design", design), ("vehicle", vehicle), ("scenario", scenario)):
+        kind = {"design": Design, "vehicle": Vehicle, "scenario": Scenario}[name]
+        if not isinstance(value, kind):
+            raise ValueError(f"{name} = {type(value).__name__} is not a {kind.__name__}")
+    check_tolerance("rtol", rtol)
+    check_tolerance("atol", atol)
+    check_count("max_steps", max_steps)
+    check_count("n_peak", n_peak, 0)
+    if 0 < n_peak < 3:
+        raise ValueError(f"n_peak = {n_peak} is outside the valid range: 0 (no peak) or an "
+                         "integer >= 3")
+    check_count("n_save", n_save, 0)
+
+
+def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_samples_s,
+                 solver, adjoint) -> _Solver:
+    subs = [diffrax.SubSaveAt(t1=True)]
+    if n_peak:
+        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak),
+                                      fn=lambda t, y, args: y[1]))
+    if n_save:
+        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
+    t_samples = None if t_samples_s is None else jnp.atleast_1d(
+        jnp.asarray(t_samples_s, dtype=float))
+    return _Solver(
+        solver=diffrax.Dopri8() if solver is None else solver,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        controller=diffrax.PIDController(rtol=rtol, atol=atol),
+        event=diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=rtol, atol=atol)),
+        subs=subs, t_samples=t_samples, vehicle=vehicle, scenario=scenario,
+        max_steps=max_steps, n_peak=n_peak, n_save=n_save)
+
+
+def _phase_status(sol, stopped, status, y_end):
+    """The flight's status after a phase: kept if it had already stopped, else from the solve."""
+    impact = sol.result == diffrax.RESULTS.event_occurred
+    steps_out = sol.result == diffrax.RESULTS.max_steps_reached
+    other = ~(impact | steps_out | (sol.result == diffrax.RESULTS.successful))
+    nonfinite = ~jnp.all(jnp.isfinite(y_end))
+    return jnp.select(
+        [stopped, nonfinite, steps_out, other, impact],
+        [status, Status.NONFINITE, Status.MAX_STEPS, Status.SOLVER_FAILED, Status.IMPACT],
+        Status.OK,
+    ).astype(jnp.int32)
+
+
+def _phase(cfg: _Solver, carry, params):
+    """One phase: solve it from `carry` = (state, time, stopped, status), drop the structure at
+    its end; returns the next carry and the phase's `_PhaseEnd`."""
+    y, t, stopped, status = carry
+    tau, thrust, mdot, drop = params
+    # A stopped flight (impact, failure) stays frozen: zero duration, zero derivative.
+    tau_eff = jnp.where(stopped, 0.0, tau)
+    subs = list(cfg.subs)
+    if cfg.t_samples is not None:
+        # The sample times in this phase's normalised time (clipped: the others are taken
+        # from the phases that hold them).
+        s_obs = jnp.clip((cfg.t_samples - t) / jnp.where(tau_eff > 0, tau_eff, 1.0), 0.0, 1.0)
+        subs.append(diffrax.SubSaveAt(ts=s_obs))
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(phase_vector_field), cfg.solver, 0.0, 1.0, None, y,
+        args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario),
+        saveat=diffrax.SaveAt(subs=subs), stepsize_controller=cfg.controller,
+        adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
+    )
+    # A stopped flight's state is its input, whatever the zero-length solve made of it (with a
+    # non-finite input, 0 · NaN).
+    y_end = jnp.where(stopped, y, sol.ys[0][-1])
+    s_end = sol.ts[0][-1]
+    t_end = jnp.where(stopped, t, t + tau_eff * s_end)
+    new_status = _phase_status(sol, stopped, status, y_end)
+    stopped_now = stopped | (new_status != Status.OK)
+    # The structure is dropped at burnout; never after an impact or failure.
+    dropped = y_end.at[4].set(drop_structure(y_end[4], drop, ~stopped_now))
+    if cfg.n_peak:
+        peak = _peak(jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], y_end[1]))
+    else:
+        peak = jnp.full((), jnp.nan)
+    out = _PhaseEnd(y_end=y_end, t_end=t_end, peak=peak, steps=sol.stats["num_accepted_steps"])
+    if cfg.t_samples is not None:
+        obs = sol.ys[-1]
+        # After an impact inside this phase the solver saved nothing: the frozen state.
+        out = eqx.tree_at(lambda o: (o.obs, o.obs_in), out, (
+            jnp.where(jnp.all(jnp.isfinite(obs), axis=-1, keepdims=True), obs, y_end),
+            (cfg.t_samples > t) & (cfg.t_samples <= t_end)), is_leaf=lambda x: x is None)
+    if cfg.n_save:
+        grid = jnp.linspace(0.0, 1.0, cfg.n_save)
+        dense = sol.ys[2 if cfg.n_peak else 1]
+        burning = (grid <= s_end) & (tau_eff > 0)
+        out = eqx.tree_at(lambda o: (o.dense, o.dense_t, o.dense_thrust), out, (
+            jnp.where(jnp.isfinite(dense), dense, y_end),
+            t + tau_eff * jnp.minimum(grid, s_end),
+            jnp.where(burning, thrust, 0.0)), is_leaf=lambda x: x is None)
+    return (dropped, t_end, stopped_now, new_status), out
+
+
+def _samples(ends: _PhaseEnd, t_samples, y0) -> State:
+    """Each sample time's state from the phase that holds it; at or before t = 0 the launch
+    state, after the end of the flight the final state."""
+    inside = ends.obs_in
+    first = jnp.argmax(inside, axis=0)
+    pick = jnp.take_along_axis(ends.obs, first[None, :, None], axis=0)[0]
+    pick = jnp.where(jnp.any(inside, axis=0)[:, None], pick,
+                     jnp.where((t_samples <= 0.0)[:, None], y0, ends.y_end[-1]))
+    return State.from_array(pick)
+
+
+def fly(
+    design: Design,
+    vehicle: Vehicle | None = None,
+    scenario: Scenario | None = None,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    max_steps: int = 4096,
+    n_save: int = 0,
+    n_peak: int = 33,
+    t_samples_s=None,
+    solver: diffrax.AbstractSolver | None = None,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+) -> Flight:
+    """Fly one design through the six phases of docs/model.md, "Phases and end of flight".
+
+    Pure and jit/vmap/grad compatible: vmap over `design` (or any array field of `vehicle` /
+    `scenario`) to fly a batch. Never raises on a numerical failure: the result's `status` says
+    what happened (Status), and the state is frozen at the failure.
+
+    rtol, atol: step-size controller tolerances (per phase, in normalised time).
+    max_steps: step limit per phase (static).
+    n_save: dense samples per phase for plots (0: none).
+    n_peak: samples per phase for the peak altitude (≥ 3); 0 skips it (max_alt_km is then
+        NaN), which the design objective does: it saves the dense output in every phase.
+    t_samples_s: times (s, shape (K,), non-decreasing) at which to return the state
+        (`Flight.samples`), from the flight's own solution (the solver's dense output in the
+        phase that holds each time), wherever they fall: mid-burn, mid-coast or after the end
+        (the final state) or an impact (the frozen state). Differentiable.
+    solver: a diffrax solver (default Dopri8).
+    adjoint: a diffrax adjoint (default RecursiveCheckpointAdjoint, reverse mode); pass
+        diffrax.ForwardMode() for jax.jvp / jacfwd.
+    """
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else scenario
+    _check_inputs(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
+                  n_peak=n_peak, n_save=n_save)
+    cfg = _make_solver(vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
+                       n_peak=n_peak, n_save=n_save, t_samples_s=t_samples_s, solver=solver,
+                       adjoint=adjoint)
+    plan = phase_plan(design, vehicle, scenario)
+    y0 = scenario.initial_state(vehicle).to_array()
+    # A non-finite input (a NaN Isp, an inf drag coefficient) gives NONFINITE at t = 0 with the
+    # launch state frozen, in every batch: the solver never sees it, so its step control cannot
+    # turn it into a status that depends on the other members of a vmapped batch.
+    bad_input = ~inputs_finite(plan, y0, vehicle, scenario)
+    init = (y0, jnp.zeros(()), bad_input,
+            jnp.where(bad_input, Status.NONFINITE, Status.OK).astype(jnp.int32))
+    params = (plan.duration_s, plan.thrust_kN, plan.mdot_kgs, plan.drop_kg)
+    (_, t_last, _, status), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p), init, params)
+
+    final = State.from_array(ends.y_end[-1])
+    trajectory = None
+    if n_save:
+        trajectory = Trajectory(t_s=ends.dense_t, state=State.from_array(ends.dense),
+                                thrust_kN=ends.dense_thrust)
+    return Flight(
+        status=status,
+        t_s=t_last,
+        final=final,
+        orbit=orbital_elements(final.r_km, final.v_kms, final.gamma_rad, scenario.mu_km3_s2),
+        phase_end_t_s=ends.t_end,
+        phase_end=State.from_array(ends.y_end),
+        max_alt_km=jnp.max(ends.peak) - R_EARTH_KM,
+        num_steps=ends.steps,
+        trajectory=trajectory,
+        samples=None if cfg.t_samples is None else _samples(ends, cfg.t_samples, y0),
+    )

@@ -1,0 +1,109 @@
+"""The phase plan of a flight: six phases (burn 1, coast 1, burn 2, coast 2, burn 3, final
+coast), their durations, thrust and mass flow, the structure dropped at each burnout, and the
+rule that ends a flight on the ground (docs/model.md, "Phases and end of flight").
+
+Every integrator takes its phases, burn indices and impact level from here.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
+
+__all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES", "PhasePlan",
+           "drop_structure", "impact_condition", "inputs_finite", "liftoff_thrust_to_weight",
+           "phase_plan", "stage_of_phase"]
+
+PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
+"""Names of the six flight phases, in flight order."""
+
+# Impact is declared 1 mm below the surface, so that the launch state (h = 0 exactly) is not
+# itself an event.
+_IMPACT_MARGIN_KM = 1e-6
+
+N_PHASES = len(PHASES)
+BURN_PHASES: tuple[int, int, int] = (0, 2, 4)
+"""Indices in PHASES of the burns of stages 1, 2, 3 (their ends are the burnouts)."""
+COAST_PHASES: tuple[int, int] = (1, 3)
+"""Indices in PHASES of coast 1 and coast 2 (the design's coasts)."""
+IMPACT_RADIUS_KM = R_EARTH_KM - _IMPACT_MARGIN_KM
+"""The flight ends on the ground when r falls below this radius, km."""
+
+
+def stage_of_phase(p: int) -> int | None:
+    """The stage (1, 2, 3) that burns in phase `p`, or None for a coast."""
+    return BURN_PHASES.index(p) + 1 if p in BURN_PHASES else None
+
+
+class PhasePlan(eqx.Module):
+    """Per-phase parameters, each of shape (6,), in the order of PHASES."""
+
+    duration_s: Float[Array, "6"]
+    thrust_kN: Float[Array, "6"]
+    mdot_kgs: Float[Array, "6"]
+    drop_kg: Float[Array, "6"]
+    """Mass dropped at the end of the phase (the stage structure, at burnout)."""
+
+
+def _interleave(burns, coasts, final):
+    """(6,) in the order of PHASES from the three burn values, the two coast values and the
+    final coast's."""
+    values = [None] * N_PHASES
+    for p, value in zip(BURN_PHASES, burns, strict=True):
+        values[p] = value
+    for p, value in zip(COAST_PHASES, coasts, strict=True):
+        values[p] = value
+    values[-1] = final
+    return jnp.stack(values)
+
+
+def phase_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePlan:
+    """Durations, thrust, mass flow and dropped mass of the six phases (docs/model.md, "Motor
+    catalogue" and "Phases and end of flight")."""
+    burn = vehicle.propellant_kg / design.mdot_kgs
+    thrust = design.mdot_kgs * G0_KMS2 * design.isp_s
+    tc1, tc2 = design.coast_s[0], design.coast_s[1]
+    end_of_burn3 = burn[0] + tc1 + burn[1] + tc2 + burn[2]
+    # An end time before the last burnout means the flight ends at burnout; the max keeps
+    # the final coast's duration non-negative and the gradient of everything else intact.
+    final = jnp.maximum(scenario.t_final_s - end_of_burn3, 0.0)
+    zero = jnp.zeros(())
+    stages = range(3)
+    return PhasePlan(
+        duration_s=_interleave([burn[n] for n in stages], (tc1, tc2), final),
+        thrust_kN=_interleave([thrust[n] for n in stages], (zero, zero), zero),
+        mdot_kgs=_interleave([design.mdot_kgs[n] for n in stages], (zero, zero), zero),
+        drop_kg=_interleave([vehicle.structure_kg[n] for n in stages], (zero, zero), zero),
+    )
+
+
+def drop_structure(mass_kg, drop_kg, dropped):
+    """The mass after the end of a phase: its `drop_kg` (the stage structure at burnout) removed
+    where `dropped` (never after an impact or a failure, whose state stays frozen)."""
+    return mass_kg - jnp.where(dropped, drop_kg, 0.0)
+
+
+def impact_condition(t, y, args, **kwargs):
+    """diffrax event condition of a ground impact: r − IMPACT_RADIUS_KM (1 mm below the
+    surface)."""
+    # The same level as IMPACT_RADIUS_KM, written as the altitude plus the margin: the altitude
+    # is what the root finder drives to zero, and its rounding fixes the impact time's bits.
+    return y[1] - R_EARTH_KM + _IMPACT_MARGIN_KM
+
+
+def inputs_finite(*trees) -> Array:
+    """True when every inexact array leaf of `trees` is finite (per member under vmap)."""
+    ok = jnp.array(True)
+    for leaf in jax.tree_util.tree_leaves(trees):
+        if isinstance(leaf, float) or (hasattr(leaf, "dtype")
+                                       and jnp.issubdtype(leaf.dtype, jnp.inexact)):
+            ok = ok & jnp.all(jnp.isfinite(leaf))
+    return ok
+
+
+def liftoff_thrust_to_weight(design: Design, vehicle: Vehicle) -> Float[Array, "..."]:
+    """Stage-1 thrust over liftoff weight (dimensionless); below 1 the vehicle cannot rise."""
+    thrust = design.mdot_kgs[..., 0] * G0_KMS2 * design.isp_s[..., 0]
+    return thrust / (vehicle.liftoff_mass_kg * MU_KM3_S2 / R_EARTH_KM**2)

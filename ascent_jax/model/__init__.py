@@ -1,0 +1,51 @@
+"""The physics of the model (docs/model.md): constants, atmosphere, vehicle, motor catalogue,
+the state, design and scenario of a flight, the one set of equations of motion, orbits, the
+target orbit and its reach criterion, and the one registry of named parameters.
+
+Everything here is pure: functions of arrays, usable inside jit, vmap and grad.
+"""
+
+from ._atmosphere import ExponentialAtmosphere as ExponentialAtmosphere
+from ._atmosphere import USStandardAtmosphere1976 as USStandardAtmosphere1976
+from ._catalogue import ISP_RANGE_S as ISP_RANGE_S
+from ._catalogue import Catalogue as Catalogue
+from ._catalogue import Motor as Motor
+from ._catalogue import UnknownMotorError as UnknownMotorError
+from ._catalogue import load_catalogue as load_catalogue
+from ._constants import G0_KMS2 as G0_KMS2
+from ._constants import MU_KM3_S2 as MU_KM3_S2
+from ._constants import R_EARTH_KM as R_EARTH_KM
+from ._design import Design as Design
+from ._dynamics import V_FLOOR_KMS as V_FLOOR_KMS
+from ._dynamics import density_kgm3 as density_kgm3
+from ._dynamics import drag_kN as drag_kN
+from ._dynamics import equations_of_motion as equations_of_motion
+from ._dynamics import phase_vector_field as phase_vector_field
+from ._dynamics import polar_equations_of_motion as polar_equations_of_motion
+from ._dynamics import specific_forces as specific_forces
+from ._orbit import Conic as Conic
+from ._orbit import OrbitalElements as OrbitalElements
+from ._orbit import orbital_elements as orbital_elements
+from ._orbit import state_from_elements as state_from_elements
+from ._parameters import PARAMETER_NAMES as PARAMETER_NAMES
+from ._parameters import PARAMETERS as PARAMETERS
+from ._parameters import Parameter as Parameter
+from ._parameters import nominal as nominal
+from ._parameters import parameter as parameter
+from ._parameters import set_values as set_values
+from ._scenario import Scenario as Scenario
+from ._state import State as State
+from ._status import Status as Status
+from ._status import status_name as status_name
+from ._target import INJECTION as INJECTION
+from ._target import REACH_RA_TOL_KM as REACH_RA_TOL_KM
+from ._target import REACH_RP_MIN_KM as REACH_RP_MIN_KM
+from ._target import TARGET as TARGET
+from ._target import OrbitTarget as OrbitTarget
+from ._target import reached as reached
+from ._target import reached_target as reached_target
+from ._vehicle import PAYLOAD_READINGS as PAYLOAD_READINGS
+from ._vehicle import RATIO_RANGES as RATIO_RANGES
+from ._vehicle import MassRatioWarning as MassRatioWarning
+from ._vehicle import StageRatios as StageRatios
+from ._vehicle import Vehicle as Vehicle

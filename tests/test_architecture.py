@@ -1,0 +1,179 @@
+"""The package's layout holds: layers import only the layers below them, the public namespace is
+the library's API, every status family is named, and the one parameter registry is the one that
+dispersions, design and calibration use."""
+
+import ast
+import enum
+import pathlib
+import warnings
+
+import pytest
+
+import ascent_jax as aj
+
+PACKAGE = pathlib.Path(aj.__file__).parent
+
+# Bottom up; a module may import its own package and any package of a lower rank.
+LAYERS = {"_util": 0, "model": 1, "study": 1, "flight": 2, "io": 2, "batch": 3, "reference": 3,
+          "calibration": 3, "design": 4, "plotting": 5, "cli": 6}
+
+
+def _package_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[0] == "ascent_jax" else None
+
+
+def _imports(path: pathlib.Path):
+    """The ascent_jax modules that `path` imports, as absolute dotted names (lazy imports
+    inside functions included)."""
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    here = list(rel.parts[:-1]) if rel.name != "__init__" else list(rel.parts[:-1])
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = here[: len(here) - (node.level - 1)]
+                yield ".".join(base + ([node.module] if node.module else []))
+            elif node.module and node.module.startswith("ascent_jax"):
+                yield node.module
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("ascent_jax"):
+                    yield alias.name
+
+
+def test_every_package_has_a_layer():
+    packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    assert packages == set(LAYERS)
+    # No private modules are left at the top level: each concept lives in its layer.
+    top = {p.name for p in PACKAGE.glob("*.py")}
+    assert top == {"__init__.py", "__main__.py"}
+
+
+def test_layers_import_only_downward():
+    wrong = []
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE)
+        if len(rel.parts) < 2:
+            continue
+        mine = rel.parts[0]
+        for module in _imports(path):
+            theirs = _package_of(module)
+            if theirs is None or theirs == mine:
+                continue
+            if LAYERS[theirs] >= LAYERS[mine]:
+                wrong.append(f"{rel} imports {module}")
+    assert not wrong, wrong
+
+
+def test_physics_never_imports_plotting_cli_or_matplotlib():
+    for layer in ("model", "flight", "batch", "reference", "design", "calibration"):
+        for path in (PACKAGE / layer).rglob("*.py"):
+            text = path.read_text(encoding="utf-8")
+            assert "matplotlib" not in text, path
+            assert not any(_package_of(m) in ("plotting", "cli") for m in _imports(path)), path
+
+
+PLUMBING = ("OutputFolder", "FolderInUse", "ScriptParser", "run_script", "bvp_solution_record",
+            "flight_record", "provenance", "package_version", "cache_dir", "persistent_jit",
+            "memo", "json_safe")
+
+
+def test_public_namespace_is_the_library_api():
+    for name in PLUMBING:
+        assert not hasattr(aj, name), name
+    # ... and the plumbing is reachable under its subpackage.
+    assert aj.io.OutputFolder and aj.io.provenance and aj.io.cache_dir
+    from ascent_jax.cli import ScriptParser, run_script
+
+    assert ScriptParser and run_script
+    for name in aj.design.__all__ if hasattr(aj.design, "__all__") else dir(aj.design):
+        if not name.startswith("_") and name.isidentifier():
+            obj = getattr(aj.design, name)
+            if not isinstance(obj, type(aj)):
+                assert getattr(aj, name) is obj, name
+
+
+def test_status_families_are_named_enums():
+    assert issubclass(aj.Status, enum.IntEnum) and issubclass(aj.BVPStatus, enum.IntEnum)
+    for family in (aj.OptimizeStop, aj.PayloadStop, aj.FitStatus):
+        assert issubclass(family, enum.StrEnum)
+    assert aj.status_name(0) == "ok" and aj.bvp_status_name(4) == "gamma0_not_reached"
+    assert aj.Status.RUNNING < 0  # the kernel's working value is a named member too
+    with pytest.raises(ValueError, match="not a Status value"):
+        aj.status_name(17)
+
+
+def test_one_parameter_registry():
+    registry = aj.PARAMETERS
+    for name, p in aj.CALIBRATION_PARAMETERS.items():
+        assert registry[name] is p and p.bounds is not None
+    from ascent_jax.design._space import design_space
+
+    space = design_space(free=("coast", "gamma0", "payload"))
+    assert tuple(map(float, space.extra_lower)) == (registry["gamma0_deg"].bounds[0],
+                                                      registry["payload_kg"].bounds[0])
+    assert tuple(map(float, space.extra_upper)) == (registry["gamma0_deg"].bounds[1],
+                                                      registry["payload_kg"].bounds[1])
+    bounds = aj.design_bounds()
+    assert float(bounds.lower.isp_s[0]) == registry["isp1_s"].bounds[0]
+    # The sample-table order is fixed: the first 22 names, then the factors and the split.
+    assert aj.PARAMETER_NAMES[:4] == ("isp1_s", "isp2_s", "isp3_s", "mdot1_kgs")
+    assert aj.PARAMETER_NAMES.index("density_scale") == 21
+
+
+def test_one_definition_of_the_phase_layout():
+    from ascent_jax.flight import BURN_PHASES, COAST_PHASES, N_PHASES, PHASES
+
+    assert sorted(BURN_PHASES + COAST_PHASES + (N_PHASES - 1,)) == list(range(len(PHASES)))
+    plan = aj.phase_plan(aj.Design.from_catalogue(["1D", "2B", "3C"], 10.0, 20.0),
+                         aj.Vehicle.from_shares(warn=False), aj.Scenario())
+    for n, p in enumerate(BURN_PHASES):
+        assert float(plan.thrust_kN[p]) > 0 and float(plan.drop_kg[p]) > 0, n
+    assert [float(plan.duration_s[p]) for p in COAST_PHASES] == [10.0, 20.0]
+
+
+def test_equinox_check_switch_falls_back_with_a_warning(monkeypatch):
+    import equinox._errors as errors
+
+    from ascent_jax.io import _cache
+
+    monkeypatch.delenv("EQX_ON_ERROR", raising=False)
+    monkeypatch.delattr(errors, "EQX_ON_ERROR")
+    with pytest.warns(RuntimeWarning, match="no EQX_ON_ERROR switch"):
+        assert _cache._checks_as_nan() is False
+
+
+def test_equinox_check_switch_sets_nan_mode(monkeypatch):
+    import equinox._errors as errors
+
+    from ascent_jax.io import _cache
+
+    monkeypatch.delenv("EQX_ON_ERROR", raising=False)
+    monkeypatch.setattr(errors, "EQX_ON_ERROR", "raise")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _cache._checks_as_nan() is True
+    assert errors.EQX_ON_ERROR == "nan"
+
+
+def test_memo_registry_holds_every_compiled_function():
+    import jax
+
+    from ascent_jax.io import _memo
+
+    design = aj.Design.from_catalogue(["1D", "2B", "3C"])
+    aj.fly_batch(design, devices=jax.devices()[:1])
+    kinds = _memo.memo_kinds()
+    assert kinds.get("engine_chunk", 0) >= 1 and kinds.get("executable", 0) >= 1
+
+
+def test_export_store_stays_off_without_the_equinox_sentinel(monkeypatch, tmp_path):
+    # The store pickles tree structures that hold equinox's MISSING sentinel; an equinox
+    # without it turns the store off (plain jit, same results) instead of failing.
+    from ascent_jax.io import _export
+
+    monkeypatch.setattr(_export, "_EQX_MISSING", None)
+    monkeypatch.setitem(_export._STATE, "folder", None)
+    _export.enable(tmp_path)
+    assert _export._STATE["folder"] is None
