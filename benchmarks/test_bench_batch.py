@@ -126,7 +126,7 @@ def test_accuracy_of_64_monte_carlo_samples(rtol):
     ref = jax.jit(jax.vmap(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12)))(
         *sample_members(mc, np.arange(64), STUDY_B))
     err = {name: np.abs(getattr(mc.flight.final, name) - np.asarray(getattr(ref.final, name)))
-           / np.abs(np.asarray(getattr(ref.final, name))) for name in ("r_km", "v_kms")}
+           / np.abs(np.asarray(getattr(ref.final, name))) for name in ("r_km", "V_kms")}
     np.testing.assert_array_equal(mc.flight.status, np.asarray(ref.status))
     print(f"\n64 samples at rtol {rtol:g}: r within {err['r_km'].max():.2e}, V within "
-          f"{err['v_kms'].max():.2e} (median {np.median(err['v_kms']):.1e}) of fly at 1e-12")
+          f"{err['V_kms'].max():.2e} (median {np.median(err['V_kms']):.1e}) of fly at 1e-12")

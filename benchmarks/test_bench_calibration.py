@@ -29,7 +29,7 @@ def observations():
     for design, ts in zip(FLIGHTS, TIMES, strict=True):
         d, v, s = _apply(theta, FREE, design, V, S)
         st = aj.fly(d, v, s, rtol=1e-12, atol=1e-12, t_samples_s=jnp.asarray(ts)).samples
-        exact = dict(r_km=st.r_km, V_kms=st.v_kms, gamma_deg=jnp.rad2deg(st.gamma_rad))
+        exact = dict(r_km=st.r_km, V_kms=st.V_kms, gamma_deg=jnp.rad2deg(st.gamma_rad))
         for i, t in enumerate(ts):
             rows.append((design, t, {q: float(exact[q][i]) + sigma[q] * rng.standard_normal()
                                      for q in sigma}, sigma))

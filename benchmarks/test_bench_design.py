@@ -58,7 +58,7 @@ def test_value_and_grad(benchmark):
 def _objective_with(adjoint):
     def value(d):
         flight = fly(d, VEHICLE, SCENARIO, rtol=1e-10, atol=1e-10, adjoint=adjoint)
-        rho = apsis_residual_km(flight.final.r_km, flight.final.v_kms, flight.final.gamma_rad,
+        rho = apsis_residual_km(flight.final.r_km, flight.final.V_kms, flight.final.gamma_rad,
                                 TARGET)
         return 0.5 * jnp.sum(rho**2)
     return eqx.filter_jit(jax.value_and_grad(value))

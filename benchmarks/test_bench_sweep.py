@@ -121,6 +121,6 @@ def test_accuracy_sample_against_tight_fly(small):
     batch = jax.tree_util.tree_map(lambda *a: np.stack(a), *designs)
     ref = jax.jit(jax.vmap(lambda d: aj.fly(d, veh, rtol=1e-12, atol=1e-12)))(batch)
     for name, got, want in (("r", res.final.r_km[idx], ref.final.r_km),
-                            ("V", res.final.v_kms[idx], ref.final.v_kms)):
+                            ("V", res.final.V_kms[idx], ref.final.V_kms)):
         rel = np.abs(got - np.asarray(want)) / np.abs(np.asarray(want))
         assert rel.max() < 1e-7, (name, rel.max())

@@ -66,7 +66,7 @@ def main(argv=None) -> int:
 
 def _orbit(flights):
     f = flights.final
-    o = aj.orbital_elements(f.r_km, f.v_kms, f.gamma_rad)
+    o = aj.orbital_elements(f.r_km, f.V_kms, f.gamma_rad)
     return np.asarray(o.rp_km), np.asarray(o.ra_km)
 
 

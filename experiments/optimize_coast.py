@@ -95,7 +95,7 @@ def best_catalogue_combination(vehicle, scenario, catalogue, target):
     t0 = time.perf_counter()
     res = sweep(coast1, coast2, vehicle=vehicle, scenario=scenario, catalogue=catalogue)
     fin = res.final
-    rho = np.asarray(apsis_residual_km(jnp.asarray(fin.r_km), jnp.asarray(fin.v_kms),
+    rho = np.asarray(apsis_residual_km(jnp.asarray(fin.r_km), jnp.asarray(fin.V_kms),
                                        jnp.asarray(fin.gamma_rad), target))
     score = np.where(np.asarray(res.status) == Status.OK, np.linalg.norm(rho, axis=-1), np.inf)
     k = int(np.argmin(score))

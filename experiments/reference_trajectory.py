@@ -133,7 +133,7 @@ def _run(args, out):
         "solution": sol.record(),
         "v0_kms": args.v0,
         "reference_flight": {
-            "r_km": float(final.r_km), "V_kms": float(final.v_kms), "gamma_deg": gamma_f,
+            "r_km": float(final.r_km), "V_kms": float(final.V_kms), "gamma_deg": gamma_f,
             "m_kg": float(final.m_kg), "x_km": float(final.x_km),
             "a_km": float(orbit.a_km), "e": float(orbit.e), "h_km2s": float(orbit.h_km2s),
             "rp_km": float(orbit.rp_km), "ra_km": float(orbit.ra_km),
@@ -152,7 +152,7 @@ def _run(args, out):
     }
     # The result file last: its presence means the run is complete.
     out.write_json("reference.json", record)
-    print(f"reference flight end: r = {float(final.r_km):.3f} km, V = {float(final.v_kms):.5f} "
+    print(f"reference flight end: r = {float(final.r_km):.3f} km, V = {float(final.V_kms):.5f} "
           f"km/s, gamma = {gamma_f:.4f} deg (study Table 4: 6580.793, 7.75276, 0.21)")
     print(f"orbit: a = {float(orbit.a_km):.3f} km, e = {float(orbit.e):.4f}; burnouts "
           f"{np.round(np.asarray(flight.burnout_t_s), 2).tolist()} s; propellant exhausted: "

@@ -44,7 +44,7 @@ MATCH_REL, NEAR_S = 0.01, 10.0
 
 def row_of(res, i):
     f, o = res.final, res.orbit
-    return (float(f.r_km[i]), float(f.v_kms[i]), float(np.rad2deg(f.gamma_rad[i])),
+    return (float(f.r_km[i]), float(f.V_kms[i]), float(np.rad2deg(f.gamma_rad[i])),
             float(o.h_km2s[i]), float(o.a_km[i]), float(o.e[i]), float(o.rp_km[i]),
             float(o.ra_km[i]))
 

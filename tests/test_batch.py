@@ -41,7 +41,7 @@ def members(design, vehicle=VEHICLE, scenario=None):
 
 def assert_states_close(got, want, tol):
     """x, r, V, m to `tol` relative; γ to `tol` rad (it passes through 0)."""
-    for name in ("x_km", "r_km", "v_kms", "m_kg"):
+    for name in ("x_km", "r_km", "V_kms", "m_kg"):
         assert rel(getattr(got, name), getattr(want, name)) < tol, name
     np.testing.assert_allclose(got.gamma_rad, want.gamma_rad, rtol=0, atol=tol)
 
@@ -66,13 +66,13 @@ def test_terminal_state_against_tight_fly(sample):
     # member: 2e-9 relative above the atmosphere, up to ~1e-6 in V for a member re-entering
     # at t_final (drag then changes V fast), for both.
     f8 = fly8(*members(design))
-    for name in ("r_km", "v_kms"):
+    for name in ("r_km", "V_kms"):
         truth = np.asarray(getattr(ref.final, name))
         err = np.abs(getattr(got.final, name) - truth) / truth
         err8 = np.abs(np.asarray(getattr(f8.final, name)) - truth) / truth
         assert np.all(err <= 2.0 * err8 + 1e-9), (name, err.max(), err8.max())
     high = got.final.r_km > aj.R_EARTH_KM + 80.0
-    assert high.sum() >= 12 and rel(got.final.v_kms[high], ref.final.v_kms[high]) < 1e-8
+    assert high.sum() >= 12 and rel(got.final.V_kms[high], ref.final.V_kms[high]) < 1e-8
     np.testing.assert_allclose(got.final.gamma_rad, ref.final.gamma_rad, rtol=0, atol=1e-6)
     np.testing.assert_allclose(got.final.m_kg, ref.final.m_kg, rtol=1e-12)
     np.testing.assert_allclose(got.phase_end_t_s, ref.phase_end_t_s, rtol=1e-12)

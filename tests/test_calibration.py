@@ -45,7 +45,7 @@ def synthetic(truth, seed, quantities=("r_km", "V_kms", "gamma_deg")):
     rows = []
     for k, (design, ts) in enumerate(zip(FLIGHTS, TIMES, strict=True)):
         st = _exact(free)(theta, design, jnp.asarray(ts))
-        exact = dict(r_km=np.asarray(st.r_km), V_kms=np.asarray(st.v_kms),
+        exact = dict(r_km=np.asarray(st.r_km), V_kms=np.asarray(st.V_kms),
                      gamma_deg=np.rad2deg(np.asarray(st.gamma_rad)))
         for i, t in enumerate(ts):
             m = {q: float(exact[q][i] + SIGMA[q] * rng.standard_normal()) for q in quantities}
@@ -159,7 +159,7 @@ def test_samples_mid_burn_against_scipy():
     c = solve_ivp(rhs, (burn, 60.0), y1, "DOP853", rtol=1e-13, atol=1e-13, args=(0.0, 0.0))
     for k, sol in enumerate((a, c)):
         np.testing.assert_allclose(float(st.r_km[k]), sol.y[1, -1], rtol=1e-10)
-        np.testing.assert_allclose(float(st.v_kms[k]), sol.y[2, -1], rtol=1e-9)
+        np.testing.assert_allclose(float(st.V_kms[k]), sol.y[2, -1], rtol=1e-9)
         np.testing.assert_allclose(float(st.gamma_rad[k]), sol.y[3, -1], atol=1e-9)
 
 

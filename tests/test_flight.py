@@ -35,7 +35,7 @@ def test_rocket_equation_per_stage_in_vacuum_without_gravity():
     design = study_design(5.0, 7.0)
     flight = fly_tight(design, vehicle, scenario)
     assert flight.status == Status.OK
-    v = np.asarray(flight.phase_end.v_kms)
+    v = np.asarray(flight.phase_end.V_kms)
     m_start = np.asarray(vehicle.sub_rocket_mass_kg)
     m_end = m_start - np.asarray(vehicle.propellant_kg)
     v_start = np.array([0.01, v[1], v[3]])
@@ -52,8 +52,8 @@ def test_vacuum_coast_conserves_energy_and_angular_momentum():
     flight = fly_tight(study_design(120.0, 30.0), vehicle, Scenario())
     assert flight.status == Status.OK
     s = flight.phase_end
-    energy = np.asarray(s.v_kms**2 / 2 - MU / s.r_km)
-    h = np.asarray(s.r_km * s.v_kms * jnp.cos(s.gamma_rad))
+    energy = np.asarray(s.V_kms**2 / 2 - MU / s.r_km)
+    h = np.asarray(s.r_km * s.V_kms * jnp.cos(s.gamma_rad))
     # Coast 1 runs from the end of phase 0 to the end of phase 1, and so on.
     for start, end in [(0, 1), (2, 3), (4, 5)]:
         assert abs(energy[end] - energy[start]) <= 1e-10 * abs(energy[start])
@@ -118,7 +118,7 @@ def test_matches_scipy_dop853(isp, mdot, coasts):
     flight = fly_tight(Design(isp, mdot, coasts), VEHICLE, Scenario())
     assert flight.status == Status.OK
     ref = scipy_flight(isp, mdot, coasts)
-    got = np.array([flight.final.r_km, flight.final.v_kms, flight.final.gamma_rad])
+    got = np.array([flight.final.r_km, flight.final.V_kms, flight.final.gamma_rad])
     np.testing.assert_allclose(got, ref[1:4], rtol=1e-7)
     np.testing.assert_allclose(flight.final.x_km, ref[0], rtol=1e-7)
     np.testing.assert_allclose(flight.final.m_kg, ref[4], rtol=1e-12)
@@ -190,7 +190,7 @@ def test_underpowered_stage_one_impacts_without_nan():
     assert np.all(np.isfinite(np.asarray(flight.orbit.rp_km)))
     # The later phases are frozen at the impact.
     np.testing.assert_array_equal(flight.phase_end_t_s[1:], flight.t_s)
-    g = jax.grad(lambda d: fly(d, VEHICLE).final.v_kms)(design)
+    g = jax.grad(lambda d: fly(d, VEHICLE).final.V_kms)(design)
     assert _all_finite(g)
 
 
@@ -206,7 +206,7 @@ def test_fall_back_through_zero_speed_stays_finite():
     flight = fly(design, VEHICLE, Scenario(gamma0_deg=89.9), n_save=64)
     assert flight.status == Status.IMPACT
     assert _all_finite(flight.trajectory)
-    assert float(jnp.min(flight.trajectory.state.v_kms)) > V_FLOOR_KMS
+    assert float(jnp.min(flight.trajectory.state.V_kms)) > V_FLOOR_KMS
 
 
 def test_batch_with_one_bad_member_does_not_fail():

@@ -115,7 +115,7 @@ def test_outcome_of_a_sample_is_its_flight(run):
     f = aj.fly(d, v, s, rtol=1e-12, atol=1e-12)
     assert int(f.status) == run.flight.status[i]
     assert float(f.final.r_km) == pytest.approx(run.flight.final.r_km[i], rel=1e-7)
-    assert float(f.final.v_kms) == pytest.approx(run.flight.final.v_kms[i], rel=1e-7)
+    assert float(f.final.V_kms) == pytest.approx(run.flight.final.V_kms[i], rel=1e-7)
 
 
 @pytest.mark.parametrize("design, expected", [(STUDY_B, 1.0), (PICK, 0.0)])

@@ -125,7 +125,7 @@ def test_reduced_problem_agrees_with_a_brute_force_scan(p1):
     v = aj.Vehicle(p1.vehicle.propellant_kg, p1.vehicle.structure_kg, payload_kg=P)
     s = aj.Scenario(gamma0_deg=float(p1.scenario.gamma0_deg))
     f = aj.fly_batch(d, v, s, rtol=1e-11, atol=1e-11)
-    rho = np.asarray(aj.apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
+    rho = np.asarray(aj.apsis_residual_km(f.final.r_km, f.final.V_kms, f.final.gamma_rad,
                                           aj.TARGET))
     k = int(np.argmin(np.linalg.norm(rho, axis=-1)))
     assert abs(P[k] - p_star) <= step_p and abs(C[k] - c_star) <= step_c
@@ -157,7 +157,7 @@ def test_screen_flies_every_combination():
                        aj.Vehicle(aj.Vehicle.from_shares(warn=False).propellant_kg,
                                   aj.Vehicle.from_shares(warn=False).structure_kg, 40.0),
                        aj.Scenario(gamma0_deg=g0))
-            rho = aj.apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
+            rho = aj.apsis_residual_km(f.final.r_km, f.final.V_kms, f.final.gamma_rad,
                                        aj.TARGET)
             rows.append(float(jnp.linalg.norm(rho)) if int(f.status) == 0 else np.inf)
     assert screen.distance_km[i, 0] == pytest.approx(min(rows), rel=1e-6)

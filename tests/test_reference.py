@@ -34,10 +34,10 @@ def test_reference_flight_follows_the_bvp_path(solved):
     sol, flight = solved
     traj = sol.evaluate(flight.t_s)
     np.testing.assert_allclose(flight.state.r_km, traj.r, rtol=1e-8)
-    np.testing.assert_allclose(flight.state.v_kms, traj.v, rtol=1e-7)
+    np.testing.assert_allclose(flight.state.V_kms, traj.v, rtol=1e-7)
     np.testing.assert_allclose(flight.state.gamma_rad, traj.gamma, atol=1e-7)
     np.testing.assert_allclose(flight.final.r_km, 6578.14, rtol=1e-8)
-    np.testing.assert_allclose(flight.final.v_kms, 7.75439, rtol=1e-7)
+    np.testing.assert_allclose(flight.final.V_kms, 7.75439, rtol=1e-7)
     assert abs(float(flight.final.gamma_rad)) < 1e-7
 
 
@@ -50,9 +50,9 @@ def test_propellant_runs_out_and_a_coast_then_misses_the_target(solved, coasting
     assert 0.0 < t_out < 400.0
     np.testing.assert_allclose(coasting.burnout_t_s, flight.burnout_t_s, rtol=1e-12)
     powered = np.asarray(coasting.t_s) <= t_out
-    np.testing.assert_allclose(np.asarray(coasting.state.v_kms)[powered],
-                               np.asarray(flight.state.v_kms)[powered], rtol=1e-12)
-    assert float(coasting.final.v_kms) < 7.75439 - 0.1
+    np.testing.assert_allclose(np.asarray(coasting.state.V_kms)[powered],
+                               np.asarray(flight.state.V_kms)[powered], rtol=1e-12)
+    assert float(coasting.final.V_kms) < 7.75439 - 0.1
     assert float(np.max(np.asarray(coasting.thrust_kN)[~powered])) == 0.0
     # Past exhaustion the mass stays at the payload.
     np.testing.assert_allclose(flight.final.m_kg, 50.0, rtol=1e-12)
@@ -63,7 +63,7 @@ def test_reference_thrust_and_mass_bookkeeping(solved):
     s = flight.state
     # T_ref = m u1 + D, with D recomputed here from SPEC §4's exponential atmosphere.
     area_km2 = np.pi * 0.55**2 / 4 * 1e-6  # the 0.55 m diameter of SPEC §4
-    drag = 0.5 * 1.225e9 * jnp.exp(-(s.r_km - RE) / 7.2) * s.v_kms**2 * area_km2 * 0.5
+    drag = 0.5 * 1.225e9 * jnp.exp(-(s.r_km - RE) / 7.2) * s.V_kms**2 * area_km2 * 0.5
     expected = s.m_kg * flight.u1_kms2 + drag
     np.testing.assert_allclose(flight.thrust_kN, expected, rtol=1e-12, atol=1e-12)
     # Mass only falls. Integrating ṁ = −T/(g0 Isp) independently, stage by stage, with the

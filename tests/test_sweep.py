@@ -58,7 +58,7 @@ def test_members_match_fly(result, reference):
     np.testing.assert_array_equal(result.status, np.asarray(reference.status))
     # The accuracy target of the fast path: terminal r and V within 1e-7 relative.
     assert _rel(result.final.r_km, reference.final.r_km).max() < 1e-7
-    assert _rel(result.final.v_kms, reference.final.v_kms).max() < 1e-7
+    assert _rel(result.final.V_kms, reference.final.V_kms).max() < 1e-7
     np.testing.assert_allclose(result.final.gamma_rad, reference.final.gamma_rad, atol=1e-6)
     np.testing.assert_allclose(result.final.m_kg, reference.final.m_kg, rtol=1e-10)
     np.testing.assert_allclose(result.t_s, reference.t_s, rtol=1e-10)

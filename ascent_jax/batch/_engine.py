@@ -295,7 +295,7 @@ def flight_from_outputs(out, mu_km3_s2, timing: BatchTiming | None) -> BatchFlig
     ends = out["ends"]
     final = State.from_array(ends[:, -1])
     orbit = jax.tree_util.tree_map(np.asarray, orbital_elements(
-        jnp.asarray(final.r_km), jnp.asarray(final.v_kms), jnp.asarray(final.gamma_rad),
+        jnp.asarray(final.r_km), jnp.asarray(final.V_kms), jnp.asarray(final.gamma_rad),
         jnp.asarray(mu_km3_s2)))
     return BatchFlight(
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,

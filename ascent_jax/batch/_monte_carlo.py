@@ -109,7 +109,7 @@ class MonteCarloResult:
         for stage, k in enumerate(BURN_PHASES, start=1):
             ends = f.phase_end
             columns[f"burnout{stage}_r_km"] = ends.r_km[:, k]
-            columns[f"burnout{stage}_V_kms"] = ends.v_kms[:, k]
+            columns[f"burnout{stage}_V_kms"] = ends.V_kms[:, k]
             columns[f"burnout{stage}_gamma_deg"] = np.rad2deg(ends.gamma_rad[:, k])
             columns[f"burnout{stage}_t_s"] = f.phase_end_t_s[:, k]
         out = {}

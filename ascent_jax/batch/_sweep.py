@@ -437,7 +437,7 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
     ends = reorder(ends)
     final = State.from_array(ends[:, -1])
     orbit = jax.tree_util.tree_map(np.asarray, orbital_elements(
-        jnp.asarray(final.r_km), jnp.asarray(final.v_kms), jnp.asarray(final.gamma_rad),
+        jnp.asarray(final.r_km), jnp.asarray(final.V_kms), jnp.asarray(final.gamma_rad),
         scenario.mu_km3_s2))
     codes = [np.array([m.code for m in ms]) for ms in (m1s, m2s, m3s)]
     return SweepResult(

@@ -152,7 +152,7 @@ def _model(theta, free, obs_struct, vehicle, scenario, rtol, atol):
         f = fly(d, v, s, rtol=rtol, atol=atol, n_peak=0, t_samples_s=ts,
                 adjoint=diffrax.ForwardMode())
         st = f.samples
-        return jnp.stack([st.x_km, st.r_km, st.v_kms, jnp.rad2deg(st.gamma_rad)], axis=-1)
+        return jnp.stack([st.x_km, st.r_km, st.V_kms, jnp.rad2deg(st.gamma_rad)], axis=-1)
 
     per_flight = jax.vmap(one)(designs, times)  # (F, K, 4)
     return per_flight[index[:, 0], index[:, 1]]

@@ -83,7 +83,7 @@ def sample_rows(result):
     f, o = result.flight, result.flight.orbit
     names = {int(s): status_name(s) for s in np.unique(f.status)}
     params = [np.asarray(v) for v in result.samples.values()]
-    outs = [f.final.r_km, f.final.v_kms, np.rad2deg(f.final.gamma_rad), o.a_km, o.e, o.rp_km,
+    outs = [f.final.r_km, f.final.V_kms, np.rad2deg(f.final.gamma_rad), o.a_km, o.e, o.rp_km,
             o.ra_km]
     for i in range(result.n):
         yield ([repr(float(p[i])) for p in params] + [names[int(f.status[i])]]

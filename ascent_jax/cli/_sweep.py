@@ -60,7 +60,7 @@ def csv_rows(result):
 
     f, o = result.final, result.orbit
     cols = [np.asarray(result.coast1_s), np.asarray(result.coast2_s), None,
-            np.asarray(f.r_km), np.asarray(f.v_kms), np.rad2deg(np.asarray(f.gamma_rad)),
+            np.asarray(f.r_km), np.asarray(f.V_kms), np.rad2deg(np.asarray(f.gamma_rad)),
             np.asarray(o.a_km), np.asarray(o.e), np.asarray(o.rp_km), np.asarray(o.ra_km),
             np.asarray(result.max_alt_km)]
     names = {int(s): status_name(s) for s in np.unique(result.status)}

@@ -62,12 +62,12 @@ _ADJOINT = diffrax.RecursiveCheckpointAdjoint(checkpoints=4096)
 
 def apsis_residual_km(
     r_km: Float[ArrayLike, "..."],
-    v_kms: Float[ArrayLike, "..."],
+    V_kms: Float[ArrayLike, "..."],
     gamma_rad: Float[ArrayLike, "..."],
     target: OrbitTarget,
 ) -> Float[Array, "... 2"]:
     """ρ = (r̂a − ra*, rp − rp*), km, of a planar state (module docstring); finite for any conic."""
-    o = orbital_elements(r_km, v_kms, gamma_rad, MU_KM3_S2)
+    o = orbital_elements(r_km, V_kms, gamma_rad, MU_KM3_S2)
     a_star = target.a_km
     a_hat = a_star * (2.0 + 2.0 * a_star * o.energy_km2s2 / MU_KM3_S2)
     ra_hat = 2.0 * a_hat - o.rp_km
@@ -117,11 +117,11 @@ def design_objective(
     t_end = jnp.maximum(scenario.t_final_s, last_burnout)
 
     s = flight.final
-    finite = jnp.isfinite(s.r_km) & jnp.isfinite(s.v_kms) & jnp.isfinite(s.gamma_rad)
+    finite = jnp.isfinite(s.r_km) & jnp.isfinite(s.V_kms) & jnp.isfinite(s.gamma_rad)
     # Double where: the masked branch must also be fed finite numbers, or its NaN cotangent
     # poisons the gradient even though its value is discarded.
     r = jnp.where(finite, s.r_km, R_EARTH_KM)
-    v = jnp.where(finite, s.v_kms, 1.0)
+    v = jnp.where(finite, s.V_kms, 1.0)
     g = jnp.where(finite, s.gamma_rad, 0.0)
     residual = apsis_residual_km(r, v, g, target)
 
@@ -161,7 +161,7 @@ def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = Non
     grav = drag = gain = 0.0
     for p in BURN_PHASES:
         t = np.asarray(traj.t_s[p])
-        r, v = np.asarray(traj.state.r_km[p]), np.asarray(traj.state.v_kms[p])
+        r, v = np.asarray(traj.state.r_km[p]), np.asarray(traj.state.V_kms[p])
         gam, m = np.asarray(traj.state.gamma_rad[p]), np.asarray(traj.state.m_kg[p])
         g_sin = float(scenario.mu_km3_s2) / r**2 * np.sin(gam)
         d_m = np.asarray(drag_kN(r - R_EARTH_KM, v, vehicle, scenario)) / m
@@ -169,7 +169,7 @@ def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = Non
         drag += float(np.trapezoid(d_m, t))
         gain += float(v[-1] - v[0])
     launch = scenario.initial_state(vehicle)
-    e_launch = 0.5 * float(launch.v_kms) ** 2 - float(scenario.mu_km3_s2) / float(launch.r_km)
+    e_launch = 0.5 * float(launch.V_kms) ** 2 - float(scenario.mu_km3_s2) / float(launch.r_km)
     e_target = float(target.energy_km2s2)
     return dict(
         ideal_kms=ideal,

@@ -358,7 +358,7 @@ def catalogue_screen(payloads_kg, *, gamma0_deg, coast1_s, coast2_s, catalogue=N
     for j, p in enumerate(levels):
         veh = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(p))
         f = fly_batch(design, veh, scen, progress=progress)
-        rho = np.asarray(apsis_residual_km(f.final.r_km, f.final.v_kms, f.final.gamma_rad,
+        rho = np.asarray(apsis_residual_km(f.final.r_km, f.final.V_kms, f.final.gamma_rad,
                                            target))
         d = np.where(f.status == Status.OK, np.linalg.norm(rho, axis=-1), np.inf).reshape(nc, ng)
         k = np.argmin(d, axis=1)

@@ -96,7 +96,7 @@ class Flight(eqx.Module):
         """Plain data (keys FLY_KEYS): the status name, the final state (γ in degrees) and the
         orbit, non-finite numbers as None. One flight, not a batch."""
         f, o = self.final, self.orbit
-        values = dict(t_s=self.t_s, x_km=f.x_km, r_km=f.r_km, V_kms=f.v_kms,
+        values = dict(t_s=self.t_s, x_km=f.x_km, r_km=f.r_km, V_kms=f.V_kms,
                       gamma_deg=np.rad2deg(np.asarray(f.gamma_rad)), m_kg=f.m_kg,
                       a_km=o.a_km, e=o.e, rp_km=o.rp_km, ra_km=o.ra_km)
         record = {"status": status_name(self.status)}
@@ -317,7 +317,7 @@ def fly(
         status=status,
         t_s=t_last,
         final=final,
-        orbit=orbital_elements(final.r_km, final.v_kms, final.gamma_rad, scenario.mu_km3_s2),
+        orbit=orbital_elements(final.r_km, final.V_kms, final.gamma_rad, scenario.mu_km3_s2),
         phase_end_t_s=ends.t_end,
         phase_end=State.from_array(ends.y_end),
         max_alt_km=jnp.max(ends.peak) - R_EARTH_KM,

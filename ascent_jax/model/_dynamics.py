@@ -41,21 +41,21 @@ def density_kgm3(h_km: Float[ArrayLike, "..."], scenario) -> Float[Array, "..."]
 
 def drag_kN(
     h_km: Float[ArrayLike, "..."],
-    v_kms: Float[ArrayLike, "..."],
+    V_kms: Float[ArrayLike, "..."],
     vehicle,
     scenario,
 ) -> Float[Array, "..."]:
     """Drag D = ½ ρ(h) V² S C_D in kg·km/s² (= kN); ρ in kg/m³ is converted to kg/km³."""
     rho_kg_km3 = density_kgm3(h_km, scenario) * 1e9
     area_km2 = vehicle.reference_area_m2 * 1e-6
-    return 0.5 * rho_kg_km3 * v_kms**2 * area_km2 * vehicle.drag_coefficient
+    return 0.5 * rho_kg_km3 * V_kms**2 * area_km2 * vehicle.drag_coefficient
 
 
-def specific_forces(r_km, v_kms, m_kg, thrust_kN, vehicle, scenario):
+def specific_forces(r_km, V_kms, m_kg, thrust_kN, vehicle, scenario):
     """(a_T, g), km/s²: the along-velocity acceleration (T − D)/m of thrust and drag, and the
     gravitational acceleration μ/r², at radius r (km), speed V (km/s) and mass m (kg)."""
     g = scenario.mu_km3_s2 / r_km**2
-    drag = drag_kN(r_km - R_EARTH_KM, v_kms, vehicle, scenario)
+    drag = drag_kN(r_km - R_EARTH_KM, V_kms, vehicle, scenario)
     return (thrust_kN - drag) / m_kg, g
 
 

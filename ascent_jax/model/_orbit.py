@@ -124,7 +124,7 @@ def _safe_sqrt(x: Array) -> Array:
 
 def orbital_elements(
     r_km: ArrayLike,
-    v_kms: ArrayLike,
+    V_kms: ArrayLike,
     gamma_rad: ArrayLike,
     mu: ArrayLike = MU_KM3_S2,
 ) -> OrbitalElements:
@@ -132,7 +132,7 @@ def orbital_elements(
 
     Args:
         r_km: radius from the centre of the Earth, km (> 0).
-        v_kms: speed, km/s (≥ 0).
+        V_kms: speed, km/s (≥ 0).
         gamma_rad: flight-path angle above the local horizontal, rad.
         mu: gravitational parameter, km³/s².
 
@@ -140,7 +140,7 @@ def orbital_elements(
         `OrbitalElements` broadcast over the inputs' shape. For an ellipse the values equal the
         the study's formulas; for the other conics see the module docstring and `Conic`.
     """
-    r, v, gamma, mu = _as_float(r_km, v_kms, gamma_rad, mu)
+    r, v, gamma, mu = _as_float(r_km, V_kms, gamma_rad, mu)
 
     v_t = v * jnp.cos(gamma)
     v_r = v * jnp.sin(gamma)
@@ -194,7 +194,7 @@ def state_from_elements(
         mu: gravitational parameter, km³/s².
 
     Returns:
-        (r_km, v_kms, gamma_rad): radius, speed and flight-path angle above the local horizontal,
+        (r_km, V_kms, gamma_rad): radius, speed and flight-path angle above the local horizontal,
         tan γ = e sin ν / (1 + e cos ν), so γ > 0 on the way from periapsis to apoapsis.
 
     A parabola (a = ∞, e = 1) is not representable through `a`; it gives NaN.

@@ -65,7 +65,7 @@ class Scenario(eqx.Module):
         return State(
             x_km=jnp.zeros_like(gamma0),
             r_km=jnp.asarray(self.r0_km, dtype=float) + jnp.zeros_like(gamma0),
-            v_kms=jnp.asarray(self.v0_kms, dtype=float) + jnp.zeros_like(gamma0),
+            V_kms=jnp.asarray(self.v0_kms, dtype=float) + jnp.zeros_like(gamma0),
             gamma_rad=gamma0,
             m_kg=vehicle.liftoff_mass_kg,
         )

@@ -14,13 +14,13 @@ __all__ = ["State"]
 class State(eqx.Module):
     """Point-mass state in the vertical plane. Any leading batch shape.
 
-    x_km: downrange, km. r_km: radius, km. v_kms: speed, km/s.
+    x_km: downrange, km. r_km: radius, km. V_kms: speed, km/s.
     gamma_rad: flight-path angle above the local horizontal, rad. m_kg: mass, kg.
     """
 
     x_km: Float[Array, "..."]
     r_km: Float[Array, "..."]
-    v_kms: Float[Array, "..."]
+    V_kms: Float[Array, "..."]
     gamma_rad: Float[Array, "..."]
     m_kg: Float[Array, "..."]
 
@@ -32,7 +32,7 @@ class State(eqx.Module):
         return cls(y[..., 0], y[..., 1], y[..., 2], y[..., 3], y[..., 4])
 
     def to_array(self) -> Float[Array, "... 5"]:
-        return jnp.stack([self.x_km, self.r_km, self.v_kms, self.gamma_rad, self.m_kg], axis=-1)
+        return jnp.stack([self.x_km, self.r_km, self.V_kms, self.gamma_rad, self.m_kg], axis=-1)
 
     @property
     def altitude_km(self) -> Float[Array, "..."]:

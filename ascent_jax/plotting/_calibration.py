@@ -8,7 +8,7 @@ from ._style import save
 
 _QUANTITIES = (("x_km", "downrange x (km)", lambda s: s.x_km),
                ("r_km", "altitude h (km)", lambda s: s.r_km - R_EARTH_KM),
-               ("V_kms", "speed V (km/s)", lambda s: s.v_kms),
+               ("V_kms", "speed V (km/s)", lambda s: s.V_kms),
                ("gamma_deg", "flight-path angle γ (deg)", lambda s: np.rad2deg(s.gamma_rad)))
 
 

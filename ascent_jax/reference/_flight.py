@@ -117,7 +117,7 @@ def reference_flight(
                                    continue_after)
     ts = jnp.linspace(0.0, tf, n_save)
     state, stage = _sample_pieces(pieces, ts)
-    drag = drag_kN(state.r_km - R_EARTH_KM, state.v_kms, vehicle, scenario)
+    drag = drag_kN(state.r_km - R_EARTH_KM, state.V_kms, vehicle, scenario)
     u = jax.vmap(u1)(ts)
     thrust = jnp.where((stage <= 3) | continue_after, state.m_kg * u + drag, 0.0)
     final = State.from_array(pieces[-1][2].ys[-1][:5])
@@ -130,7 +130,7 @@ def reference_flight(
         stage=stage,
         burnout_t_s=burnout,
         final=final,
-        orbit=orbital_elements(final.r_km, final.v_kms, final.gamma_rad),
+        orbit=orbital_elements(final.r_km, final.V_kms, final.gamma_rad),
         propellant_exhausted=jnp.isfinite(burnout[2]) & (burnout[2] < tf),
         negative_thrust=jnp.any(thrust < 0.0),
     )
