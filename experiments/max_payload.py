@@ -9,6 +9,11 @@ Studies (every optimum re-flown by `fly` at rtol 1e-12 and judged by the reach c
     trade  P1 against the target's apoapsis altitude (perigee 100 km).
 
     python experiments/max_payload.py --out results/max_payload
+    python experiments/max_payload.py --config biak.toml --out results/max_payload_biak
+
+A [scenario] with a launch site (latitude_deg, longitude_deg, azimuth_deg,
+earth_rotation_rad_s) gives P1–P3 from that site on the turning Earth (docs/model.md, "Launch
+site and the rotating Earth").
 """
 
 import dataclasses
@@ -99,7 +104,8 @@ def _trade(p1, cfg, progress):
         else:
             near = min(starts, key=lambda a: abs(a - alt))
             s = starts[near]
-            target = aj.OrbitTarget(cfg.target.rp_km, aj.R_EARTH_KM + alt)
+            target = aj.OrbitTarget(cfg.target.rp_km, aj.R_EARTH_KM + alt,
+                                    cfg.target.inclination_deg)
             res = maximize_payload(s.design, target=target, vehicle=s.vehicle,
                                    scenario=s.scenario, multiplier=s.multiplier_kg_per_km,
                                    desc=f"ra {alt:g} km", progress=progress)
@@ -125,9 +131,14 @@ def _figures(out, results, trade, cfg):
         figs.plot_payload_trade(trade, fh)
 
 
-def _summary(records, trade, p3_note, target):
+def _summary(records, trade, p3_note, target, scenario):
     rp, ra = float(target.rp_km), float(target.ra_km)
-    lines = ["", f"target orbit: rp = {rp:.2f} km ({rp - aj.R_EARTH_KM:g} km), ra = {ra:.2f} km "
+    omega = scenario.earth_rotation_rad_s
+    lines = ["", f"launch site: latitude {float(scenario.latitude_deg):g} deg, longitude "
+             f"{float(scenario.longitude_deg):g} deg, azimuth {float(scenario.azimuth_deg):g} "
+             f"deg, " + (f"Earth turning at {omega:.7g} rad/s" if omega else
+                         "non-rotating Earth"),
+             f"target orbit: rp = {rp:.2f} km ({rp - aj.R_EARTH_KM:g} km), ra = {ra:.2f} km "
              f"({ra - aj.R_EARTH_KM:g} km); every optimum re-flown by fly at rtol 1e-12 and "
              "judged by the reach criterion:",
              f"status ok, |ra - {ra:.2f} km| <= {aj.REACH_RA_TOL_KM:g} km, rp >= "
@@ -187,14 +198,19 @@ def _run(args, out) -> int:
                    f"screen; the nearest misses by {d:.1f} km")
     _figures(out, dict(P1=p1, P2=p2), trade, cfg)
     result = dict(
-        target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km)),
+        target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km),
+                    inclination_deg=cfg.target.inclination_deg),
         criterion=dict(status="ok", ra_tol_km=aj.REACH_RA_TOL_KM, rp_min_km=aj.REACH_RP_MIN_KM),
         constraint="the flight ends in the target orbit (rp, ra) = (rp*, ra*); the reach "
                    "criterion then holds with its slack unused (docs/model.md, Payload)",
         provenance=provenance(cfg.catalogue, rtol=1e-12, optimiser_rtol=1e-10),
+        site=dict(latitude_deg=float(cfg.scenario.latitude_deg),
+                  longitude_deg=float(cfg.scenario.longitude_deg),
+                  azimuth_deg=float(cfg.scenario.azimuth_deg),
+                  earth_rotation_rad_s=cfg.scenario.earth_rotation_rad_s),
         config=cfg.record(), **records, trade=trade, wall_s=time.perf_counter() - t0)
     print(_summary({k: v for k, v in records.items() if v.get("payload_kg") is not None},
-                   trade, p3_note, cfg.target))
+                   trade, p3_note, cfg.target, cfg.scenario))
     out.write_json("result.json", result)
     print(f"\nwrote {args.out}/result.json and figures; total wall "
           f"{time.perf_counter() - t0:.1f} s")

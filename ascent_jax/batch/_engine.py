@@ -21,11 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..flight import N_PHASES, Flight, inputs_finite, phase_plan
+from ..flight import N_PHASES, Flight, form_of, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
-from ..model import R_EARTH_KM, Design, Scenario, State, Status, Vehicle, orbital_elements
+from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
 from . import _kernel
+from ._forms import kernel_form
 
 __all__ = ["BatchFlight", "BatchTiming", "fly_batch"]
 
@@ -168,12 +169,13 @@ def compiled(fn, args, name: str | None = None):
 def _liftoff_start(design, vehicle, scenario):
     """Kernel inputs of one member at liftoff."""
     plan = phase_plan(design, vehicle, scenario)
-    y0 = scenario.initial_state(vehicle).to_array()
+    form = form_of(scenario)
+    y0 = form.initial(scenario.initial_state(vehicle), scenario)
     good = inputs_finite(plan, y0, vehicle, scenario)
     status0 = jnp.where(good, Status.RUNNING, Status.NONFINITE)
-    zeros = jnp.zeros((N_PHASES, 5)), jnp.zeros(N_PHASES)
+    zeros = jnp.zeros((N_PHASES, form.size)), jnp.zeros(N_PHASES)
     return dict(y0=y0, t0=jnp.zeros(()), p0=jnp.array(0, jnp.int32), ends=zeros[0],
-                ends_t=zeros[1], peak_r=y0[1], status0=status0), plan
+                ends_t=zeros[1], peak_r=form.radius(y0), status0=status0), plan
 
 
 def _member_init(design, vehicle, scenario, start):
@@ -183,8 +185,8 @@ def _member_init(design, vehicle, scenario, start):
     else:
         plan = phase_plan(design, vehicle, scenario)
     return _kernel.init_member(
-        start["y0"], start["t0"], start["p0"], start["ends"], start["ends_t"],
-        start["peak_r"], plan, vehicle, scenario, start["status0"])
+        kernel_form(scenario), start["y0"], start["t0"], start["p0"], start["ends"],
+        start["ends_t"], start["peak_r"], plan, vehicle, scenario, start["status0"])
 
 
 def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
@@ -207,8 +209,9 @@ def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
         # Padding starts finished: the straggler rounds only ever pick pending members,
         # so a chunk that is mostly padding costs about what its real members cost.
         carry = carry.replace(status=jnp.where(live, carry.status, Status.OK).astype(jnp.int32))
-        return _kernel.run_batch(carry, first_cap=first_cap, max_steps=max_steps,
-                                 straggler_div=straggler_div, rtol=rtol, atol=atol)
+        return _kernel.run_batch(carry, kernel_form(scenario), first_cap=first_cap,
+                                 max_steps=max_steps, straggler_div=straggler_div, rtol=rtol,
+                                 atol=atol)
 
     sharded = jax.shard_map(local, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
     return jax.jit(sharded, out_shardings=NamedSharding(mesh, spec))
@@ -290,18 +293,31 @@ def slicer(members):
     return lambda lo, hi: jax.tree_util.tree_map(lambda a: a[lo:hi], members)
 
 
-def flight_from_outputs(out, mu_km3_s2, timing: BatchTiming | None) -> BatchFlight:
-    """Assemble the kernel's member outputs (NumPy) into a BatchFlight."""
-    ends = out["ends"]
-    final = State.from_array(ends[:, -1])
-    orbit = jax.tree_util.tree_map(np.asarray, orbital_elements(
-        jnp.asarray(final.r_km), jnp.asarray(final.V_kms), jnp.asarray(final.gamma_rad),
-        jnp.asarray(mu_km3_s2)))
+def member_states(ends, ends_t, scenario):
+    """(final State (n,), phase-end State (n, 6)) of flight-form phase ends (n, 6, size) at
+    times (n, 6), NumPy, for a scenario whose array fields have a leading axis n (or none)."""
+    form = form_of(scenario)
+    site = tuple(np.broadcast_to(np.asarray(a, dtype=float), ends_t.shape[:1])
+                 for a in scenario.site_rad())
+    ends, ends_t = jnp.asarray(ends), jnp.asarray(ends_t)
+    phase_end = form.to_state(ends, ends_t, scenario, site=tuple(a[:, None] for a in site))
+    final = jax.tree_util.tree_map(lambda a: a[:, -1], phase_end)
+    return (jax.tree_util.tree_map(np.asarray, final),
+            jax.tree_util.tree_map(np.asarray, phase_end))
+
+
+def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFlight:
+    """Assemble the kernel's member outputs (NumPy) into a BatchFlight; `scenario` has the
+    members' fields (leading axis n, or shared)."""
+    final, phase_end = member_states(out["ends"], out["ends_t"], scenario)
+    orbit = jax.tree_util.tree_map(np.asarray, orbit_of(
+        jax.tree_util.tree_map(jnp.asarray, final), jnp.asarray(scenario.mu_km3_s2)))
     return BatchFlight(
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
-        orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=State.from_array(ends),
+        orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,
         max_alt_km=out["peak_r"] - R_EARTH_KM, num_steps=out["steps"], trajectory=None,
-        iterations=out["iterations"], timing=timing)
+        iterations=out["iterations"], timing=timing,
+        earth_rotation_rad_s=scenario.earth_rotation_rad_s)
 
 
 # --------------------------------------------------------------------------------------------
@@ -350,7 +366,7 @@ def fly_batch(
         first_cap=int(first_cap), straggler_div=int(straggler_div))
     timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,
                          n_devices=int(mesh.devices.size))
-    return flight_from_outputs(out, members[2].mu_km3_s2, timing)
+    return flight_from_outputs(out, members[2], timing)
 
 
 def _check_options(**options):

@@ -8,9 +8,10 @@ the per-phase maxima; one loop over all phases pays only the maximum of the per-
 and `_batched_loop` cuts even that to about the typical total (straggler rounds). The Runge–Kutta
 stages are unrolled in Python rather than run in an inner loop, which matters on CPU.
 
-The state is integrated in polar velocity components (`polar_equations_of_motion`), in each
-phase's normalised time s ∈ [0, 1] with dy/ds = τ f(y), exactly as `fly` does in (V, γ). The
-semantics are `fly`'s:
+The state is integrated in the coordinates of the scenario's kernel form (`_forms`): polar
+velocity components on a non-rotating Earth, Cartesian 3-D on a rotating one, in each phase's
+normalised time s ∈ [0, 1] with dy/ds = τ f(y), exactly as `fly` does. The semantics are
+`fly`'s:
 
 - *impact*: the altitude falling below −1 mm ends the flight with status IMPACT. A step that
   crosses that level is not taken; the crossing is located by re-stepping from the last state
@@ -31,7 +32,8 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
-from ..model import Status, polar_equations_of_motion
+from ..model import Status
+from ._forms import KernelForm
 
 # Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
 _TAB = diffrax.Dopri8.tableau
@@ -53,21 +55,9 @@ _H_MIN = 1e-14  # below this a member whose trial steps stay non-finite is NONFI
 LANES = 8
 
 
-def to_polar(y):
-    """(x, r, V, γ, m) array (..., 5) → polar tuple (x, r, v_r, v_t, m)."""
-    x, r, v, gamma, m = (y[..., i] for i in range(5))
-    return (x, r, v * jnp.sin(gamma), v * jnp.cos(gamma), m)
-
-
-def from_polar(y):
-    """Polar tuple (x, r, v_r, v_t, m) → (x, r, V, γ, m) array (..., 5)."""
-    x, r, vr, vt, m = y
-    return jnp.stack([x, r, jnp.sqrt(vr * vr + vt * vt), jnp.arctan2(vr, vt), m], axis=-1)
-
-
 def _combine(y, h, coeffs, ks):
     out = []
-    for i in range(5):
+    for i in range(len(ks[0])):
         acc = None
         for c, k in zip(coeffs, ks, strict=False):
             if c != 0.0:
@@ -77,7 +67,7 @@ def _combine(y, h, coeffs, ks):
     return tuple(out)
 
 
-def _rk_step(y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol):
+def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol):
     """One Dopri8 step of dy/ds = τ f(y) from y: (y_new, error, h).
 
     The step size is h (normalised time), except on the first step of a phase (`first`), where
@@ -88,13 +78,12 @@ def _rk_step(y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol):
     """
 
     def f(z):
-        return tuple(tau * d for d in polar_equations_of_motion(z, thrust, mdot, vehicle,
-                                                                scenario))
+        return tuple(tau * d for d in form.rhs(z, thrust, mdot, vehicle, scenario))
 
     ks = [f(y)]
-    y_va = _speed_angle(y)
+    y_va = form.speed_angle(y, scenario)
     d0 = _scaled_rms(y_va, y_va, y_va, rtol, atol)
-    d1 = _scaled_rms(y_va, y_va, _velocity_as_speed_angle(y, ks[0]), rtol, atol)
+    d1 = _scaled_rms(y_va, y_va, form.as_speed_angle(y, ks[0], scenario), rtol, atol)
     guess = _GUESS * d0 / jnp.where(d1 > 0, d1, 1.0)
     h = jnp.where(first, jnp.minimum(h, jnp.where(d1 > 0, guess, h)), h)
     for row in _A[: _N_STAGES - 1]:
@@ -204,20 +193,20 @@ class Member(eqx.Module):
         return dataclasses.replace(self, **changes)
 
 
-def init_member(y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle, scenario,
-                status0) -> Member:
-    """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0`
-    ((x, r, V, γ, m), array (5,), any structure of earlier phases already dropped).
+def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle,
+                scenario, status0) -> Member:
+    """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0` (the
+    flight form's array, any structure of earlier phases already dropped).
 
-    ends, ends_t: the (6, 5) phase-end states and (6,) times known before p0 (the rest are
+    ends, ends_t: the (6, size) phase-end states and (6,) times known before p0 (the rest are
     overwritten). plan: the flight's phase plan. status0: RUNNING, or a final status for a
     member that must not be integrated (its state is frozen at y0, t0).
     """
-    # The kernel keeps phase ends in polar form, like its state.
-    ends = jnp.stack(to_polar(jnp.asarray(ends, dtype=float)), axis=-1)
+    # The kernel keeps phase ends in its own form, like its state.
+    ends = jnp.stack(form.to_kernel(jnp.asarray(ends, dtype=float)), axis=-1)
     zero = jnp.zeros(())
     c = Member(
-        y=to_polar(y0), s=zero, h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
+        y=form.to_kernel(y0), s=zero, h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
         phase=jnp.asarray(p0, jnp.int32), t_start=jnp.asarray(t0, dtype=float), ends=ends,
         ends_t=ends_t, peak_r=jnp.asarray(peak_r, dtype=float),
         iterations=jnp.array(0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
@@ -276,30 +265,6 @@ def _enter(c: Member, p_done, y, t, go) -> Member:
                      mdot=sel(_pick(c.plan.mdot_kgs, p_new), c.mdot))
 
 
-def _velocity_as_speed_angle(y, dy):
-    """A perturbation dy of the polar state y, mapped to first order to (x, r, V, γ, m)."""
-    _, _, vr, vt, _ = y
-    v = jnp.maximum(jnp.sqrt(vr * vr + vt * vt), 1e-30)
-    return (dy[0], dy[1], (vr * dy[2] + vt * dy[3]) / v, (vt * dy[2] - vr * dy[3]) / (v * v),
-            dy[4])
-
-
-def _abs_angle(vr, vt):
-    """|γ| = |atan2(v_r, v_t)| to 0.005 rad, for tolerance scales only (XLA's atan2 costs as
-    much as a third of a Runge–Kutta stage on CPU)."""
-    ar, at = jnp.abs(vr), jnp.abs(vt)
-    big = jnp.maximum(ar, at)
-    z = jnp.minimum(ar, at) / jnp.where(big > 0, big, 1.0)
-    theta = z * (0.25 * jnp.pi + 0.273 * (1.0 - z))
-    theta = jnp.where(ar > at, 0.5 * jnp.pi - theta, theta)
-    return jnp.where(vt < 0, jnp.pi - theta, theta)
-
-
-def _speed_angle(y):
-    """(x, r, V, |γ|, m) of the polar state y, as a tuple; |γ| approximate (`_abs_angle`)."""
-    return (y[0], y[1], jnp.sqrt(y[2] * y[2] + y[3] * y[3]), _abs_angle(y[2], y[3]), y[4])
-
-
 def _scaled_rms(y, y_new, d, rtol, atol):
     """RMS of d (in (x, r, V, γ, m)) over atol + rtol·max(|y|, |y_new|), as `fly`'s step-size
     controller scales its error; y, y_new are (x, r, V, γ, m) tuples."""
@@ -308,32 +273,34 @@ def _scaled_rms(y, y_new, d, rtol, atol):
     return jnp.sqrt((sq[0] + sq[1] + sq[2] + sq[3] + sq[4]) / 5.0)
 
 
-def _error_norm(y, y_new, err, rtol, atol):
+def _error_norm(form: KernelForm, y, y_new, err, scenario, rtol, atol):
     """The step's error estimate as `fly`'s controller measures it: in the variables
-    (x, r, V, γ, m). Why not in (v_r, v_t) directly: at liftoff V is 0.01 km/s, so an
+    (x, r, V, γ, m). Why not in velocity components directly: at liftoff V is 0.01 km/s, so an
     absolute tolerance on the components would allow 1e-6 rad of error in the direction of
     flight, which the gravity turn then amplifies; `fly` holds γ to atol itself."""
-    return _scaled_rms(_speed_angle(y), _speed_angle(y_new), _velocity_as_speed_angle(y_new, err),
-                       rtol, atol)
+    return _scaled_rms(form.speed_angle(y, scenario), form.speed_angle(y_new, scenario),
+                       form.as_speed_angle(y_new, err, scenario), rtol, atol)
 
 
-def _step(c: Member, rtol, atol) -> Member:
+def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     """One step attempt of one member (a no-op once the member is done)."""
     active = member_active(c)
     y, s, ta = c.y, c.s, c.tau
     loc = c.locating
-    h_loc = _hermite_crossing(y[1], c.bracket_r, c.bracket_h * ta * y[2],
+    r, vr = form.radius(y), form.radial_rate(y)
+    h_loc = _hermite_crossing(r, c.bracket_r, c.bracket_h * ta * vr,
                               c.bracket_h * ta * c.bracket_vr, IMPACT_RADIUS_KM) * c.bracket_h
     h = jnp.where(loc, h_loc, jnp.minimum(c.h, 1.0 - s))
-    y_new, err, h = _rk_step(y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
+    y_new, err, h = _rk_step(form, y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
                              c.first & ~loc, rtol, atol)
+    r_new, vr_new = form.radius(y_new), form.radial_rate(y_new)
 
-    err_norm = _error_norm(y, y_new, err, rtol, atol)
+    err_norm = _error_norm(form, y, y_new, err, c.scenario, rtol, atol)
     finite = jnp.all(jnp.isfinite(jnp.stack(y_new))) & jnp.isfinite(err_norm)
     # While locating an impact the steps are shorter than one already accepted.
     ok = active & finite & ((err_norm <= 1.0) | loc)
-    crossed = ok & (y_new[1] < IMPACT_RADIUS_KM)
-    hit = ok & loc & ((jnp.abs(y_new[1] - IMPACT_RADIUS_KM) <= _IMPACT_TOL_KM)
+    crossed = ok & (r_new < IMPACT_RADIUS_KM)
+    hit = ok & loc & ((jnp.abs(r_new - IMPACT_RADIUS_KM) <= _IMPACT_TOL_KM)
                       | (crossed & (h <= _H_MIN)))
     take = ok & ~crossed & ~hit  # an ordinary accepted step (or an advance while locating)
 
@@ -343,7 +310,7 @@ def _step(c: Member, rtol, atol) -> Member:
                       jnp.where(ok, 1.0, 0.2), jnp.where(ok, 10.0, 0.9))
     h_next = jnp.where(finite, h * factor, 0.25 * h)
 
-    seg_peak = hermite_max(y[1], y_new[1], h * ta * y[2], h * ta * y_new[2])
+    seg_peak = hermite_max(r, r_new, h * ta * vr, h * ta * vr_new)
     moved = take | hit
     peak = jnp.where(moved, jnp.maximum(c.peak_r, seg_peak), c.peak_r)
     phase_ids = jnp.arange(N_PHASES, dtype=jnp.int32)
@@ -356,8 +323,8 @@ def _step(c: Member, rtol, atol) -> Member:
     locating = (loc | crossed) & ~hit
     c = c.replace(y=y_acc, s=s_acc, h=jnp.where(take & ~loc, h_next, jnp.where(ok, c.h, h_next)),
                   peak_r=peak, steps=steps, locating=locating, bracket_h=h_hi,
-                  first=c.first & ~ok, bracket_r=jnp.where(new_hi, y_new[1], c.bracket_r),
-                  bracket_vr=jnp.where(new_hi, y_new[2], c.bracket_vr),
+                  first=c.first & ~ok, bracket_r=jnp.where(new_hi, r_new, c.bracket_r),
+                  bracket_vr=jnp.where(new_hi, vr_new, c.bracket_vr),
                   iterations=c.iterations + active.astype(jnp.int32))
 
     # An impact, or trial steps that stay non-finite down to a vanishing step: stop here.
@@ -373,14 +340,16 @@ def _step(c: Member, rtol, atol) -> Member:
     at_p = (ids == c.phase) & done
     c = c.replace(ends=jnp.where(at_p[:, None], jnp.stack(y_acc)[None, :], c.ends),
                   ends_t=jnp.where(at_p, t_end, c.ends_t))
-    y_drop = y_acc[:4] + (drop_structure(y_acc[4], _pick(c.plan.drop_kg, c.phase), True),)
+    k = form.mass_index
+    y_drop = (y_acc[:k] + (drop_structure(y_acc[k], _pick(c.plan.drop_kg, c.phase), True),)
+              + y_acc[k + 1:])
     return _enter(c, c.phase, y_drop, t_end, done)
 
 
-def run_member(c: Member, cap, *, rtol, atol) -> Member:
+def run_member(c: Member, form: KernelForm, cap, *, rtol, atol) -> Member:
     """Step one member until it is done or has made `cap` step attempts in all."""
     return jax.lax.while_loop(lambda c: member_active(c) & (c.iterations < cap),
-                              lambda c: _step(c, rtol, atol), c)
+                              lambda c: _step(c, form, rtol, atol), c)
 
 
 def stop_at_cap(c: Member, max_steps) -> Member:
@@ -390,10 +359,11 @@ def stop_at_cap(c: Member, max_steps) -> Member:
     return c.replace(status=jnp.where(stop, Status.MAX_STEPS, c.status).astype(jnp.int32))
 
 
-def member_outputs(c: Member):
-    """The flight of one finished member: ends (6, 5) in (x, r, V, γ, m), their times (6,),
-    the peak radius (km), the status, accepted steps per phase and step attempts."""
-    ends = from_polar(tuple(c.ends[:, i] for i in range(5)))
+def member_outputs(c: Member, form: KernelForm):
+    """The flight of one finished member: ends (6, size) in the flight form's coordinates,
+    their times (6,), the peak radius (km), the status, accepted steps per phase and step
+    attempts."""
+    ends = form.from_kernel(tuple(c.ends[:, i] for i in range(form.size)))
     return dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
                 steps=c.steps, iterations=c.iterations)
 
@@ -407,7 +377,7 @@ def _lanes(m, n):
     return min(n, max(LANES, -(-m // LANES) * LANES))
 
 
-def run_batch(carry, *, first_cap, max_steps, straggler_div, rtol, atol):
+def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, rtol, atol):
     """Run a batch of member states to completion in rounds.
 
     A vmapped while-loop costs (iterations of the slowest member) × (batch). So the batch runs
@@ -422,7 +392,7 @@ def run_batch(carry, *, first_cap, max_steps, straggler_div, rtol, atol):
     m_late = _lanes(m_fresh // 4, n)
 
     def rounds(carry, m, cap, eligible):
-        run = jax.vmap(lambda c: run_member(c, cap, rtol=rtol, atol=atol))
+        run = jax.vmap(lambda c: run_member(c, form, cap, rtol=rtol, atol=atol))
 
         def body(carry):
             # The eligible members first (they are returned as is if fewer than m remain).
@@ -438,4 +408,4 @@ def run_batch(carry, *, first_cap, max_steps, straggler_div, rtol, atol):
     carry = rounds(carry, m_fresh, first_cap, lambda c: pending(c) & (c.iterations == 0))
     carry = rounds(carry, m_late, max_steps, pending)
     carry = jax.vmap(lambda c: stop_at_cap(c, max_steps))(carry)
-    return jax.vmap(member_outputs)(carry)
+    return jax.vmap(lambda c: member_outputs(c, form))(carry)

@@ -205,7 +205,10 @@ def monte_carlo(
         return (*_engine.broadcast_members(hi - lo, design=d, vehicle=v, scenario=s), None)
 
     def enough(outs, flown):
-        inserted = sum(int(np.sum(_inserted(o, target))) for o in outs)
+        # Without dispatch ahead, chunk k's draws are drawn[k].
+        inserted = sum(int(np.sum(_inserted(o, target, _members(
+            dv, design, vehicle, scenario, len(o["status"]))))) for o, dv in zip(outs, drawn,
+                                                                                  strict=False))
         low, high = wilson_interval(inserted, flown)
         return 0.5 * (high - low) <= max_half_width
 
@@ -214,24 +217,31 @@ def monte_carlo(
         after_chunk=None if max_half_width is None else enough, **options)
     done = int(merged["status"].shape[0])
     compile_s += sampler.get("compile_s", 0.0)
-    flight = _engine.flight_from_outputs(merged, float(scenario.mu_km3_s2), None)
+    values = {name: np.concatenate([dv[name] for dv in drawn])[:done] for name in spec}
+    flight = _engine.flight_from_outputs(
+        merged, _members(values, design, vehicle, scenario, done), None)
     samples = {name: np.full(done, noms[name]) for name in DESIGN_COLUMNS}
     for name in spec:
         samples[name] = np.concatenate([dv[name] for dv in drawn])[:done]
     samples = {name: samples[name] for name in PARAMETERS if name in samples}
     return MonteCarloResult(
         n=done, seed=int(seed), dispersions=spec, samples=samples, flight=flight,
-        inserted=reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target),
+        inserted=reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
+                         inclination_rad=flight.orbit.inclination_rad),
         target=target, compile_s=compile_s, run_s=run_s,
         wall_s=time.perf_counter() - t_start, stopped_early=done < n, n_requested=int(n))
 
 
-def _inserted(out, target):
-    from ..model import orbital_elements
+def _members(values, design, vehicle, scenario, n):
+    """The scenario of n samples (leading axis n) with the drawn `values`."""
+    _, _, sampled = set_values(values, design, vehicle, scenario)
+    return _engine.broadcast_members(n, scenario=sampled)[0]
 
-    ends = out["ends"][:, -1]
-    o = orbital_elements(ends[:, 1], ends[:, 2], ends[:, 3])
-    return reached(out["status"], np.asarray(o.rp_km), np.asarray(o.ra_km), target)
+
+def _inserted(out, target, scenario_members):
+    flight = _engine.flight_from_outputs(out, scenario_members, None)
+    return reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
+                   inclination_rad=flight.orbit.inclination_rad)
 
 
 def sample_members(result: MonteCarloResult, indices, design: Design,

@@ -27,7 +27,7 @@ import optimistix as optx
 from jaxtyping import Float
 
 from .._util import numeric_repr
-from ..flight import BURN_PHASES, N_PHASES, drop_structure, impact_condition
+from ..flight import BURN_PHASES, N_PHASES, drop_structure, form_of
 from ..io._memo import memo
 from ..model import (
     G0_KMS2,
@@ -40,8 +40,7 @@ from ..model import (
     Status,
     Vehicle,
     load_catalogue,
-    orbital_elements,
-    phase_vector_field,
+    orbit_of,
 )
 from . import _engine, _kernel
 
@@ -145,28 +144,32 @@ class SweepResult(eqx.Module):
 
 
 def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
-    """Burn 1 then one coast of `coast_max` s, saved at normalised times `s_save`.
+    """Burn 1 then one coast of `coast_max` s, saved at normalised times `s_save`, in the
+    scenario's flight form (`ascent_jax.flight.form_of`).
 
     Returns the burn-1 end state, its status, and the (_N_BURN_SAVE + len(s_save)) saves of
     (t, y) with inf after an impact.
     """
-    term = diffrax.ODETerm(phase_vector_field)
+    form = form_of(scenario)
+    term = diffrax.ODETerm(form.vector_field)
     solver = diffrax.Dopri8()
-    controller = diffrax.PIDController(rtol=1e-12, atol=1e-12)
-    event = diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
+    controller = diffrax.PIDController(rtol=1e-12, atol=1e-12, norm=form.norm)
+    event = diffrax.Event(form.impact_condition,
+                          root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
     tb = vehicle.propellant_kg[0] / mdot1
     thrust = mdot1 * G0_KMS2 * isp1
-    y0 = scenario.initial_state(vehicle).to_array()
+    y0 = form.tree(form.initial(scenario.initial_state(vehicle), scenario))
     s_burn = jnp.linspace(0.0, 1.0, _N_BURN_SAVE)
     sol1 = diffrax.diffeqsolve(
         term, solver, 0.0, 1.0, None, y0, args=(tb, thrust, mdot1, vehicle, scenario),
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_burn)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
-    y_b = sol1.ys[0][-1]
+    y_b = form.flat(sol1.ys[0])[-1]
     impact1 = sol1.result == diffrax.RESULTS.event_occurred
     ok1 = sol1.result == diffrax.RESULTS.successful
     t_b = tb * sol1.ts[0][-1]
-    y_c0 = y_b.at[4].set(drop_structure(y_b[4], vehicle.structure_kg[0], ~impact1))
+    k = form.mass_index
+    y_c0 = form.tree(y_b.at[k].set(drop_structure(y_b[k], vehicle.structure_kg[0], ~impact1)))
     tau_c = jnp.where(impact1 | ~ok1, 0.0, coast_max)
     sol2 = diffrax.diffeqsolve(
         term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0, vehicle, scenario),
@@ -176,16 +179,17 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
     ok2 = sol2.result == diffrax.RESULTS.successful
     return dict(
         y_burnout=y_b, t_burnout=t_b, impact1=impact1, fail1=~(ok1 | impact1),
-        burn_t=tb * s_burn, burn_ys=sol1.ys[1],
-        coast_ys=sol2.ys[1], coast_end_y=sol2.ys[0][-1], coast_end_s=sol2.ts[0][-1] * tau_c,
+        burn_t=tb * s_burn, burn_ys=form.flat(sol1.ys[1]),
+        coast_ys=form.flat(sol2.ys[1]), coast_end_y=form.flat(sol2.ys[0])[-1],
+        coast_end_s=sol2.ts[0][-1] * tau_c,
         impact2=impact2, fail2=~(ok2 | impact2),
     )
 
 
-def _running_peak(t, y):
+def _running_peak(t, y, form):
     """Peak radius up to each save (inclusive), from Hermite maxima between saves; NumPy."""
-    r = y[:, 1]
-    rdot = y[:, 2] * np.sin(y[:, 3])
+    r = np.asarray(form.radius(y))
+    rdot = np.asarray(form.radial_rate(y))
     dt = np.diff(t)
     seg = _kernel.hermite_max(r[:-1], r[1:], dt * rdot[:-1], dt * rdot[1:])
     seg = np.where(np.isfinite(seg), seg, -np.inf)
@@ -209,12 +213,12 @@ class _Prefix:
     """Per (stage-1 motor, coast-1 value), NumPy: the state at the start of burn 2 (structure 1
     dropped) and its time, or the flight's end where it ended in burn 1 or coast 1."""
 
-    start_y: np.ndarray  # (P, 5)
+    start_y: np.ndarray  # (P, size) in the scenario's flight form
     start_t: np.ndarray  # (P,)
     status: np.ndarray  # (P,)
-    final_y: np.ndarray  # (P, 5)
+    final_y: np.ndarray  # (P, size)
     final_t: np.ndarray  # (P,)
-    ends: np.ndarray  # (P, 2, 5): phase_end[0:2]
+    ends: np.ndarray  # (P, 2, size): phase_end[0:2]
     ends_t: np.ndarray  # (P, 2)
     peak_r: np.ndarray  # (P,)
 
@@ -238,13 +242,15 @@ def _run_prefix(m1s, c1, vehicle, scenario):
     idx_c1 = np.searchsorted(s_save, c1)
     n1, nc1 = len(m1s), c1.size
     P = n1 * nc1
-    out = _Prefix(np.zeros((P, 5)), np.zeros(P), np.full(P, int(Status.OK)), np.zeros((P, 5)),
-                  np.zeros(P), np.zeros((P, 2, 5)), np.zeros((P, 2)), np.zeros(P))
+    form = form_of(scenario)
+    k = form.size
+    out = _Prefix(np.zeros((P, k)), np.zeros(P), np.full(P, int(Status.OK)), np.zeros((P, k)),
+                  np.zeros(P), np.zeros((P, 2, k)), np.zeros((P, 2)), np.zeros(P))
     for i in range(n1):
         tb_i = float(pre["t_burnout"][i])
         burn_peak = _running_peak(pre["burn_t"][i], _finite_rows(pre["burn_ys"][i],
-                                                                  pre["y_burnout"][i]))[-1]
-        burn_peak = max(burn_peak, float(pre["y_burnout"][i][1]))
+                                                                  pre["y_burnout"][i]), form)[-1]
+        burn_peak = max(burn_peak, float(form.radius(pre["y_burnout"][i])))
         rows = slice(i * nc1, (i + 1) * nc1)
         if pre["impact1"][i] or pre["fail1"][i]:
             st = Status.IMPACT if pre["impact1"][i] else Status.SOLVER_FAILED
@@ -259,7 +265,7 @@ def _run_prefix(m1s, c1, vehicle, scenario):
         valid = np.all(np.isfinite(ys), axis=1) & ((not hit) | (s_save <= t_imp))
         ys_f = np.where(valid[:, None], ys, pre["coast_end_y"][i])
         t_f = np.where(valid, s_save, t_imp)
-        coast_peak = np.maximum(_running_peak(t_f, ys_f), burn_peak)
+        coast_peak = np.maximum(_running_peak(t_f, ys_f, form), burn_peak)
         after = ~valid[idx_c1]
         out.start_y[rows] = ys_f[idx_c1]
         out.start_t[rows] = tb_i + c1
@@ -326,7 +332,7 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     n = par.size
     design = Design(per_stage("isp_s"), per_stage("mdot_kgs"),
                     np.stack([c1[par % nc1], c2[kc]], -1))
-    ends = np.zeros((n, N_PHASES, 5))
+    ends = np.zeros((n, N_PHASES, form_of(scenario).size))
     ends[:, :_BURN2] = pre.ends[par]
     ends_t = np.zeros((n, N_PHASES))
     ends_t[:, :_BURN2] = pre.ends_t[par]
@@ -434,16 +440,15 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
     g1, g2, g3, gc1, gc2 = np.meshgrid(np.arange(len(m1s)), np.arange(len(m2s)),
                                        np.arange(len(m3s)), np.arange(nc1), np.arange(nc2),
                                        indexing="ij")
-    ends = reorder(ends)
-    final = State.from_array(ends[:, -1])
-    orbit = jax.tree_util.tree_map(np.asarray, orbital_elements(
-        jnp.asarray(final.r_km), jnp.asarray(final.V_kms), jnp.asarray(final.gamma_rad),
-        scenario.mu_km3_s2))
+    ends_t = reorder(ends_t)
+    final, phase_end = _engine.member_states(reorder(ends), ends_t, scenario)
+    orbit = jax.tree_util.tree_map(np.asarray, orbit_of(
+        jax.tree_util.tree_map(jnp.asarray, final), scenario.mu_km3_s2))
     codes = [np.array([m.code for m in ms]) for ms in (m1s, m2s, m3s)]
     return SweepResult(
         stage1=codes[0][g1.ravel()], stage2=codes[1][g2.ravel()], stage3=codes[2][g3.ravel()],
         coast1_s=c1[gc1.ravel()], coast2_s=c2[gc2.ravel()],
-        status=reorder(status).astype(np.int32), t_s=reorder(ends_t)[:, -1], final=final,
-        orbit=orbit, phase_end=State.from_array(ends), phase_end_t_s=reorder(ends_t),
+        status=reorder(status).astype(np.int32), t_s=ends_t[:, -1], final=final,
+        orbit=orbit, phase_end=phase_end, phase_end_t_s=ends_t,
         max_alt_km=reorder(peak_r) - R_EARTH_KM, iterations=reorder(iterations),
         grid_shape=(len(m1s), len(m2s), len(m3s), nc1, nc2), timing=timing)

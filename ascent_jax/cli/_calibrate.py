@@ -7,7 +7,14 @@ import json
 
 from ..calibration import OBSERVABLES
 from ..io._records import json_safe
-from ._common import ALL_CORES_HELP, CLIError
+from ._common import (
+    ALL_CORES_HELP,
+    CLIError,
+    add_config_option,
+    add_site_options,
+    apply_site_options,
+    load_config_option,
+)
 
 JSON_KEYS = ("status", "parameters", "sigma", "chi2", "dof", "correlation")
 
@@ -22,12 +29,16 @@ def _cmd_calibrate(args) -> int:
     if bad or not free:
         raise CLIError(f"--free = {' '.join(bad) or '(none)'} is not a calibration parameter; "
                        f"valid names: {', '.join(CALIBRATION_PARAMETERS)}")
-    obs = load_observations(args.observations)
+    config = load_config_option(args)
+    scenario = apply_site_options(args, config.scenario)
+    obs = load_observations(args.observations, config.catalogue)
     with OutputFolder(args.out) as out:
-        res = calibrate(obs, free)
+        res = calibrate(obs, free, vehicle=config.vehicle, scenario=scenario)
         record = dict(res.record(), observations=observation_records(obs, res),
-                      observations_file=str(args.observations), model="docs/model.md")
-        fitted, start = fitted_flights(obs, res), fitted_flights(obs, res, start=True)
+                      observations_file=str(args.observations), config=config.record(),
+                      model="docs/model.md")
+        kw = dict(vehicle=config.vehicle, scenario=scenario)
+        fitted, start = fitted_flights(obs, res, **kw), fitted_flights(obs, res, start=True, **kw)
         with out.open("fit.png") as fh:
             plot_calibration_fit(obs, fitted, start, fh, title=f"calibration of {', '.join(free)}")
         with out.open("residuals.png") as fh:
@@ -80,4 +91,8 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: status, parameters, sigma, chi2, dof, "
                         "correlation")
+    add_config_option(p, "calibrate uses [vehicle] and [scenario] (the model the parameters "
+                         "start from, the site) and [catalogue] (the codes of the "
+                         "observation file).")
+    add_site_options(p)
     p.set_defaults(func=_cmd_calibrate)

@@ -55,3 +55,65 @@ def load_config_option(args):
     from ..io._config import load_config
 
     return load_config(args.config)
+
+
+SITE_DOC = "docs/model.md, \"Launch site and the rotating Earth\""
+
+
+def add_site_options(parser) -> None:
+    """--latitude, --longitude, --azimuth, --earth-rotation: the launch site, overriding
+    [scenario] of --config."""
+    group = parser.add_argument_group(
+        "launch site", f"where the vehicle flies from ({SITE_DOC}); each flag overrides "
+        "[scenario] of --config; the default is the study's: the equator at longitude 0, due "
+        "east, on a non-rotating Earth")
+    group.add_argument("--latitude", type=float, default=None, metavar="DEG",
+                       help="geocentric latitude of the site, deg, in [-90, 90] (Biak: -1.0)")
+    group.add_argument("--longitude", type=float, default=None, metavar="DEG",
+                       help="longitude of the site, deg, east positive (Biak: 136.0)")
+    group.add_argument("--azimuth", type=float, default=None, metavar="DEG",
+                       help="launch heading, deg clockwise from north (90: due east)")
+    group.add_argument("--earth-rotation", default=None, metavar="RAD_S",
+                       help="the Earth's rotation rate, rad/s, >= 0, or 'earth' for "
+                            "7.292115e-5 (default 0: the study's non-rotating Earth)")
+
+
+def apply_site_options(args, scenario):
+    """`scenario` with the site flags of `args` applied (CLIError naming the flag on bad
+    input)."""
+    import dataclasses
+
+    from ..model import OMEGA_EARTH_RAD_S
+
+    changes = {}
+    for flag, field, lo, hi in (("--latitude", "latitude_deg", -90.0, 90.0),
+                                ("--longitude", "longitude_deg", -math.inf, math.inf),
+                                ("--azimuth", "azimuth_deg", -math.inf, math.inf)):
+        value = getattr(args, field.split("_")[0])
+        if value is None:
+            continue
+        if not math.isfinite(value) or not lo <= value <= hi:
+            what = f"[{lo:g}, {hi:g}]" if math.isfinite(lo) else "a finite number"
+            raise CLIError(f"{flag} = {value:g} is outside the valid range {what}")
+        changes[field] = value
+    if args.earth_rotation is not None:
+        text = str(args.earth_rotation).strip().lower()
+        try:
+            rate = OMEGA_EARTH_RAD_S if text == "earth" else float(text)
+        except ValueError:
+            raise CLIError(f"--earth-rotation = {args.earth_rotation!r} is not a number or "
+                           "'earth'") from None
+        if not (math.isfinite(rate) and rate >= 0.0):
+            raise CLIError(f"--earth-rotation = {rate:g} is outside the valid range [0, inf) "
+                           "rad/s")
+        changes["earth_rotation_rad_s"] = rate
+    return dataclasses.replace(scenario, **changes) if changes else scenario
+
+
+def site_text(scenario) -> str:
+    """One line: where the flight starts and whether the Earth turns."""
+    omega = scenario.earth_rotation_rad_s
+    turning = f"Earth turning at {omega:.7g} rad/s" if omega else "non-rotating Earth"
+    return (f"site latitude {float(scenario.latitude_deg):g}°, longitude "
+            f"{float(scenario.longitude_deg):g}°, azimuth {float(scenario.azimuth_deg):g}°, "
+            f"{turning}")

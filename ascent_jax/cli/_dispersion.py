@@ -9,16 +9,27 @@ import os
 
 import numpy as np
 
-from ._common import ALL_CORES_HELP, CLIError, motor_codes, nonnegative, positive
+from ._common import (
+    ALL_CORES_HELP,
+    CLIError,
+    add_config_option,
+    add_site_options,
+    apply_site_options,
+    load_config_option,
+    motor_codes,
+    nonnegative,
+    positive,
+    site_text,
+)
 
 OUTCOME_COLUMNS = ("status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km",
-                   "inserted")
+                   "inserted", "inclination_deg")
 FAN_SAMPLES = 200
 
 
-def _design_from_args(args):
+def _design_from_args(args, catalogue):
     """The nominal Design and a description of where it came from."""
-    from ..model import Design, load_catalogue
+    from ..model import Design
 
     given = [name for name, value in (("--motors", args.motors), ("--isp/--mdot",
              args.isp or args.mdot), ("--design", args.design)) if value]
@@ -27,8 +38,8 @@ def _design_from_args(args):
                        f"--mdot M1 M2 M3, or --design FILE --study NAME (got {given or 'none'})")
     coasts = [args.coast1, args.coast2]
     if args.motors:
-        codes = motor_codes("--motors", args.motors, load_catalogue())
-        d = Design.from_catalogue(codes)
+        codes = motor_codes("--motors", args.motors, catalogue)
+        d = Design.from_catalogue(codes, catalogue=catalogue)
         source = dict(motors=codes)
 
     elif args.design:
@@ -85,9 +96,11 @@ def sample_rows(result):
     params = [np.asarray(v) for v in result.samples.values()]
     outs = [f.final.r_km, f.final.V_kms, np.rad2deg(f.final.gamma_rad), o.a_km, o.e, o.rp_km,
             o.ra_km]
+    inclination = np.rad2deg(np.asarray(o.inclination_rad))
     for i in range(result.n):
         yield ([repr(float(p[i])) for p in params] + [names[int(f.status[i])]]
-               + [repr(float(c[i])) for c in outs] + [str(bool(result.inserted[i])).lower()])
+               + [repr(float(c[i])) for c in outs] + [str(bool(result.inserted[i])).lower(),
+                                                      repr(float(inclination[i]))])
 
 
 def _cmd_dispersion(args) -> int:
@@ -95,7 +108,8 @@ def _cmd_dispersion(args) -> int:
     from ..batch._monte_carlo import sample_members
     from ..flight import fly
     from ..io._output import OutputFolder
-    from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan
+    from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM
+    from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan, plot_ground_track
 
     if args.n < 1:
         raise CLIError(f"--n = {args.n} is outside the valid range: an integer >= 1")
@@ -108,10 +122,13 @@ def _cmd_dispersion(args) -> int:
     if args.max_half_width is not None and not (0 < args.max_half_width <= 0.5):
         raise CLIError(f"--max-half-width = {args.max_half_width:g} is outside the valid range "
                        "(0, 0.5]")
-    design, source = _design_from_args(args)
+    config = load_config_option(args)
+    scenario = apply_site_options(args, config.scenario)
+    design, source = _design_from_args(args, config.catalogue)
     spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
     with OutputFolder(args.out) as out:
-        result = monte_carlo(design, spec, n=args.n, seed=args.seed, rtol=args.rtol,
+        result = monte_carlo(design, spec, n=args.n, seed=args.seed, vehicle=config.vehicle,
+                             scenario=scenario, target=config.target, rtol=args.rtol,
                              atol=args.rtol, chunk_size=args.chunk_size,
                              max_half_width=args.max_half_width, progress=not args.quiet)
         print(f"batched call (without compile): {result.run_s:.3f} s for {result.n} flights")
@@ -120,21 +137,31 @@ def _cmd_dispersion(args) -> int:
         print(f"insertion probability {result.probability:.4f} (95 % Wilson interval "
               f"{low:.4f} .. {high:.4f}), {int(result.inserted.sum())} of {result.n} samples; "
               f"statuses {result.status_counts()}")
-        print("reach criterion: status ok, |ra − 6578.14 km| ≤ 1 km, rp ≥ 6477 km "
-              "(docs/model.md, Target orbit)")
+        print(f"reach criterion: status ok, |ra − {float(config.target.ra_km):g} km| ≤ "
+              f"{REACH_RA_TOL_KM:g} km, rp ≥ {REACH_RP_MIN_KM:g} km (docs/model.md, Target "
+              "orbit)")
+        print(site_text(scenario))
         k = min(FAN_SAMPLES, result.n)
-        fan = _fan(fly, sample_members(result, np.arange(k), design))
+        fan = _fan(fly, sample_members(result, np.arange(k), design, config.vehicle, scenario))
         with out.open("apsides.png") as fh:
             plot_apsides(result, fh)
         with out.open("apsis_histograms.png") as fh:
             plot_apsis_histograms(result, fh)
         with out.open("fan.png") as fh:
             plot_fan(fan, result.inserted[:k], fh, target=result.target)
+        with out.open("ground_tracks.png") as fh:
+            plot_ground_track(fan, fh, inserted=result.inserted[:k],
+                              site=(float(scenario.latitude_deg), float(scenario.longitude_deg)),
+                              title=f"ground tracks of the first {k} samples")
         out.write_csv("samples.csv", [*result.samples, *OUTCOME_COLUMNS], sample_rows(result))
         summary = dict(result.summary(), design=dict(
             isp_s=np.asarray(design.isp_s).tolist(), mdot_kgs=np.asarray(design.mdot_kgs).tolist(),
             coast_s=np.asarray(design.coast_s).tolist(), **source),
-            rtol=args.rtol, model="docs/model.md")
+            site=dict(latitude_deg=float(scenario.latitude_deg),
+                      longitude_deg=float(scenario.longitude_deg),
+                      azimuth_deg=float(scenario.azimuth_deg),
+                      earth_rotation_rad_s=scenario.earth_rotation_rad_s),
+            config=config.record(), rtol=args.rtol, model="docs/model.md")
         path = out.write_json("summary.json", summary)
     print(f"wrote {path}, samples.csv and figures")
     return 0
@@ -170,4 +197,8 @@ def register(sub) -> None:
                    help="stop early once the 95 %% interval's half-width is at most P")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_config_option(p, "dispersion uses [vehicle], [scenario] (the nominal launch, the site), "
+                         "[catalogue] (the codes of --motors) and [target] (the reach "
+                         "verdict).")
+    add_site_options(p)
     p.set_defaults(func=_cmd_dispersion)

@@ -13,7 +13,16 @@ import numpy as np
 
 from ..flight import FLY_KEYS, phase_warnings
 from ..io._export import persistent_jit
-from ._common import CLIError, add_config_option, load_config_option, motor_codes, nonnegative
+from ._common import (
+    CLIError,
+    add_config_option,
+    add_site_options,
+    apply_site_options,
+    load_config_option,
+    motor_codes,
+    nonnegative,
+    site_text,
+)
 
 JSON_KEYS = (*FLY_KEYS, "suborbital", "reached_target", "warnings")
 """Keys of `fly --json`: the flight record, then the judgements of this command."""
@@ -53,14 +62,20 @@ def _cmd_fly(args) -> int:
     catalogue = config.catalogue
     codes = motor_codes("--motors", args.motors, catalogue)
     design = Design.from_catalogue(codes, args.coast1, args.coast2, catalogue)
-    scenario = config.scenario
+    scenario = apply_site_options(args, config.scenario)
     if args.t_final is not None:
         scenario = dataclasses.replace(scenario, t_final_s=float(args.t_final))
+    if args.out is not None:
+        from ..io._output import check_writable_folder
+
+        check_writable_folder(args.out)  # before any work
     flight = _fly_compiled(design, config.vehicle, scenario)
     record = flight.record()
     record["suborbital"] = suborbital(flight)
     record["reached_target"] = reached_target(flight, config.target)
     record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
+    if args.out is not None:
+        written = _write_out(args.out, record, design, config, scenario)
     if args.json:
         print(json.dumps({k: record[k] for k in JSON_KEYS}))
         return 0
@@ -69,11 +84,16 @@ def _cmd_fly(args) -> int:
         print(f"config {config.path}")
     print(f"motors {' + '.join(codes)}, coast1 {args.coast1:g} s, "
           f"coast2 {args.coast2:g} s, t_final {t_final:g} s")
+    print(site_text(scenario))
     print(f"status      {record['status']} at t = {record['t_s']:.3f} s")
     rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
             ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
             ("semi-major axis a", "a_km", "km"), ("eccentricity e", "e", ""),
-            ("perigee radius rp", "rp_km", "km"), ("apogee radius ra", "ra_km", "km")]
+            ("perigee radius rp", "rp_km", "km"), ("apogee radius ra", "ra_km", "km"),
+            ("inclination i", "inclination_deg", "deg"),
+            ("speed to ground", "V_rel_kms", "km/s"),
+            ("path angle to gnd", "gamma_rel_deg", "deg"),
+            ("latitude", "latitude_deg", "deg"), ("longitude", "longitude_deg", "deg")]
     for label, key, unit in rows:
         value = record[key]
         text = "inf" if value is None else f"{value:.6g}"
@@ -91,7 +111,35 @@ def _cmd_fly(args) -> int:
           f"{'reached' if record['reached_target'] else 'not reached'}")
     for warning in record["warnings"]:
         print(f"warning: {warning}")
+    if args.out is not None:
+        print(f"wrote {', '.join(written)}")
     return 0
+
+
+def _write_out(folder, record, design, config, scenario) -> list[str]:
+    """flight.json (the JSON record), trajectory.csv and ground_track.png, atomically; the
+    record last: its presence means the folder is complete."""
+    from ..flight import fly
+    from ..io._output import OutputFolder
+    from ..model import R_EARTH_KM
+    from ..plotting import plot_ground_track
+
+    dense = fly(design, config.vehicle, scenario, n_save=61)
+    traj = dense.trajectory.flat()
+    with OutputFolder(folder) as out:
+        rows = zip(*(np.asarray(a) for a in (
+            traj.t_s, traj.state.x_km, traj.state.r_km - R_EARTH_KM, traj.state.V_kms,
+            np.rad2deg(traj.state.gamma_rad), traj.state.m_kg,
+            np.rad2deg(traj.state.latitude_rad), np.rad2deg(traj.state.longitude_rad),
+            traj.thrust_kN)), strict=True)
+        out.write_csv("trajectory.csv", ("t_s", "x_km", "h_km", "V_kms", "gamma_deg", "m_kg",
+                                         "latitude_deg", "longitude_deg", "thrust_kN"),
+                      ([repr(float(v)) for v in row] for row in rows))
+        with out.open("ground_track.png") as fh:
+            plot_ground_track(dense, fh, site=(float(scenario.latitude_deg),
+                                               float(scenario.longitude_deg)))
+        path = out.write_json("flight.json", {k: record[k] for k in JSON_KEYS})
+    return [path, "trajectory.csv", "ground_track.png"]
 
 
 def register(sub) -> None:
@@ -110,9 +158,14 @@ def register(sub) -> None:
     add_config_option(p, "fly uses every section: [vehicle], [scenario], [catalogue] (the "
                          "motor codes) and [target] (the reach verdict).")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object: the final state and orbit, then suborbital "
-                        "(true/false; null for a failed flight), reached_target and warnings "
-                        "(a list of strings)")
+                   help="print one JSON object: the final state and orbit (V and gamma "
+                        "inertial; V_rel, gamma_rel to the ground; the inclination, the final "
+                        "latitude and longitude), then suborbital (true/false; null for a "
+                        "failed flight), reached_target and warnings (a list of strings)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="also write DIR/flight.json (the JSON object), trajectory.csv (dense "
+                        "samples) and ground_track.png (latitude against longitude)")
+    add_site_options(p)
     p.set_defaults(func=_cmd_fly)
 
 

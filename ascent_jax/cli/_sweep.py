@@ -7,10 +7,19 @@ import math
 
 import numpy as np
 
-from ._common import ALL_CORES_HELP, CLIError, add_config_option, load_config_option
+from ._common import (
+    ALL_CORES_HELP,
+    CLIError,
+    add_config_option,
+    add_site_options,
+    apply_site_options,
+    load_config_option,
+    site_text,
+)
 
 CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "r_km",
-               "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km", "max_alt_km")
+               "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km", "max_alt_km",
+               "inclination_deg")
 
 
 def parse_grid(field: str, text: str) -> np.ndarray:
@@ -62,7 +71,7 @@ def csv_rows(result):
     cols = [np.asarray(result.coast1_s), np.asarray(result.coast2_s), None,
             np.asarray(f.r_km), np.asarray(f.V_kms), np.rad2deg(np.asarray(f.gamma_rad)),
             np.asarray(o.a_km), np.asarray(o.e), np.asarray(o.rp_km), np.asarray(o.ra_km),
-            np.asarray(result.max_alt_km)]
+            np.asarray(result.max_alt_km), np.rad2deg(np.asarray(o.inclination_rad))]
     names = {int(s): status_name(s) for s in np.unique(result.status)}
     for i in range(len(result)):
         yield ([str(result.stage1[i]), str(result.stage2[i]), str(result.stage3[i]),
@@ -90,15 +99,17 @@ def _cmd_sweep(args) -> int:
         raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range [1, inf)")
     if not (args.rtol > 0 and math.isfinite(args.rtol)):
         raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
+    scenario = apply_site_options(args, config.scenario)
     # The folder is checked and held before any work: a second run into it refuses at once.
     with OutputFolder(args.out) as out:
-        result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=config.scenario,
+        result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=scenario,
                        catalogue=catalogue, rtol=args.rtol,
                        atol=args.rtol, chunk_size=args.chunk_size, progress=not args.quiet)
         path = write_csv(result, out)
     t = result.timing
     print(f"batched call (without compile): {t.run_s:.3f} s for {t.n_flights} flights")
     print(f"compile: {t.compile_s:.3f} s")
+    print(site_text(scenario))
     print(f"wrote {path} ({t.n_flights} rows, {t.n_devices} device(s))")
     return 0
 
@@ -121,4 +132,5 @@ def register(subparsers) -> None:
     add_config_option(p, "sweep uses [vehicle], [scenario] and [catalogue] (the motors of "
                          "--stage1/2/3 and the default 'all'); [target] does not apply (the "
                          "CSV holds the orbits, not a verdict).")
+    add_site_options(p)
     p.set_defaults(func=_cmd_sweep)

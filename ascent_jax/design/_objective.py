@@ -5,6 +5,9 @@ The terminal orbit's distance from the target, as a residual vector in km:
 
     ρ = (r̂a − ra*, rp − rp*),   r̂a = 2â − rp,   â = a*(2 − a*/a) = a* (2 + 2a*ε/μ),
 
+and, for a target with an inclination i*, a third component ra* (i − i*) (the plane's tilt
+as a distance at the target's apocentre, km),
+
 from the terminal specific energy ε = V²/2 − μ/r and angular momentum h = r V cos γ, with
 rp = h²/(μ(1 + e)) (`orbital_elements`). rp is exact; â is the tangent of a at a* in 1/a
 (so r̂a − ra = 2(a − a*)²/a, 0.3 km at |Δa| = 30 km, zero at the target). Near the target ρ is
@@ -44,9 +47,10 @@ from ..model import (
     Vehicle,
     orbital_elements,
 )
+from ..model import inclination_rad as inclination_of
 
 __all__ = ["NONFINITE_OBJECTIVE", "ObjectiveTerms", "apsis_residual_km", "delta_v_budget",
-           "design_objective"]
+           "design_objective", "target_residual_km"]
 
 NONFINITE_OBJECTIVE = 1e16
 """Objective (km²) of a flight whose final state is not finite."""
@@ -74,13 +78,27 @@ def apsis_residual_km(
     return jnp.stack([ra_hat - target.ra_km, o.rp_km - target.rp_km], axis=-1)
 
 
+def target_residual_km(state, target: OrbitTarget, inclination_rad=None):
+    """ρ of a terminal `State` (km): the apsis residual, and for a target with an inclination
+    ra* (i − i*) as well (`inclination_rad` of the final orbit, from the state's latitude and
+    heading when not given)."""
+    rho = apsis_residual_km(state.r_km, state.V_kms, state.gamma_rad, target)
+    if target.inclination_deg is None:
+        return rho
+    if inclination_rad is None:
+        inclination_rad = inclination_of(state.latitude_rad, state.heading_rad)
+    plane = target.ra_km * (inclination_rad - jnp.deg2rad(target.inclination_deg))
+    return jnp.concatenate([rho, jnp.asarray(plane)[..., None]], axis=-1)
+
+
 class ObjectiveTerms(eqx.Module):
     """The objective and its parts (see the module docstring). Units: km², km, s."""
 
     value: Float[Array, ""]
     """f, km²."""
-    residual_km: Float[Array, "2"]
-    """ρ = (r̂a − ra*, rp − rp*), km: the apsis error near the target."""
+    residual_km: Float[Array, " k"]
+    """ρ = (r̂a − ra*, rp − rp*[, ra* (i − i*)]), km: the apsis (and plane) error near the
+    target."""
     lost_s: Float[Array, ""]
     """Flight time lost to an impact or a solver stop, s."""
     late_s: Float[Array, ""]
@@ -124,6 +142,11 @@ def design_objective(
     v = jnp.where(finite, s.V_kms, 1.0)
     g = jnp.where(finite, s.gamma_rad, 0.0)
     residual = apsis_residual_km(r, v, g, target)
+    if target.inclination_deg is not None:
+        lat = jnp.where(finite, s.latitude_rad, 0.0)
+        head = jnp.where(finite, s.heading_rad, 0.5 * jnp.pi)
+        plane = target.ra_km * (inclination_of(lat, head) - jnp.deg2rad(target.inclination_deg))
+        residual = jnp.concatenate([residual, plane[None]])
 
     stopped = flight.status != Status.OK
     lost = jnp.where(stopped, jnp.maximum(t_end - flight.t_s, 0.0), 0.0)

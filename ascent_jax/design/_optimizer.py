@@ -32,6 +32,7 @@ from jaxtyping import Array, Float
 from .._util import check_choice, check_count, check_range, check_tolerance, numeric_repr
 from ..flight import Flight, fly
 from ..io._export import persistent_jit
+from ..io._memo import memo
 from ..model import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle, reached_target
 from ._objective import design_objective
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
@@ -70,14 +71,15 @@ class Problem(eqx.Module):
     """An objective on the unit box of `space` (see the module docstring for the kinds).
 
     base_u: the starting point; frozen variables (mask False) keep its value.
-    multiplier, penalty: λ (2,) and μ of the "payload" kind (unused by "orbit").
+    multiplier, penalty: λ (one per residual: 2, or 3 with a target inclination) and μ of the
+        "payload" kind (unused by "orbit").
     """
 
     space: DesignSpace
     base_u: Float[Array, " n"]
     mask: Array
     target: OrbitTarget
-    multiplier: Float[Array, "2"]
+    multiplier: Float[Array, " k"]
     penalty: Float[Array, ""]
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
@@ -163,7 +165,7 @@ def _run_chunk(u, opt_state, step0, problem, hyper, method):
     nan = jnp.full(_CHUNK, jnp.nan)
     init = dict(u=u, opt_state=opt_state, i=jnp.array(0), done=jnp.array(False), f=nan, d=nan,
                 s=jnp.full(_CHUNK, -1, dtype=jnp.int32), best_u=u, best_f=jnp.array(jnp.inf),
-                grad=jnp.zeros_like(u), residual=jnp.zeros(2))
+                grad=jnp.zeros_like(u), residual=jnp.zeros(problem.target.n_residuals))
     out = jax.lax.while_loop(cond, body, init)
     return out["u"], out["opt_state"], out["i"], out["done"], out["f"], out["d"], out["s"], \
         out["best_u"], out["grad"], out["residual"]
@@ -349,7 +351,8 @@ def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario
     """The "orbit" Problem on `space` from `start` (projected onto the box)."""
     base_u = _box(space.to_unit(start, vehicle, scenario))
     return Problem(space=space, base_u=base_u, mask=free_mask(free, space.names),
-                   target=target, multiplier=jnp.zeros(2), penalty=jnp.zeros(()),
+                   target=target, multiplier=jnp.zeros(target.n_residuals),
+                   penalty=jnp.zeros(()),
                    rtol=float(rtol), atol=float(atol), kind="orbit")
 
 
@@ -390,11 +393,8 @@ def objective_and_gradient(
     return evaluate(problem, problem.base_u, method)
 
 
-_CONFIRM: dict = {}
-
-
 def confirm(design, vehicle, scenario, tol):
     """`design` re-flown by the plain `fly` at rtol = atol = tol (compiled once per tol)."""
-    if tol not in _CONFIRM:
-        _CONFIRM[tol] = eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=tol, atol=tol))
-    return _CONFIRM[tol](design, vehicle, scenario)
+    fn = memo("confirm_flight", tol,
+              lambda: eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=tol, atol=tol)))
+    return fn(design, vehicle, scenario)

@@ -41,7 +41,15 @@ from ..model import (
     status_name,
 )
 from ._optimizer import OptimizeStop, Problem, _check_common, confirm, evaluate, minimize
-from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
+from ._space import (
+    DesignBounds,
+    DesignSpace,
+    _box,
+    _expand,
+    design_bounds,
+    design_space,
+    free_mask,
+)
 
 __all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "PayloadStop", "catalogue_screen",
            "maximize_payload", "payload_space"]
@@ -121,6 +129,11 @@ class PayloadResult:
             wall_s=float(self.wall_s),
             multiplier_kg_per_km=float(self.multiplier_kg_per_km[0]),
             multiplier_rp_kg_per_km=float(self.multiplier_kg_per_km[1]),
+            **({} if len(self.multiplier_kg_per_km) < 3 else dict(
+                multiplier_plane_kg_per_km=float(self.multiplier_kg_per_km[2]))),
+            azimuth_deg=float(self.scenario.azimuth_deg),
+            inclination_deg=None if self.flight is None
+            else float(np.rad2deg(self.flight.orbit.inclination_rad)),
             stationarity=float(self.stationarity),
             residual_km=np.asarray(self.residual_km).tolist(), stop=self.stop,
             status=None if self.flight is None else status_name(self.flight.status),
@@ -129,15 +142,17 @@ class PayloadResult:
 
 
 def payload_space(*, bounds: DesignBounds | None = None, vehicle: Vehicle | None = None,
-                  scenario: Scenario | None = None, **extras) -> DesignSpace:
+                  scenario: Scenario | None = None, azimuth: bool = False,
+                  **extras) -> DesignSpace:
     """The design space of every payload problem: the eight motor and coast variables, γ0, the
     payload and the stage split (one space, so one compilation serves P1, P2 and P3; a problem
-    frees what it needs)."""
+    frees what it needs), and the launch azimuth when `azimuth`."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
-    return design_space(free=("coast", "gamma0", "payload", "split"), bounds=bounds,
-                        vehicle=vehicle, scenario=scenario, **extras)
+    groups = ("coast", "gamma0", "payload", "split") + (("azimuth",) if azimuth else ())
+    return design_space(free=groups, bounds=bounds, vehicle=vehicle, scenario=scenario,
+                        **extras)
 
 
 def _residual(problem, u, method):
@@ -147,21 +162,22 @@ def _residual(problem, u, method):
 
 
 def payload_gradients(problem: Problem, u, method: str = "lbfgs"):
-    """∇m_u (n,) and ∇ρ (2, n) at u over the unit coordinates (zero for frozen variables).
+    """∇m_u (n,) and ∇ρ (k, n) at u over the unit coordinates (zero for frozen variables).
 
-    With μ = 0 the gradient of L is −∇m_u + λᵀ∇ρ, so three evaluations of the compiled chunk
-    (λ = 0, e_ra, e_rp) give both, without compiling anything else."""
+    With μ = 0 the gradient of L is −∇m_u + λᵀ∇ρ, so k + 1 evaluations of the compiled chunk
+    (λ = 0 and each unit vector) give both, without compiling anything else."""
     def grad_at(lam):
         p = eqx.tree_at(lambda q: (q.multiplier, q.penalty), problem,
                         (jnp.asarray(lam, dtype=float), jnp.zeros(())))
         return evaluate(p, u, method)[1]
 
-    g0 = grad_at([0.0, 0.0])
-    return -g0, np.stack([grad_at([1.0, 0.0]) - g0, grad_at([0.0, 1.0]) - g0])
+    k = problem.target.n_residuals
+    g0 = grad_at(np.zeros(k))
+    return -g0, np.stack([grad_at(np.eye(k)[i]) - g0 for i in range(k)])
 
 
 def kkt_multiplier(problem: Problem, u, method: str = "lbfgs"):
-    """λ (2,) with ∇m_u ≈ λᵀ∇ρ over the free variables strictly inside the box, by least
+    """λ (k,) with ∇m_u ≈ λᵀ∇ρ over the free variables strictly inside the box, by least
     squares, and the relative residual of the fit (the first-order optimality check)."""
     grad_p, grad_c = payload_gradients(problem, u, method)
     inside = np.asarray(problem.mask) & (np.asarray(u) > 1e-9) & (np.asarray(u) < 1 - 1e-9)
@@ -184,7 +200,7 @@ def maximize_payload(
     max_inner: int = 100,
     inner_tol: float = 1e-4,
     penalty: float = 0.01,
-    multiplier=(0.0, 0.0),
+    multiplier=None,
     rtol: float = 1e-10,
     atol: float = 1e-10,
     confirm_tol: float | None = 1e-12,
@@ -197,11 +213,13 @@ def maximize_payload(
     start: the starting motors and coasts; vehicle, scenario: the stages as built and the launch
         state (their payload and γ0 are the starting values; default: the study's vehicle, whose
         stages 11,648 / 960 / 142 kg carry 50 kg). payload_kg overrides the starting payload.
-    free: groups or names (`free_mask`): "isp", "mdot", "coast", "gamma0", "payload", "split".
+    free: groups or names (`free_mask`): "isp", "mdot", "coast", "gamma0", "payload", "split",
+        "azimuth" (the launch heading; its space is then made with it).
     space: the design space (default `payload_space()`); its bounds are the design box.
     tol_km: |ρ|∞ at which the constraint counts as met. inner_tol: stationarity of the inner
         problem (projected gradient in unit coordinates, kg per unit). penalty, multiplier:
-        the starting μ (kg/km²) and λ (kg/km), e.g. from a neighbouring solve.
+        the starting μ (kg/km²) and λ (kg/km, one per residual; default 0), e.g. from a
+        neighbouring solve.
     rtol, atol: simulator tolerances in the loop; confirm_tol: those of the re-flight.
 
     Never raises on a numerical failure; `stop` and `reached` say how it ended.
@@ -219,11 +237,17 @@ def maximize_payload(
     if payload_kg is not None:
         check_range("payload_kg", payload_kg, 0.0, lo_open=True)
         vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(payload_kg, float))
-    space = payload_space(vehicle=vehicle, scenario=scenario) if space is None else space
+    if space is None:
+        space = payload_space(vehicle=vehicle, scenario=scenario,
+                              azimuth="azimuth_deg" in _expand(free))
     t0 = time.perf_counter()
     u = _box(space.to_unit(start, vehicle, scenario))
+    lam0 = np.zeros(target.n_residuals) if multiplier is None else np.asarray(multiplier, float)
+    if lam0.shape != (target.n_residuals,) or not np.all(np.isfinite(lam0)):
+        raise ValueError(f"multiplier = {np.asarray(multiplier).tolist()} is outside the valid "
+                         f"range: {target.n_residuals} finite numbers (kg/km), one per residual")
     loop = _augmented_lagrangian(
-        space, u, free_mask(free, space.names), target, np.asarray(multiplier, dtype=float),
+        space, u, free_mask(free, space.names), target, lam0,
         float(penalty), tol_km=tol_km, max_outer=max_outer, max_inner=max_inner,
         inner_tol=inner_tol, rtol=rtol, atol=atol, method=method, progress=progress,
         desc=desc)

@@ -39,7 +39,15 @@ import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from .._util import check_range, check_shape
-from ..model import ISP_RANGE_S, Catalogue, Design, Scenario, Vehicle, load_catalogue
+from ..model import (
+    ISP_RANGE_S,
+    PARAMETERS,
+    Catalogue,
+    Design,
+    Scenario,
+    Vehicle,
+    load_catalogue,
+)
 
 __all__ = ["DESIGN_VARIABLES", "EXTRA_VARIABLES", "DesignBounds", "DesignSpace", "design_bounds",
            "design_space", "free_mask"]
@@ -49,18 +57,21 @@ DESIGN_VARIABLES: tuple[str, ...] = (
 )
 """Names of the eight motor and coast variables, in the order of the unit vector u."""
 
-EXTRA_VARIABLES: tuple[str, ...] = ("gamma0_deg", "payload_kg", "split1", "split2")
+EXTRA_VARIABLES: tuple[str, ...] = ("gamma0_deg", "payload_kg", "split1", "split2",
+                                     "azimuth_deg")
 """Variables a problem may add after the eight, in this order."""
 
-GAMMA0_BOUNDS_DEG = (50.0, 89.0)
-PAYLOAD_BOUNDS_KG = (0.1, 400.0)
+GAMMA0_BOUNDS_DEG = PARAMETERS["gamma0_deg"].bounds
+PAYLOAD_BOUNDS_KG = PARAMETERS["payload_kg"].bounds
+AZIMUTH_BOUNDS_DEG = PARAMETERS["azimuth_deg"].bounds
 MIN_STAGE_SHARE = 0.01
 STRUCTURAL_EFFICIENCY = 0.2
 
 _GROUPS = {"isp": ("isp1_s", "isp2_s", "isp3_s"),
            "mdot": ("mdot1_kgs", "mdot2_kgs", "mdot3_kgs"),
            "coast": ("coast1_s", "coast2_s"), "gamma0": ("gamma0_deg",),
-           "payload": ("payload_kg",), "split": ("split1", "split2")}
+           "payload": ("payload_kg",), "split": ("split1", "split2"),
+           "azimuth": ("azimuth_deg",)}
 
 
 def _box(u):
@@ -179,6 +190,9 @@ class DesignSpace(eqx.Module):
         if "gamma0_deg" in self.extras:
             scenario = eqx.tree_at(lambda s: s.gamma0_deg, scenario,
                                    self._extra(u, "gamma0_deg"))
+        if "azimuth_deg" in self.extras:
+            scenario = eqx.tree_at(lambda s: s.azimuth_deg, scenario,
+                                   self._extra(u, "azimuth_deg"))
         if "payload_kg" in self.extras:
             vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, self._extra(u, "payload_kg"))
         if "split1" in self.extras:
@@ -199,6 +213,8 @@ class DesignSpace(eqx.Module):
         for k, name in enumerate(self.extras):
             if name == "gamma0_deg":
                 x = jnp.asarray(scenario.gamma0_deg, dtype=float)
+            elif name == "azimuth_deg":
+                x = jnp.asarray(scenario.azimuth_deg, dtype=float)
             elif name == "payload_kg":
                 x = jnp.asarray(vehicle.payload_kg, dtype=float)
             else:
@@ -235,10 +251,12 @@ def design_space(
     scenario: Scenario | None = None,
     gamma0_deg: tuple[float, float] = GAMMA0_BOUNDS_DEG,
     payload_kg: tuple[float, float] = PAYLOAD_BOUNDS_KG,
+    azimuth_deg: tuple[float, float] = AZIMUTH_BOUNDS_DEG,
 ) -> DesignSpace:
     """The space of the variables named by `free` (see `free_mask`), with every extra
-    (gamma0, payload, split) that `free` names; the eight motor and coast variables are always
-    part of it (frozen unless freed)."""
+    (gamma0, payload, split, azimuth) that `free` names; the eight motor and coast variables are
+    always part of it (frozen unless freed). The extras' bounds default to the parameter
+    registry's (`ascent_jax.PARAMETERS`)."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
@@ -252,6 +270,9 @@ def design_space(
         elif name == "payload_kg":
             pair = payload_kg
             check_range("payload_kg[0]", pair[0], 0.0, lo_open=True)
+        elif name == "azimuth_deg":
+            pair = azimuth_deg
+            check_range("azimuth_deg[0]", pair[0])
         else:
             pair = (0.0, 1.0)
         check_range(f"{name}[1]", pair[1], float(pair[0]), lo_open=True)

@@ -5,6 +5,10 @@ from ._fly import FLY_KEYS as FLY_KEYS
 from ._fly import Flight as Flight
 from ._fly import Trajectory as Trajectory
 from ._fly import fly as fly
+from ._forms import CARTESIAN as CARTESIAN
+from ._forms import PLANAR as PLANAR
+from ._forms import Form as Form
+from ._forms import form_of as form_of
 from ._phases import BURN_PHASES as BURN_PHASES
 from ._phases import COAST_PHASES as COAST_PHASES
 from ._phases import IMPACT_RADIUS_KM as IMPACT_RADIUS_KM
@@ -12,7 +16,6 @@ from ._phases import N_PHASES as N_PHASES
 from ._phases import PHASES as PHASES
 from ._phases import PhasePlan as PhasePlan
 from ._phases import drop_structure as drop_structure
-from ._phases import impact_condition as impact_condition
 from ._phases import inputs_finite as inputs_finite
 from ._phases import liftoff_thrust_to_weight as liftoff_thrust_to_weight
 from ._phases import phase_plan as phase_plan

@@ -1,5 +1,5 @@
 """Point-mass gravity-turn flight of a three-stage solid launcher (docs/model.md, "Equations of
-motion" and "Phases and end of flight").
+motion", "Launch site and the rotating Earth" and "Phases and end of flight").
 
 One diffeqsolve per phase (burn 1, coast 1, burn 2, coast 2, burn 3, final coast), chained by a
 `lax.scan`. Each phase is integrated in normalised time s ∈ [0, 1] with dy/ds = τ f(y), where τ
@@ -9,6 +9,9 @@ is the phase's duration. Two reasons:
 - every phase has the same shape, so one compiled body serves all six.
 A prior experiment found that one solve over all phases with `jump_ts` gives switch-time
 gradients 1–7 % off; chained per-phase solves match finite differences.
+
+The state vector is the scenario's form (`_forms`): planar on a non-rotating Earth, Cartesian
+3-D on a rotating one; the result is a `State` either way.
 """
 
 from typing import ClassVar
@@ -30,15 +33,18 @@ from ..model import (
     State,
     Status,
     Vehicle,
-    orbital_elements,
-    phase_vector_field,
+    orbit_of,
+    relative_velocity,
     status_name,
 )
-from ._phases import drop_structure, impact_condition, inputs_finite, phase_plan
+from ._forms import Form, form_of
+from ._phases import drop_structure, inputs_finite, phase_plan
 
 FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
-            "a_km", "e", "rp_km", "ra_km")
-"""Keys of `Flight.record`, in order."""
+            "a_km", "e", "rp_km", "ra_km", "inclination_deg", "V_rel_kms", "gamma_rel_deg",
+            "latitude_deg", "longitude_deg")
+"""Keys of `Flight.record`, in order: V and γ are inertial (what the orbit uses), V_rel and
+γ_rel relative to the ground; latitude and longitude are the final position."""
 
 
 class Trajectory(eqx.Module):
@@ -69,6 +75,7 @@ class Flight(eqx.Module):
     max_alt_km: peak altitude, km, from `n_peak` samples per phase refined by a parabola.
     num_steps: accepted solver steps in each phase, shape (6,).
     trajectory: dense samples (None unless `n_save > 0`).
+    earth_rotation_rad_s: the scenario's ω (for the velocity relative to the ground).
     """
 
     status: Int[Array, ""]
@@ -82,6 +89,7 @@ class Flight(eqx.Module):
     trajectory: Trajectory | None
     samples: State | None = None
     """The state at the times `t_samples_s` given to `fly`, shape (K,) (None if none)."""
+    earth_rotation_rad_s: float = eqx.field(static=True, default=0.0)
 
     _repr_names: ClassVar[dict] = {"status": status_name}
 
@@ -96,9 +104,14 @@ class Flight(eqx.Module):
         """Plain data (keys FLY_KEYS): the status name, the final state (γ in degrees) and the
         orbit, non-finite numbers as None. One flight, not a batch."""
         f, o = self.final, self.orbit
+        v_rel, gamma_rel, _ = relative_velocity(f, self.earth_rotation_rad_s)
         values = dict(t_s=self.t_s, x_km=f.x_km, r_km=f.r_km, V_kms=f.V_kms,
                       gamma_deg=np.rad2deg(np.asarray(f.gamma_rad)), m_kg=f.m_kg,
-                      a_km=o.a_km, e=o.e, rp_km=o.rp_km, ra_km=o.ra_km)
+                      a_km=o.a_km, e=o.e, rp_km=o.rp_km, ra_km=o.ra_km,
+                      inclination_deg=np.rad2deg(np.asarray(o.inclination_rad)),
+                      V_rel_kms=v_rel, gamma_rel_deg=np.rad2deg(np.asarray(gamma_rel)),
+                      latitude_deg=np.rad2deg(np.asarray(f.latitude_rad)),
+                      longitude_deg=np.rad2deg(np.asarray(f.longitude_rad)))
         record = {"status": status_name(self.status)}
         record.update({k: json_number(v) for k, v in values.items()})
         return {k: record[k] for k in FLY_KEYS}
@@ -129,6 +142,7 @@ class _Solver(eqx.Module):
     t_samples: Array | None
     vehicle: Vehicle
     scenario: Scenario
+    form: Form = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
     n_peak: int = eqx.field(static=True)
     n_save: int = eqx.field(static=True)
@@ -166,10 +180,11 @@ def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n
 
 def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_samples_s,
                  solver, adjoint) -> _Solver:
+    form = form_of(scenario)
     subs = [diffrax.SubSaveAt(t1=True)]
     if n_peak:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak),
-                                      fn=lambda t, y, args: y[1]))
+                                      fn=lambda t, y, args: form.tree_radius(y)))
     if n_save:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
     t_samples = None if t_samples_s is None else jnp.atleast_1d(
@@ -177,9 +192,10 @@ def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_
     return _Solver(
         solver=diffrax.Dopri8() if solver is None else solver,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
-        controller=diffrax.PIDController(rtol=rtol, atol=atol),
-        event=diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=rtol, atol=atol)),
-        subs=subs, t_samples=t_samples, vehicle=vehicle, scenario=scenario,
+        controller=diffrax.PIDController(rtol=rtol, atol=atol, norm=form.norm),
+        event=diffrax.Event(form.impact_condition,
+                            root_finder=optx.Newton(rtol=rtol, atol=atol)),
+        subs=subs, t_samples=t_samples, vehicle=vehicle, scenario=scenario, form=form,
         max_steps=max_steps, n_peak=n_peak, n_save=n_save)
 
 
@@ -209,35 +225,38 @@ def _phase(cfg: _Solver, carry, params):
         # from the phases that hold them).
         s_obs = jnp.clip((cfg.t_samples - t) / jnp.where(tau_eff > 0, tau_eff, 1.0), 0.0, 1.0)
         subs.append(diffrax.SubSaveAt(ts=s_obs))
+    form = cfg.form
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(phase_vector_field), cfg.solver, 0.0, 1.0, None, y,
+        diffrax.ODETerm(form.vector_field), cfg.solver, 0.0, 1.0, None, form.tree(y),
         args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario),
         saveat=diffrax.SaveAt(subs=subs), stepsize_controller=cfg.controller,
         adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
     )
+    saved = [form.flat(ys) if i != 1 or not cfg.n_peak else ys for i, ys in enumerate(sol.ys)]
     # A stopped flight's state is its input, whatever the zero-length solve made of it (with a
     # non-finite input, 0 · NaN).
-    y_end = jnp.where(stopped, y, sol.ys[0][-1])
+    y_end = jnp.where(stopped, y, saved[0][-1])
     s_end = sol.ts[0][-1]
     t_end = jnp.where(stopped, t, t + tau_eff * s_end)
     new_status = _phase_status(sol, stopped, status, y_end)
     stopped_now = stopped | (new_status != Status.OK)
     # The structure is dropped at burnout; never after an impact or failure.
-    dropped = y_end.at[4].set(drop_structure(y_end[4], drop, ~stopped_now))
+    k = form.mass_index
+    dropped = y_end.at[k].set(drop_structure(y_end[k], drop, ~stopped_now))
     if cfg.n_peak:
-        peak = _peak(jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], y_end[1]))
+        peak = _peak(jnp.where(jnp.isfinite(saved[1]), saved[1], form.radius(y_end)))
     else:
         peak = jnp.full((), jnp.nan)
     out = _PhaseEnd(y_end=y_end, t_end=t_end, peak=peak, steps=sol.stats["num_accepted_steps"])
     if cfg.t_samples is not None:
-        obs = sol.ys[-1]
+        obs = saved[-1]
         # After an impact inside this phase the solver saved nothing: the frozen state.
         out = eqx.tree_at(lambda o: (o.obs, o.obs_in), out, (
             jnp.where(jnp.all(jnp.isfinite(obs), axis=-1, keepdims=True), obs, y_end),
             (cfg.t_samples > t) & (cfg.t_samples <= t_end)), is_leaf=lambda x: x is None)
     if cfg.n_save:
         grid = jnp.linspace(0.0, 1.0, cfg.n_save)
-        dense = sol.ys[2 if cfg.n_peak else 1]
+        dense = saved[2 if cfg.n_peak else 1]
         burning = (grid <= s_end) & (tau_eff > 0)
         out = eqx.tree_at(lambda o: (o.dense, o.dense_t, o.dense_thrust), out, (
             jnp.where(jnp.isfinite(dense), dense, y_end),
@@ -246,7 +265,7 @@ def _phase(cfg: _Solver, carry, params):
     return (dropped, t_end, stopped_now, new_status), out
 
 
-def _samples(ends: _PhaseEnd, t_samples, y0) -> State:
+def _samples(cfg: _Solver, ends: _PhaseEnd, t_samples, y0, t_last) -> State:
     """Each sample time's state from the phase that holds it; at or before t = 0 the launch
     state, after the end of the flight the final state."""
     inside = ends.obs_in
@@ -254,7 +273,9 @@ def _samples(ends: _PhaseEnd, t_samples, y0) -> State:
     pick = jnp.take_along_axis(ends.obs, first[None, :, None], axis=0)[0]
     pick = jnp.where(jnp.any(inside, axis=0)[:, None], pick,
                      jnp.where((t_samples <= 0.0)[:, None], y0, ends.y_end[-1]))
-    return State.from_array(pick)
+    # A time past the end of the flight has the final state, and so its time.
+    t_at = jnp.clip(t_samples, 0.0, t_last)
+    return cfg.form.to_state(pick, t_at, cfg.scenario)
 
 
 def fly(
@@ -298,7 +319,7 @@ def fly(
                        n_peak=n_peak, n_save=n_save, t_samples_s=t_samples_s, solver=solver,
                        adjoint=adjoint)
     plan = phase_plan(design, vehicle, scenario)
-    y0 = scenario.initial_state(vehicle).to_array()
+    y0 = cfg.form.initial(scenario.initial_state(vehicle), scenario)
     # A non-finite input (a NaN Isp, an inf drag coefficient) gives NONFINITE at t = 0 with the
     # launch state frozen, in every batch: the solver never sees it, so its step control cannot
     # turn it into a status that depends on the other members of a vmapped batch.
@@ -308,20 +329,24 @@ def fly(
     params = (plan.duration_s, plan.thrust_kN, plan.mdot_kgs, plan.drop_kg)
     (_, t_last, _, status), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p), init, params)
 
-    final = State.from_array(ends.y_end[-1])
+    form = cfg.form
+    final = form.to_state(ends.y_end[-1], t_last, scenario)
     trajectory = None
     if n_save:
-        trajectory = Trajectory(t_s=ends.dense_t, state=State.from_array(ends.dense),
+        trajectory = Trajectory(t_s=ends.dense_t,
+                                state=form.to_state(ends.dense, ends.dense_t, scenario),
                                 thrust_kN=ends.dense_thrust)
     return Flight(
         status=status,
         t_s=t_last,
         final=final,
-        orbit=orbital_elements(final.r_km, final.V_kms, final.gamma_rad, scenario.mu_km3_s2),
+        orbit=orbit_of(final, scenario.mu_km3_s2),
         phase_end_t_s=ends.t_end,
-        phase_end=State.from_array(ends.y_end),
+        phase_end=form.to_state(ends.y_end, ends.t_end, scenario),
         max_alt_km=jnp.max(ends.peak) - R_EARTH_KM,
         num_steps=ends.steps,
         trajectory=trajectory,
-        samples=None if cfg.t_samples is None else _samples(ends, cfg.t_samples, y0),
+        samples=None if cfg.t_samples is None else _samples(cfg, ends, cfg.t_samples, y0,
+                                                            t_last),
+        earth_rotation_rad_s=scenario.earth_rotation_rad_s,
     )

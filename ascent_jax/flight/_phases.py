@@ -11,24 +11,22 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
+from ._forms import IMPACT_MARGIN_KM
 
 __all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES", "PhasePlan",
-           "drop_structure", "impact_condition", "inputs_finite", "liftoff_thrust_to_weight",
+           "drop_structure", "inputs_finite", "liftoff_thrust_to_weight",
            "phase_plan", "stage_of_phase"]
 
 PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
 """Names of the six flight phases, in flight order."""
 
-# Impact is declared 1 mm below the surface, so that the launch state (h = 0 exactly) is not
-# itself an event.
-_IMPACT_MARGIN_KM = 1e-6
 
 N_PHASES = len(PHASES)
 BURN_PHASES: tuple[int, int, int] = (0, 2, 4)
 """Indices in PHASES of the burns of stages 1, 2, 3 (their ends are the burnouts)."""
 COAST_PHASES: tuple[int, int] = (1, 3)
 """Indices in PHASES of coast 1 and coast 2 (the design's coasts)."""
-IMPACT_RADIUS_KM = R_EARTH_KM - _IMPACT_MARGIN_KM
+IMPACT_RADIUS_KM = R_EARTH_KM - IMPACT_MARGIN_KM
 """The flight ends on the ground when r falls below this radius, km."""
 
 
@@ -83,14 +81,6 @@ def drop_structure(mass_kg, drop_kg, dropped):
     """The mass after the end of a phase: its `drop_kg` (the stage structure at burnout) removed
     where `dropped` (never after an impact or a failure, whose state stays frozen)."""
     return mass_kg - jnp.where(dropped, drop_kg, 0.0)
-
-
-def impact_condition(t, y, args, **kwargs):
-    """diffrax event condition of a ground impact: r − IMPACT_RADIUS_KM (1 mm below the
-    surface)."""
-    # The same level as IMPACT_RADIUS_KM, written as the altitude plus the margin: the altitude
-    # is what the root finder drives to zero, and its rounding fixes the impact time's bits.
-    return y[1] - R_EARTH_KM + _IMPACT_MARGIN_KM
 
 
 def inputs_finite(*trees) -> Array:

@@ -3,7 +3,8 @@
     [vehicle]    total_mass_kg, stage_shares, structural_efficiency, payload_kg, reading,
                  reference_area_m2, drag_coefficient        (Vehicle.from_shares)
     [scenario]   v0_kms, gamma0_deg, t_final_s, atmosphere ("exponential" | "us1976"),
-                 scale_height_km (exponential only)          (Scenario)
+                 scale_height_km (exponential only), latitude_deg, longitude_deg,
+                 azimuth_deg, earth_rotation_rad_s            (Scenario)
     [catalogue]  path (a motor CSV; relative to the TOML file's folder; "" = the packaged one)
     [target]     rp_km, ra_km                                (OrbitTarget)
 
@@ -110,6 +111,18 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
         _Key("scale_height_km", "number", float(ExponentialAtmosphere().scale_height_km),
              "(0, inf)", 'km, > 0: the scale height H (only with atmosphere = "exponential")',
              "Equations of motion"),
+        _Key("latitude_deg", "number", float(_scenario_default("latitude_deg")), "[-90, 90]",
+             "deg, in [-90, 90]: the launch site's geocentric latitude (Biak: -1.0)",
+             "Launch site and the rotating Earth"),
+        _Key("longitude_deg", "number", float(_scenario_default("longitude_deg")), "any",
+             "deg: the launch site's longitude, east positive (Biak: 136.0)",
+             "Launch site and the rotating Earth"),
+        _Key("azimuth_deg", "number", float(_scenario_default("azimuth_deg")), "any",
+             "deg: the launch heading, clockwise from north (90 = due east)",
+             "Launch site and the rotating Earth"),
+        _Key("earth_rotation_rad_s", "number", float(_scenario_default("earth_rotation_rad_s")),
+             "[0, inf)", "rad/s, >= 0: the Earth's rotation rate (0: the study's non-rotating "
+             "Earth; 7.292115e-5: the real one)", "Launch site and the rotating Earth"),
     ),
     "catalogue": (
         _Key("path", "path", "", 'a CSV file, or "" for the packaged catalogue',
@@ -121,12 +134,15 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
              "km, > R_E: the target orbit's perigee radius (R_E + 100 km)", "Target orbit"),
         _Key("ra_km", "number", float(TARGET.ra_km), "[rp_km, inf)",
              "km, >= rp_km: the target orbit's apogee radius (R_E + 200 km)", "Target orbit"),
+        _Key("inclination_deg", "number", None, "[0, 180], or leave it out for any plane",
+             "deg, in [0, 180]: the target orbit's inclination (absent: any plane), e.g. 10.0",
+             "Target orbit"),
     ),
 }
 
 _SECTION_TITLES = {
     "vehicle": "The three-stage vehicle: mass model and aerodynamics (Vehicle.from_shares).",
-    "scenario": "Launch state, end of flight and atmosphere (Scenario).",
+    "scenario": "Launch site and state, end of flight, atmosphere, Earth's rotation (Scenario).",
     "catalogue": "The solid-motor catalogue that motor codes refer to (load_catalogue).",
     "target": "The target orbit: the reach criterion and the design objective (OrbitTarget).",
 }
@@ -350,7 +366,8 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
                              f"{_toml_value(sc['scale_height_km'])} applies only to atmosphere "
                              '= "exponential", not "us1976"; remove it')
         del settings["scenario"]["scale_height_km"]
-    kw = {k: sc[k] for k in ("v0_kms", "gamma0_deg", "t_final_s") if k in sc}
+    kw = {k: sc[k] for k in ("v0_kms", "gamma0_deg", "t_final_s", "latitude_deg",
+                             "longitude_deg", "azimuth_deg", "earth_rotation_rad_s") if k in sc}
     try:
         if atmosphere == "us1976":
             kw["atmosphere"] = USStandardAtmosphere1976()
@@ -381,7 +398,8 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
     if tg:
         try:
             target = OrbitTarget(rp_km=tg.get("rp_km", float(TARGET.rp_km)),
-                                 ra_km=tg.get("ra_km", float(TARGET.ra_km)))
+                                 ra_km=tg.get("ra_km", float(TARGET.ra_km)),
+                                 inclination_deg=tg.get("inclination_deg"))
         except ValueError as err:
             raise _library_error(name, "target", err) from None
     else:
@@ -408,8 +426,11 @@ def _render(settings: Mapping, *, source: str | None) -> str:
         lines += ["", f"# {_SECTION_TITLES[section]}", f"[{section}]"]
         for key in keys:
             lines.append(f'# {key.comment}; {_MODEL_DOC}, "{key.doc}"')
-            if key.name in settings.get(section, {}):
-                lines.append(f"{key.name} = {_toml_value(settings[section][key.name])}")
+            value = settings.get(section, {}).get(key.name)
+            if value is not None:
+                lines.append(f"{key.name} = {_toml_value(value)}")
+            elif key.default is None:
+                lines.append(f"# {key.name} =   (absent by default)")
             else:
                 lines.append(f"# {key.name} = {_toml_value(key.default)}")
     return "\n".join(lines) + "\n"

@@ -1,15 +1,23 @@
-"""Equations of motion of the point-mass gravity turn (docs/model.md, "Equations of motion").
+"""Equations of motion of the point-mass gravity turn (docs/model.md, "Equations of motion" and
+"Launch site and the rotating Earth").
 
-The physics is written once, in `specific_forces`: thrust, drag and gravity per unit mass.
-Two coordinate forms of the same ODE use it:
+The physics is written once, in `specific_forces`: thrust and drag along the velocity relative
+to the air, and gravity, per unit mass. The one formulation is the Cartesian 3-D field,
+`cartesian_equations_of_motion`: inertial position and velocity over a spherical Earth that
+turns at ω, thrust and drag along v − ω×r, gravity μr/|r|³. It needs no sin or cos.
+
+On a non-rotating Earth a gravity turn stays in its launch plane, and two planar forms of the
+same ODE serve:
 
 - `equations_of_motion`, the study's form in (x, r, V, γ, m), which `fly` integrates;
 - `polar_equations_of_motion`, the same ODE in polar velocity components
   (x, r, v_r = V sin γ, v_t = V cos γ, m), which the batched engine integrates because its
   right-hand side needs no sin or cos and has no 1/V in the γ equation.
 
-Only kinematics differ between the two; the tests check them against each other by the chain
-rule on random states.
+Each planar flight also carries θ, the central angle flown from the launch site
+(θ̇ = V cos γ / r), which places it on the globe; it does not feed back. The tests check the
+three forms against each other on random states: the planar two by the chain rule, and the
+Cartesian one with ω = 0 in the plane of the planar state, to 1e-12.
 """
 
 import jax.numpy as jnp
@@ -19,9 +27,12 @@ from ._constants import R_EARTH_KM
 
 __all__ = [
     "V_FLOOR_KMS",
+    "cartesian_equations_of_motion",
+    "cartesian_phase_vector_field",
     "density_kgm3",
     "drag_kN",
     "equations_of_motion",
+    "planar_phase_vector_field",
     "phase_vector_field",
     "polar_equations_of_motion",
     "specific_forces",
@@ -116,8 +127,61 @@ def polar_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
 
 
 def phase_vector_field(s, y, args):
-    """dy/ds = τ f(y), the vector field in a phase's normalised time s ∈ [0, 1] that every
-    per-phase diffrax solve integrates (`fly`, the sweep's prefix). args = (τ s, thrust kN,
-    ṁ kg/s, vehicle, scenario); a phase of τ = 0 is a solve of zero length."""
+    """dy/ds = τ f(y) for the study's state y = (x, r, V, γ, m), in a phase's normalised time
+    s ∈ [0, 1]. args = (τ s, thrust kN, ṁ kg/s, vehicle, scenario); a phase of τ = 0 is a solve
+    of zero length."""
     tau, thrust, mdot, vehicle, scenario = args
     return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario)
+
+
+def planar_phase_vector_field(s, y, args):
+    """`phase_vector_field` for y = (x, r, V, γ, m, θ): the study's state and the central angle
+    flown, θ̇ = V cos γ / r. The vector field of every planar per-phase diffrax solve (`fly`,
+    the sweep's prefix)."""
+    tau, thrust, mdot, vehicle, scenario = args
+    dy = equations_of_motion(y[:5], thrust, mdot, vehicle, scenario)
+    return tau * jnp.concatenate([dy, (y[2] * jnp.cos(y[3]) / y[1])[None]])
+
+
+def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
+    """dy/dt for y = (x, r_x, r_y, r_z, v_x, v_y, v_z, m) (km, km/s, kg) in the inertial frame
+    of a spherical Earth turning about +z at ω = scenario.earth_rotation_rad_s, as a tuple in
+    the same order, units per second:
+
+        ṙ = v,   v̇ = a_T v_rel / |v_rel| − μ r / |r|³,   ṁ = −ṁ_p,
+        ẋ = |v_rel,h| (flat) or (R_E/r) |v_rel,h| (round),
+
+    with v_rel = v − ω×r (the air turns with the Earth), a_T = (T − D)/m from
+    `specific_forces` at |v_rel|, and v_rel,h its horizontal part: the downrange is the ground
+    track's length. `y` is a tuple (or a sequence) of arrays of one shape.
+    """
+    x, rx, ry, rz, vx, vy, vz, m = y
+    omega = scenario.earth_rotation_rad_s
+    r2 = rx * rx + ry * ry + rz * rz
+    r = jnp.sqrt(r2)
+    ux, uy = vx + omega * ry, vy - omega * rx  # v − ω×r, with ω×r = (−ω r_y, ω r_x, 0)
+    uz = vz
+    v2 = ux * ux + uy * uy + uz * uz
+    v = jnp.sqrt(v2)
+    a_t, _ = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
+    a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
+    g_over_r = scenario.mu_km3_s2 / (r2 * r)
+    radial = (ux * rx + uy * ry + uz * rz) / r
+    ground = jnp.sqrt(jnp.maximum(v2 - radial * radial, 0.0))
+    return (
+        _downrange_rate(ground, r, scenario),
+        vx, vy, vz,
+        a_over_v * ux - g_over_r * rx,
+        a_over_v * uy - g_over_r * ry,
+        a_over_v * uz - g_over_r * rz,
+        -mdot_kgs + 0.0 * m,
+    )
+
+
+def cartesian_phase_vector_field(s, y, args):
+    """dy/ds = τ f(y) of `cartesian_equations_of_motion` for an array y (8,), in a phase's
+    normalised time: the vector field of every 3-D per-phase diffrax solve."""
+    tau, thrust, mdot, vehicle, scenario = args
+    dy = cartesian_equations_of_motion(tuple(y[i] for i in range(8)), thrust, mdot, vehicle,
+                                       scenario)
+    return tau * jnp.stack(dy)

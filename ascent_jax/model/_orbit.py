@@ -43,7 +43,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 from .._util._repr import numeric_repr
 from ._constants import MU_KM3_S2
 
-__all__ = ["Conic", "OrbitalElements", "orbital_elements", "state_from_elements"]
+__all__ = ["Conic", "OrbitalElements", "orbit_of", "orbital_elements", "state_from_elements"]
 
 # A state is called parabolic or rectilinear when it is so to within this relative tolerance:
 # exact zeros almost never occur in floating point (cos(π/2) is 6e-17), so the classification has
@@ -79,6 +79,8 @@ class OrbitalElements(eqx.Module):
         rp_km: periapsis radius, km (0 for a rectilinear trajectory).
         ra_km: apoapsis radius, km; +inf for an unbound trajectory.
         conic: `Conic` code as an int32 array.
+        inclination_rad: the orbit's inclination, rad, where the state's place on the globe
+            is known (`orbit_of`), else None.
     """
 
     a_km: Float[Array, "*batch"]
@@ -88,6 +90,7 @@ class OrbitalElements(eqx.Module):
     rp_km: Float[Array, "*batch"]
     ra_km: Float[Array, "*batch"]
     conic: Int[Array, "*batch"]
+    inclination_rad: Float[Array, "*batch"] | None = None
 
     _repr_names: ClassVar[dict] = {"conic": lambda c: Conic(int(c)).name.lower()}
 
@@ -211,3 +214,16 @@ def state_from_elements(
     v = jnp.hypot(v_r, v_t)
     gamma = jnp.arctan2(e * jnp.sin(nu), denom)
     return r, v, gamma
+
+
+def orbit_of(state, mu: ArrayLike = MU_KM3_S2) -> OrbitalElements:
+    """The elements of a `State` (its inertial r, V, γ), with the inclination when the state
+    carries its place on the globe (latitude and heading): cos i = cos φ sin ψ."""
+    elements = orbital_elements(state.r_km, state.V_kms, state.gamma_rad, mu)
+    if state.latitude_rad is None:
+        return elements
+    from ._frames import inclination_rad
+
+    return eqx.tree_at(lambda o: o.inclination_rad, elements,
+                       inclination_rad(state.latitude_rad, state.heading_rad),
+                       is_leaf=lambda x: x is None)

@@ -8,8 +8,9 @@ the columns of a Monte Carlo sample table:
     gamma0_deg, v0_kms, payload_kg, structure{n}_kg, propellant{n}_kg,
     drag_coefficient, reference_area_m2, scale_height_km, density_scale,
 
-then the factors isp_scale{n} and mdot_scale{n} (a factor on stage n's Isp and mass flow) and the
-design's stage-split coordinates split1, split2. The order is fixed: a Monte Carlo sample draws
+then the factors isp_scale{n} and mdot_scale{n} (a factor on stage n's Isp and mass flow), the
+design's stage-split coordinates split1, split2, and the launch site's azimuth_deg and
+latitude_deg. The order is fixed: a Monte Carlo sample draws
 parameter j with `fold_in(key_i, j)`, j its position here, so new parameters go at the end.
 
 `bounds` are the default search box of a design or a calibration (docs/model.md, "Design" and
@@ -113,6 +114,10 @@ _ALL = [
               bounds=(0.0, 1.0)),
     Parameter("split2", "", "stage-split coordinate: stage 2's share of the rest", None, (),
               None, 0.0, 1.0, bounds=(0.0, 1.0)),
+    Parameter("azimuth_deg", "deg", "launch azimuth, clockwise from north", "scenario",
+              ("azimuth_deg",), None, -math.inf, bounds=(0.0, 180.0)),
+    Parameter("latitude_deg", "deg", "launch latitude (geocentric)", "scenario",
+              ("latitude_deg",), None, -90.0, 90.0),
 ]
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in _ALL}

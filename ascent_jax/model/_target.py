@@ -18,33 +18,47 @@ from .._util import as_float_numpy, check_range
 from ._constants import MU_KM3_S2, R_EARTH_KM
 from ._status import Status
 
-__all__ = ["INJECTION", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "TARGET", "InjectionState",
-           "OrbitTarget", "reached",
-           "reached_target"]
+__all__ = ["INJECTION", "REACH_INCLINATION_TOL_DEG", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM",
+           "TARGET", "InjectionState", "OrbitTarget", "reached", "reached_target"]
 
 REACH_RA_TOL_KM = 1.0
 """Reach criterion: |ra − ra*| ≤ 1 km ..."""
 REACH_RP_MIN_KM = 6477.0
 """... and rp ≥ 6477 km (about 99 km altitude)."""
+REACH_INCLINATION_TOL_DEG = 0.1
+"""... and, for a target with an inclination, |i − i*| ≤ 0.1°."""
 
 
 class OrbitTarget(eqx.Module):
-    """A target orbit by its apsis radii, km, both above the Earth's surface (R_E)."""
+    """A target orbit by its apsis radii, km, both above the Earth's surface (R_E), and
+    optionally its inclination, deg in [0, 180] (None: any plane). The inclination is a plain
+    number: it decides the length of the design residual."""
 
     rp_km: Float[Array, ""]
     ra_km: Float[Array, ""]
+    inclination_deg: float | None = eqx.field(static=True)
 
-    def __init__(self, rp_km: Float[ArrayLike, ""], ra_km: Float[ArrayLike, ""]):
+    def __init__(self, rp_km: Float[ArrayLike, ""], ra_km: Float[ArrayLike, ""],
+                 inclination_deg: float | None = None):
         # NumPy for plain numbers, so that building one (TARGET at import) does not start a
         # JAX backend: the command line chooses the number of host devices first.
         self.rp_km = rp_km if isinstance(rp_km, jax.Array) else as_float_numpy("rp_km", rp_km)
         self.ra_km = ra_km if isinstance(ra_km, jax.Array) else as_float_numpy("ra_km", ra_km)
+        if inclination_deg is not None:
+            check_range("inclination_deg", inclination_deg, 0.0, 180.0)
+            inclination_deg = float(inclination_deg)
+        self.inclination_deg = inclination_deg
 
     def __check_init__(self):
         if isinstance(self.rp_km, jax.core.Tracer) or isinstance(self.ra_km, jax.core.Tracer):
             return
         check_range("rp_km", self.rp_km, R_EARTH_KM, np.inf, lo_open=True)
         check_range("ra_km", self.ra_km, float(self.rp_km))
+
+    @property
+    def n_residuals(self) -> int:
+        """The length of the design residual: (ra, rp), and the plane with an inclination."""
+        return 2 if self.inclination_deg is None else 3
 
     @property
     def a_km(self) -> Float[Array, ""]:
@@ -63,7 +77,8 @@ class OrbitTarget(eqx.Module):
         return jnp.sqrt(MU_KM3_S2 * self.a_km * (1.0 - self.e**2))
 
     def __repr__(self) -> str:
-        return f"OrbitTarget(rp_km={float(self.rp_km):.6g}, ra_km={float(self.ra_km):.6g})"
+        inc = "" if self.inclination_deg is None else f", inclination_deg={self.inclination_deg:g}"
+        return f"OrbitTarget(rp_km={float(self.rp_km):.6g}, ra_km={float(self.ra_km):.6g}{inc})"
 
 
 TARGET = OrbitTarget(rp_km=R_EARTH_KM + 100.0, ra_km=R_EARTH_KM + 200.0)
@@ -86,13 +101,22 @@ INJECTION = InjectionState(r_km=float(TARGET.ra_km), V_kms=7.75439, gamma_rad=0.
 
 
 def reached(status, rp_km, ra_km, target: OrbitTarget = TARGET, *,
-            ra_tol_km: float = REACH_RA_TOL_KM, rp_min_km: float = REACH_RP_MIN_KM):
+            ra_tol_km: float = REACH_RA_TOL_KM, rp_min_km: float = REACH_RP_MIN_KM,
+            inclination_rad=None):
     """The reach criterion elementwise (NumPy): status OK, bound (finite ra),
-    |ra − ra*| ≤ ra_tol_km and rp ≥ rp_min_km."""
+    |ra − ra*| ≤ ra_tol_km and rp ≥ rp_min_km; for a target with an inclination, also
+    |i − i*| ≤ REACH_INCLINATION_TOL_DEG (`inclination_rad` is then required)."""
     ra = np.asarray(ra_km, dtype=float)
-    return ((np.asarray(status) == int(Status.OK)) & np.isfinite(ra)
-            & (np.abs(ra - float(target.ra_km)) <= ra_tol_km)
-            & (np.asarray(rp_km, dtype=float) >= rp_min_km))
+    ok = ((np.asarray(status) == int(Status.OK)) & np.isfinite(ra)
+          & (np.abs(ra - float(target.ra_km)) <= ra_tol_km)
+          & (np.asarray(rp_km, dtype=float) >= rp_min_km))
+    if target.inclination_deg is not None:
+        if inclination_rad is None:
+            raise ValueError("the target has an inclination; give the flights' "
+                             "inclination_rad to judge them")
+        inc = np.rad2deg(np.asarray(inclination_rad, dtype=float))
+        ok = ok & (np.abs(inc - target.inclination_deg) <= REACH_INCLINATION_TOL_DEG)
+    return ok
 
 
 def reached_target(flight, target: OrbitTarget = TARGET, *,
@@ -100,4 +124,5 @@ def reached_target(flight, target: OrbitTarget = TARGET, *,
                    rp_min_km: float = REACH_RP_MIN_KM) -> bool:
     """The reach criterion for one Flight (see the module docstring)."""
     return bool(reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
-                        ra_tol_km=ra_tol_km, rp_min_km=rp_min_km))
+                        ra_tol_km=ra_tol_km, rp_min_km=rp_min_km,
+                        inclination_rad=flight.orbit.inclination_rad))

@@ -13,6 +13,7 @@ from ._design import plot_thrust_time as plot_thrust_time
 from ._dispersion import plot_apsides as plot_apsides
 from ._dispersion import plot_apsis_histograms as plot_apsis_histograms
 from ._dispersion import plot_fan as plot_fan
+from ._ground import plot_ground_track as plot_ground_track
 from ._reference import bvp_histories as bvp_histories
 from ._reference import gamma0_vs_tf as gamma0_vs_tf
 from ._reference import reference_thrust as reference_thrust

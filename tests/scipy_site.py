@@ -1,0 +1,75 @@
+"""The 3-D flight over a turning Earth written again with NumPy and scipy's DOP853, from the
+equations in docs/model.md ("Launch site and the rotating Earth"), independent of the package's
+code: inertial Cartesian state, thrust and drag along v − ω×r, gravity μr/|r|³, the exponential
+atmosphere, the six phases with structure drops and a ground impact at 1 mm below R_E."""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+MU, RE, G0 = 398600.4418, 6378.14, 9.80665e-3
+
+
+def site_state(lat_deg, lon_deg, az_deg, v0, gamma0_deg, omega, r0=RE):
+    """Inertial (r⃗, v⃗) at t = 0 of a launch at (φ, λ) on heading `az` with ground speed v0
+    at angle γ0."""
+    p, l, a, g = np.deg2rad([lat_deg, lon_deg, az_deg, gamma0_deg])
+    up = np.array([np.cos(p) * np.cos(l), np.cos(p) * np.sin(l), np.sin(p)])
+    east = np.array([-np.sin(l), np.cos(l), 0.0])
+    north = np.array([-np.sin(p) * np.cos(l), -np.sin(p) * np.sin(l), np.cos(p)])
+    v_rel = v0 * (np.cos(g) * (np.cos(a) * north + np.sin(a) * east) + np.sin(g) * up)
+    r = r0 * up
+    return r, v_rel + np.cross([0.0, 0.0, omega], r)
+
+
+def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, *,
+             lat_deg, lon_deg, az_deg, omega, v0=0.01, gamma0_deg=70.0, t_final=555.0,
+             area_m2=np.pi * 0.55**2 / 4, cd=0.5, rtol=1e-12):
+    """(t_end, r⃗, v⃗, m, status) at the end of the flight."""
+    w = np.array([0.0, 0.0, omega])
+    area = area_m2 * 1e-6
+
+    def rhs(t, y, thrust, mdot):
+        r, v, m = y[0:3], y[3:6], y[6]
+        rn = np.linalg.norm(r)
+        u = v - np.cross(w, r)
+        un = np.linalg.norm(u)
+        rho = 1.225e9 * np.exp(-max(rn - RE, -5.0) / 7.2)
+        drag = 0.5 * rho * un * un * area * cd
+        acc = (thrust - drag) / m * u / max(un, 1e-9) - MU * r / rn**3
+        return np.concatenate([v, acc, [-mdot]])
+
+    def hit(t, y, *a):
+        return np.linalg.norm(y[0:3]) - RE + 1e-6
+    hit.terminal = True
+
+    r0, v0_vec = site_state(lat_deg, lon_deg, az_deg, v0, gamma0_deg, omega)
+    y = np.concatenate([r0, v0_vec, [np.sum(propellant_kg) + np.sum(structure_kg) + payload_kg]])
+    phases = []
+    for k in range(3):
+        phases.append((propellant_kg[k] / mdot_kgs[k], mdot_kgs[k] * G0 * isp_s[k], mdot_kgs[k],
+                       structure_kg[k]))
+        if k < 2:
+            phases.append((coast_s[k], 0.0, 0.0, 0.0))
+    end = sum(p[0] for p in phases)
+    phases.append((max(t_final - end, 0.0), 0.0, 0.0, 0.0))
+    t = 0.0
+    for dur, thrust, mdot, drop in phases:
+        if dur > 0:
+            sol = solve_ivp(rhs, (t, t + dur), y, method="DOP853", rtol=rtol, atol=rtol,
+                            args=(thrust, mdot), events=hit)
+            y, t = sol.y[:, -1].copy(), sol.t[-1]
+            if sol.status == 1:
+                return t, y[0:3], y[3:6], y[6], "impact"
+        y[6] -= drop
+    return t, y[0:3], y[3:6], y[6], "ok"
+
+
+def describe(t, r, v, omega):
+    """(r, V, γ, latitude, Earth-fixed longitude, inclination), km, km/s, rad."""
+    rn, vn = np.linalg.norm(r), np.linalg.norm(v)
+    gamma = np.arcsin(np.dot(r, v) / (rn * vn))
+    lat = np.arcsin(r[2] / rn)
+    lon = np.arctan2(r[1], r[0]) - omega * t
+    lon = (lon + np.pi) % (2 * np.pi) - np.pi
+    h = np.cross(r, v)
+    return rn, vn, gamma, lat, lon, np.arccos(h[2] / np.linalg.norm(h))

@@ -1,0 +1,164 @@
+"""A launch from a real site: a spherical Earth turning at ω, the Cartesian 3-D equations, the
+inclination, and the planar equations that serve a non-rotating Earth (docs/model.md, "Launch
+site and the rotating Earth")."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ascent_jax as aj
+from ascent_jax.model import (
+    OMEGA_EARTH_RAD_S,
+    cartesian_equations_of_motion,
+    equations_of_motion,
+    relative_velocity,
+)
+
+from .scipy_site import describe, fly_site
+
+VEHICLE = aj.Vehicle.from_shares(warn=False)
+STUDY = aj.Design.from_catalogue(["1D", "2B", "3C"], coast1_s=214.0)
+BIAK = dict(latitude_deg=-1.0, longitude_deg=136.0, azimuth_deg=90.0)
+
+
+def test_default_flights_equal_the_study_model_before_the_site():
+    # fly's values for 1D+2B+3C before the launch site existed (the planar model of the study,
+    # commit c9146e0, its CLI's JSON): the default scenario must still give them.
+    before = {0.0: (8175.387289262371, 3.635719217585166, 32.0297218632442, 878.020583790919),
+              214.0: (7105.281024940207, 6.064479001371616, 7.881767888734475,
+                      3341.7999815679777)}
+    for coast, (r, v, gamma, rp) in before.items():
+        f = jax.jit(aj.fly)(aj.Design.from_catalogue(["1D", "2B", "3C"], coast), VEHICLE)
+        got = (float(f.final.r_km), float(f.final.V_kms),
+               float(np.rad2deg(f.final.gamma_rad)), float(f.orbit.rp_km))
+        np.testing.assert_allclose(got, (r, v, gamma, rp), rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("site", [dict(), dict(latitude_deg=-1.0, longitude_deg=136.0,
+                                                azimuth_deg=60.0)])
+def test_cartesian_equations_without_rotation_equal_the_planar_model(site):
+    planar = aj.fly(STUDY, VEHICLE, aj.Scenario(**site), rtol=1e-12, atol=1e-12)
+    cart = aj.fly(STUDY, VEHICLE, aj.Scenario(**site, equations="cartesian"), rtol=1e-12,
+                  atol=1e-12)
+    for name in ("x_km", "r_km", "V_kms", "gamma_rad", "m_kg"):
+        np.testing.assert_allclose(getattr(cart.final, name), getattr(planar.final, name),
+                                   rtol=1e-9, err_msg=name)
+    for name in ("latitude_rad", "longitude_rad", "heading_rad"):
+        np.testing.assert_allclose(getattr(cart.final, name), getattr(planar.final, name),
+                                   atol=1e-9, err_msg=name)
+    np.testing.assert_allclose(cart.orbit.inclination_rad, planar.orbit.inclination_rad,
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize("equations", ["auto", "cartesian"])
+def test_site_flight_agrees_with_an_independent_scipy_integration(equations):
+    omega = OMEGA_EARTH_RAD_S if equations == "auto" else 0.0
+    scenario = aj.Scenario(**BIAK, earth_rotation_rad_s=omega, equations=equations)
+    f = aj.fly(STUDY, VEHICLE, scenario, rtol=1e-12, atol=1e-12)
+    t, r, v, m, status = fly_site(
+        np.asarray(STUDY.isp_s), np.asarray(STUDY.mdot_kgs), np.asarray(STUDY.coast_s),
+        np.asarray(VEHICLE.propellant_kg), np.asarray(VEHICLE.structure_kg),
+        float(VEHICLE.payload_kg), lat_deg=-1.0, lon_deg=136.0, az_deg=90.0, omega=omega)
+    assert status == aj.status_name(f.status)
+    rn, vn, gamma, lat, lon, inc = describe(t, r, v, omega)
+    np.testing.assert_allclose([float(f.final.r_km), float(f.final.V_kms)], [rn, vn],
+                               rtol=1e-9)
+    np.testing.assert_allclose(
+        [float(f.final.gamma_rad), float(f.final.latitude_rad), float(f.final.longitude_rad),
+         float(f.orbit.inclination_rad)], [gamma, lat, lon, inc], atol=1e-9)
+    np.testing.assert_allclose(float(f.final.m_kg), m, rtol=1e-12)
+
+
+def test_an_eastward_equatorial_launch_starts_with_the_ground_speed():
+    s = aj.Scenario(earth_rotation_rad_s=OMEGA_EARTH_RAD_S, gamma0_deg=0.0)
+    state = s.initial_state(VEHICLE)
+    assert float(state.V_kms) == pytest.approx(0.01 + OMEGA_EARTH_RAD_S * aj.R_EARTH_KM,
+                                               rel=1e-14)
+    # V0 and γ0 are relative to the ground, along the azimuth.
+    s = aj.Scenario(**BIAK, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    v_rel, gamma_rel, heading_rel = relative_velocity(s.initial_state(VEHICLE),
+                                                      OMEGA_EARTH_RAD_S)
+    np.testing.assert_allclose([v_rel, np.rad2deg(gamma_rel), np.rad2deg(heading_rel)],
+                               [0.01, 70.0, 90.0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("azimuth, low, high", [(0.0, 85.0, 90.0), (270.0, 90.0, 180.0),
+                                               (90.0, 0.0, 1.0)])
+def test_inclination_follows_the_azimuth(azimuth, low, high):
+    s = aj.Scenario(azimuth_deg=azimuth, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    f = aj.fly(STUDY, VEHICLE, s)
+    inc = float(np.rad2deg(f.orbit.inclination_rad))
+    # Due north from the equator the ground's eastward 0.465 km/s tilts the orbit a few degrees
+    # prograde; due west, retrograde.
+    assert low < inc < high, inc
+    # Due north on a non-rotating Earth: exactly polar.
+    if azimuth == 0.0:
+        f0 = aj.fly(STUDY, VEHICLE, aj.Scenario(azimuth_deg=0.0))
+        assert float(np.rad2deg(f0.orbit.inclination_rad)) == pytest.approx(90.0, abs=1e-9)
+
+
+def test_cartesian_field_without_rotation_is_the_planar_field_to_1e12():
+    # Random planar states, placed in the plane of the equator heading east, through both forms.
+    rng = np.random.default_rng(3)
+    n = 500
+    r = aj.R_EARTH_KM + rng.uniform(0.0, 400.0, n)
+    v = 10 ** rng.uniform(-2.0, np.log10(9.0), n)
+    g = rng.uniform(-0.5 * np.pi, 0.5 * np.pi, n)
+    th = rng.uniform(0.0, 1.0, n)
+    m = rng.uniform(50.0, 12_800.0, n)
+    thrust, mdot = rng.uniform(0.0, 2000.0, n), rng.uniform(0.0, 700.0, n)
+    scenario = aj.Scenario(equations="cartesian")
+
+    def both(r, v, g, th, m, thrust, mdot):
+        dy = equations_of_motion(jnp.stack([0.0, r, v, g, m]), thrust, mdot, VEHICLE, scenario)
+        pos = r * jnp.stack([jnp.cos(th), jnp.sin(th), 0.0])
+        up, east = pos / r, jnp.stack([-jnp.sin(th), jnp.cos(th), 0.0])
+        vel = v * (jnp.cos(g) * east + jnp.sin(g) * up)
+        dc = cartesian_equations_of_motion((0.0, *pos, *vel, m), thrust, mdot, VEHICLE, scenario)
+        acc = jnp.stack(dc[4:7])
+        # The planar rates from the Cartesian acceleration: V̇ = v̂·a, V γ̇ = (a·n̂) − V² cos γ/r
+        # ... written as the acceleration the planar rates imply, compared componentwise.
+        normal = -jnp.sin(g) * east + jnp.cos(g) * up
+        implied = dy[2] * (vel / v) + v * (dy[3] + v * jnp.cos(g) / r) * normal
+        return acc, implied, dc[0], dy[0], dc[7], dy[4]
+
+    acc, implied, dx_c, dx_p, dm_c, dm_p = jax.jit(jax.vmap(both))(r, v, g, th, m, thrust, mdot)
+    scale = np.max(np.abs(np.asarray(implied)), axis=1, keepdims=True)
+    assert np.max(np.abs(np.asarray(acc - implied)) / scale) < 1e-12
+    np.testing.assert_allclose(dx_c, dx_p, rtol=1e-12)
+    np.testing.assert_array_equal(dm_c, dm_p)
+
+
+def test_batched_site_flights_agree_with_fly():
+    s = aj.Scenario(**BIAK, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    designs = aj.Design(np.tile(STUDY.isp_s, (3, 1)), np.tile(STUDY.mdot_kgs, (3, 1)),
+                        [[0.0, 0.0], [214.0, 0.0], [600.0, 0.0]])
+    batch = aj.fly_batch(designs, VEHICLE, s, rtol=1e-10, atol=1e-10)
+    for i in range(3):
+        d = jax.tree_util.tree_map(lambda a, i=i: a[i], designs)
+        f = aj.fly(d, VEHICLE, s, rtol=1e-12, atol=1e-12)
+        assert batch.status[i] == int(f.status)
+        np.testing.assert_allclose([batch.final.r_km[i], batch.final.V_kms[i]],
+                                   [f.final.r_km, f.final.V_kms], rtol=1e-8)
+        np.testing.assert_allclose([batch.final.latitude_rad[i], batch.final.longitude_rad[i],
+                                    batch.orbit.inclination_rad[i]],
+                                   [f.final.latitude_rad, f.final.longitude_rad,
+                                    f.orbit.inclination_rad], atol=1e-8)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("latitude_deg", 91.0, r"latitude_deg = 91.0 is outside the valid range \[-90, 90\]"),
+    ("azimuth_deg", float("nan"), "azimuth_deg = nan is outside the valid range"),
+    ("earth_rotation_rad_s", -1e-5, r"earth_rotation_rad_s = -1e-05 is outside the valid "
+                                    r"range \[0, inf\)"),
+    ("earth_rotation_rad_s", float("inf"), "earth_rotation_rad_s = inf is outside"),
+])
+def test_bad_site_inputs_are_one_line_errors(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        aj.Scenario(**{field: value})
+
+
+def test_planar_equations_refuse_a_turning_earth():
+    with pytest.raises(ValueError, match="equations = 'planar' needs earth_rotation_rad_s = 0"):
+        aj.Scenario(equations="planar", earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
