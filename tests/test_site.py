@@ -162,3 +162,115 @@ def test_bad_site_inputs_are_one_line_errors(field, value, match):
 def test_planar_equations_refuse_a_turning_earth():
     with pytest.raises(ValueError, match="equations = 'planar' needs earth_rotation_rad_s = 0"):
         aj.Scenario(equations="planar", earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+
+
+# ---- the command line and the configuration ----------------------------------------------------
+
+@pytest.mark.parametrize("args, needle", [
+    (["--latitude", "91"], "--latitude = 91 is outside the valid range [-90, 90]"),
+    (["--azimuth", "inf"], "--azimuth = inf is outside the valid range"),
+    (["--earth-rotation", "-1e-5"], "--earth-rotation = -1e-05 is outside the valid range"),
+    (["--earth-rotation", "fast"], "--earth-rotation = 'fast' is not a number"),
+])
+@pytest.mark.parametrize("command", ["fly", "dispersion", "sweep", "calibrate"])
+def test_site_flags_refuse_bad_values_in_one_line(capsys, tmp_path, command, args, needle):
+    from ascent_jax.cli import main
+
+    base = {"fly": ["--motors", "1D", "2B", "3C"],
+            "dispersion": ["--motors", "1D", "2B", "3C", "--n", "8", "--out", str(tmp_path)],
+            "sweep": ["--stage1", "1D", "--out", str(tmp_path)],
+            "calibrate": ["--observations", str(tmp_path / "none.csv"), "--free",
+                          "drag_coefficient", "--out", str(tmp_path)]}[command]
+    rc = main([command, *base, *args, "--no-cache"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and needle in err[0], err
+
+
+def test_fly_from_a_site_writes_its_ground_track(capsys, tmp_path):
+    import json
+
+    from ascent_jax.cli import main
+
+    rc = main(["fly", "--motors", "1D", "2B", "3C", "--coast1", "214", "--latitude", "-1",
+               "--longitude", "136", "--earth-rotation", "earth", "--out", str(tmp_path),
+               "--json", "--no-cache"])
+    record = json.loads(capsys.readouterr().out)
+    assert rc == 0 and record["status"] == "ok"
+    # The same flight by the library, from a configuration file's [scenario].
+    f = aj.fly(STUDY, VEHICLE, aj.Scenario(**BIAK, earth_rotation_rad_s=OMEGA_EARTH_RAD_S))
+    assert record["rp_km"] == pytest.approx(float(f.orbit.rp_km), rel=1e-12)
+    assert record["inclination_deg"] == pytest.approx(
+        float(np.rad2deg(f.orbit.inclination_rad)), rel=1e-12)
+    assert record["V_rel_kms"] < record["V_kms"]  # flying east, the ground's speed helps
+    assert json.loads((tmp_path / "flight.json").read_text()) == record
+    assert (tmp_path / "ground_track.png").stat().st_size > 10_000
+    rows = (tmp_path / "trajectory.csv").read_text().splitlines()
+    assert rows[0].split(",")[6:8] == ["latitude_deg", "longitude_deg"] and len(rows) > 300
+
+
+def test_config_scenario_takes_the_site(tmp_path):
+    path = tmp_path / "biak.toml"
+    path.write_text("[scenario]\nlatitude_deg = -1.0\nlongitude_deg = 136.0\n"
+                    "azimuth_deg = 90.0\nearth_rotation_rad_s = 7.292115e-5\n"
+                    "[target]\ninclination_deg = 10.0\n")
+    cfg = aj.load_config(path)
+    assert float(cfg.scenario.latitude_deg) == -1.0 and cfg.scenario.cartesian
+    assert cfg.target.inclination_deg == 10.0 and cfg.target.n_residuals == 3
+    text = cfg.to_toml()
+    assert aj.load_config(_write(tmp_path / "again.toml", text)) == cfg
+    bad = _write(tmp_path / "bad.toml", "[scenario]\nlatitude_deg = 120.0\n")
+    with pytest.raises(ValueError, match=r"\[scenario\] latitude_deg = 120.0 is outside the "
+                                         r"valid range \[-90, 90\]"):
+        aj.load_config(bad)
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+# ---- dispersions and design from a site ---------------------------------------------------------
+
+def test_site_parameters_disperse_and_set():
+    assert aj.PARAMETER_NAMES[-2:] == ("azimuth_deg", "latitude_deg")
+    spec = aj.Dispersions({"azimuth_deg": aj.Normal(0.5), "latitude_deg": aj.Normal(0.01)})
+    s = aj.Scenario(**BIAK, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    mc = aj.monte_carlo(STUDY, spec, n=16, seed=1, scenario=s)
+    assert np.std(mc.samples["azimuth_deg"]) > 0.1
+    # Each sample's site is its own: its inclination follows its azimuth and latitude.
+    inc = np.rad2deg(mc.flight.orbit.inclination_rad)
+    assert np.corrcoef(np.abs(mc.samples["azimuth_deg"] - 90.0), inc)[0, 1] > 0.8
+    one = aj.fly(STUDY, VEHICLE, aj.Scenario(
+        latitude_deg=float(mc.samples["latitude_deg"][3]), longitude_deg=136.0,
+        azimuth_deg=float(mc.samples["azimuth_deg"][3]), earth_rotation_rad_s=OMEGA_EARTH_RAD_S),
+        rtol=1e-12, atol=1e-12)
+    assert mc.flight.final.r_km[3] == pytest.approx(float(one.final.r_km), rel=1e-8)
+    assert inc[3] == pytest.approx(float(np.rad2deg(one.orbit.inclination_rad)), abs=1e-7)
+
+
+@pytest.mark.slow
+def test_azimuth_design_meets_a_target_inclination_and_matches_a_scan():
+    # The continuous 50 kg design that reaches the target from the default site, flown from
+    # Biak (turning Earth) toward a 10° orbit with the azimuth and the coasts free.
+    design = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
+                       [220.30767975317565, 625.6046081598739, 119.95316425361928],
+                       [138.63762859837982, 130.64503510344122])
+    scenario = aj.Scenario(**BIAK, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    target = aj.OrbitTarget(aj.TARGET.rp_km, aj.TARGET.ra_km, inclination_deg=10.0)
+    res = aj.maximize_payload(design, free=("coast", "gamma0", "payload", "isp", "mdot",
+                                            "azimuth"), target=target, scenario=scenario,
+                              max_outer=20)
+    assert res.reached and res.stop == "converged"
+    inc = float(np.rad2deg(res.flight.orbit.inclination_rad))
+    assert abs(inc - 10.0) <= 0.01
+    az = float(res.scenario.azimuth_deg)
+    # A brute-force scan of the azimuth at the optimum's other variables: the inclination
+    # passes through 10° at the optimum's azimuth, to 0.05°.
+    scan = np.linspace(az - 3.0, az + 3.0, 61)
+    scen = aj.Scenario(**{**BIAK, "azimuth_deg": scan}, gamma0_deg=res.scenario.gamma0_deg,
+                       earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    flights = aj.fly_batch(res.design, res.vehicle, scen, rtol=1e-10, atol=1e-10)
+    incs = np.rad2deg(flights.orbit.inclination_rad)
+    crossing = np.interp(10.0, incs[::-1], scan[::-1]) if incs[0] > incs[-1] else \
+        np.interp(10.0, incs, scan)
+    assert abs(crossing - az) < 0.05
