@@ -84,14 +84,14 @@ def test_an_eastward_equatorial_launch_starts_with_the_ground_speed():
 
 
 @pytest.mark.parametrize("azimuth, low, high", [(0.0, 85.0, 90.0), (270.0, 90.0, 180.0),
-                                               (90.0, 0.0, 1.0)])
+                                               (90.0, -1.0, 1.0)])
 def test_inclination_follows_the_azimuth(azimuth, low, high):
     s = aj.Scenario(azimuth_deg=azimuth, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
     f = aj.fly(STUDY, VEHICLE, s)
     inc = float(np.rad2deg(f.orbit.inclination_rad))
     # Due north from the equator the ground's eastward 0.465 km/s tilts the orbit a few degrees
-    # prograde; due west, retrograde.
-    assert low < inc < high, inc
+    # prograde; due west the orbit is retrograde (equatorial: 180°), due east 0°.
+    assert low < inc <= high, inc
     # Due north on a non-rotating Earth: exactly polar.
     if azimuth == 0.0:
         f0 = aj.fly(STUDY, VEHICLE, aj.Scenario(azimuth_deg=0.0))
@@ -120,7 +120,8 @@ def test_cartesian_field_without_rotation_is_the_planar_field_to_1e12():
         # The planar rates from the Cartesian acceleration: V̇ = v̂·a, V γ̇ = (a·n̂) − V² cos γ/r
         # ... written as the acceleration the planar rates imply, compared componentwise.
         normal = -jnp.sin(g) * east + jnp.cos(g) * up
-        implied = dy[2] * (vel / v) + v * (dy[3] + v * jnp.cos(g) / r) * normal
+        # The frame turns with the position at θ̇ = V cos γ / r, so γ̇ = (turn rate of v) − θ̇.
+        implied = dy[2] * (vel / v) + v * (dy[3] - v * jnp.cos(g) / r) * normal
         return acc, implied, dc[0], dy[0], dc[7], dy[4]
 
     acc, implied, dx_c, dx_p, dm_c, dm_p = jax.jit(jax.vmap(both))(r, v, g, th, m, thrust, mdot)
@@ -169,7 +170,7 @@ def test_planar_equations_refuse_a_turning_earth():
 @pytest.mark.parametrize("args, needle", [
     (["--latitude", "91"], "--latitude = 91 is outside the valid range [-90, 90]"),
     (["--azimuth", "inf"], "--azimuth = inf is outside the valid range"),
-    (["--earth-rotation", "-1e-5"], "--earth-rotation = -1e-05 is outside the valid range"),
+    (["--earth-rotation=-1e-5"], "--earth-rotation = -1e-05 is outside the valid range"),
     (["--earth-rotation", "fast"], "--earth-rotation = 'fast' is not a number"),
 ])
 @pytest.mark.parametrize("command", ["fly", "dispersion", "sweep", "calibrate"])
