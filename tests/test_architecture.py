@@ -33,9 +33,17 @@ def _imports(path: pathlib.Path):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = here[: len(here) - (node.level - 1)]
-                yield ".".join(base + ([node.module] if node.module else []))
+                module = ".".join(base + ([node.module] if node.module else []))
             elif node.module and node.module.startswith("ascent_jax"):
-                yield node.module
+                module = node.module
+            else:
+                continue
+            yield module
+            # `from .. import x`: x may be a module of that package.
+            for alias in node.names:
+                if (PACKAGE.parent / (module + "." + alias.name).replace(".", "/")).with_suffix(
+                        ".py").exists():
+                    yield module + "." + alias.name
         elif isinstance(node, ast.Import):
             for alias in node.names:
                 if alias.name.startswith("ascent_jax"):
@@ -48,6 +56,18 @@ def test_every_package_has_a_layer():
     # No private modules are left at the top level: each concept lives in its layer.
     top = {p.name for p in PACKAGE.glob("*.py")}
     assert top == {"__init__.py", "__main__.py"}
+
+
+def test_every_internal_import_names_a_module_of_the_package():
+    # An import of a module that is not in the tree (a leftover of a move) must fail here, not
+    # only in a fresh clone.
+    missing = []
+    for path in PACKAGE.rglob("*.py"):
+        for module in _imports(path):
+            file = PACKAGE.parent / module.replace(".", "/")
+            if not (file.with_suffix(".py").exists() or (file / "__init__.py").exists()):
+                missing.append(f"{path.relative_to(PACKAGE)} imports {module}")
+    assert not missing, missing
 
 
 def test_layers_import_only_downward():
