@@ -58,15 +58,42 @@ def test_every_package_has_a_layer():
     assert top == {"__init__.py", "__main__.py"}
 
 
+def _names_of(init: pathlib.Path) -> set[str]:
+    """The names a package's __init__.py defines or imports."""
+    names = set()
+    for node in ast.walk(ast.parse(init.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom | ast.Import):
+            names.update(a.asname or a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.FunctionDef | ast.ClassDef):
+            names.add(node.name)
+        elif isinstance(node, ast.Assign):
+            names.update(n.id for n in node.targets if isinstance(n, ast.Name))
+    return names
+
+
 def test_every_internal_import_names_a_module_of_the_package():
     # An import of a module that is not in the tree (a leftover of a move) must fail here, not
-    # only in a fresh clone.
+    # only in a fresh clone: `from .. import _gone` of a package whose __init__ has no `_gone`.
     missing = []
     for path in PACKAGE.rglob("*.py"):
-        for module in _imports(path):
-            file = PACKAGE.parent / module.replace(".", "/")
-            if not (file.with_suffix(".py").exists() or (file / "__init__.py").exists()):
-                missing.append(f"{path.relative_to(PACKAGE)} imports {module}")
+        rel = path.relative_to(PACKAGE.parent).with_suffix("")
+        here = list(rel.parts[:-1])
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or not node.level:
+                continue
+            base = here[: len(here) - (node.level - 1)] + (node.module.split(".")
+                                                           if node.module else [])
+            target = PACKAGE.parent.joinpath(*base)
+            if target.with_suffix(".py").exists():
+                continue
+            if not (target / "__init__.py").exists():
+                missing.append(f"{rel} imports {'.'.join(base)}")
+                continue
+            known = _names_of(target / "__init__.py")
+            for alias in node.names:
+                if not ((target / f"{alias.name}.py").exists() or (target / alias.name).is_dir()
+                        or alias.name in known):
+                    missing.append(f"{rel} imports {alias.name} from {'.'.join(base)}")
     assert not missing, missing
 
 
