@@ -56,6 +56,8 @@ from .model import reached_target as reached_target
 from .model import PARAMETER_NAMES as PARAMETER_NAMES
 from .model import PARAMETERS as PARAMETERS
 from .model import Parameter as Parameter
+from .model import OMEGA_EARTH_RAD_S as OMEGA_EARTH_RAD_S
+from .model import relative_velocity as relative_velocity
 
 # One flight.
 from .flight import BURN_PHASES as BURN_PHASES
