@@ -56,6 +56,7 @@ from .model import reached_target as reached_target
 from .model import PARAMETER_NAMES as PARAMETER_NAMES
 from .model import PARAMETERS as PARAMETERS
 from .model import Parameter as Parameter
+from .model import Steering as Steering
 from .model import OMEGA_EARTH_RAD_S as OMEGA_EARTH_RAD_S
 from .model import relative_velocity as relative_velocity
 
@@ -63,6 +64,7 @@ from .model import relative_velocity as relative_velocity
 from .flight import BURN_PHASES as BURN_PHASES
 from .flight import PHASES as PHASES
 from .flight import Flight as Flight
+from .flight import Loads as Loads
 from .flight import PhasePlan as PhasePlan
 from .flight import Trajectory as Trajectory
 from .flight import fly as fly
@@ -115,6 +117,7 @@ from .design import PAYLOAD_FREE as PAYLOAD_FREE
 from .design import CatalogueScreen as CatalogueScreen
 from .design import DesignBounds as DesignBounds
 from .design import DesignSpace as DesignSpace
+from .design import Limits as Limits
 from .design import ObjectiveTerms as ObjectiveTerms
 from .design import OptimizeResult as OptimizeResult
 from .design import OptimizeStop as OptimizeStop

@@ -6,7 +6,11 @@ Studies (every optimum re-flown by `fly` at rtol 1e-12 and judged by the reach c
     P2  P1 plus the stage split (12,750 kg in all, structure 0.2 of each stage, each ≥ 1 %);
     P3  catalogue motors only: a batched screen of all 320 combinations, then the largest
         payload of the best few, coasts, γ0 and payload free;
-    trade  P1 against the target's apoapsis altitude (perigee 100 km).
+    trade  P1 against the target's apoapsis altitude (perigee 100 km);
+    P4_gravity_turn  P1 under the limits q ≤ 150 kPa and axial load ≤ 15 g0, the gravity turn;
+    P4  the same with a steering program: the thrust's angle from the velocity at fixed knot
+        times, its knot angles free (docs/model.md, "Steering and limits");
+    axial trade  P4 against the axial limit, 6 to 30 g0 (q ≤ 150 kPa).
 
     python experiments/max_payload.py --out results/max_payload
     python experiments/max_payload.py --config biak.toml --out results/max_payload_biak
@@ -26,7 +30,7 @@ import numpy as np
 import ascent_jax as aj
 import ascent_jax.plotting as figs
 from ascent_jax.cli import ScriptParser, run_script
-from ascent_jax.design import PAYLOAD_FREE, catalogue_screen, maximize_payload
+from ascent_jax.design import PAYLOAD_FREE, Limits, catalogue_screen, maximize_payload
 from ascent_jax.io import provenance
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
@@ -43,6 +47,11 @@ SCREEN_PAYLOADS_KG = (30.0, 40.0, 50.0, 60.0, 70.0)
 SCREEN_NEAR_KM = 100.0
 P3_CANDIDATES = 3
 N_SAVE = 121
+LIMITS = dict(max_q_kPa=150.0, max_axial_g=15.0)
+# P4's steering knots, s: fixed times across the burns of a limited ascent (stage 1 until about
+# 80 s, stage 2 near 150–200 s, stage 3 after); the angles between are linear, outside constant.
+STEERING_KNOTS_S = (0.0, 20.0, 40.0, 80.0, 140.0, 200.0, 260.0, 340.0)
+AXIAL_TRADE_G = (6.0, 9.0, 12.0, 15.0, 20.0, 30.0)
 
 
 def parse_args(argv=None):
@@ -115,6 +124,55 @@ def _trade(p1, cfg, progress):
     return [points[a] for a in TRADE_RA_ALT_KM]
 
 
+def _p4(p1, cfg, progress):
+    """P4 under the limits: the gravity turn from P1's optimum, then with steering from it."""
+    limits = Limits(**LIMITS)
+    gt = maximize_payload(p1.design, vehicle=p1.vehicle, scenario=p1.scenario,
+                          target=cfg.target, limits=limits, desc="P4 gravity turn",
+                          progress=progress)
+    steering = aj.Steering(STEERING_KNOTS_S, np.zeros(len(STEERING_KNOTS_S)))
+    steered = maximize_payload(gt.design, free=PAYLOAD_FREE + ("steering",), vehicle=gt.vehicle,
+                               scenario=dataclasses.replace(gt.scenario, steering=steering),
+                               target=cfg.target, limits=limits,
+                               multiplier=gt.multiplier_kg_per_km, desc="P4", progress=progress)
+    return gt, steered
+
+
+def _axial_trade(p4, cfg, progress):
+    """P4 at each axial limit (q ≤ 150 kPa), warm-started from the neighbouring solution."""
+    points, starts = {}, {LIMITS["max_axial_g"]: p4}
+    order = sorted(AXIAL_TRADE_G, key=lambda g: (abs(g - LIMITS["max_axial_g"]), g))
+    for g in order:
+        if g in starts:
+            res = starts[g]
+        else:
+            s = starts[min(starts, key=lambda a: abs(a - g))]
+            res = maximize_payload(s.design, free=PAYLOAD_FREE + ("steering",),
+                                   vehicle=s.vehicle, scenario=s.scenario, target=cfg.target,
+                                   limits=Limits(max_q_kPa=LIMITS["max_q_kPa"], max_axial_g=g),
+                                   multiplier=s.multiplier_kg_per_km, desc=f"axial {g:g} g0",
+                                   progress=progress)
+            starts[g] = res
+        points[g] = dict(max_axial_g_limit=g, payload_kg=res.payload_kg, reached=res.reached,
+                         within_limits=res.within_limits, stop=res.stop,
+                         max_axial_g=float(res.flight.loads.max_axial_g),
+                         max_q_kPa=float(res.flight.loads.max_q_kPa))
+    return [points[g] for g in AXIAL_TRADE_G]
+
+
+def _limit_figures(out, p1, p4s, trade):
+    dense = jax.jit(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12, n_save=N_SAVE))
+    flights = {f"{key} ({r.payload_kg:.1f} kg)": dense(r.design, r.vehicle, r.scenario)
+               for key, r in (("P1", p1), *p4s.items())}
+    with out.open("loads.png") as fh:
+        figs.plot_loads(flights, fh, **LIMITS, title="loads: P1 (no limits) and P4 under them")
+    with out.open("steering.png") as fh:
+        figs.plot_steering({k: v for k, v in flights.items() if k.startswith("P4 ")}, fh,
+                           title="P4: steering angle δ(t) while a motor burns")
+    with out.open("axial_trade.png") as fh:
+        figs.plot_axial_trade(trade, fh)
+
+
 def _figures(out, results, trade, cfg):
     dense = jax.jit(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12, n_save=N_SAVE))
     flights = {"study b (50 kg)": dense(STUDY_B, aj.Vehicle.from_shares(warn=False),
@@ -176,10 +234,15 @@ def _run(args, out) -> int:
                                              multiplier=p1.multiplier_kg_per_km, desc="P2",
                                              progress=progress))
     trade, _ = _timed(lambda: _trade(p1, cfg, progress))
+    (p4_gt, p4), w4 = _timed(lambda: _p4(p1, cfg, progress))
+    axial_trade = _axial_trade(p4, cfg, progress)
     (screen, best3, tried), w3 = _timed(lambda: _p3(cfg, progress))
     records = dict(
         P1=_study(p1, w1, "payload, Isp, mdot, coasts and gamma0 free; stages as built"),
         P2=_study(p2, w2, "P1 plus the stage split"),
+        P4_gravity_turn=_study(p4_gt, w4, "P1 under q <= 150 kPa and axial load <= 15 g0, "
+                                          "gravity turn"),
+        P4=_study(p4, w4, "P4_gravity_turn with a steering program (knot angles free)"),
     )
     if best3 is not None:
         r3, _, codes = best3
@@ -197,6 +260,7 @@ def _run(args, out) -> int:
         p3_note = (f"P3: no catalogue combination reaches the target for any payload of the "
                    f"screen; the nearest misses by {d:.1f} km")
     _figures(out, dict(P1=p1, P2=p2), trade, cfg)
+    _limit_figures(out, p1, {"P4 gravity turn": p4_gt, "P4 steered": p4}, axial_trade)
     result = dict(
         target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km),
                     inclination_deg=cfg.target.inclination_deg),
@@ -208,7 +272,8 @@ def _run(args, out) -> int:
                   longitude_deg=float(cfg.scenario.longitude_deg),
                   azimuth_deg=float(cfg.scenario.azimuth_deg),
                   earth_rotation_rad_s=cfg.scenario.earth_rotation_rad_s),
-        config=cfg.record(), **records, trade=trade, wall_s=time.perf_counter() - t0)
+        config=cfg.record(), **records, trade=trade, axial_trade=axial_trade,
+        limits=LIMITS, wall_s=time.perf_counter() - t0)
     print(_summary({k: v for k, v in records.items() if v.get("payload_kg") is not None},
                    trade, p3_note, cfg.target, cfg.scenario))
     out.write_json("result.json", result)

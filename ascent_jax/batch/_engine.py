@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..flight import N_PHASES, Flight, form_of, inputs_finite, phase_plan
+from ..flight import N_PHASES, Flight, Loads, form_of, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
 from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
@@ -60,10 +60,12 @@ class BatchFlight(Flight):
 # Batch shapes
 
 
-# Fields whose one-member value is a vector (one entry per stage or per coast); every other
-# array field of a Design, Vehicle or Scenario is a scalar per member.
-_VECTOR_FIELDS = {Design: ("isp_s", "mdot_kgs", "coast_s"),
-                  Vehicle: ("propellant_kg", "structure_kg"), Scenario: ()}
+# Fields whose one-member value is a vector (one entry per stage, coast or steering knot), by
+# attribute path; every other array field of a Design, Vehicle or Scenario is a scalar per
+# member.
+_VECTOR_FIELDS = {Design: {("isp_s",), ("mdot_kgs",), ("coast_s",)},
+                  Vehicle: {("propellant_kg",), ("structure_kg",)},
+                  Scenario: {("steering", "t_s"), ("steering", "angle_deg")}}
 
 
 def _member_leaves(name: str, tree):
@@ -74,8 +76,8 @@ def _member_leaves(name: str, tree):
                         "Scenario")
     flat, treedef = jax.tree_util.tree_flatten_with_path(tree)
     names = [name + jax.tree_util.keystr(path) for path, _ in flat]
-    core = [1 if len(path) == 1 and getattr(path[0], "name", None) in _VECTOR_FIELDS[kind]
-            else 0 for path, _ in flat]
+    core = [1 if tuple(getattr(k, "name", None) for k in path) in _VECTOR_FIELDS[kind] else 0
+            for path, _ in flat]
     return names, [leaf for _, leaf in flat], core, treedef
 
 
@@ -174,8 +176,10 @@ def _liftoff_start(design, vehicle, scenario):
     good = inputs_finite(plan, y0, vehicle, scenario)
     status0 = jnp.where(good, Status.RUNNING, Status.NONFINITE)
     zeros = jnp.zeros((N_PHASES, form.size)), jnp.zeros(N_PHASES)
+    none = jnp.full((), -jnp.inf)
     return dict(y0=y0, t0=jnp.zeros(()), p0=jnp.array(0, jnp.int32), ends=zeros[0],
-                ends_t=zeros[1], peak_r=form.radius(y0), status0=status0), plan
+                ends_t=zeros[1], peak_r=form.radius(y0), status0=status0,
+                loads0=(none, jnp.zeros(()), none, jnp.zeros(()))), plan
 
 
 def _member_init(design, vehicle, scenario, start):
@@ -186,7 +190,8 @@ def _member_init(design, vehicle, scenario, start):
         plan = phase_plan(design, vehicle, scenario)
     return _kernel.init_member(
         kernel_form(scenario), start["y0"], start["t0"], start["p0"], start["ends"],
-        start["ends_t"], start["peak_r"], plan, vehicle, scenario, start["status0"])
+        start["ends_t"], start["peak_r"], plan, vehicle, scenario, start["status0"],
+        start["loads0"])
 
 
 def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
@@ -316,6 +321,8 @@ def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFligh
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
         orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,
         max_alt_km=out["peak_r"] - R_EARTH_KM, num_steps=out["steps"], trajectory=None,
+        loads=Loads(max_q_kPa=out["max_q"], max_q_t_s=out["max_q_t"],
+                    max_axial_g=out["max_axial"], max_axial_t_s=out["max_axial_t"]),
         iterations=out["iterations"], timing=timing,
         earth_rotation_rad_s=scenario.earth_rotation_rad_s)
 

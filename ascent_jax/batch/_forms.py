@@ -14,9 +14,16 @@ and radial speed (for the impact and the peak altitude), and the map of an error
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 
-from ..model import cartesian_equations_of_motion, polar_equations_of_motion
+from ..model import (
+    R_EARTH_KM,
+    V_FLOOR_KMS,
+    cartesian_equations_of_motion,
+    density_kgm3,
+    polar_equations_of_motion,
+)
 
 __all__ = ["CARTESIAN_KERNEL", "POLAR", "KernelForm", "kernel_form"]
 
@@ -57,12 +64,30 @@ class KernelForm:
 
     # ---- the dynamics ----------------------------------------------------------------------
 
-    def rhs(self, y, thrust, mdot, vehicle, scenario):
-        """dy/dt as a tuple."""
+    def rhs(self, y, thrust, mdot, vehicle, scenario, delta=None):
+        """dy/dt as a tuple (δ: the steering angle, rad, or None for the gravity turn)."""
         if self.name == "polar":
-            d = polar_equations_of_motion(y[:5], thrust, mdot, vehicle, scenario)
+            d = polar_equations_of_motion(y[:5], thrust, mdot, vehicle, scenario, delta)
             return (*d, y[3] / y[1])
-        return cartesian_equations_of_motion(y, thrust, mdot, vehicle, scenario)
+        return cartesian_equations_of_motion(y, thrust, mdot, vehicle, scenario, delta)
+
+    def air(self, y, scenario):
+        """What the loads need of the state, apart from the thrust: (ρ kg/m³, dρ/dt, V_rel
+        km/s, the part of dV_rel/dt that neither thrust nor drag makes, km/s²)."""
+        r = self.radius(y)
+        rdot = self.radial_rate(y)
+        rho, rho_dot = jax.jvp(lambda h: density_kgm3(h, scenario), (r - R_EARTH_KM,), (rdot,))
+        g = scenario.mu_km3_s2 / (r * r)
+        if self.name == "polar":
+            v = jnp.sqrt(y[2] * y[2] + y[3] * y[3])
+            return rho, rho_dot, v, -g * y[2] / jnp.maximum(v, V_FLOOR_KMS)
+        omega = scenario.earth_rotation_rad_s
+        ux, uy, uz = self._relative(y, scenario)
+        v = jnp.sqrt(ux * ux + uy * uy + uz * uz)
+        # d v_rel/dt = a − ω × v: gravity's part along v_rel, and the frame's.
+        along = (-g * (ux * y[1] + uy * y[2] + uz * y[3]) / r
+                 - omega * (uy * y[4] - ux * y[5]))
+        return rho, rho_dot, v, along / jnp.maximum(v, V_FLOOR_KMS)
 
     def radius(self, y):
         if self.name == "polar":

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
-from ..model import Status
+from ..model import G0_KMS2, Status
 from ._forms import KernelForm
 
 # Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
@@ -40,6 +40,7 @@ _TAB = diffrax.Dopri8.tableau
 _A = tuple(tuple(float(v) for v in row) for row in _TAB.a_lower)
 _B = tuple(float(v) for v in _TAB.b_sol)
 _BE = tuple(float(v) for v in _TAB.b_error)
+_C = (0.0, *(float(v) for v in _TAB.c))  # stage nodes, the first stage at the step's start
 _N_STAGES = 13  # b_sol and b_error vanish on the 14th (FSAL) stage, so it is never computed
 
 # The impact is located to this distance from that level, km (1 µm).
@@ -67,7 +68,8 @@ def _combine(y, h, coeffs, ks):
     return tuple(out)
 
 
-def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol):
+def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol,
+             t_at=None):
     """One Dopri8 step of dy/ds = τ f(y) from y: (y_new, error, h).
 
     The step size is h (normalised time), except on the first step of a phase (`first`), where
@@ -75,25 +77,33 @@ def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first
     which needs no h). Why: the step controller can only trust an error estimate from a step
     in the asymptotic regime, and a first step many times the liftoff transient's time scale
     (V0/a ≈ 0.15 s) passes the test with an error 30× beyond the tolerance.
+
+    t_at(c) is the time (s) at stage node c of the step, for a steering program (None: none).
     """
 
-    def f(z):
-        return tuple(tau * d for d in form.rhs(z, thrust, mdot, vehicle, scenario))
+    def f(z, c, h=h):
+        delta = None if t_at is None else scenario.steering.angle_rad(t_at(c, h))
+        return tuple(tau * d for d in form.rhs(z, thrust, mdot, vehicle, scenario, delta))
 
-    ks = [f(y)]
+    ks = [f(y, 0.0)]
     y_va = form.speed_angle(y, scenario)
     d0 = _scaled_rms(y_va, y_va, y_va, rtol, atol)
     d1 = _scaled_rms(y_va, y_va, form.as_speed_angle(y, ks[0], scenario), rtol, atol)
     guess = _GUESS * d0 / jnp.where(d1 > 0, d1, 1.0)
     h = jnp.where(first, jnp.minimum(h, jnp.where(d1 > 0, guess, h)), h)
-    for row in _A[: _N_STAGES - 1]:
-        ks.append(f(_combine(y, h, row, ks)))
+    for row, c in zip(_A[: _N_STAGES - 1], _C[1:_N_STAGES], strict=True):
+        ks.append(f(_combine(y, h, row, ks), c, h))
     return _combine(y, h, _B, ks), _combine(None, h, _BE, ks), h
 
 
 def hermite_max(r0, r1, d0, d1):
     """Largest value on [0, 1] of the cubic Hermite with values r0, r1 and end slopes d0, d1
     (slopes per unit of the interval). Works on NumPy or JAX arrays of any shape."""
+    return hermite_argmax(r0, r1, d0, d1)[0]
+
+
+def hermite_argmax(r0, r1, d0, d1):
+    """(largest value, its θ ∈ [0, 1]) of the cubic Hermite of `hermite_max`."""
     import numpy as np
 
     xp = jnp if isinstance(r0, jax.Array) else np
@@ -112,7 +122,10 @@ def hermite_max(r0, r1, d0, d1):
     theta = xp.clip(xp.where(xp.isfinite(theta), theta, 0.0), 0.0, 1.0)
     inner = _hermite(r0, r1, d0, d1, theta)
     ends = xp.maximum(r0, r1)
-    return xp.where(interior, xp.maximum(inner, ends), ends)
+    end_theta = xp.where(r1 > r0, 1.0, 0.0)
+    use_inner = interior & (inner > ends)
+    return (xp.where(interior, xp.maximum(inner, ends), ends),
+            xp.where(use_inner, theta, end_theta))
 
 
 def _hermite(r0, r1, d0, d1, theta):
@@ -164,6 +177,9 @@ class Member(eqx.Module):
         and radial speed of the trial step that crossed the impact level (relative to y).
     plan: the flight's PhasePlan. tau, thrust, mdot: the current phase's duration s, thrust kN
         and mass flow kg/s. vehicle, scenario: the member's own.
+    air: (ρ, dρ/dt, V_rel, thrust- and drag-free dV_rel/dt) at y (`KernelForm.air`), for the
+        loads. max_q, max_q_t, max_axial, max_axial_t: the peak dynamic pressure (kPa) and
+        axial acceleration (g0) so far, and their times (s).
     """
 
     y: tuple
@@ -188,19 +204,25 @@ class Member(eqx.Module):
     mdot: Array
     vehicle: eqx.Module
     scenario: eqx.Module
+    air: tuple
+    max_q: Array
+    max_q_t: Array
+    max_axial: Array
+    max_axial_t: Array
 
     def replace(self, **changes) -> "Member":
         return dataclasses.replace(self, **changes)
 
 
 def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle,
-                scenario, status0) -> Member:
+                scenario, status0, loads0) -> Member:
     """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0` (the
     flight form's array, any structure of earlier phases already dropped).
 
     ends, ends_t: the (6, size) phase-end states and (6,) times known before p0 (the rest are
     overwritten). plan: the flight's phase plan. status0: RUNNING, or a final status for a
-    member that must not be integrated (its state is frozen at y0, t0).
+    member that must not be integrated (its state is frozen at y0, t0). loads0: (max q kPa,
+    its time, max axial g0, its time) of the phases before p0 (−inf at liftoff).
     """
     # The kernel keeps phase ends in its own form, like its state.
     ends = jnp.stack(form.to_kernel(jnp.asarray(ends, dtype=float)), axis=-1)
@@ -212,11 +234,41 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
         iterations=jnp.array(0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
         status=jnp.asarray(status0, jnp.int32), locating=jnp.array(False), bracket_h=zero,
         bracket_r=zero, bracket_vr=zero, plan=plan, tau=zero, thrust=zero, mdot=zero,
-        vehicle=vehicle, scenario=scenario,
+        vehicle=vehicle, scenario=scenario, air=form.air(form.to_kernel(y0), scenario),
+        max_q=jnp.asarray(loads0[0], float), max_q_t=jnp.asarray(loads0[1], float),
+        max_axial=jnp.asarray(loads0[2], float), max_axial_t=jnp.asarray(loads0[3], float),
     )
     c = _freeze(c, c.status != Status.RUNNING, c.y, c.t_start)
     # Enter the first phase that has a length (phases of zero length end where they start).
-    return _enter(c, c.phase - 1, c.y, c.t_start, member_active(c))
+    c = _enter(c, c.phase - 1, c.y, c.t_start, member_active(c))
+    # The loads at the start, with the thrust of the phase it enters (an ignition's jump).
+    q, _, ax, _ = _loads_at(form, c, c.air, c.y[form.mass_index], c.t_start)
+    run = member_active(c)
+    higher_q, higher_ax = run & (q > c.max_q), run & (ax > c.max_axial)
+    return c.replace(max_q=jnp.where(higher_q, q, c.max_q),
+                     max_q_t=jnp.where(higher_q, c.t_start, c.max_q_t),
+                     max_axial=jnp.where(higher_ax, ax, c.max_axial),
+                     max_axial_t=jnp.where(higher_ax, c.t_start, c.max_axial_t))
+
+
+def _loads_at(form: KernelForm, c: Member, air, m, t):
+    """(q kPa, dq/dt, axial g0, d(axial)/dt) at a state of the current phase with `air`
+    (`KernelForm.air`), mass m (kg), time t (s)."""
+    rho, rho_dot, v, g_along = air
+    area, cd = c.vehicle.reference_area_m2, c.vehicle.drag_coefficient
+    q = 0.5e3 * rho * v * v
+    drag = q * area * cd
+    if c.scenario.steering is None:
+        push, turn = c.thrust, 0.0
+    else:
+        delta = c.scenario.steering.angle_rad(t)
+        push = c.thrust * jnp.cos(delta)
+        turn = -c.thrust * jnp.sin(delta) * c.scenario.steering.rate_rad_s(t)
+    a_along = (push - drag) / m
+    q_dot = 0.5e3 * rho_dot * v * v + 1e3 * rho * v * (a_along + g_along)
+    # The mass falls at ṁ: d(F/m)/dt = Ḟ/m + F ṁ/m².
+    axial_dot = (turn - q_dot * area * cd) / m + a_along * c.mdot / m
+    return q, q_dot, a_along / G0_KMS2, axial_dot / G0_KMS2
 
 
 def _first_step(c: Member, p_new):
@@ -291,8 +343,10 @@ def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     h_loc = _hermite_crossing(r, c.bracket_r, c.bracket_h * ta * vr,
                               c.bracket_h * ta * c.bracket_vr, IMPACT_RADIUS_KM) * c.bracket_h
     h = jnp.where(loc, h_loc, jnp.minimum(c.h, 1.0 - s))
+    t_at = None if c.scenario.steering is None else (
+        lambda node, hh: c.t_start + ta * (s + node * hh))
     y_new, err, h = _rk_step(form, y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
-                             c.first & ~loc, rtol, atol)
+                             c.first & ~loc, rtol, atol, t_at)
     r_new, vr_new = form.radius(y_new), form.radial_rate(y_new)
 
     err_norm = _error_norm(form, y, y_new, err, c.scenario, rtol, atol)
@@ -313,6 +367,7 @@ def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     seg_peak = hermite_max(r, r_new, h * ta * vr, h * ta * vr_new)
     moved = take | hit
     peak = jnp.where(moved, jnp.maximum(c.peak_r, seg_peak), c.peak_r)
+    c = _track_loads(c, form, y, y_new, s, h, moved)
     phase_ids = jnp.arange(N_PHASES, dtype=jnp.int32)
     steps = c.steps + ((phase_ids == c.phase) & moved).astype(jnp.int32)
     # The bracket of a crossing: its upper end is the crossing trial, relative to the base.
@@ -346,6 +401,25 @@ def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     return _enter(c, c.phase, y_drop, t_end, done)
 
 
+def _track_loads(c: Member, form: KernelForm, y, y_new, s, h, moved) -> Member:
+    """The peaks of q and the axial load over the step y → y_new (where `moved`), from the cubic
+    Hermite of each through the values and rates at both ends."""
+    air_new = form.air(y_new, c.scenario)
+    k, dt = form.mass_index, c.tau * h
+    t0 = c.t_start + c.tau * s
+    q0, qd0, a0, ad0 = _loads_at(form, c, c.air, y[k], t0)
+    q1, qd1, a1, ad1 = _loads_at(form, c, air_new, y_new[k], t0 + dt)
+    seg_q, th_q = hermite_argmax(q0, q1, dt * qd0, dt * qd1)
+    seg_a, th_a = hermite_argmax(a0, a1, dt * ad0, dt * ad1)
+    up_q = moved & (seg_q > c.max_q)
+    up_a = moved & (seg_a > c.max_axial)
+    return c.replace(
+        air=tuple(jnp.where(moved, a, b) for a, b in zip(air_new, c.air, strict=True)),
+        max_q=jnp.where(up_q, seg_q, c.max_q), max_q_t=jnp.where(up_q, t0 + th_q * dt, c.max_q_t),
+        max_axial=jnp.where(up_a, seg_a, c.max_axial),
+        max_axial_t=jnp.where(up_a, t0 + th_a * dt, c.max_axial_t))
+
+
 def run_member(c: Member, form: KernelForm, cap, *, rtol, atol) -> Member:
     """Step one member until it is done or has made `cap` step attempts in all."""
     return jax.lax.while_loop(lambda c: member_active(c) & (c.iterations < cap),
@@ -365,7 +439,8 @@ def member_outputs(c: Member, form: KernelForm):
     attempts."""
     ends = form.from_kernel(tuple(c.ends[:, i] for i in range(form.size)))
     return dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
-                steps=c.steps, iterations=c.iterations)
+                steps=c.steps, iterations=c.iterations, max_q=c.max_q, max_q_t=c.max_q_t,
+                max_axial=c.max_axial, max_axial_t=c.max_axial_t)
 
 
 # --------------------------------------------------------------------------------------------

@@ -27,7 +27,8 @@ import optimistix as optx
 from jaxtyping import Float
 
 from .._util import numeric_repr
-from ..flight import BURN_PHASES, N_PHASES, drop_structure, form_of
+from ..flight import BURN_PHASES, N_PHASES, Loads, drop_structure, form_of
+from ..flight._limits import phase_samples
 from ..io._memo import memo
 from ..model import (
     G0_KMS2,
@@ -93,6 +94,8 @@ class SweepResult(eqx.Module):
     phase_end: state at the end of each of the six phases (before the structure drop), shape
         (n, 6); burnouts are indices 0, 2, 4. phase_end_t_s: their times, s, shape (n, 6).
     max_alt_km: peak altitude, km.
+    loads: the peak dynamic pressure and axial load with their times (`Loads`): burn 1 and
+        coast 1 from the shared prefix's saves, the rest followed step by step.
     iterations: step attempts of the batched kernel (0 where the flight ended in the prefix).
     grid_shape: (n_stage1, n_stage2, n_stage3, n_coast1, n_coast2).
     """
@@ -110,6 +113,7 @@ class SweepResult(eqx.Module):
     phase_end_t_s: Float[np.ndarray, "n 6"]
     max_alt_km: Float[np.ndarray, " n"]
     iterations: np.ndarray
+    loads: Loads
     grid_shape: tuple[int, ...] = eqx.field(static=True)
     timing: SweepTiming | None = eqx.field(static=True, default=None)
 
@@ -160,9 +164,14 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
     thrust = mdot1 * G0_KMS2 * isp1
     y0 = form.tree(form.initial(scenario.initial_state(vehicle), scenario))
     s_burn = jnp.linspace(0.0, 1.0, _N_BURN_SAVE)
+
+    def samples(s, y, args):
+        return phase_samples(form, s, y, args)[1:]
+
     sol1 = diffrax.diffeqsolve(
-        term, solver, 0.0, 1.0, None, y0, args=(tb, thrust, mdot1, vehicle, scenario),
-        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_burn)]),
+        term, solver, 0.0, 1.0, None, y0, args=(tb, thrust, mdot1, vehicle, scenario, 0.0),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_burn),
+                                    diffrax.SubSaveAt(ts=s_burn, fn=samples)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
     y_b = form.flat(sol1.ys[0])[-1]
     impact1 = sol1.result == diffrax.RESULTS.event_occurred
@@ -172,15 +181,17 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
     y_c0 = form.tree(y_b.at[k].set(drop_structure(y_b[k], vehicle.structure_kg[0], ~impact1)))
     tau_c = jnp.where(impact1 | ~ok1, 0.0, coast_max)
     sol2 = diffrax.diffeqsolve(
-        term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0, vehicle, scenario),
-        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_save)]),
+        term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0, vehicle, scenario, t_b),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_save),
+                                    diffrax.SubSaveAt(ts=s_save, fn=samples)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
     impact2 = sol2.result == diffrax.RESULTS.event_occurred
     ok2 = sol2.result == diffrax.RESULTS.successful
     return dict(
         y_burnout=y_b, t_burnout=t_b, impact1=impact1, fail1=~(ok1 | impact1),
-        burn_t=tb * s_burn, burn_ys=form.flat(sol1.ys[1]),
-        coast_ys=form.flat(sol2.ys[1]), coast_end_y=form.flat(sol2.ys[0])[-1],
+        burn_t=tb * s_burn, burn_ys=form.flat(sol1.ys[1]), burn_loads=sol1.ys[2],
+        coast_ys=form.flat(sol2.ys[1]), coast_loads=sol2.ys[2],
+        coast_end_y=form.flat(sol2.ys[0])[-1],
         coast_end_s=sol2.ts[0][-1] * tau_c,
         impact2=impact2, fail2=~(ok2 | impact2),
     )
@@ -221,6 +232,7 @@ class _Prefix:
     ends: np.ndarray  # (P, 2, size): phase_end[0:2]
     ends_t: np.ndarray  # (P, 2)
     peak_r: np.ndarray  # (P,)
+    loads: np.ndarray  # (P, 4): max q kPa, its time, max axial g0, its time
 
 
 def _as_arrays(tree):
@@ -245,40 +257,79 @@ def _run_prefix(m1s, c1, vehicle, scenario):
     form = form_of(scenario)
     k = form.size
     out = _Prefix(np.zeros((P, k)), np.zeros(P), np.full(P, int(Status.OK)), np.zeros((P, k)),
-                  np.zeros(P), np.zeros((P, 2, k)), np.zeros((P, 2)), np.zeros(P))
+                  np.zeros(P), np.zeros((P, 2, k)), np.zeros((P, 2)), np.zeros(P),
+                  np.zeros((P, 4)))
     for i in range(n1):
-        tb_i = float(pre["t_burnout"][i])
-        burn_peak = _running_peak(pre["burn_t"][i], _finite_rows(pre["burn_ys"][i],
-                                                                  pre["y_burnout"][i]), form)[-1]
-        burn_peak = max(burn_peak, float(form.radius(pre["y_burnout"][i])))
-        rows = slice(i * nc1, (i + 1) * nc1)
-        if pre["impact1"][i] or pre["fail1"][i]:
-            st = Status.IMPACT if pre["impact1"][i] else Status.SOLVER_FAILED
-            out.status[rows] = int(st)
-            out.final_y[rows] = out.ends[rows] = pre["y_burnout"][i]
-            out.final_t[rows] = out.ends_t[rows] = tb_i
-            out.peak_r[rows] = burn_peak
-            continue
-        ys = pre["coast_ys"][i]
-        t_imp = float(pre["coast_end_s"][i])
-        hit = bool(pre["impact2"][i]) or bool(pre["fail2"][i])
-        valid = np.all(np.isfinite(ys), axis=1) & ((not hit) | (s_save <= t_imp))
-        ys_f = np.where(valid[:, None], ys, pre["coast_end_y"][i])
-        t_f = np.where(valid, s_save, t_imp)
-        coast_peak = np.maximum(_running_peak(t_f, ys_f, form), burn_peak)
-        after = ~valid[idx_c1]
-        out.start_y[rows] = ys_f[idx_c1]
-        out.start_t[rows] = tb_i + c1
-        out.ends[rows, 0] = pre["y_burnout"][i]
-        out.ends_t[rows, 0] = tb_i
-        out.ends[rows, 1] = ys_f[idx_c1]
-        out.ends_t[rows, 1] = tb_i + np.where(after, t_imp, c1)
-        out.peak_r[rows] = coast_peak[idx_c1]
-        st = Status.IMPACT if pre["impact2"][i] else Status.SOLVER_FAILED
-        out.status[rows] = np.where(after, int(st), int(Status.OK))
-        out.final_y[rows] = ys_f[idx_c1]
-        out.final_t[rows] = tb_i + np.where(after, t_imp, c1)
+        _prefix_rows(out, slice(i * nc1, (i + 1) * nc1), jax.tree_util.tree_map(
+            lambda a, i=i: a[i], pre), c1, idx_c1, s_save, form)
     return out, compile_s
+
+
+def _sample_max(values, times):
+    """(largest finite value, its time) of samples (−inf, 0 if none is finite)."""
+    v = np.where(np.isfinite(values), values, -np.inf)
+    j = int(np.argmax(v))
+    return float(v[j]), float(times[j])
+
+
+def _running_max(values, times):
+    """Running (max, time of the max) of samples, at each sample."""
+    v = np.where(np.isfinite(values), values, -np.inf)
+    run = np.maximum.accumulate(v)
+    where = np.maximum.accumulate(np.where(v >= run, np.arange(v.size), 0))
+    return run, times[where]
+
+
+def _prefix_loads(pre, tb, valid, s_save, idx_c1):
+    """(n_c1, 4) peak loads of burn 1 and coast 1 up to each coast-1 value (sampled: every
+    burn-1 save, and the coast's saves every 0.5 s and at each coast value)."""
+    bq = _sample_max(pre["burn_loads"][:, 0], pre["burn_t"])
+    ba = _sample_max(pre["burn_loads"][:, 1], pre["burn_t"])
+    if valid is None:
+        return np.tile([bq[0], bq[1], ba[0], ba[1]], (idx_c1.size, 1))
+    t = tb + s_save
+    q = np.where(valid, pre["coast_loads"][:, 0], -np.inf)
+    a = np.where(valid, pre["coast_loads"][:, 1], -np.inf)
+    (rq, tq), (ra, ta) = _running_max(q, t), _running_max(a, t)
+    rq, tq, ra, ta = rq[idx_c1], tq[idx_c1], ra[idx_c1], ta[idx_c1]
+    return np.stack([np.where(rq > bq[0], rq, bq[0]), np.where(rq > bq[0], tq, bq[1]),
+                     np.where(ra > ba[0], ra, ba[0]), np.where(ra > ba[0], ta, ba[1])], -1)
+
+
+def _prefix_rows(out, rows, pre, c1, idx_c1, s_save, form):
+    """Fill the prefix rows of one stage-1 motor (`pre`: its solve's outputs)."""
+    tb_i = float(pre["t_burnout"])
+    burn_peak = _running_peak(pre["burn_t"], _finite_rows(pre["burn_ys"], pre["y_burnout"]),
+                              form)[-1]
+    burn_peak = max(burn_peak, float(form.radius(pre["y_burnout"])))
+    if pre["impact1"] or pre["fail1"]:
+        st = Status.IMPACT if pre["impact1"] else Status.SOLVER_FAILED
+        out.status[rows] = int(st)
+        out.final_y[rows] = out.ends[rows] = pre["y_burnout"]
+        out.final_t[rows] = out.ends_t[rows] = tb_i
+        out.peak_r[rows] = burn_peak
+        out.loads[rows] = _prefix_loads(pre, tb_i, None, s_save, idx_c1)
+        return
+    ys = pre["coast_ys"]
+    t_imp = float(pre["coast_end_s"])
+    hit = bool(pre["impact2"]) or bool(pre["fail2"])
+    valid = np.all(np.isfinite(ys), axis=1) & ((not hit) | (s_save <= t_imp))
+    ys_f = np.where(valid[:, None], ys, pre["coast_end_y"])
+    t_f = np.where(valid, s_save, t_imp)
+    coast_peak = np.maximum(_running_peak(t_f, ys_f, form), burn_peak)
+    after = ~valid[idx_c1]
+    out.start_y[rows] = ys_f[idx_c1]
+    out.start_t[rows] = tb_i + c1
+    out.ends[rows, 0] = pre["y_burnout"]
+    out.ends_t[rows, 0] = tb_i
+    out.ends[rows, 1] = ys_f[idx_c1]
+    out.ends_t[rows, 1] = tb_i + np.where(after, t_imp, c1)
+    out.peak_r[rows] = coast_peak[idx_c1]
+    out.loads[rows] = _prefix_loads(pre, tb_i, valid, s_save, idx_c1)
+    st = Status.IMPACT if pre["impact2"] else Status.SOLVER_FAILED
+    out.status[rows] = np.where(after, int(st), int(Status.OK))
+    out.final_y[rows] = ys_f[idx_c1]
+    out.final_t[rows] = tb_i + np.where(after, t_imp, c1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -338,7 +389,8 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     ends_t[:, :_BURN2] = pre.ends_t[par]
     start = dict(y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, _BURN2, np.int32),
                  ends=ends, ends_t=ends_t, peak_r=pre.peak_r[par],
-                 status0=np.full(n, int(Status.RUNNING), np.int32))
+                 status0=np.full(n, int(Status.RUNNING), np.int32),
+                 loads0=tuple(pre.loads[par, j] for j in range(4)))
     veh, scn = _engine.broadcast_members(n, vehicle=vehicle, scenario=scenario)
     return (design, veh, scn, start), par * n_child + np.arange(n) % n_child, n_child
 
@@ -420,11 +472,14 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
     ends_t = np.repeat(pre.final_t[:, None], 6, axis=1).repeat(n_child, axis=0)
     ends_t[:, :2] = per_child(pre.ends_t)
     peak_r = per_child(pre.peak_r)
+    loads = per_child(pre.loads)
     iterations = np.zeros(N, dtype=np.int32)
     if loop is not None:
         ends[live_flat] = loop["ends"]
         ends_t[live_flat] = loop["ends_t"]
         peak_r[live_flat] = loop["peak_r"]
+        loads[live_flat] = np.stack([loop[k] for k in ("max_q", "max_q_t", "max_axial",
+                                                        "max_axial_t")], -1)
         status[live_flat] = loop["status"]
         iterations[live_flat] = loop["iterations"]
 
@@ -451,4 +506,5 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
         status=reorder(status).astype(np.int32), t_s=ends_t[:, -1], final=final,
         orbit=orbit, phase_end=phase_end, phase_end_t_s=ends_t,
         max_alt_km=reorder(peak_r) - R_EARTH_KM, iterations=reorder(iterations),
+        loads=Loads(*(reorder(loads[:, j]) for j in range(4))),
         grid_shape=(len(m1s), len(m2s), len(m3s), nc1, nc2), timing=timing)

@@ -1,6 +1,8 @@
 """Design by gradients through the simulator: the objective, the design space and its bounds,
 the projected optax optimiser, and the largest-payload problem."""
 
+from ._limits import LIMIT_NAMES as LIMIT_NAMES
+from ._limits import Limits as Limits
 from ._objective import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE
 from ._objective import ObjectiveTerms as ObjectiveTerms
 from ._objective import apsis_residual_km as apsis_residual_km

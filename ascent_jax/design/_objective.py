@@ -55,6 +55,11 @@ __all__ = ["NONFINITE_OBJECTIVE", "ObjectiveTerms", "apsis_residual_km", "delta_
 NONFINITE_OBJECTIVE = 1e16
 """Objective (km²) of a flight whose final state is not finite."""
 
+# Peak samples per phase of a limited objective: the parabola through the largest sample and its
+# neighbours jumps by O(spacing³) when the largest sample changes, and the optimiser needs those
+# jumps well below the limits' tolerance (1e-4).
+LIMIT_SAMPLES = 129
+
 # Weight of the lost-time and late-burnout penalties, km per unit fraction of the flight.
 _TIME_WEIGHT_KM = 1e4
 
@@ -104,7 +109,10 @@ class ObjectiveTerms(eqx.Module):
     late_s: Float[Array, ""]
     """Last burnout after t_final, s."""
     flight: Flight
-    """The flight (flown without peak-altitude samples: its max_alt_km is NaN)."""
+    """The flight (flown without peak samples unless limits are set: its max_alt_km and loads
+    are NaN then)."""
+    limit_g: Float[Array, " j"]
+    """g = peak / limit − 1 of each set limit (empty without limits)."""
 
     def __repr__(self) -> str:
         return numeric_repr(self)
@@ -119,17 +127,21 @@ def design_objective(
     *,
     rtol: float = 1e-10,
     atol: float = 1e-10,
+    limits=None,
 ) -> ObjectiveTerms:
-    """Distance of the terminal orbit of `design` from `target` (module docstring), km².
+    """Distance of the terminal orbit of `design` from `target` (module docstring), km², and
+    with `limits` (a `Limits`) the constraint values of the peak loads.
 
     Finite with a finite reverse-mode gradient for every status; pure and jit/vmap/grad
     compatible.
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
-    # No peak-altitude samples (n_peak=0): the objective does not use the peak, and its dense
-    # output would cost the gradient a fifth more.
-    flight = fly(design, vehicle, scenario, rtol=rtol, atol=atol, n_peak=0, adjoint=_ADJOINT)
+    # No peak samples (n_peak=0) unless the loads are limited: the objective does not use the
+    # peak altitude, and the dense output costs the gradient a fifth more.
+    n_peak = LIMIT_SAMPLES if limits is not None and limits.count else 0
+    flight = fly(design, vehicle, scenario, rtol=rtol, atol=atol, n_peak=n_peak,
+                 adjoint=_ADJOINT)
     plan = phase_plan(design, vehicle, scenario)
     last_burnout = jnp.sum(plan.duration_s[:5])
     t_end = jnp.maximum(scenario.t_final_s, last_burnout)
@@ -154,8 +166,10 @@ def design_objective(
     w = _TIME_WEIGHT_KM / t_end
     value = 0.5 * (jnp.sum(residual**2) + (w * lost) ** 2 + (w * late) ** 2)
     value = jnp.where(finite, value, NONFINITE_OBJECTIVE)
+    g = jnp.zeros(0) if limits is None else limits.constraints(flight.loads)
+    g = jnp.where(jnp.isfinite(g), g, 0.0)
     return ObjectiveTerms(value=value, residual_km=residual, lost_s=lost, late_s=late,
-                          flight=flight)
+                          flight=flight, limit_g=g)
 
 
 def delta_v_budget(flight: Flight, design: Design, vehicle: Vehicle | None = None,

@@ -34,6 +34,7 @@ from ..flight import Flight, fly
 from ..io._export import persistent_jit
 from ..io._memo import memo
 from ..model import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle, reached_target
+from ._limits import Limits, augmented_term
 from ._objective import design_objective
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
 
@@ -41,6 +42,8 @@ __all__ = ["METHODS", "OptimizeResult", "OptimizeStop", "Problem", "minimize",
            "objective_and_gradient", "optimize_design"]
 
 _CHUNK = 25
+LIMIT_TOL = 1e-4
+"""A limit counts as met at g ≤ 1e-4: the peak within 0.01 % of its limit."""
 _STALL_RTOL = 1e-10
 _OPTIMIZERS = {
     "adam": optax.scale_by_adam(),
@@ -73,6 +76,8 @@ class Problem(eqx.Module):
     base_u: the starting point; frozen variables (mask False) keep its value.
     multiplier, penalty: λ (one per residual: 2, or 3 with a target inclination) and μ of the
         "payload" kind (unused by "orbit").
+    limits: the `Limits` on the peak loads (None: none); limit_multiplier, limit_penalty: their
+        augmented Lagrangian's ν (one per limit) and μ (`_limits.augmented_term`).
     """
 
     space: DesignSpace
@@ -84,6 +89,13 @@ class Problem(eqx.Module):
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
     kind: str = eqx.field(static=True, default="orbit")
+    limits: Limits | None = None
+    limit_multiplier: Float[Array, " j"] = eqx.field(default_factory=lambda: jnp.zeros(0))
+    limit_penalty: Float[Array, ""] = eqx.field(default_factory=lambda: jnp.ones(()))
+
+    @property
+    def n_limits(self) -> int:
+        return 0 if self.limits is None else self.limits.count
 
     def point(self, u):
         """(Design, Vehicle, Scenario) at u, projected, frozen variables from base_u."""
@@ -92,18 +104,24 @@ class Problem(eqx.Module):
     def objective(self, u):
         design, vehicle, scenario = self.point(u)
         terms = design_objective(design, self.target, vehicle, scenario, rtol=self.rtol,
-                                 atol=self.atol)
+                                 atol=self.atol, limits=self.limits)
         payload = jnp.asarray(vehicle.payload_kg, dtype=float)
         if self.kind == "orbit":
             value = terms.value
         else:
             value = (-payload + jnp.dot(self.multiplier, terms.residual_km)
                      + self.penalty * terms.value)
-        return value, (terms.residual_km, terms.flight.status, payload)
+        if self.n_limits:
+            value = value + augmented_term(terms.limit_g, self.limit_multiplier,
+                                           self.limit_penalty)
+        return value, (terms.residual_km, terms.flight.status, payload, terms.limit_g)
 
-    def converged(self, u, grad, residual, status, tol):
+    def converged(self, u, grad, residual, status, tol, limit_g=None):
         if self.kind == "orbit":
-            return (jnp.linalg.norm(residual) <= tol) & (status == Status.OK)
+            ok = (jnp.linalg.norm(residual) <= tol) & (status == Status.OK)
+            if self.n_limits:
+                ok = ok & (jnp.max(limit_g) <= LIMIT_TOL)
+            return ok
         step = jnp.where(self.mask, _box(u - grad) - _box(u), 0.0)
         return jnp.max(jnp.abs(step)) <= tol
 
@@ -124,51 +142,70 @@ def _objective(problem, u):
     return problem.objective(u)
 
 
+class _Chunk(eqx.Module):
+    """The optimiser loop's state inside one compiled chunk (and, at its end, its result):
+    the iterate and optax's state, the step in the chunk, whether the problem's test passed,
+    the per-step histories of f, |ρ| and status, the best point seen, and the gradient, ρ and
+    limit values g at the last evaluated point."""
+
+    u: Array
+    opt_state: object
+    i: Array
+    done: Array
+    f: Array
+    d: Array
+    s: Array
+    best_u: Array
+    best_f: Array
+    grad: Array
+    residual: Array
+    limit_g: Array
+
+
 @persistent_jit("design_chunk")
-def _run_chunk(u, opt_state, step0, problem, hyper, method):
+def _run_chunk(u, opt_state, step0, problem, hyper, method) -> _Chunk:
     lr0, total, tol, n_max = hyper
     value_and_grad = jax.value_and_grad(lambda w: _objective(problem, w), has_aux=True)
 
     def cond(c):
-        return (c["i"] < _CHUNK) & ~c["done"] & (step0 + c["i"] <= n_max)
+        return (c.i < _CHUNK) & ~c.done & (step0 + c.i <= n_max)
 
     def body(c):
-        u, opt_state = c["u"], c["opt_state"]
-        (value, (residual, status, payload)), grad = value_and_grad(u)
+        (value, (residual, status, payload, g)), grad = value_and_grad(c.u)
         grad = jnp.where(problem.mask, grad, 0.0)
-        dist = jnp.linalg.norm(residual)
-        done = (problem.converged(u, grad, residual, status, tol)
-                | (step0 + c["i"] >= n_max))
+        done = (problem.converged(c.u, grad, residual, status, tol, g)
+                | (step0 + c.i >= n_max))
         opt = _OPTIMIZERS[method]
         # optax mixes its int32 step count with floats (bias correction), which a caller's
         # strict dtype promotion (the test suite's) would refuse; the physics stays strict.
         with jax.numpy_dtype_promotion("standard"):
             if method == "adam":
-                step, new_state = opt.update(grad, opt_state, u)
-                step = -_cosine_lr(step0 + c["i"], lr0, total) * step
+                step, new_state = opt.update(grad, c.opt_state, c.u)
+                step = -_cosine_lr(step0 + c.i, lr0, total) * step
             else:
                 step, new_state = opt.update(
-                    grad, opt_state, u, value=value, grad=grad,
+                    grad, c.opt_state, c.u, value=value, grad=grad,
                     value_fn=lambda w: _objective(problem, w)[0],
                 )
-        new_u = _box(u + jnp.where(problem.mask, step, 0.0))
-        keep = lambda old, new: jax.tree_util.tree_map(  # noqa: E731
-            lambda a, b: jnp.where(done, a, b), old, new)
-        better = value < c["best_f"]
-        return dict(
-            u=keep(u, new_u), opt_state=keep(opt_state, new_state), i=c["i"] + 1, done=done,
-            best_u=jnp.where(better, u, c["best_u"]), best_f=jnp.where(better, value, c["best_f"]),
-            f=c["f"].at[c["i"]].set(value), d=c["d"].at[c["i"]].set(dist),
-            s=c["s"].at[c["i"]].set(status), grad=grad, residual=residual,
-        )
+        new_u = _box(c.u + jnp.where(problem.mask, step, 0.0))
+
+        def keep(old, new):
+            return jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), old, new)
+
+        better = value < c.best_f
+        return _Chunk(
+            u=keep(c.u, new_u), opt_state=keep(c.opt_state, new_state), i=c.i + 1, done=done,
+            f=c.f.at[c.i].set(value), d=c.d.at[c.i].set(jnp.linalg.norm(residual)),
+            s=c.s.at[c.i].set(status), best_u=jnp.where(better, c.u, c.best_u),
+            best_f=jnp.where(better, value, c.best_f), grad=grad, residual=residual,
+            limit_g=g)
 
     nan = jnp.full(_CHUNK, jnp.nan)
-    init = dict(u=u, opt_state=opt_state, i=jnp.array(0), done=jnp.array(False), f=nan, d=nan,
-                s=jnp.full(_CHUNK, -1, dtype=jnp.int32), best_u=u, best_f=jnp.array(jnp.inf),
-                grad=jnp.zeros_like(u), residual=jnp.zeros(problem.target.n_residuals))
-    out = jax.lax.while_loop(cond, body, init)
-    return out["u"], out["opt_state"], out["i"], out["done"], out["f"], out["d"], out["s"], \
-        out["best_u"], out["grad"], out["residual"]
+    init = _Chunk(u=u, opt_state=opt_state, i=jnp.array(0), done=jnp.array(False), f=nan, d=nan,
+                  s=jnp.full(_CHUNK, -1, dtype=jnp.int32), best_u=u, best_f=jnp.array(jnp.inf),
+                  grad=jnp.zeros_like(u), residual=jnp.zeros(problem.target.n_residuals),
+                  limit_g=jnp.zeros(problem.n_limits))
+    return jax.lax.while_loop(cond, body, init)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -214,10 +251,11 @@ def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
     stop, step = OptimizeStop.MAX_ITER, 0
     bar = tqdm(total=max_iter, desc=desc or method, disable=not progress, leave=False)
     while True:
-        u, opt_state, n, done, f, d, s, chunk_best_u, _, _ = _run_chunk(
-            u, opt_state, jnp.asarray(step, dtype=jnp.int64), problem, hyper, method)
-        n = int(n)
-        f, d, s = np.asarray(f)[:n], np.asarray(d)[:n], np.asarray(s)[:n]
+        out = _run_chunk(u, opt_state, jnp.asarray(step, dtype=jnp.int64), problem, hyper,
+                         method)
+        u, opt_state, done, chunk_best_u = out.u, out.opt_state, out.done, out.best_u
+        n = int(out.i)
+        f, d, s = np.asarray(out.f)[:n], np.asarray(out.d)[:n], np.asarray(out.s)[:n]
         chunk_best = float(np.min(np.where(np.isfinite(f), f, np.inf)))
         improved = (not np.isfinite(best_value)
                     or chunk_best < best_value - _STALL_RTOL * abs(best_value))
@@ -356,14 +394,16 @@ def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario
                    rtol=float(rtol), atol=float(atol), kind="orbit")
 
 
-def evaluate(problem: Problem, u, method: str = "lbfgs"):
+def evaluate(problem: Problem, u, method: str = "lbfgs", *, limits: bool = False):
     """(value, gradient over u (zero for frozen variables), ρ (km), status) of `problem` at u,
-    by the compiled chunk with no step taken: no compilation beyond the optimiser's own."""
+    and with `limits` the limit values g too, by the compiled chunk with no step taken: no
+    compilation beyond the optimiser's own."""
     hyper = _hyper(1.0, 1.0, 0.0, 0)
     out = _run_chunk(jnp.asarray(u), initial_state(method, jnp.asarray(u)),
                      jnp.asarray(0, dtype=jnp.int64),
                      problem, hyper, method)
-    return float(out[4][0]), np.asarray(out[8]), np.asarray(out[9]), int(out[6][0])
+    values = (float(out.f[0]), np.asarray(out.grad), np.asarray(out.residual), int(out.s[0]))
+    return (*values, np.asarray(out.limit_g)) if limits else values
 
 
 def objective_and_gradient(

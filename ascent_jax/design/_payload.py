@@ -40,7 +40,16 @@ from ..model import (
     reached_target,
     status_name,
 )
-from ._optimizer import OptimizeStop, Problem, _check_common, confirm, evaluate, minimize
+from ._limits import Limits
+from ._optimizer import (
+    LIMIT_TOL,
+    OptimizeStop,
+    Problem,
+    _check_common,
+    confirm,
+    evaluate,
+    minimize,
+)
 from ._space import (
     DesignBounds,
     DesignSpace,
@@ -61,6 +70,9 @@ PAYLOAD_FREE = ("isp", "mdot", "coast", "gamma0", "payload")
 # tolerance lets their gradients be.
 _SETTLED_RTOL = 1e-5
 _MAX_PENALTY = 1e4
+# The limits' penalty μ_g (kg per unit of g²): a peak 10 % over its limit first costs 5 kg.
+_LIMIT_PENALTY = 1e3
+_MAX_LIMIT_PENALTY = 1e7
 """The variables of the payload problem P1: motors, coasts, launch angle and payload."""
 
 
@@ -109,6 +121,16 @@ class PayloadResult:
     history: list
     space: DesignSpace
     u: jax.Array
+    limits: Limits | None = None
+
+    @property
+    def within_limits(self) -> bool | None:
+        """The re-flown optimum's peak loads within its limits (to LIMIT_TOL); None without
+        limits or a re-flight."""
+        if self.limits is None or self.flight is None:
+            return None
+        g = np.asarray(self.limits.constraints(self.flight.loads))
+        return bool(np.all(g <= LIMIT_TOL))
 
     def __repr__(self) -> str:
         return numeric_repr(self)
@@ -132,6 +154,16 @@ class PayloadResult:
             **({} if len(self.multiplier_kg_per_km) < 3 else dict(
                 multiplier_plane_kg_per_km=float(self.multiplier_kg_per_km[2]))),
             azimuth_deg=float(self.scenario.azimuth_deg),
+            steering=None if self.scenario.steering is None else dict(
+                t_s=np.asarray(self.scenario.steering.t_s).tolist(),
+                angle_deg=np.asarray(self.scenario.steering.angle_deg).tolist()),
+            max_q_kPa=None if self.flight is None else float(self.flight.loads.max_q_kPa),
+            max_q_t_s=None if self.flight is None else float(self.flight.loads.max_q_t_s),
+            max_axial_g=None if self.flight is None else float(self.flight.loads.max_axial_g),
+            max_axial_t_s=None if self.flight is None
+            else float(self.flight.loads.max_axial_t_s),
+            limits=None if self.limits is None else self.limits.record(),
+            within_limits=self.within_limits,
             inclination_deg=None if self.flight is None
             else float(np.rad2deg(self.flight.orbit.inclination_rad)),
             stationarity=float(self.stationarity),
@@ -143,22 +175,17 @@ class PayloadResult:
 
 def payload_space(*, bounds: DesignBounds | None = None, vehicle: Vehicle | None = None,
                   scenario: Scenario | None = None, azimuth: bool = False,
-                  **extras) -> DesignSpace:
+                  steering: bool = False, **extras) -> DesignSpace:
     """The design space of every payload problem: the eight motor and coast variables, γ0, the
     payload and the stage split (one space, so one compilation serves P1, P2 and P3; a problem
     frees what it needs), and the launch azimuth when `azimuth`."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
-    groups = ("coast", "gamma0", "payload", "split") + (("azimuth",) if azimuth else ())
+    groups = (("coast", "gamma0", "payload", "split") + (("azimuth",) if azimuth else ())
+              + (("steering",) if steering else ()))
     return design_space(free=groups, bounds=bounds, vehicle=vehicle, scenario=scenario,
                         **extras)
-
-
-def _residual(problem, u, method):
-    """ρ (km) and the status at u (through the compiled chunk)."""
-    _, _, residual, status = evaluate(problem, u, method)
-    return residual, status
 
 
 def payload_gradients(problem: Problem, u, method: str = "lbfgs"):
@@ -167,8 +194,11 @@ def payload_gradients(problem: Problem, u, method: str = "lbfgs"):
     With μ = 0 the gradient of L is −∇m_u + λᵀ∇ρ, so k + 1 evaluations of the compiled chunk
     (λ = 0 and each unit vector) give both, without compiling anything else."""
     def grad_at(lam):
-        p = eqx.tree_at(lambda q: (q.multiplier, q.penalty), problem,
-                        (jnp.asarray(lam, dtype=float), jnp.zeros(())))
+        # The limits' term off (ν = 0, a vanishing μ_g): ∇m_u and ∇ρ alone.
+        p = eqx.tree_at(lambda q: (q.multiplier, q.penalty, q.limit_multiplier,
+                                   q.limit_penalty), problem,
+                        (jnp.asarray(lam, dtype=float), jnp.zeros(()),
+                         jnp.zeros_like(problem.limit_multiplier), jnp.asarray(1e-12)))
         return evaluate(p, u, method)[1]
 
     k = problem.target.n_residuals
@@ -201,6 +231,7 @@ def maximize_payload(
     inner_tol: float = 1e-4,
     penalty: float = 0.01,
     multiplier=None,
+    limits: Limits | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-10,
     confirm_tol: float | None = 1e-12,
@@ -220,6 +251,8 @@ def maximize_payload(
         problem (projected gradient in unit coordinates, kg per unit). penalty, multiplier:
         the starting μ (kg/km²) and λ (kg/km, one per residual; default 0), e.g. from a
         neighbouring solve.
+    limits: a `Limits` on the peak dynamic pressure and axial load, inequality constraints
+        of the same augmented Lagrangian (`_limits`); met at g ≤ 1e-4 (within 0.01 %).
     rtol, atol: simulator tolerances in the loop; confirm_tol: those of the re-flight.
 
     Never raises on a numerical failure; `stop` and `reached` say how it ended.
@@ -237,9 +270,14 @@ def maximize_payload(
     if payload_kg is not None:
         check_range("payload_kg", payload_kg, 0.0, lo_open=True)
         vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(payload_kg, float))
+    if limits is not None and not isinstance(limits, Limits):
+        raise ValueError(f"limits = {limits!r} is not a Limits (max_q_kPa, max_axial_g)")
     if space is None:
+        n_knots = 0 if scenario.steering is None else int(np.shape(scenario.steering.t_s)[-1])
+        names = _expand(free, n_knots)
         space = payload_space(vehicle=vehicle, scenario=scenario,
-                              azimuth="azimuth_deg" in _expand(free))
+                              azimuth="azimuth_deg" in names,
+                              steering=any(n.startswith("steer") for n in names))
     t0 = time.perf_counter()
     u = _box(space.to_unit(start, vehicle, scenario))
     lam0 = np.zeros(target.n_residuals) if multiplier is None else np.asarray(multiplier, float)
@@ -250,7 +288,7 @@ def maximize_payload(
         space, u, free_mask(free, space.names), target, lam0,
         float(penalty), tol_km=tol_km, max_outer=max_outer, max_inner=max_inner,
         inner_tol=inner_tol, rtol=rtol, atol=atol, method=method, progress=progress,
-        desc=desc)
+        desc=desc, limits=limits)
     problem, u, c = loop.problem, loop.u, loop.residual
     lam_fit, stationarity = kkt_multiplier(problem, u, method)
     design, vehicle_opt, scenario_opt = space.from_unit(u)
@@ -264,7 +302,8 @@ def maximize_payload(
         reached=flight is not None and reached_target(flight, target),
         residual_km=c, multiplier_kg_per_km=lam_fit, stationarity=stationarity,
         iterations=loop.iterations, outer=loop.outer,
-        wall_s=time.perf_counter() - t0, stop=loop.stop, history=loop.history, space=space, u=u)
+        wall_s=time.perf_counter() - t0, stop=loop.stop, history=loop.history, space=space, u=u,
+        limits=limits)
 
 
 @dataclasses.dataclass
@@ -283,33 +322,50 @@ class _Outer:
 
 
 def _augmented_lagrangian(space, u, mask, target, lam, mu, *, tol_km, max_outer, max_inner,
-                          inner_tol, rtol, atol, method, progress, desc) -> _Outer:
-    """Maximise the payload subject to ρ = 0 from u: inner projected L-BFGS solves of
-    L = −m_u + λ·ρ + μ f, then λ ← λ + μ ρ, and μ × 10 when |ρ| does not fall fourfold."""
-    history, total, stop, prev, last_payload = [], 0, PayloadStop.MAX_OUTER, np.inf, np.inf
+                          inner_tol, rtol, atol, method, progress, desc, limits=None,
+                          limit_penalty=_LIMIT_PENALTY) -> _Outer:
+    """Maximise the payload subject to ρ = 0 (and g ≤ 0 of the `limits`) from u: inner
+    projected L-BFGS solves of L = −m_u + λ·ρ + μ f (+ ψ(g; ν, μ_g), `_limits`), then
+    λ ← λ + μ ρ and ν ← max(0, ν + μ_g g), and μ (μ_g) × 10 when |ρ| (max g) does not fall
+    fourfold."""
+    n_lim = 0 if limits is None else limits.count
+    nu, mu_g = np.zeros(n_lim), float(limit_penalty)
+    history, total, stop = [], 0, PayloadStop.MAX_OUTER
+    prev, prev_g, last_payload = np.inf, np.inf, np.inf
     for outer in range(1, max_outer + 1):
         problem = Problem(space=space, base_u=u, mask=mask, target=target,
                           multiplier=jnp.asarray(lam, dtype=float),
                           penalty=jnp.asarray(mu, dtype=float),
-                          rtol=float(rtol), atol=float(atol), kind="payload")
+                          rtol=float(rtol), atol=float(atol), kind="payload", limits=limits,
+                          limit_multiplier=jnp.asarray(nu, dtype=float),
+                          limit_penalty=jnp.asarray(mu_g, dtype=float))
         inner = minimize(problem, method=method, max_iter=max_inner, tol=inner_tol,
                          progress=progress, desc=f"{desc or 'payload'} [{outer}]")
         u, total = inner.u, total + inner.iterations
-        c, _ = _residual(problem, u, method)
+        _, _, c, _, g = evaluate(problem, u, method, limits=True)
         size = float(np.max(np.abs(c)))
+        over = float(np.max(g)) if n_lim else -np.inf
         payload = float(space.from_unit(u)[1].payload_kg)
         history.append(dict(payload_kg=payload, residual_km=size, multiplier=lam.tolist(),
-                            penalty=mu, inner_steps=inner.iterations, inner_stop=inner.stop))
+                            penalty=mu, inner_steps=inner.iterations, inner_stop=inner.stop,
+                            **({} if not n_lim else dict(limit_g=g.tolist(),
+                                                         limit_multiplier=nu.tolist(),
+                                                         limit_penalty=mu_g))))
         lam = lam + mu * c
+        nu = np.maximum(nu + mu_g * g, 0.0)
         settled = abs(payload - last_payload) <= _SETTLED_RTOL * max(payload, 1.0)
-        if size <= tol_km and inner.stop != OptimizeStop.MAX_ITER and settled:
+        if (size <= tol_km and over <= LIMIT_TOL and inner.stop != OptimizeStop.MAX_ITER
+                and settled):
             stop = PayloadStop.CONVERGED
             break
         last_payload = payload
         if size > tol_km and size > 0.25 * prev:
             mu = min(10.0 * mu, _MAX_PENALTY)
-        prev = size
-        if mu >= _MAX_PENALTY and size > 1e3 * tol_km:
+        if over > LIMIT_TOL and over > 0.25 * prev_g:
+            mu_g = min(10.0 * mu_g, _MAX_LIMIT_PENALTY)
+        prev, prev_g = size, over
+        if ((mu >= _MAX_PENALTY and size > 1e3 * tol_km)
+                or (mu_g >= _MAX_LIMIT_PENALTY and over > 1e-2)):
             stop = PayloadStop.INFEASIBLE
             break
     return _Outer(problem=problem, u=u, residual=c, iterations=total, outer=outer, stop=stop,

@@ -41,6 +41,7 @@ from jaxtyping import Array, Bool, Float
 from .._util import check_range, check_shape
 from ..model import (
     ISP_RANGE_S,
+    MAX_STEERING_DEG,
     PARAMETERS,
     Catalogue,
     Design,
@@ -64,6 +65,8 @@ EXTRA_VARIABLES: tuple[str, ...] = ("gamma0_deg", "payload_kg", "split1", "split
 GAMMA0_BOUNDS_DEG = PARAMETERS["gamma0_deg"].bounds
 PAYLOAD_BOUNDS_KG = PARAMETERS["payload_kg"].bounds
 AZIMUTH_BOUNDS_DEG = PARAMETERS["azimuth_deg"].bounds
+STEERING_BOUNDS_DEG = (-30.0, 30.0)
+"""Default bounds of a steering knot's angle as a design variable, deg."""
 MIN_STAGE_SHARE = 0.01
 STRUCTURAL_EFFICIENCY = 0.2
 
@@ -193,6 +196,10 @@ class DesignSpace(eqx.Module):
         if "azimuth_deg" in self.extras:
             scenario = eqx.tree_at(lambda s: s.azimuth_deg, scenario,
                                    self._extra(u, "azimuth_deg"))
+        knots = [n for n in self.extras if n.startswith("steer")]
+        if knots:
+            angles = jnp.stack([self._extra(u, n) for n in knots])
+            scenario = eqx.tree_at(lambda s: s.steering.angle_deg, scenario, angles)
         if "payload_kg" in self.extras:
             vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, self._extra(u, "payload_kg"))
         if "split1" in self.extras:
@@ -215,6 +222,8 @@ class DesignSpace(eqx.Module):
                 x = jnp.asarray(scenario.gamma0_deg, dtype=float)
             elif name == "azimuth_deg":
                 x = jnp.asarray(scenario.azimuth_deg, dtype=float)
+            elif name.startswith("steer"):
+                x = jnp.asarray(scenario.steering.angle_deg, dtype=float)[int(name[5:-4]) - 1]
             elif name == "payload_kg":
                 x = jnp.asarray(vehicle.payload_kg, dtype=float)
             else:
@@ -252,16 +261,19 @@ def design_space(
     gamma0_deg: tuple[float, float] = GAMMA0_BOUNDS_DEG,
     payload_kg: tuple[float, float] = PAYLOAD_BOUNDS_KG,
     azimuth_deg: tuple[float, float] = AZIMUTH_BOUNDS_DEG,
+    steering_deg: tuple[float, float] = STEERING_BOUNDS_DEG,
 ) -> DesignSpace:
     """The space of the variables named by `free` (see `free_mask`), with every extra
-    (gamma0, payload, split, azimuth) that `free` names; the eight motor and coast variables are
-    always part of it (frozen unless freed). The extras' bounds default to the parameter
-    registry's (`ascent_jax.PARAMETERS`)."""
+    (gamma0, payload, split, azimuth, steering) that `free` names; the eight motor and coast
+    variables are always part of it (frozen unless freed). The extras' bounds default to the
+    parameter registry's (`ascent_jax.PARAMETERS`); a steering program's knot angles (its
+    times stay fixed) to `steering_deg`."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
-    names = _expand(free)
-    extras = tuple(n for n in EXTRA_VARIABLES if n in names)
+    n_knots = 0 if scenario.steering is None else int(np.shape(scenario.steering.t_s)[-1])
+    names = _expand(free, n_knots)
+    extras = tuple(n for n in EXTRA_VARIABLES + steering_names(n_knots) if n in names)
     lo, hi = [], []
     for name in extras:
         if name == "gamma0_deg":
@@ -273,6 +285,10 @@ def design_space(
         elif name == "azimuth_deg":
             pair = azimuth_deg
             check_range("azimuth_deg[0]", pair[0])
+        elif name.startswith("steer"):
+            pair = steering_deg
+            check_range("steering_deg[0]", pair[0], -MAX_STEERING_DEG, MAX_STEERING_DEG)
+            check_range("steering_deg[1]", pair[1], -MAX_STEERING_DEG, MAX_STEERING_DEG)
         else:
             pair = (0.0, 1.0)
         check_range(f"{name}[1]", pair[1], float(pair[0]), lo_open=True)
@@ -284,16 +300,26 @@ def design_space(
                        scenario=scenario, stage_total_kg=jnp.asarray(total), extras=extras)
 
 
-def _expand(free) -> tuple[str, ...]:
+def steering_names(n_knots: int) -> tuple[str, ...]:
+    """The design variables of a steering program's knot angles, deg: steer1_deg, ..."""
+    return tuple(f"steer{k + 1}_deg" for k in range(n_knots))
+
+
+def _expand(free, n_knots: int = 0) -> tuple[str, ...]:
     names = tuple(_GROUPS) if free == "all" else (free,) if isinstance(free, str) else tuple(free)
     if free == "all":
         names = ("isp", "mdot", "coast")
+    groups = dict(_GROUPS, steering=steering_names(n_knots))
     out = []
-    valid = ("all", *_GROUPS, *DESIGN_VARIABLES, *EXTRA_VARIABLES)
+    valid = ("all", *groups, *DESIGN_VARIABLES, *EXTRA_VARIABLES, *groups["steering"])
     for name in names:
-        if name in _GROUPS:
-            out.extend(_GROUPS[name])
-        elif name in DESIGN_VARIABLES or name in EXTRA_VARIABLES:
+        if name in groups:
+            if name == "steering" and not n_knots:
+                raise ValueError("free = 'steering' needs a scenario with a steering program "
+                                 "(Scenario(steering=Steering(t_s, angle_deg))): its knot "
+                                 "times stay fixed, its angles are the variables")
+            out.extend(groups[name])
+        elif name in DESIGN_VARIABLES or name in EXTRA_VARIABLES or name in groups["steering"]:
             out.append(name)
         else:
             raise ValueError(f"free = {name!r} is not one of {valid}")
@@ -307,9 +333,10 @@ def free_mask(free: str | Sequence[str] = "all",
     """Which of the variables `names` (a space's order) the optimiser moves.
 
     `free` is "all" (the eight motor and coast variables), or names among the groups "isp",
-    "mdot", "coast", "gamma0", "payload", "split" and single variable names.
+    "mdot", "coast", "gamma0", "payload", "split", "azimuth", "steering" and single variable
+    names.
     """
-    chosen = _expand(free)
+    chosen = _expand(free, sum(n.startswith("steer") for n in names))
     missing = [n for n in chosen if n not in names]
     if missing:
         raise ValueError(f"free = {missing[0]!r} is not a variable of this design space "

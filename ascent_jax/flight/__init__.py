@@ -3,6 +3,7 @@ ground) and `fly`, the differentiable diffrax integration through the six phases
 
 from ._fly import FLY_KEYS as FLY_KEYS
 from ._fly import Flight as Flight
+from ._fly import Loads as Loads
 from ._fly import Trajectory as Trajectory
 from ._fly import fly as fly
 from ._forms import CARTESIAN as CARTESIAN

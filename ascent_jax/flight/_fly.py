@@ -36,15 +36,19 @@ from ..model import (
     orbit_of,
     relative_velocity,
     status_name,
+    steering_angle,
 )
 from ._forms import Form, form_of
+from ._limits import loads, peak_and_position, phase_samples
 from ._phases import drop_structure, inputs_finite, phase_plan
 
 FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
             "a_km", "e", "rp_km", "ra_km", "inclination_deg", "V_rel_kms", "gamma_rel_deg",
-            "latitude_deg", "longitude_deg")
+            "latitude_deg", "longitude_deg", "max_q_kPa", "max_q_t_s", "max_axial_g",
+            "max_axial_t_s")
 """Keys of `Flight.record`, in order: V and γ are inertial (what the orbit uses), V_rel and
-γ_rel relative to the ground; latitude and longitude are the final position."""
+γ_rel relative to the ground; latitude and longitude are the final position; then the peak
+loads and their times."""
 
 
 class Trajectory(eqx.Module):
@@ -56,10 +60,34 @@ class Trajectory(eqx.Module):
     t_s: Float[Array, "6 n"]
     state: State
     thrust_kN: Float[Array, "6 n"]
+    q_kPa: Float[Array, "6 n"] | None = None
+    """Dynamic pressure at each sample, kPa."""
+    axial_g: Float[Array, "6 n"] | None = None
+    """Axial acceleration (T cos δ − D)/m at each sample, g0."""
+    steering_deg: Float[Array, "6 n"] | None = None
+    """The steering angle δ at each sample while a motor burns (0 in a coast), deg."""
 
     def flat(self) -> "Trajectory":
         """The same samples with the phase axis merged into time, shape (6 n,)."""
         return jax.tree_util.tree_map(lambda a: a.reshape(a.shape[:-2] + (-1,)), self)
+
+
+class Loads(eqx.Module):
+    """The peak loads of a flight up to its end and when they occur (docs/model.md, "Steering
+    and limits"); NaN where the flight was flown without peak samples (n_peak = 0).
+
+    max_q_kPa: the largest dynamic pressure ½ ρ V_rel², kPa; max_q_t_s: its time, s.
+    max_axial_g: the largest axial acceleration (T cos δ − D)/m, in g0; max_axial_t_s: its
+        time, s.
+    """
+
+    max_q_kPa: Float[Array, ""]
+    max_q_t_s: Float[Array, ""]
+    max_axial_g: Float[Array, ""]
+    max_axial_t_s: Float[Array, ""]
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
 
 
 class Flight(eqx.Module):
@@ -75,6 +103,7 @@ class Flight(eqx.Module):
     max_alt_km: peak altitude, km, from `n_peak` samples per phase refined by a parabola.
     num_steps: accepted solver steps in each phase, shape (6,).
     trajectory: dense samples (None unless `n_save > 0`).
+    loads: the peak dynamic pressure and axial acceleration, with their times (`Loads`).
     earth_rotation_rad_s: the scenario's ω (for the velocity relative to the ground).
     """
 
@@ -89,6 +118,7 @@ class Flight(eqx.Module):
     trajectory: Trajectory | None
     samples: State | None = None
     """The state at the times `t_samples_s` given to `fly`, shape (K,) (None if none)."""
+    loads: Loads | None = None
     earth_rotation_rad_s: float = eqx.field(static=True, default=0.0)
 
     _repr_names: ClassVar[dict] = {"status": status_name}
@@ -111,10 +141,21 @@ class Flight(eqx.Module):
                       inclination_deg=np.rad2deg(np.asarray(o.inclination_rad)),
                       V_rel_kms=v_rel, gamma_rel_deg=np.rad2deg(np.asarray(gamma_rel)),
                       latitude_deg=np.rad2deg(np.asarray(f.latitude_rad)),
-                      longitude_deg=np.rad2deg(np.asarray(f.longitude_rad)))
+                      longitude_deg=np.rad2deg(np.asarray(f.longitude_rad)),
+                      max_q_kPa=self.loads.max_q_kPa, max_q_t_s=self.loads.max_q_t_s,
+                      max_axial_g=self.loads.max_axial_g,
+                      max_axial_t_s=self.loads.max_axial_t_s)
         record = {"status": status_name(self.status)}
         record.update({k: json_number(v) for k, v in values.items()})
         return {k: record[k] for k in FLY_KEYS}
+
+
+def _dense_loads(cfg: "_Solver", y, s, thrust, tau, t0):
+    """(q kPa, axial g0, δ deg) of a flat state y at normalised time s of a phase."""
+    delta = steering_angle(cfg.scenario, t0, tau, s)
+    q, axial = loads(cfg.form, cfg.form.tree(y), thrust, delta, cfg.vehicle, cfg.scenario)
+    angle = jnp.zeros(()) if delta is None else jnp.where(thrust > 0, jnp.rad2deg(delta), 0.0)
+    return jnp.stack([q, axial, angle])
 
 
 def _peak(r: Float[Array, " n"]) -> Float[Array, ""]:
@@ -155,12 +196,17 @@ class _PhaseEnd(eqx.Module):
     y_end: Array
     t_end: Array
     peak: Array
+    max_q: Array
+    max_q_t: Array
+    max_axial: Array
+    max_axial_t: Array
     steps: Array
     obs: Array | None = None
     obs_in: Array | None = None
     dense: Array | None = None
     dense_t: Array | None = None
     dense_thrust: Array | None = None
+    dense_loads: Array | None = None
 
 
 def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save):
@@ -184,7 +230,7 @@ def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_
     subs = [diffrax.SubSaveAt(t1=True)]
     if n_peak:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak),
-                                      fn=lambda t, y, args: form.tree_radius(y)))
+                                      fn=lambda t, y, args: phase_samples(form, t, y, args)))
     if n_save:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
     t_samples = None if t_samples_s is None else jnp.atleast_1d(
@@ -228,7 +274,7 @@ def _phase(cfg: _Solver, carry, params):
     form = cfg.form
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(form.vector_field), cfg.solver, 0.0, 1.0, None, form.tree(y),
-        args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario),
+        args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario, t),
         saveat=diffrax.SaveAt(subs=subs), stepsize_controller=cfg.controller,
         adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
     )
@@ -243,11 +289,24 @@ def _phase(cfg: _Solver, carry, params):
     # The structure is dropped at burnout; never after an impact or failure.
     k = form.mass_index
     dropped = y_end.at[k].set(drop_structure(y_end[k], drop, ~stopped_now))
+    nan = jnp.full((), jnp.nan)
+    peak, max_q, max_q_t, max_ax, max_ax_t = nan, nan, nan, nan, nan
     if cfg.n_peak:
-        peak = _peak(jnp.where(jnp.isfinite(saved[1]), saved[1], form.radius(y_end)))
-    else:
-        peak = jnp.full((), jnp.nan)
-    out = _PhaseEnd(y_end=y_end, t_end=t_end, peak=peak, steps=sol.stats["num_accepted_steps"])
+        samples = saved[1]
+        peak = _peak(jnp.where(jnp.isfinite(samples[:, 0]), samples[:, 0], form.radius(y_end)))
+        # Past an impact the solver saved nothing: those samples cannot be the peak.
+        step = tau_eff / (cfg.n_peak - 1)
+        lost = -jnp.inf
+        max_q, at = peak_and_position(jnp.where(jnp.isfinite(samples[:, 1]), samples[:, 1], lost))
+        max_q_t = t + step * at
+        max_ax, at = peak_and_position(jnp.where(jnp.isfinite(samples[:, 2]), samples[:, 2],
+                                                 lost))
+        max_ax_t = t + step * at
+        # A stopped flight's (zero-length) phase adds no load.
+        max_q, max_ax = jnp.where(stopped, lost, max_q), jnp.where(stopped, lost, max_ax)
+    out = _PhaseEnd(y_end=y_end, t_end=t_end, peak=peak, max_q=max_q, max_q_t=max_q_t,
+                    max_axial=max_ax, max_axial_t=max_ax_t,
+                    steps=sol.stats["num_accepted_steps"])
     if cfg.t_samples is not None:
         obs = saved[-1]
         # After an impact inside this phase the solver saved nothing: the frozen state.
@@ -258,10 +317,13 @@ def _phase(cfg: _Solver, carry, params):
         grid = jnp.linspace(0.0, 1.0, cfg.n_save)
         dense = saved[2 if cfg.n_peak else 1]
         burning = (grid <= s_end) & (tau_eff > 0)
-        out = eqx.tree_at(lambda o: (o.dense, o.dense_t, o.dense_thrust), out, (
-            jnp.where(jnp.isfinite(dense), dense, y_end),
-            t + tau_eff * jnp.minimum(grid, s_end),
-            jnp.where(burning, thrust, 0.0)), is_leaf=lambda x: x is None)
+        dense = jnp.where(jnp.isfinite(dense), dense, y_end)
+        s_at = jnp.minimum(grid, s_end)
+        dense_thrust = jnp.where(burning, thrust, 0.0)
+        out = eqx.tree_at(lambda o: (o.dense, o.dense_t, o.dense_thrust, o.dense_loads), out, (
+            dense, t + tau_eff * s_at, dense_thrust,
+            jax.vmap(lambda y, s, f: _dense_loads(cfg, y, s, f, tau_eff, t))(
+                dense, s_at, dense_thrust)), is_leaf=lambda x: x is None)
     return (dropped, t_end, stopped_now, new_status), out
 
 
@@ -335,7 +397,9 @@ def fly(
     if n_save:
         trajectory = Trajectory(t_s=ends.dense_t,
                                 state=form.to_state(ends.dense, ends.dense_t, scenario),
-                                thrust_kN=ends.dense_thrust)
+                                thrust_kN=ends.dense_thrust, q_kPa=ends.dense_loads[..., 0],
+                                axial_g=ends.dense_loads[..., 1],
+                                steering_deg=ends.dense_loads[..., 2])
     return Flight(
         status=status,
         t_s=t_last,
@@ -348,5 +412,13 @@ def fly(
         trajectory=trajectory,
         samples=None if cfg.t_samples is None else _samples(cfg, ends, cfg.t_samples, y0,
                                                             t_last),
+        loads=_flight_loads(ends),
         earth_rotation_rad_s=scenario.earth_rotation_rad_s,
     )
+
+
+def _flight_loads(ends: _PhaseEnd) -> Loads:
+    """The flight's peaks from each phase's (NaN without samples)."""
+    iq, ia = jnp.argmax(ends.max_q), jnp.argmax(ends.max_axial)
+    return Loads(max_q_kPa=ends.max_q[iq], max_q_t_s=ends.max_q_t[iq],
+                 max_axial_g=ends.max_axial[ia], max_axial_t_s=ends.max_axial_t[ia])

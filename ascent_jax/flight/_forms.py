@@ -82,6 +82,14 @@ class Form:
     def tree_radius(self, y):
         return y[0][1] if self.name == "planar" else self.radius(y)
 
+    def tree_air(self, y, scenario):
+        """(altitude km, speed relative to the air km/s, mass kg) of the solver's state."""
+        if self.name == "planar":
+            return y[0][1] - R_EARTH_KM, y[0][2], y[0][4]
+        omega = scenario.earth_rotation_rad_s
+        ux, uy, uz = y[4] + omega * y[2], y[5] - omega * y[1], y[6]
+        return (self.radius(y) - R_EARTH_KM, jnp.sqrt(ux * ux + uy * uy + uz * uz), y[7])
+
     def impact_condition(self, t, y, args, **kwargs):
         """diffrax event condition of a ground impact: the altitude 1 mm below the surface."""
         # The altitude plus the margin (not r minus a precomputed level): the root finder

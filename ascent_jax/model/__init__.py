@@ -22,11 +22,13 @@ from ._dynamics import cartesian_equations_of_motion as cartesian_equations_of_m
 from ._dynamics import cartesian_phase_vector_field as cartesian_phase_vector_field
 from ._dynamics import density_kgm3 as density_kgm3
 from ._dynamics import drag_kN as drag_kN
+from ._dynamics import dynamic_pressure_kPa as dynamic_pressure_kPa
 from ._dynamics import equations_of_motion as equations_of_motion
 from ._dynamics import phase_vector_field as phase_vector_field
-from ._dynamics import planar_phase_vector_field as planar_phase_vector_field
 from ._dynamics import polar_equations_of_motion as polar_equations_of_motion
 from ._dynamics import specific_forces as specific_forces
+from ._dynamics import steered_forces as steered_forces
+from ._dynamics import steering_angle as steering_angle
 from ._frames import great_circle as great_circle
 from ._frames import inclination_rad as inclination_rad
 from ._orbit import Conic as Conic
@@ -46,6 +48,8 @@ from ._state import State as State
 from ._state import relative_velocity as relative_velocity
 from ._status import Status as Status
 from ._status import status_name as status_name
+from ._steering import MAX_STEERING_DEG as MAX_STEERING_DEG
+from ._steering import Steering as Steering
 from ._target import INJECTION as INJECTION
 from ._target import REACH_RA_TOL_KM as REACH_RA_TOL_KM
 from ._target import REACH_RP_MIN_KM as REACH_RP_MIN_KM

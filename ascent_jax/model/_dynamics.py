@@ -31,11 +31,13 @@ __all__ = [
     "cartesian_phase_vector_field",
     "density_kgm3",
     "drag_kN",
+    "dynamic_pressure_kPa",
     "equations_of_motion",
-    "planar_phase_vector_field",
     "phase_vector_field",
     "polar_equations_of_motion",
     "specific_forces",
+    "steered_forces",
+    "steering_angle",
 ]
 
 # Below this speed (km/s, i.e. 1 µm/s) the g/V term of γ̇ (and the thrust direction v/V of the
@@ -62,6 +64,11 @@ def drag_kN(
     return 0.5 * rho_kg_km3 * V_kms**2 * area_km2 * vehicle.drag_coefficient
 
 
+def dynamic_pressure_kPa(h_km, V_kms, scenario):
+    """q = ½ ρ(h) V², kPa, with V (km/s) relative to the air; ρ in kg/m³ and V in m/s give Pa."""
+    return 0.5e3 * density_kgm3(h_km, scenario) * V_kms**2
+
+
 def specific_forces(r_km, V_kms, m_kg, thrust_kN, vehicle, scenario):
     """(a_T, g), km/s²: the along-velocity acceleration (T − D)/m of thrust and drag, and the
     gravitational acceleration μ/r², at radius r (km), speed V (km/s) and mass m (kg)."""
@@ -76,74 +83,99 @@ def _downrange_rate(v_t, r_km, scenario):
     return v_t
 
 
+def steered_forces(r_km, V_kms, m_kg, thrust_kN, delta_rad, vehicle, scenario):
+    """(a_along, a_normal, g), km/s²: with the thrust at angle δ from the velocity toward the
+    local vertical, the along-velocity acceleration (T cos δ − D)/m, the normal one T sin δ / m,
+    and gravity μ/r²."""
+    g = scenario.mu_km3_s2 / r_km**2
+    drag = drag_kN(r_km - R_EARTH_KM, V_kms, vehicle, scenario)
+    return ((thrust_kN * jnp.cos(delta_rad) - drag) / m_kg,
+            thrust_kN * jnp.sin(delta_rad) / m_kg, g)
+
+
 def equations_of_motion(
     y: Float[Array, "5"],
     thrust_kN: Float[ArrayLike, ""],
     mdot_kgs: Float[ArrayLike, ""],
     vehicle,
     scenario,
+    delta_rad=None,
 ) -> Float[Array, "5"]:
     """dy/dt for y = (x km, r km, V km/s, γ rad, m kg), in units per second:
 
         ẋ = V cos γ,  ṙ = V sin γ,  V̇ = (T − D)/m − g sin γ,  γ̇ = (V/r − g/V) cos γ,  ṁ = −ṁ_p.
 
-    Thrust is along the velocity (gravity turn, zero angle of attack).
+    Thrust is along the velocity (gravity turn, zero angle of attack), or with a steering angle
+    `delta_rad` δ toward the vertical: V̇ gets (T cos δ − D)/m and γ̇ gains T sin δ / (m V).
     """
     _, r, v, gamma, m = y
-    a_t, g = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
     cos_g, sin_g = jnp.cos(gamma), jnp.sin(gamma)
     v_safe = jnp.maximum(v, V_FLOOR_KMS)
+    if delta_rad is None:
+        a_t, g = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
+        turn = (v / r - g / v_safe) * cos_g
+    else:
+        a_t, a_n, g = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
+        turn = a_n / v_safe + (v / r - g / v_safe) * cos_g
     return jnp.stack(
         [
             _downrange_rate(v * cos_g, r, scenario),
             v * sin_g,
             a_t - g * sin_g,
-            (v / r - g / v_safe) * cos_g,
+            turn,
             -jnp.asarray(mdot_kgs, dtype=float) + jnp.zeros_like(m),
         ]
     )
 
 
-def polar_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
+def polar_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario, delta_rad=None):
     """The same ODE for y = (x km, r km, v_r km/s, v_t km/s, m kg), a tuple of arrays:
 
         ẋ = v_t,  ṙ = v_r,  v̇_r = a_T v_r/V − g + v_t²/r,  v̇_t = a_T v_t/V − v_r v_t/r,
-        ṁ = −ṁ_p,   with V = |(v_r, v_t)|.
+        ṁ = −ṁ_p,   with V = |(v_r, v_t)|;
 
-    Returns a tuple in the same order, units per second.
+    with steering δ, a_T v/V becomes a_along v/V + a_normal n/V, n = (v_t, −v_r) the velocity
+    turned toward the vertical. Returns a tuple in the same order, units per second.
     """
     _, r, vr, vt, m = y
     inv_r = 1.0 / r
     v = jnp.sqrt(vr * vr + vt * vt)
-    a_t, g = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
-    a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
+    if delta_rad is None:
+        a_t, g = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
+        a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
+        a_r, a_h = a_over_v * vr, a_over_v * vt
+    else:
+        a_t, a_n, g = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
+        inv_v = 1.0 / jnp.maximum(v, V_FLOOR_KMS)
+        a_r = (a_t * vr + a_n * vt) * inv_v
+        a_h = (a_t * vt - a_n * vr) * inv_v
     return (
         _downrange_rate(vt, r, scenario),
         vr,
-        a_over_v * vr - g + vt * vt * inv_r,
-        a_over_v * vt - vr * vt * inv_r,
+        a_r - g + vt * vt * inv_r,
+        a_h - vr * vt * inv_r,
         -mdot_kgs + 0.0 * m,
     )
 
 
+def steering_angle(scenario, t0_s, tau_s, s):
+    """δ (rad) at normalised time s of a phase that starts at t0 (s) and lasts τ (s), or None
+    without a steering program."""
+    if getattr(scenario, "steering", None) is None:
+        return None
+    return scenario.steering.angle_rad(t0_s + tau_s * s)
+
+
 def phase_vector_field(s, y, args):
     """dy/ds = τ f(y) for the study's state y = (x, r, V, γ, m), in a phase's normalised time
-    s ∈ [0, 1]. args = (τ s, thrust kN, ṁ kg/s, vehicle, scenario); a phase of τ = 0 is a solve
-    of zero length."""
-    tau, thrust, mdot, vehicle, scenario = args
-    return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario)
+    s ∈ [0, 1]. args = (τ s, thrust kN, ṁ kg/s, vehicle, scenario[, t0 s]); a phase of τ = 0 is
+    a solve of zero length; t0, the phase's start, places a steering program in time."""
+    tau, thrust, mdot, vehicle, scenario = args[:5]
+    delta = steering_angle(scenario, args[5], tau, s) if len(args) > 5 else None
+    return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario, delta)
 
 
-def planar_phase_vector_field(s, y, args):
-    """`phase_vector_field` for y = (x, r, V, γ, m, θ): the study's state and the central angle
-    flown, θ̇ = V cos γ / r. The vector field of every planar per-phase diffrax solve (`fly`,
-    the sweep's prefix)."""
-    tau, thrust, mdot, vehicle, scenario = args
-    dy = equations_of_motion(y[:5], thrust, mdot, vehicle, scenario)
-    return tau * jnp.concatenate([dy, (y[2] * jnp.cos(y[3]) / y[1])[None]])
-
-
-def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
+def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario, delta_rad=None):
     """dy/dt for y = (x, r_x, r_y, r_z, v_x, v_y, v_z, m) (km, km/s, kg) in the inertial frame
     of a spherical Earth turning about +z at ω = scenario.earth_rotation_rad_s, as a tuple in
     the same order, units per second:
@@ -153,7 +185,9 @@ def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
 
     with v_rel = v − ω×r (the air turns with the Earth), a_T = (T − D)/m from
     `specific_forces` at |v_rel|, and v_rel,h its horizontal part: the downrange is the ground
-    track's length. `y` is a tuple (or a sequence) of arrays of one shape.
+    track's length. With steering δ the thrust is turned by δ from v_rel toward the local
+    vertical, in the plane of r and v_rel: a_along v_rel/|v_rel| + a_normal n̂, with n̂ the unit
+    vector of r̂ − (r̂·v̂_rel) v̂_rel. `y` is a tuple (or a sequence) of arrays of one shape.
     """
     x, rx, ry, rz, vx, vy, vz, m = y
     omega = scenario.earth_rotation_rad_s
@@ -163,17 +197,26 @@ def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
     uz = vz
     v2 = ux * ux + uy * uy + uz * uz
     v = jnp.sqrt(v2)
-    a_t, _ = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
-    a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
     g_over_r = scenario.mu_km3_s2 / (r2 * r)
     radial = (ux * rx + uy * ry + uz * rz) / r
     ground = jnp.sqrt(jnp.maximum(v2 - radial * radial, 0.0))
+    if delta_rad is None:
+        a_t, _ = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
+        a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
+        ax, ay, az = a_over_v * ux, a_over_v * uy, a_over_v * uz
+    else:
+        a_t, a_n, _ = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
+        inv_v = 1.0 / jnp.maximum(v, V_FLOOR_KMS)
+        # n̂ = (r̂ − (v_r/V) v̂) / (ground/V): the vertical turned perpendicular to v_rel.
+        k_r = a_n * v / (r * jnp.maximum(ground, V_FLOOR_KMS))
+        k_u = a_t * inv_v - a_n * radial * inv_v / jnp.maximum(ground, V_FLOOR_KMS)
+        ax, ay, az = k_u * ux + k_r * rx, k_u * uy + k_r * ry, k_u * uz + k_r * rz
     return (
         _downrange_rate(ground, r, scenario),
         vx, vy, vz,
-        a_over_v * ux - g_over_r * rx,
-        a_over_v * uy - g_over_r * ry,
-        a_over_v * uz - g_over_r * rz,
+        ax - g_over_r * rx,
+        ay - g_over_r * ry,
+        az - g_over_r * rz,
         -mdot_kgs + 0.0 * m,
     )
 
@@ -181,7 +224,8 @@ def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
 def cartesian_phase_vector_field(s, y, args):
     """dy/ds = τ f(y) of `cartesian_equations_of_motion` for an array y (8,), in a phase's
     normalised time: the vector field of every 3-D per-phase diffrax solve."""
-    tau, thrust, mdot, vehicle, scenario = args
+    tau, thrust, mdot, vehicle, scenario = args[:5]
+    delta = steering_angle(scenario, args[5], tau, s) if len(args) > 5 else None
     dy = cartesian_equations_of_motion(tuple(y[i] for i in range(8)), thrust, mdot, vehicle,
-                                       scenario)
+                                       scenario, delta)
     return tau * jnp.stack(dy)

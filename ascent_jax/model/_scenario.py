@@ -12,6 +12,7 @@ from ._atmosphere import ExponentialAtmosphere
 from ._constants import MU_KM3_S2, R_EARTH_KM
 from ._frames import basis
 from ._state import State
+from ._steering import Steering
 from ._vehicle import Vehicle
 
 __all__ = ["EQUATIONS", "Scenario"]
@@ -56,6 +57,7 @@ class Scenario(eqx.Module):
     equations: "auto" (default: the planar equations on a non-rotating Earth, the Cartesian
         3-D ones on a rotating Earth), "planar" (only with ω = 0) or "cartesian" (always 3-D,
         e.g. to check the two against each other).
+    steering: a `Steering` program δ(t) of the thrust (None: the gravity turn, δ = 0).
     """
 
     v0_kms: Float[Array, ""] = 0.01
@@ -71,6 +73,7 @@ class Scenario(eqx.Module):
     azimuth_deg: Float[Array, ""] = 90.0
     earth_rotation_rad_s: float = eqx.field(static=True, default=0.0, converter=_rotation_rate)
     equations: Literal["auto", "planar", "cartesian"] = eqx.field(static=True, default="auto")
+    steering: Steering | None = None
 
     @property
     def cartesian(self) -> bool:
@@ -81,6 +84,9 @@ class Scenario(eqx.Module):
     def __check_init__(self):
         check_choice("downrange", self.downrange, ("flat", "round"))
         check_choice("equations", self.equations, EQUATIONS)
+        if self.steering is not None and not isinstance(self.steering, Steering):
+            raise ValueError(f"steering = {self.steering!r} is not a Steering (knot times "
+                             "t_s and angles angle_deg) or None")
         if self.equations == "planar" and self.earth_rotation_rad_s != 0.0:
             raise ValueError(f"equations = 'planar' needs earth_rotation_rad_s = 0, not "
                              f"{self.earth_rotation_rad_s!r}: a turning Earth takes the flight "

@@ -7,6 +7,7 @@ from ._calibration import plot_apsides_against_coast as plot_apsides_against_coa
 from ._calibration import plot_calibration_fit as plot_calibration_fit
 from ._calibration import plot_calibration_residuals as plot_calibration_residuals
 from ._design import plot_altitude_downrange as plot_altitude_downrange
+from ._design import plot_axial_trade as plot_axial_trade
 from ._design import plot_objective_history as plot_objective_history
 from ._design import plot_payload_trade as plot_payload_trade
 from ._design import plot_thrust_time as plot_thrust_time
@@ -14,6 +15,8 @@ from ._dispersion import plot_apsides as plot_apsides
 from ._dispersion import plot_apsis_histograms as plot_apsis_histograms
 from ._dispersion import plot_fan as plot_fan
 from ._ground import plot_ground_track as plot_ground_track
+from ._loads import plot_loads as plot_loads
+from ._loads import plot_steering as plot_steering
 from ._reference import bvp_histories as bvp_histories
 from ._reference import gamma0_vs_tf as gamma0_vs_tf
 from ._reference import reference_thrust as reference_thrust

@@ -19,8 +19,8 @@ from ._style import (
 )
 from ._thrust import thrust_rows
 
-__all__ = ["plot_altitude_downrange", "plot_objective_history", "plot_payload_trade",
-           "plot_thrust_time"]
+__all__ = ["plot_altitude_downrange", "plot_axial_trade", "plot_objective_history",
+           "plot_payload_trade", "plot_thrust_time"]
 
 
 def _flat(flight):
@@ -100,6 +100,26 @@ def plot_payload_trade(points, path) -> str:
     if (~ok).any():
         ax.plot(alt[~ok], pay[~ok], "x", color="tab:red", label="not reached")
     for a, p in zip(alt, pay, strict=True):
+        ax.annotate(f"{p:.1f}", (a, p), textcoords="offset points", xytext=(0, 6), ha="center",
+                    fontsize=8)
+    ax.legend(**LEGEND)
+    return save(fig, path)
+
+
+def plot_axial_trade(points, path) -> str:
+    """The largest payload (kg) against the axial-load limit (g0), q ≤ 150 kPa; `points` are
+    dicts with max_axial_g_limit, payload_kg, reached, within_limits."""
+    fig, ax = new_figure("Largest payload against the axial-load limit (q ≤ 150 kPa)",
+                         "axial-load limit (g0)", "payload (kg)")
+    lim = np.array([p["max_axial_g_limit"] for p in points], dtype=float)
+    pay = np.array([np.nan if p["payload_kg"] is None else p["payload_kg"] for p in points])
+    ok = np.array([bool(p["reached"]) and bool(p["within_limits"]) for p in points])
+    ax.plot(lim, pay, "-", color="tab:blue")
+    ax.plot(lim[ok], pay[ok], "o", color="tab:blue",
+            label="re-flown at rtol 1e-12: reached, within the limits")
+    if (~ok).any():
+        ax.plot(lim[~ok], pay[~ok], "x", color="tab:red", label="not reached or over a limit")
+    for a, p in zip(lim, pay, strict=True):
         ax.annotate(f"{p:.1f}", (a, p), textcoords="offset points", xytext=(0, 6), ha="center",
                     fontsize=8)
     ax.legend(**LEGEND)
