@@ -23,10 +23,22 @@ def site_state(lat_deg, lon_deg, az_deg, v0, gamma0_deg, omega, r0=RE):
 
 def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, *,
              lat_deg, lon_deg, az_deg, omega, v0=0.01, gamma0_deg=70.0, t_final=555.0,
-             area_m2=np.pi * 0.55**2 / 4, cd=0.5, rtol=1e-12):
-    """(t_end, r⃗, v⃗, m, status) at the end of the flight."""
+             area_m2=np.pi * 0.55**2 / 4, cd=0.5, rtol=1e-12, steering=None, loads=None):
+    """(t_end, r⃗, v⃗, m, status) at the end of the flight. steering: (t_s, angle_deg) knots of
+    δ(t), the thrust turned from v_rel toward the local vertical in the plane of r and v_rel.
+    loads: a list that receives (t, q kPa, axial g0) on a dense grid of every phase."""
     w = np.array([0.0, 0.0, omega])
     area = area_m2 * 1e-6
+
+    def delta(t):
+        return 0.0 if steering is None else np.deg2rad(np.interp(t, *steering))
+
+    def thrust_dir(r, u, t):
+        uh = u / max(np.linalg.norm(u), 1e-9)
+        normal = r / np.linalg.norm(r) - np.dot(r / np.linalg.norm(r), uh) * uh
+        normal = normal / max(np.linalg.norm(normal), 1e-12)
+        d = delta(t)
+        return np.cos(d) * uh + np.sin(d) * normal, np.cos(d)
 
     def rhs(t, y, thrust, mdot):
         r, v, m = y[0:3], y[3:6], y[6]
@@ -35,8 +47,20 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
         un = np.linalg.norm(u)
         rho = 1.225e9 * np.exp(-max(rn - RE, -5.0) / 7.2)
         drag = 0.5 * rho * un * un * area * cd
-        acc = (thrust - drag) / m * u / max(un, 1e-9) - MU * r / rn**3
+        direction, _ = thrust_dir(r, u, t)
+        acc = (thrust * direction - drag * u / max(un, 1e-9)) / m - MU * r / rn**3
         return np.concatenate([v, acc, [-mdot]])
+
+    def record(sol, t0, t1, thrust):
+        ts = np.linspace(t0, t1, 20001)
+        for t, y in zip(ts, sol.sol(ts).T, strict=True):
+            r, v, m = y[0:3], y[3:6], y[6]
+            u = v - np.cross(w, r)
+            un = np.linalg.norm(u)
+            rho = 1.225 * np.exp(-(np.linalg.norm(r) - RE) / 7.2)
+            q = 0.5e3 * rho * un * un
+            _, c = thrust_dir(r, u, t)
+            loads.append((t, q, (thrust * c - q * area_m2 * cd) / m / G0))
 
     def hit(t, y, *a):
         return np.linalg.norm(y[0:3]) - RE + 1e-6
@@ -56,7 +80,9 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
     for dur, thrust, mdot, drop in phases:
         if dur > 0:
             sol = solve_ivp(rhs, (t, t + dur), y, method="DOP853", rtol=rtol, atol=rtol,
-                            args=(thrust, mdot), events=hit)
+                            args=(thrust, mdot), events=hit, dense_output=loads is not None)
+            if loads is not None:
+                record(sol, t, sol.t[-1], thrust)
             y, t = sol.y[:, -1].copy(), sol.t[-1]
             if sol.status == 1:
                 return t, y[0:3], y[3:6], y[6], "impact"

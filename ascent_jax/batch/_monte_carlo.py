@@ -105,7 +105,7 @@ class MonteCarloResult:
         value and not a NaN) of the orbit and the burnout states over all samples."""
         f = self.flight
         columns = dict(rp_km=f.orbit.rp_km, ra_km=f.orbit.ra_km, a_km=f.orbit.a_km,
-                       e=f.orbit.e)
+                       e=f.orbit.e, max_q_kPa=f.loads.max_q_kPa, max_axial_g=f.loads.max_axial_g)
         for stage, k in enumerate(BURN_PHASES, start=1):
             ends = f.phase_end
             columns[f"burnout{stage}_r_km"] = ends.r_km[:, k]

@@ -117,3 +117,42 @@ def site_text(scenario) -> str:
     return (f"site latitude {float(scenario.latitude_deg):g}°, longitude "
             f"{float(scenario.longitude_deg):g}°, azimuth {float(scenario.azimuth_deg):g}°, "
             f"{turning}")
+
+
+def motors_or_flows(args, catalogue):
+    """(Design with zero coasts, its source) from --motors CODES or --isp I1 I2 I3 with --mdot
+    M1 M2 M3; CLIError naming the flag on anything else. `args` may lack --design."""
+    from ..model import Design
+
+    given = [name for name, value in (("--motors", args.motors),
+                                      ("--isp/--mdot", args.isp or args.mdot),
+                                      ("--design", getattr(args, "design", None))) if value]
+    if len(given) != 1:
+        options = "--motors CODES, or --isp I1 I2 I3 with --mdot M1 M2 M3"
+        if hasattr(args, "design"):
+            options = "--motors CODES, --isp I1 I2 I3 with --mdot M1 M2 M3, or --design FILE " \
+                      "--study NAME"
+        raise CLIError(f"give the design as exactly one of {options} (got {given or 'none'})")
+    if args.motors:
+        codes = motor_codes("--motors", args.motors, catalogue)
+        return Design.from_catalogue(codes, catalogue=catalogue), dict(motors=codes)
+    if given == ["--design"]:
+        return None, None
+    if not (args.isp and args.mdot):
+        raise CLIError("--isp and --mdot go together; give three values each")
+    for field, values in (("--isp", args.isp), ("--mdot", args.mdot)):
+        if len(values) != 3:
+            raise CLIError(f"{field} has {len(values)} values; expected 3 (one per stage)")
+        for v in values:
+            positive(field, v)
+    return Design(args.isp, args.mdot), dict(given="--isp/--mdot")
+
+
+def add_design_flags(parser, *, motors_required: bool = False) -> None:
+    """--motors, --isp, --mdot."""
+    parser.add_argument("--motors", nargs="+", required=motors_required, metavar="CODE",
+                        help="three catalogue codes, stage 1 first, e.g. 1D 2B 3C")
+    parser.add_argument("--isp", nargs="+", type=float, metavar="S",
+                        help="Isp per stage, s (with --mdot, instead of --motors)")
+    parser.add_argument("--mdot", nargs="+", type=float, metavar="KGS",
+                        help="mass flow per stage, kg/s (with --isp)")

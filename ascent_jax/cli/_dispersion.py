@@ -13,17 +13,19 @@ from ._common import (
     ALL_CORES_HELP,
     CLIError,
     add_config_option,
+    add_design_flags,
     add_site_options,
     apply_site_options,
     load_config_option,
-    motor_codes,
+    motors_or_flows,
     nonnegative,
     positive,
     site_text,
 )
 
 OUTCOME_COLUMNS = ("status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km",
-                   "inserted", "inclination_deg")
+                   "inserted", "inclination_deg", "max_q_kPa", "max_q_t_s", "max_axial_g",
+                   "max_axial_t_s")
 FAN_SAMPLES = 200
 
 
@@ -31,29 +33,10 @@ def _design_from_args(args, catalogue):
     """The nominal Design and a description of where it came from."""
     from ..model import Design
 
-    given = [name for name, value in (("--motors", args.motors), ("--isp/--mdot",
-             args.isp or args.mdot), ("--design", args.design)) if value]
-    if len(given) != 1:
-        raise CLIError("give the design as exactly one of --motors CODES, --isp I1 I2 I3 with "
-                       f"--mdot M1 M2 M3, or --design FILE --study NAME (got {given or 'none'})")
     coasts = [args.coast1, args.coast2]
-    if args.motors:
-        codes = motor_codes("--motors", args.motors, catalogue)
-        d = Design.from_catalogue(codes, catalogue=catalogue)
-        source = dict(motors=codes)
-
-    elif args.design:
+    d, source = motors_or_flows(args, catalogue)
+    if d is None:
         d, source = _design_from_file(args.design, args.study)
-    else:
-        if not (args.isp and args.mdot):
-            raise CLIError("--isp and --mdot go together; give three values each")
-        for field, values in (("--isp", args.isp), ("--mdot", args.mdot)):
-            if len(values) != 3:
-                raise CLIError(f"{field} has {len(values)} values; expected 3 (one per stage)")
-            for v in values:
-                positive(field, v)
-        d = Design(args.isp, args.mdot)
-        source = dict(given="--isp/--mdot")
     base = np.asarray(d.coast_s, dtype=float)
     coast = [base[k] if c is None else nonnegative(f"--coast{k + 1}", c)
              for k, c in enumerate(coasts)]
@@ -96,11 +79,12 @@ def sample_rows(result):
     params = [np.asarray(v) for v in result.samples.values()]
     outs = [f.final.r_km, f.final.V_kms, np.rad2deg(f.final.gamma_rad), o.a_km, o.e, o.rp_km,
             o.ra_km]
-    inclination = np.rad2deg(np.asarray(o.inclination_rad))
+    tail = [np.rad2deg(np.asarray(o.inclination_rad)), f.loads.max_q_kPa, f.loads.max_q_t_s,
+            f.loads.max_axial_g, f.loads.max_axial_t_s]
     for i in range(result.n):
         yield ([repr(float(p[i])) for p in params] + [names[int(f.status[i])]]
-               + [repr(float(c[i])) for c in outs] + [str(bool(result.inserted[i])).lower(),
-                                                      repr(float(inclination[i]))])
+               + [repr(float(c[i])) for c in outs] + [str(bool(result.inserted[i])).lower()]
+               + [repr(float(c[i])) for c in tail])
 
 
 def _cmd_dispersion(args) -> int:
@@ -186,9 +170,7 @@ def register(sub) -> None:
     p.add_argument("--chunk-size", type=int, default=16384, help="samples per batched call")
     p.add_argument("--dispersions", metavar="FILE.toml", default=None,
                    help="dispersion spec (default: the README's default dispersions)")
-    p.add_argument("--motors", nargs="+", metavar="CODE", help="catalogue motors, e.g. 1D 2B 3C")
-    p.add_argument("--isp", nargs="+", type=float, metavar="S", help="Isp per stage, s")
-    p.add_argument("--mdot", nargs="+", type=float, metavar="KGS", help="mass flow per stage")
+    add_design_flags(p)
     p.add_argument("--design", metavar="FILE", help="a result.json of the design experiment")
     p.add_argument("--study", metavar="NAME", help="the study of --design (e.g. b)")
     p.add_argument("--coast1", type=float, default=None, help="coast after stage-1 burnout, s")

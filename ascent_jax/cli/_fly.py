@@ -16,10 +16,11 @@ from ..io._export import persistent_jit
 from ._common import (
     CLIError,
     add_config_option,
+    add_design_flags,
     add_site_options,
     apply_site_options,
     load_config_option,
-    motor_codes,
+    motors_or_flows,
     nonnegative,
     site_text,
 )
@@ -60,8 +61,9 @@ def _cmd_fly(args) -> int:
         nonnegative("--t-final", args.t_final)
     config = load_config_option(args)
     catalogue = config.catalogue
-    codes = motor_codes("--motors", args.motors, catalogue)
-    design = Design.from_catalogue(codes, args.coast1, args.coast2, catalogue)
+    base, source = motors_or_flows(args, catalogue)
+    design = Design(base.isp_s, base.mdot_kgs, [args.coast1, args.coast2])
+    codes = source.get("motors")
     scenario = apply_site_options(args, config.scenario)
     if args.t_final is not None:
         scenario = dataclasses.replace(scenario, t_final_s=float(args.t_final))
@@ -82,8 +84,10 @@ def _cmd_fly(args) -> int:
     t_final = float(scenario.t_final_s)
     if config.path is not None:
         print(f"config {config.path}")
-    print(f"motors {' + '.join(codes)}, coast1 {args.coast1:g} s, "
-          f"coast2 {args.coast2:g} s, t_final {t_final:g} s")
+    motors = (" + ".join(codes) if codes else "Isp " + "/".join(f"{v:g}" for v in args.isp)
+              + " s, mdot " + "/".join(f"{v:g}" for v in args.mdot) + " kg/s")
+    print(f"motors {motors}, coast1 {args.coast1:g} s, coast2 {args.coast2:g} s, t_final "
+          f"{t_final:g} s")
     print(site_text(scenario))
     print(f"status      {record['status']} at t = {record['t_s']:.3f} s")
     rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
@@ -144,12 +148,13 @@ def _write_out(folder, record, design, config, scenario) -> list[str]:
 
 def register(sub) -> None:
     p = sub.add_parser("fly", help="fly one motor combination",
-                       description="Fly three catalogue motors from liftoff and print the final "
-                                   "state and orbit, whether it is suborbital (perigee below "
-                                   "the Earth's surface) and whether it reaches the target "
-                                   "orbit, and warnings about stages that fire late or never.")
-    p.add_argument("--motors", nargs="+", required=True, metavar="CODE",
-                   help="three catalogue codes, stage 1 first, e.g. 1D 2B 3C")
+                       description="Fly three catalogue motors (or given Isp and mass flows) "
+                                   "from liftoff and print the final state and orbit, the peak "
+                                   "dynamic pressure and axial load, whether it is suborbital "
+                                   "(perigee below the Earth's surface) and whether it reaches "
+                                   "the target orbit, and warnings about stages that fire late "
+                                   "or never.")
+    add_design_flags(p)
     p.add_argument("--coast1", type=float, default=0.0, help="coast after stage-1 burnout, s")
     p.add_argument("--coast2", type=float, default=0.0, help="coast after stage-2 burnout, s")
     p.add_argument("--t-final", type=float, default=None,

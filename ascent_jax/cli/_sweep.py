@@ -19,7 +19,7 @@ from ._common import (
 
 CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "r_km",
                "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km", "max_alt_km",
-               "inclination_deg")
+               "inclination_deg", "max_q_kPa", "max_axial_g")
 
 
 def parse_grid(field: str, text: str) -> np.ndarray:
@@ -71,7 +71,8 @@ def csv_rows(result):
     cols = [np.asarray(result.coast1_s), np.asarray(result.coast2_s), None,
             np.asarray(f.r_km), np.asarray(f.V_kms), np.rad2deg(np.asarray(f.gamma_rad)),
             np.asarray(o.a_km), np.asarray(o.e), np.asarray(o.rp_km), np.asarray(o.ra_km),
-            np.asarray(result.max_alt_km), np.rad2deg(np.asarray(o.inclination_rad))]
+            np.asarray(result.max_alt_km), np.rad2deg(np.asarray(o.inclination_rad)),
+            np.asarray(result.loads.max_q_kPa), np.asarray(result.loads.max_axial_g)]
     names = {int(s): status_name(s) for s in np.unique(result.status)}
     for i in range(len(result)):
         yield ([str(result.stage1[i]), str(result.stage2[i]), str(result.stage3[i]),

@@ -342,6 +342,8 @@ def optimize_design(
     confirm_tol: float | None = 1e-12,
     progress: bool = True,
     desc: str | None = None,
+    limits: Limits | None = None,
+    max_outer: int = 15,
 ) -> OptimizeResult:
     """Tune the `free` variables of `start` toward `target` with optax, inside `bounds`.
 
@@ -357,6 +359,9 @@ def optimize_design(
     rtol, atol: simulator tolerances inside the loop. confirm_tol: rtol = atol of the plain
         `fly` that re-flies the best design (None: no re-flight; `flight` is None and
         `reached` False).
+    limits: a `Limits` on the peak loads: inequality constraints by an augmented Lagrangian
+        (`_limits`), up to `max_outer` multiplier updates, each an inner solve of `max_iter`
+        steps; met at g ≤ 1e-4.
     """
     _check_common(method, rtol, atol, target)
     check_count("max_iter", max_iter, 0)
@@ -369,9 +374,14 @@ def optimize_design(
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
     space = design_space(bounds=bounds, vehicle=vehicle, scenario=scenario)
     t0 = time.perf_counter()
-    problem = orbit_problem(space, start, free, target, rtol, atol)
-    res = minimize(problem, method=method, max_iter=max_iter, learning_rate=learning_rate,
-                   tol=tol_km, progress=progress, desc=desc)
+    problem = orbit_problem(space, start, free, target, rtol, atol, limits=limits)
+    if problem.n_limits:
+        check_count("max_outer", max_outer)
+        res = _limited(problem, max_outer, method=method, max_iter=max_iter,
+                       learning_rate=learning_rate, tol=tol_km, progress=progress, desc=desc)
+    else:
+        res = minimize(problem, method=method, max_iter=max_iter, learning_rate=learning_rate,
+                       tol=tol_km, progress=progress, desc=desc)
     design, _, _ = space.from_unit(res.u)
     flight = None
     if confirm_tol is not None:
@@ -385,13 +395,51 @@ def optimize_design(
         method=method)
 
 
-def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario=None):
+def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario=None,
+                  limits=None):
     """The "orbit" Problem on `space` from `start` (projected onto the box)."""
     base_u = _box(space.to_unit(start, vehicle, scenario))
+    n_lim = 0 if limits is None else limits.count
     return Problem(space=space, base_u=base_u, mask=free_mask(free, space.names),
                    target=target, multiplier=jnp.zeros(target.n_residuals),
-                   penalty=jnp.zeros(()),
-                   rtol=float(rtol), atol=float(atol), kind="orbit")
+                   penalty=jnp.zeros(()), rtol=float(rtol), atol=float(atol), kind="orbit",
+                   limits=limits, limit_multiplier=jnp.zeros(n_lim),
+                   limit_penalty=jnp.asarray(_ORBIT_LIMIT_PENALTY))
+
+
+# The limits' starting penalty in the orbit problem (km² per unit of g²): 1 % over a limit
+# first costs as much as a 0.7 km apsis error.
+_ORBIT_LIMIT_PENALTY = 1e4
+
+
+def _limited(problem: Problem, max_outer: int, *, method, max_iter, learning_rate, tol,
+             progress, desc) -> MinimizeResult:
+    """The orbit problem with limits: inner solves of f + ψ(g; ν, μ), then ν ← max(0, ν + μ g)
+    and μ × 10 when max g does not fall fourfold, until |ρ| ≤ tol and max g ≤ LIMIT_TOL."""
+    nu, mu, prev = np.zeros(problem.n_limits), float(problem.limit_penalty), np.inf
+    values, distances, total, res = [], [], 0, None
+    for outer in range(1, max_outer + 1):
+        problem = eqx.tree_at(lambda p: (p.limit_multiplier, p.limit_penalty), problem,
+                              (jnp.asarray(nu), jnp.asarray(mu)))
+        res = minimize(problem, method=method, max_iter=max_iter, learning_rate=learning_rate,
+                       tol=tol, progress=progress, desc=f"{desc or method} [{outer}]")
+        problem = eqx.tree_at(lambda p: p.base_u, problem, res.u)
+        values.extend(res.value_history.tolist())
+        distances.extend(res.distance_history.tolist())
+        total += res.iterations
+        _, _, rho, status, g = evaluate(problem, res.u, method, limits=True)
+        over = float(np.max(g))
+        if np.linalg.norm(rho) <= tol and over <= LIMIT_TOL and status == Status.OK:
+            return dataclasses.replace(res, value_history=np.asarray(values),
+                                       distance_history=np.asarray(distances),
+                                       iterations=total, stop=OptimizeStop.TOLERANCE)
+        nu = np.maximum(nu + mu * g, 0.0)
+        if over > LIMIT_TOL and over > 0.25 * prev:
+            mu *= 10.0
+        prev = over
+    return dataclasses.replace(res, value_history=np.asarray(values),
+                               distance_history=np.asarray(distances), iterations=total,
+                               stop=OptimizeStop.MAX_ITER)
 
 
 def evaluate(problem: Problem, u, method: str = "lbfgs", *, limits: bool = False):

@@ -43,4 +43,4 @@ def peak_and_position(values):
     safe = jnp.where(ok, curvature, -1.0)
     delta = jnp.clip((lo - hi) / (2.0 * safe), -1.0, 1.0)
     value = jnp.where(ok, mid - 0.25 * (lo - hi) * delta, mid)
-    return value, i + jnp.where(ok, delta, 0.0)
+    return value, i.astype(values.dtype) + jnp.where(ok, delta, 0.0)

@@ -138,6 +138,14 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
              "deg, in [0, 180]: the target orbit's inclination (absent: any plane), e.g. 10.0",
              "Target orbit"),
     ),
+    "steering": (
+        _Key("t_s", "numbers", None, "strictly increasing times, s, one per angle",
+             "s: the knot times of the thrust's steering angle (absent: the gravity turn)",
+             "Steering and limits"),
+        _Key("angle_deg", "numbers", None, "angles in [-90, 90] deg, one per knot time",
+             "deg, + toward the vertical: the steering angle at each knot, linear between",
+             "Steering and limits"),
+    ),
 }
 
 _SECTION_TITLES = {
@@ -145,6 +153,7 @@ _SECTION_TITLES = {
     "scenario": "Launch site and state, end of flight, atmosphere, Earth's rotation (Scenario).",
     "catalogue": "The solid-motor catalogue that motor codes refer to (load_catalogue).",
     "target": "The target orbit: the reach criterion and the design objective (OrbitTarget).",
+    "steering": "A steering program of the thrust, delta(t), during the burns (Steering).",
 }
 
 # Library argument names that differ from the file's keys (for error messages).
@@ -303,6 +312,12 @@ def _convert(section: str, key: _Key, value, name: str):
                     else "a list of 3 numbers")
             raise ValueError(f"{where} is not {what}; valid: {key.valid}")
         return tuple(float(v) for v in value)
+    if key.kind == "numbers":
+        if not (isinstance(value, list) and value and all(map(_is_number, value))):
+            raise ValueError(f"{where} is not a list of numbers; valid: {key.valid}")
+        if not all(math.isfinite(v) for v in value):
+            raise ValueError(f"{where} is not finite; valid: {key.valid}")
+        return tuple(float(v) for v in value)
     if key.kind == "choice":
         if value not in key.choices:
             raise ValueError(f"{where} is not one of {key.valid}")
@@ -342,6 +357,22 @@ def _library_error(name: str, section: str, err: Exception, prefix: str = "") ->
     return ValueError(f"{name}: [{section}] {prefix}{msg}")
 
 
+def _steering(values: dict, name: str) -> dict:
+    """{"steering": Steering} of a [steering] section (empty without one)."""
+    if not values:
+        return {}
+    if set(values) != {"t_s", "angle_deg"}:
+        missing = "t_s" if "t_s" not in values else "angle_deg"
+        raise ValueError(f"{name}: [steering] {missing} is missing; a steering program needs "
+                         "both t_s and angle_deg, one angle per knot time")
+    from ..model import Steering
+
+    try:
+        return {"steering": Steering(values["t_s"], values["angle_deg"])}
+    except ValueError as err:
+        raise ValueError(f"{name}: [steering] {err}") from None
+
+
 def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
     _check_layout(data, name)
     given = frozenset(f"{s}.{k}" for s, table in data.items() for k in table)
@@ -368,6 +399,7 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
         del settings["scenario"]["scale_height_km"]
     kw = {k: sc[k] for k in ("v0_kms", "gamma0_deg", "t_final_s", "latitude_deg",
                              "longitude_deg", "azimuth_deg", "earth_rotation_rad_s") if k in sc}
+    kw.update(_steering(values["steering"], name))
     try:
         if atmosphere == "us1976":
             kw["atmosphere"] = USStandardAtmosphere1976()

@@ -1,0 +1,163 @@
+"""Steering and limits (docs/model.md, "Steering and limits"): the steered equations against an
+independent scipy integration, the peak loads against a dense independent evaluation, the
+optimum under limits re-flown, and the errors of bad knots."""
+
+import jax
+import numpy as np
+import pytest
+
+import ascent_jax as aj
+
+from .scipy_site import describe, fly_site
+
+VEHICLE = aj.Vehicle.from_shares(warn=False)
+STUDY = aj.Design.from_catalogue(["1D", "2B", "3C"], coast1_s=214.0)
+PROGRAM = aj.Steering([0.0, 30.0, 300.0], [0.0, -10.0, 5.0])
+BIAK = dict(latitude_deg=-1.0, longitude_deg=136.0, azimuth_deg=90.0,
+            earth_rotation_rad_s=aj.OMEGA_EARTH_RAD_S)
+
+
+def _truth(scenario_kw, steering=None):
+    loads = []
+    t, r, v, m, status = fly_site(
+        np.asarray(STUDY.isp_s), np.asarray(STUDY.mdot_kgs), np.asarray(STUDY.coast_s),
+        np.asarray(VEHICLE.propellant_kg), np.asarray(VEHICLE.structure_kg),
+        float(VEHICLE.payload_kg), lat_deg=scenario_kw.get("latitude_deg", 0.0),
+        lon_deg=scenario_kw.get("longitude_deg", 0.0),
+        az_deg=scenario_kw.get("azimuth_deg", 90.0),
+        omega=scenario_kw.get("earth_rotation_rad_s", 0.0),
+        steering=None if steering is None else (np.asarray(steering.t_s),
+                                                np.asarray(steering.angle_deg)),
+        loads=loads)
+    arr = np.asarray(loads)
+    return t, r, v, m, status, arr
+
+
+@pytest.fixture(scope="module")
+def truths():
+    return {name: _truth(kw, st) for name, (kw, st) in CASES.items()}
+
+
+CASES = {"gravity turn": ({}, None), "steered": ({}, PROGRAM), "steered from biak": (BIAK, PROGRAM)}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_steered_flight_agrees_with_scipy(truths, case):
+    kw, steering = CASES[case]
+    f = aj.fly(STUDY, VEHICLE, aj.Scenario(**kw, steering=steering), rtol=1e-12, atol=1e-12)
+    t, r, v, m, status, _ = truths[case]
+    assert aj.status_name(f.status) == status
+    rn, vn, gamma, lat, lon, inc = describe(t, r, v, kw.get("earth_rotation_rad_s", 0.0))
+    np.testing.assert_allclose([float(f.final.r_km), float(f.final.V_kms)], [rn, vn], rtol=1e-9)
+    np.testing.assert_allclose([float(f.final.gamma_rad), float(f.final.latitude_rad),
+                                float(f.final.longitude_rad)], [gamma, lat, lon], atol=1e-9)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_peak_loads_agree_with_a_dense_evaluation(truths, case):
+    kw, steering = CASES[case]
+    scenario = aj.Scenario(**kw, steering=steering)
+    *_, dense = truths[case]
+    i_q, i_a = np.argmax(dense[:, 1]), np.argmax(dense[:, 2])
+    f = aj.fly(STUDY, VEHICLE, scenario, rtol=1e-10, atol=1e-10)
+    b = aj.fly_batch(STUDY, VEHICLE, scenario)
+    for loads in (f.loads, jax.tree_util.tree_map(lambda a: a[0], b.loads)):
+        assert float(loads.max_q_kPa) == pytest.approx(dense[i_q, 1], rel=1e-4)
+        assert float(loads.max_axial_g) == pytest.approx(dense[i_a, 2], rel=1e-4)
+        assert abs(float(loads.max_q_t_s) - dense[i_q, 0]) < 0.05
+        # The axial peak is at a burnout: the same instant to 1e-6 s.
+        assert abs(float(loads.max_axial_t_s) - dense[i_a, 0]) < 1e-6
+
+
+def test_no_program_is_the_gravity_turn_and_a_zero_program_agrees():
+    fly = jax.jit(aj.fly)
+    base = fly(STUDY, VEHICLE, aj.Scenario())
+    none = fly(STUDY, VEHICLE, aj.Scenario(steering=None))
+    for a, b in zip(jax.tree_util.tree_leaves(base.final), jax.tree_util.tree_leaves(none.final),
+                    strict=True):
+        np.testing.assert_array_equal(a, b)
+    zero = fly(STUDY, VEHICLE, aj.Scenario(steering=aj.Steering([0.0, 100.0], [0.0, 0.0])))
+    for a, b in zip(jax.tree_util.tree_leaves(base.final), jax.tree_util.tree_leaves(zero.final),
+                    strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_batched_steering_per_member():
+    programs = aj.Steering(np.tile([0.0, 30.0, 300.0], (3, 1)),
+                           [[0.0, 0.0, 0.0], [0.0, -10.0, 5.0], [5.0, 5.0, 5.0]])
+    batch = aj.fly_batch(STUDY, VEHICLE, aj.Scenario(steering=programs), rtol=1e-10,
+                         atol=1e-10)
+    for i in range(3):
+        one = aj.Steering(programs.t_s[i], programs.angle_deg[i])
+        f = aj.fly(STUDY, VEHICLE, aj.Scenario(steering=one), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(batch.final.r_km[i], f.final.r_km, rtol=1e-8)
+
+
+@pytest.mark.parametrize("t_s, angle_deg, match", [
+    ([10.0, 5.0], [0.0, 1.0], "steering.t_s = .* is not strictly increasing"),
+    ([0.0, float("nan")], [0.0, 1.0], "steering.t_s = .* is not finite"),
+    ([0.0, 10.0], [0.0, 95.0], r"steering.angle_deg = 95 is outside the valid range \[-90, 90\]"),
+    ([0.0, 10.0], [0.0], "steering.angle_deg has .* knots but steering.t_s has"),
+])
+def test_bad_knots_are_one_line_errors(t_s, angle_deg, match):
+    with pytest.raises(ValueError, match=match):
+        aj.Steering(t_s, angle_deg)
+
+
+def test_fly_cli_takes_isp_and_mdot(capsys):
+    import json
+
+    from ascent_jax.cli import main
+
+    rc = main(["fly", "--isp", "263", "230", "260", "--mdot", "380.228", "625.961", "120",
+               "--coast1", "214", "--json", "--no-cache"])
+    record = json.loads(capsys.readouterr().out)
+    f = aj.fly(STUDY, VEHICLE)
+    assert rc == 0 and record["rp_km"] == pytest.approx(float(f.orbit.rp_km), rel=1e-12)
+    assert record["max_q_kPa"] == pytest.approx(float(f.loads.max_q_kPa), rel=1e-12)
+    rc = main(["fly", "--isp", "263", "230", "--mdot", "380", "625", "120", "--no-cache"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--isp has 2 values; expected 3" in err[0]
+
+
+def test_gradient_of_a_limited_objective_matches_central_differences():
+    from ascent_jax.design import design_objective
+
+    limits = aj.Limits(max_q_kPa=150.0, max_axial_g=15.0)
+    scenario = aj.Scenario(steering=PROGRAM)
+
+    def g_of(mdot1):
+        d = aj.Design(STUDY.isp_s, STUDY.mdot_kgs.at[0].set(mdot1), STUDY.coast_s)
+        return design_objective(d, vehicle=VEHICLE, scenario=scenario, limits=limits,
+                                rtol=1e-13, atol=1e-13).limit_g
+
+    x = 300.0
+    jac = np.asarray(jax.jacrev(g_of)(x))
+    g = jax.jit(g_of)
+
+    def central(h):
+        return (np.asarray(g(x + h)) - np.asarray(g(x - h))) / (2 * h)
+
+    # The axial peak (~398 g0) moves by 2.5e-3 g0 per kg/s: at rtol 1e-10 the solver's own
+    # error over a step h = 1e-3 is 2e-5 of the difference. Hence rtol 1e-13 and a wide step,
+    # with Richardson's extrapolation of two central differences (truncation error O(h⁴)).
+    h = 0.2
+    fd = (4.0 * central(h / 2) - central(h)) / 3.0
+    np.testing.assert_allclose(jac, fd, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_limited_optimum_honours_its_limits_when_re_flown():
+    # The orbit problem of the main job's study (b) under the limits, from its 50 kg design:
+    # the optimum must reach the target and keep both peaks within 1e-4 of their limits at
+    # rtol 1e-12, and a limit must bind (the unlimited design exceeds both).
+    start = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
+                      [220.30767975317565, 625.6046081598739, 119.95316425361928],
+                      [138.63762859837982, 130.64503510344122])
+    limits = aj.Limits(max_q_kPa=150.0, max_axial_g=15.0)
+    free = aj.fly(start, VEHICLE)
+    assert free.loads.max_q_kPa > 150.0 and free.loads.max_axial_g > 15.0
+    res = aj.optimize_design(start, limits=limits, progress=False)
+    assert res.converged and res.reached
+    assert float(res.flight.loads.max_q_kPa) <= 150.0 * (1 + 1e-4)
+    assert float(res.flight.loads.max_axial_g) <= 15.0 * (1 + 1e-4)
