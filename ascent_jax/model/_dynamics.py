@@ -166,8 +166,9 @@ def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario):
     a_t, _ = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
     a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
     g_over_r = scenario.mu_km3_s2 / (r2 * r)
-    radial = (ux * rx + uy * ry + uz * rz) / r
-    ground = jnp.sqrt(jnp.maximum(v2 - radial * radial, 0.0))
+    # |r × v_rel| / r, not sqrt(V² − v_r²): no cancellation on a near-vertical climb.
+    cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux
+    ground = jnp.sqrt(cx * cx + cy * cy + cz * cz) / r
     return (
         _downrange_rate(ground, r, scenario),
         vx, vy, vz,
