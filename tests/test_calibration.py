@@ -36,14 +36,14 @@ def _exact(free):
     return _EXACT[free]
 
 
-def synthetic(truth, seed, quantities=("r_km", "V_kms", "gamma_deg")):
+def synthetic(truth, seed, quantities=("r_km", "V_kms", "gamma_deg"), times=TIMES):
     """Observations flown by `fly` at rtol 1e-12 with the parameters `truth`, plus Gaussian
     noise of SIGMA."""
     free = tuple(truth)
     theta = jnp.asarray([truth[n] for n in free])
     rng = np.random.default_rng(seed)
     rows = []
-    for k, (design, ts) in enumerate(zip(FLIGHTS, TIMES, strict=True)):
+    for k, (design, ts) in enumerate(zip(FLIGHTS, times, strict=True)):
         st = _exact(free)(theta, design, jnp.asarray(ts))
         exact = dict(r_km=np.asarray(st.r_km), V_kms=np.asarray(st.v_kms),
                      gamma_deg=np.rad2deg(np.asarray(st.gamma_rad)))
@@ -64,7 +64,7 @@ def fit():
 
 def test_recovers_known_parameters_within_two_sigma(fit):
     obs, res = fit
-    assert res.status == "converged"
+    assert res.status == "converged" and res.conditions == ()
     assert obs.n == 20 and res.dof == 60 - 3
     for name, value in TRUTH.items():
         assert abs(res.parameters[name] - value) <= 2.0 * res.sigma[name], name
@@ -114,12 +114,64 @@ def test_covariance_is_the_inverse_of_the_normal_matrix(fit):
     np.testing.assert_allclose(np.diag(res.correlation), 1.0, rtol=1e-12)
 
 
-def test_drag_coefficient_and_area_are_not_identifiable_together():
+def test_drag_coefficient_and_area_are_not_identifiable_together_and_a_capped_fit_says_so():
+    """Drag depends on C_D S only. The fit is stopped at 2 steps: its status is not_converged
+    first (it used to say only not_identifiable), with every condition that holds."""
     obs = synthetic(dict(drag_coefficient=0.6), seed=3)
-    res = aj.calibrate(obs, ("drag_coefficient", "reference_area_m2"))
-    assert res.status == "not_identifiable"
+    res = aj.calibrate(obs, ("drag_coefficient", "reference_area_m2"), max_steps=2)
+    assert res.iterations == res.max_steps == 2
+    assert res.status == "not_converged"
+    assert res.conditions[:2] == (aj.FitStatus.NOT_CONVERGED, aj.FitStatus.NOT_IDENTIFIABLE)
     assert set(res.unidentifiable) == {"drag_coefficient", "reference_area_m2"}
     assert all(np.isinf(res.sigma[n]) for n in res.unidentifiable)
+    record = res.record()
+    assert record["status"] == "not_converged" and record["conditions"][0] == "not_converged"
+    assert record["iterations"] == 2 and record["max_steps"] == 2
+
+
+def test_a_parameter_without_effect_on_the_data_is_not_identifiable():
+    """Observations at t = 0 only: the Jacobian of drag_coefficient is exactly zero. A single
+    free parameter has no singular-value spread to show it; its column norm does. (It used to
+    be `converged` with σ = 1.) The observations have the shapes of the at-bound test's, so
+    the compiled fit is shared."""
+    obs = synthetic(dict(drag_coefficient=0.6), seed=4, times=[[0.0] * len(t) for t in TIMES])
+    res = aj.calibrate(obs, ("drag_coefficient",))
+    assert np.all(res.jacobian == 0.0)
+    assert res.status == "not_identifiable" and res.conditions == ("not_identifiable",)
+    assert res.unidentifiable == ("drag_coefficient",)
+    assert np.isinf(res.sigma["drag_coefficient"])
+
+
+def test_identifiability_by_column_norms_and_by_singular_values():
+    from ascent_jax.calibration._fit import identifiability
+
+    rng = np.random.default_rng(0)
+    width = np.array([1.0, 0.4, 2.0])
+    free = ("a", "b", "c")
+    full = rng.standard_normal((12, 3))
+    assert identifiability(full, width, free, 1e-8)[0] == ()
+    zero = full.copy()
+    zero[:, 1] = 0.0  # b moves nothing, whatever the others do
+    assert identifiability(zero, width, free, 1e-8)[0] == ("b",)
+    tiny = full.copy()
+    tiny[:, 2] *= 1e-12  # c moves the residuals 1e-12 as much as the others
+    assert identifiability(tiny, width, free, 1e-8)[0] == ("c",)
+    together = full.copy()
+    together[:, 2] = -0.5 * together[:, 0]  # a and c only together (equal per range width)
+    assert identifiability(together, width, free, 1e-8)[0] == ("a", "c")
+    assert identifiability(np.zeros((12, 1)), width[:1], ("a",), 1e-8)[0] == ("a",)
+
+
+def test_conditions_are_listed_worst_first():
+    from ascent_jax.calibration._fit import SEVERITY, fit_conditions
+
+    assert SEVERITY == ("not_converged", "not_identifiable", "at_bound")
+    assert fit_conditions(True, 1.0, (), ()) == ("converged", ())
+    assert fit_conditions(True, 1.0, ("a",), ("b",)) == ("not_identifiable",
+                                                         ("not_identifiable", "at_bound"))
+    assert fit_conditions(False, 1.0, ("a",), ("a",)) == ("not_converged", SEVERITY)
+    assert fit_conditions(True, float("nan"), (), ("b",)) == ("not_converged",
+                                                             ("not_converged", "at_bound"))
 
 
 def test_a_parameter_pulled_beyond_its_range_is_at_a_bound():
@@ -127,6 +179,7 @@ def test_a_parameter_pulled_beyond_its_range_is_at_a_bound():
     obs = synthetic(dict(drag_coefficient=2.6), seed=4)
     res = aj.calibrate(obs, ("drag_coefficient",))
     assert res.status == "at_bound" and res.at_bound == ("drag_coefficient",)
+    assert res.conditions == ("at_bound",)
     assert res.parameters["drag_coefficient"] == pytest.approx(2.0, abs=1e-3)
 
 
@@ -250,13 +303,32 @@ def test_cli_json_and_files(tmp_path, capsys):
                    "--out", str(out), "--json"])
     assert rc == 0
     record = json.loads(capsys.readouterr().out)
-    assert list(record) == ["status", "parameters", "sigma", "chi2", "dof", "correlation"]
-    assert record["status"] == "converged"
+    assert list(record) == ["status", "conditions", "parameters", "sigma", "chi2", "dof",
+                            "correlation", "iterations", "max_steps"]
+    assert record["status"] == "converged" and record["conditions"] == []
+    assert 0 < record["iterations"] < record["max_steps"] == 100
     assert abs(record["parameters"]["drag_coefficient"] - 0.6) < 3 * record["sigma"][
         "drag_coefficient"]
     assert sorted(p.name for p in out.iterdir()) == ["fit.json", "fit.png", "residuals.png"]
     saved = json.loads((out / "fit.json").read_text())
     assert saved["parameters"] == record["parameters"] and len(saved["observations"]) == 13
+
+
+def test_cli_stage3_isp_before_stage3_fires_is_not_identifiable(tmp_path, capsys):
+    """Every observation before stage 3 fires (t ≤ 60 s, stage 2 lights at 74.5 s): stage 3's
+    Isp moves nothing. `calibrate --free isp_scale3` used to print converged with σ = 1."""
+    rows = [f"1D,2B,3C,50,0,{t:g},{6378.14 + h!r},0.1,{v!r},{g!r}"
+            for t, h, v, g in ((5.0, 0.4, 0.2, 69.0), (20.0, 5.1, 0.9, 66.0),
+                               (60.0, 31.0, 1.1, 48.0))]
+    path = write(tmp_path, HEADER + "\n".join(rows) + "\n")
+    rc = cli_main(["calibrate", "--observations", str(path), "--free", "isp_scale3",
+                   "--out", str(tmp_path / "cal"), "--json"])
+    record = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert record["status"] == "not_identifiable" and "not_identifiable" in record["conditions"]
+    assert record["sigma"]["isp_scale3"] is None  # infinite, written as null
+    assert json.loads((tmp_path / "cal" / "fit.json").read_text())["unidentifiable"] == [
+        "isp_scale3"]
 
 
 def test_cli_unknown_parameter_is_one_line(tmp_path, capsys):

@@ -3,6 +3,7 @@ weighted least squares through the simulator (Levenberg–Marquardt, forward-mod
 covariance, correlations and identifiability."""
 
 from ._fit import CALIBRATION_PARAMETERS as CALIBRATION_PARAMETERS
+from ._fit import SEVERITY as SEVERITY
 from ._fit import CalibrationResult as CalibrationResult
 from ._fit import FitStatus as FitStatus
 from ._fit import calibrate as calibrate

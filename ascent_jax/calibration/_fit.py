@@ -17,8 +17,9 @@ z = logit((θ − lo)/(hi − lo)), so that every iterate is physical.
 
 The result gives θ, the residuals (normalised and physical), χ² and its degrees of freedom,
 and the covariance (JᵀJ)⁻¹ of θ from the Jacobian J = ∂(residual)/∂θ at the optimum (σ taken as
-known; multiply by χ²/dof for the scaled version) with 1σ errors and correlations, and a
-`FitStatus`.
+known; multiply by χ²/dof for the scaled version) with 1σ errors and correlations, every
+`FitStatus` condition that holds (`conditions`: not converged, not identifiable, at a bound) and
+the worst of them as `status`.
 """
 
 import dataclasses
@@ -40,7 +41,7 @@ from ..io._memo import memo
 from ..model import PARAMETERS, Design, Scenario, Vehicle, nominal, set_values
 from ._observations import Observations
 
-__all__ = ["CALIBRATION_PARAMETERS", "CalibrationResult", "FitStatus", "calibrate",
+__all__ = ["CALIBRATION_PARAMETERS", "SEVERITY", "CalibrationResult", "FitStatus", "calibrate",
            "fitted_flights"]
 
 CALIBRATION_PARAMETERS = {name: PARAMETERS[name] for name in (
@@ -51,25 +52,47 @@ CALIBRATION_PARAMETERS = {name: PARAMETERS[name] for name in (
 
 
 class FitStatus(enum.StrEnum):
-    """How a calibration ended (a string: it prints and compares as its value)."""
+    """How a calibration ended (a string: it prints and compares as its value).
+
+    Several conditions can hold at once (a fit stopped at its step limit with a parameter on a
+    bound); `CalibrationResult.conditions` lists every one that holds, worst first, and
+    `CalibrationResult.status` is the worst. The order, worst first: not_converged,
+    not_identifiable, at_bound; converged only when none holds. A fit that did not converge
+    says so first: its parameters are not an optimum, so what the other conditions say of them
+    is provisional."""
 
     CONVERGED = "converged"
-    """The solver converged, every parameter is identified and inside its bounds."""
+    """The solver converged, every parameter is identified and inside its bounds (no other
+    condition holds)."""
+    NOT_CONVERGED = "not_converged"
+    """The solver stopped before converging (its step limit, `max_steps`, or another failure)
+    or χ² is not finite."""
+    NOT_IDENTIFIABLE = "not_identifiable"
+    """The Jacobian is rank-deficient: a parameter named in `unidentifiable` does not move the
+    residuals at all (a zero column, e.g. stage 3's Isp with every observation before stage 3
+    fires), or moves them only together with the others named there."""
     AT_BOUND = "at_bound"
     """A parameter ends within 1e-4 of its range's width of a bound: its error is then not
     meaningful."""
-    NOT_IDENTIFIABLE = "not_identifiable"
-    """The Jacobian is rank-deficient: the parameters named in `unidentifiable` move the
-    residuals only together."""
-    NOT_CONVERGED = "not_converged"
-    """The solver stopped before converging (its step limit) or χ² is not finite."""
+
+
+SEVERITY = (FitStatus.NOT_CONVERGED, FitStatus.NOT_IDENTIFIABLE, FitStatus.AT_BOUND)
+"""The conditions a fit can end with, worst first (`CalibrationResult.conditions` is in this
+order)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class CalibrationResult:
-    """Outcome of `calibrate` (see the module docstring). Arrays are NumPy."""
+    """Outcome of `calibrate` (see the module docstring). Arrays are NumPy.
+
+    status: the worst condition that holds (`conditions[0]`), else converged.
+    conditions: every condition that holds, worst first (`SEVERITY`: not_converged,
+        not_identifiable, at_bound); empty for a converged fit.
+    iterations, max_steps: the solver's steps and its limit.
+    """
 
     status: FitStatus
+    conditions: tuple[FitStatus, ...]
     parameters: dict
     sigma: dict
     start: dict
@@ -94,6 +117,7 @@ class CalibrationResult:
     unidentifiable: tuple[str, ...]
     at_bound: tuple[str, ...]
     iterations: int
+    max_steps: int
     wall_s: float
     free: tuple[str, ...]
 
@@ -108,13 +132,14 @@ class CalibrationResult:
         """The fit as plain data (the CLI's JSON and fit.json)."""
         names = list(self.free)
         return dict(
-            status=self.status, parameters=dict(self.parameters), sigma=dict(self.sigma),
+            status=self.status, conditions=list(self.conditions),
+            parameters=dict(self.parameters), sigma=dict(self.sigma),
             start=dict(self.start),
             chi2=self.chi2, dof=self.dof, chi2_per_dof=self.chi2_per_dof,
             correlation={a: {b: float(self.correlation[i, j]) for j, b in enumerate(names)}
                          for i, a in enumerate(names)},
             unidentifiable=list(self.unidentifiable), at_bound=list(self.at_bound),
-            iterations=self.iterations, wall_s=self.wall_s,
+            iterations=self.iterations, max_steps=self.max_steps, wall_s=self.wall_s,
             bounds={n: list(CALIBRATION_PARAMETERS[n].bounds) for n in names})
 
 
@@ -191,8 +216,11 @@ def calibrate(
 ) -> CalibrationResult:
     """Fit the `free` parameters (CALIBRATION_PARAMETERS names) to `observations` by weighted
     least squares (module docstring). start: {name: value} to start from instead of the
-    defaults. rank_tol: a singular value of the whitened Jacobian below rank_tol × the
-    largest means "not identifiable". Never raises on a numerical failure: see `status`."""
+    defaults. max_steps: the Levenberg–Marquardt step limit; a fit that reaches it is
+    not_converged. rank_tol: in the whitened Jacobian with each parameter in units of its
+    range, a column of norm at most rank_tol or below rank_tol × the largest column's, or a
+    singular value below rank_tol × the largest, means "not identifiable" (`identifiability`).
+    Never raises on a numerical failure: see `status` and `conditions`."""
     free = _check_free(free)
     check_tolerance("rtol", rtol)
     check_tolerance("atol", atol)
@@ -224,7 +252,7 @@ def calibrate(
              vehicle, scenario)
     theta, model, jac, model0, n_steps, ok = (np.asarray(a) for a in out)
     return _result(theta, model, jac, model0, int(n_steps), bool(ok), observations, measured,
-                   free, lo, hi, rank_tol, time.perf_counter() - t0, theta0)
+                   free, lo, hi, rank_tol, time.perf_counter() - t0, theta0, int(max_steps))
 
 
 def _compiled_fit(free, rtol, atol, tol, max_steps):
@@ -258,8 +286,51 @@ def _build_fit(free, rtol, atol, tol, max_steps):
     return fit
 
 
+def identifiability(jac, width, free, rank_tol):
+    """The parameters the Jacobian `jac` (rows: whitened residuals; columns: `free`) cannot
+    identify, and the singular values of the Jacobian in units of each parameter's range
+    (`width`), which put every parameter on one scale:
+
+    - a column whose norm is at most rank_tol (over the parameter's whole range the residuals
+      move by at most rank_tol σ: a zero column, whatever the number of parameters) or below
+      rank_tol × the largest column's;
+    - the parameters a singular direction below rank_tol × the largest singular value involves
+      (components above 0.3 of the direction's largest): they move the residuals only
+      together."""
+    scaled = jac * width
+    if scaled.size == 0:
+        return (), np.zeros(0)
+    norms = np.linalg.norm(scaled, axis=0)
+    weak_col = ~(norms > rank_tol * max(float(norms.max()), 1.0))
+    _, sw, vtw = np.linalg.svd(scaled, full_matrices=False)
+    weak_dir = ~(sw > rank_tol * sw.max()) if sw.size else np.zeros(0, bool)
+    named = {free[j] for j in np.flatnonzero(weak_col)}
+    named |= {free[j] for row in vtw[weak_dir]
+              for j in np.flatnonzero(np.abs(row) > 0.3 * np.abs(row).max())}
+    return tuple(n for n in free if n in named), sw
+
+
+def _covariance(jac, width, rank_tol):
+    """(JᵀJ)⁻¹ by the SVD of J in units of each parameter's range, with the directions whose
+    singular value is not above rank_tol × the largest (all of them for a zero J) dropped."""
+    _, s, vt = np.linalg.svd(jac * width, full_matrices=False)
+    keep = s > rank_tol * s.max() if s.size else np.zeros(0, bool)
+    s_inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
+    return np.outer(width, width) * ((vt.T * s_inv**2) @ vt)
+
+
+def fit_conditions(converged: bool, chi2: float, unidentifiable, at_bound):
+    """Every condition that holds, worst first (`SEVERITY`), and the status: the worst one,
+    else converged."""
+    holds = {FitStatus.NOT_CONVERGED: not converged or not math.isfinite(chi2),
+             FitStatus.NOT_IDENTIFIABLE: bool(unidentifiable),
+             FitStatus.AT_BOUND: bool(at_bound)}
+    conditions = tuple(c for c in SEVERITY if holds[c])
+    return (conditions[0] if conditions else FitStatus.CONVERGED), conditions
+
+
 def _result(theta, model, jac, model0, n_steps, ok, obs, measured, free, lo, hi, rank_tol,
-            wall, theta0):
+            wall, theta0, max_steps):
     resid_phys = np.where(measured, model - obs.values, np.nan)
     resid = np.where(measured, resid_phys / np.where(measured, obs.sigma, 1.0), np.nan)
     resid0 = np.where(measured, (model0 - obs.values) / np.where(measured, obs.sigma, 1.0),
@@ -267,41 +338,33 @@ def _result(theta, model, jac, model0, n_steps, ok, obs, measured, free, lo, hi,
     chi2 = float(np.nansum(resid**2))
     dof = int(measured.sum()) - len(free)
     width = hi - lo
-    # Rank and null directions of the Jacobian in units of each parameter's range, so that
-    # the parameters a weak direction involves are compared on one scale.
-    _, sw, vtw = np.linalg.svd(jac * width, full_matrices=False)
-    weak_w = sw < rank_tol * sw.max() if sw.size else np.zeros(0, bool)
-    unident = sorted({free[j] for row in vtw[weak_w] for j in np.flatnonzero(
-        np.abs(row) > 0.3 * np.abs(row).max())})
-    u, s, vt = np.linalg.svd(jac, full_matrices=False)
-    weak = s < rank_tol * s.max() if s.size else np.zeros(0, bool)
+    finite = bool(np.isfinite(jac).all())
+    if finite:
+        unident, sw = identifiability(jac, width, free, rank_tol)
+        cov = _covariance(jac, width, rank_tol)
+    else:  # a failed flight: neither the rank nor the errors are known
+        unident, sw = (), np.full(len(free), np.nan)
+        cov = np.full((len(free), len(free)), np.nan)
     bound = tuple(n for n, th, a, b, w in zip(free, theta, lo, hi, width, strict=True)
                   if th - a < 1e-4 * w or b - th < 1e-4 * w)
-    s_inv = np.where(weak, 0.0, 1.0 / np.where(s > 0, s, 1.0))
-    cov = (vt.T * s_inv**2) @ vt
     err = np.sqrt(np.maximum(np.diag(cov), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(err, err)
     corr[~np.isfinite(corr)] = np.nan
-    if unident:
-        status = FitStatus.NOT_IDENTIFIABLE
-        for k, name in enumerate(free):
-            if name in unident:
-                err[k] = np.inf
-    elif bound:
-        status = FitStatus.AT_BOUND
-    elif not ok or not np.isfinite(chi2):
-        status = FitStatus.NOT_CONVERGED
-    else:
-        status = FitStatus.CONVERGED
+    for k, name in enumerate(free):
+        if name in unident:
+            err[k] = np.inf
+    # `ok`: optimistix's own verdict, false when it stopped at max_steps without converging.
+    status, conditions = fit_conditions(ok and finite, chi2, unident, bound)
     return CalibrationResult(
-        status=status, parameters={n: float(v) for n, v in zip(free, theta, strict=True)},
+        status=status, conditions=conditions,
+        parameters={n: float(v) for n, v in zip(free, theta, strict=True)},
         start={n: float(v) for n, v in zip(free, theta0, strict=True)},
         sigma={n: float(e) for n, e in zip(free, err, strict=True)}, correlation=corr,
         covariance=cov, chi2=chi2, dof=dof, residuals=resid, residuals_physical=resid_phys,
         model=model, start_residuals=resid0, jacobian=jac, singular_values=sw,
-        unidentifiable=tuple(unident),
-        at_bound=bound, iterations=n_steps, wall_s=wall, free=tuple(free))
+        unidentifiable=tuple(unident), at_bound=bound, iterations=n_steps,
+        max_steps=int(max_steps), wall_s=wall, free=tuple(free))
 
 
 def fitted_flights(observations: Observations, result: CalibrationResult, *,

@@ -9,7 +9,10 @@ from ..calibration import OBSERVABLES
 from ..io._records import json_safe
 from ._common import ALL_CORES_HELP, CLIError
 
-JSON_KEYS = ("status", "parameters", "sigma", "chi2", "dof", "correlation")
+JSON_KEYS = ("status", "conditions", "parameters", "sigma", "chi2", "dof", "correlation",
+             "iterations", "max_steps")
+"""Keys of `calibrate --json`: the status (the worst condition) and every condition that holds
+(worst first; empty when converged), the fit, and the solver's steps against its limit."""
 
 
 def _cmd_calibrate(args) -> int:
@@ -22,9 +25,12 @@ def _cmd_calibrate(args) -> int:
     if bad or not free:
         raise CLIError(f"--free = {' '.join(bad) or '(none)'} is not a calibration parameter; "
                        f"valid names: {', '.join(CALIBRATION_PARAMETERS)}")
+    if args.max_steps < 1:
+        raise CLIError(f"--max-steps = {args.max_steps} is outside the valid range: an integer "
+                       ">= 1")
     obs = load_observations(args.observations)
     with OutputFolder(args.out) as out:
-        res = calibrate(obs, free)
+        res = calibrate(obs, free, max_steps=args.max_steps)
         record = dict(res.record(), observations=observation_records(obs, res),
                       observations_file=str(args.observations), model="docs/model.md")
         fitted, start = fitted_flights(obs, res), fitted_flights(obs, res, start=True)
@@ -36,14 +42,23 @@ def _cmd_calibrate(args) -> int:
     if args.json:
         print(json.dumps(json_safe({k: record[k] for k in JSON_KEYS}), allow_nan=False))
     else:
-        print(f"calibration: {res.status}; chi2 {res.chi2:.4g} for {res.dof} degrees of freedom"
-              f" (chi2/dof {res.chi2_per_dof:.3g}), {res.iterations} steps")
+        also = [str(c) for c in res.conditions[1:]]
+        print(f"calibration: {res.status}" + (f" (also {', '.join(also)})" if also else "")
+              + f"; chi2 {res.chi2:.4g} for {res.dof} degrees of freedom"
+              f" (chi2/dof {res.chi2_per_dof:.3g}), {res.iterations} of at most "
+              f"{res.max_steps} steps")
+        if res.status == "not_converged":
+            print(f"  the fit did not converge: raise --max-steps (now {res.max_steps}) or "
+                  "check the observations; the values below are where it stopped")
         for name in free:
             p = CALIBRATION_PARAMETERS[name]
             print(f"  {name:<18} {res.parameters[name]:.6g} ± {res.sigma[name]:.2g} {p.unit}"
                   f"   (bounds {p.bounds[0]:g} .. {p.bounds[1]:g})")
         if res.unidentifiable:
-            print(f"  not identifiable together: {', '.join(res.unidentifiable)}")
+            print(f"  not identifiable (no effect on the data, or only together): "
+                  f"{', '.join(res.unidentifiable)}")
+        if res.at_bound:
+            print(f"  at a bound: {', '.join(res.at_bound)}")
         print(f"wrote {path} and figures")
     return 0
 
@@ -77,7 +92,11 @@ def register(sub) -> None:
     p.add_argument("--free", nargs="+", required=True, metavar="NAME",
                    help="parameters to fit, e.g. drag_coefficient scale_height_km isp_scale1")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for fit.json, figures")
+    p.add_argument("--max-steps", type=int, default=100, metavar="N",
+                   help="Levenberg-Marquardt step limit (default 100); a fit that reaches it "
+                        "is not_converged")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object: status, parameters, sigma, chi2, dof, "
-                        "correlation")
+                   help="print one JSON object: " + ", ".join(JSON_KEYS) + " (status is the "
+                        "worst of conditions: not_converged, not_identifiable, at_bound; "
+                        "converged when conditions is empty)")
     p.set_defaults(func=_cmd_calibrate)
