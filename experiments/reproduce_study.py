@@ -4,7 +4,9 @@
 
 The selection scores the catalogue motors against a reference trajectory: by default the
 2PBVP at the study's tf = 555 s (V0 = 0.01 km/s), solved and flown here; REF.csv (optional)
-replaces it: columns downrange_km, altitude_km (`reference_trajectory.py` writes one).
+replaces it: columns downrange_km, altitude_km (`reference_trajectory.py` writes one; the
+reference flight's burnout times the report quotes are then those of the reference.json beside
+it, the numbers of that run's figure 8).
 Writes into DIR: report.md (the study's Table 6 beside ours, a verdict on each conclusion of
 the study, the discrepancies examined), table6.csv (every coast 0..300 s), Figs 11-21.
 The model is described in docs/model.md ("Selection and coast sweep", "The study and its
@@ -12,7 +14,10 @@ restoration").
 """
 
 import csv
+import json
 import sys
+import time
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -85,16 +90,23 @@ def _read_reference(path):
     except (KeyError, ValueError, TypeError, UnicodeDecodeError):
         raise ValueError(f"--reference = {path!r} is not a CSV with numeric downrange_km and "
                          "altitude_km columns (reference_trajectory.py writes one)") from None
-    try:  # optional columns of reference_trajectory.csv: the burnouts, for the discussion
-        t = np.array([float(r["t_s"]) for r in rows])
-        stage = np.array([int(r["stage"]) for r in rows])
-        # Between the last sample of stage n and the first after it.
-        ref["burnouts"] = [0.5 * float(t[np.argmax(stage > n) - 1] + t[np.argmax(stage > n)])
-                           for n in (1, 2, 3) if (stage > n).any() and stage[0] <= n]
-    except (KeyError, ValueError, TypeError):
-        pass
+    burnouts = _reference_burnouts(path)
+    if burnouts:
+        ref["burnouts"] = burnouts
     ref["source"] = f"`{path}` (given with --reference)"
     return ref
+
+
+def _reference_burnouts(csv_path):
+    """The reference flight's own burnout times, s, from the reference.json that
+    `reference_trajectory.py` writes beside its CSV (the numbers of that file and of its figure
+    8); None without one. Never estimated from the CSV's samples, which would disagree."""
+    path = Path(csv_path).with_name("reference.json")
+    try:
+        times = json.loads(path.read_text(encoding="utf-8"))["reference_flight"]["burnout_t_s"]
+        return [float(b) for b in times if b is not None and np.isfinite(float(b))] or None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def _references(args):
@@ -114,7 +126,8 @@ def _references(args):
         raise RuntimeError(f"the 2PBVP at tf = {STUDY_TF_S:g} s did not converge: {sol.message}")
     flight = aj.reference_flight(sol)
     x, h = (np.asarray(a) for a in flight.altitude_vs_downrange())
-    return {"x": x, "h": h, "burnouts": [float(b) for b in np.asarray(flight.burnout_t_s)],
+    return {"x": x, "h": h, "burnouts": [float(b) for b in np.asarray(flight.burnout_t_s)
+                                         if np.isfinite(b)],
             "source": f"the 2PBVP at tf = {STUDY_TF_S:g} s, V0 = {V0_KMS:g} km/s, flown with "
                       "the mean catalogue Isp (as `reference_trajectory.py` writes it)"}, facts
 
@@ -145,7 +158,7 @@ def _candidate_figures(out, cat, sel, ref):
 
 
 def _best_coast(res, cat):
-    """The coast of the highest perigee: the grid's best, refined to 1e-6 s."""
+    """The coast of the highest periapsis: the grid's best, refined to 1e-6 s."""
     rp = np.asarray(res.orbit.rp_km)
     ok = res.status == aj.Status.OK
     best_grid = float(res.coast1_s[int(np.argmax(np.where(ok, rp, -np.inf)))])
@@ -170,7 +183,7 @@ def _coast_figures(out, res, best_c, best_rp, ref):
             best=(best_c, best_rp), study_best=(STUDY_BEST_COAST_S, _study_row(214.0)[7]))
     f0, tr0 = dense(STUDY_PICKS, 0.0)
     fc, trc = dense(STUDY_PICKS, best_c)
-    labels = ("no coast", f"coast {best_c:.2f} s (best perigee)")
+    labels = ("no coast", f"coast {best_c:.2f} s (best periapsis)")
     with out.open("fig17_18_traj_coast.png") as fh:
         figs.with_and_without_coast(
             {lab: (np.asarray(tr.state.x_km), np.asarray(tr.state.altitude_km))
@@ -183,22 +196,37 @@ def _coast_figures(out, res, best_c, best_rp, ref):
     return f0
 
 
+def _say(text):
+    """What the run is doing now (each step compiles first: tens of seconds on 2 cores)."""
+    print(f"{time.perf_counter() - _T0:6.1f} s  {text} ...", flush=True)
+
+
+_T0 = time.perf_counter()
+
+
 def _run(args, out):
+    _say("solving the 2PBVP references (tf = 555 s at V0 = 0.01 and 0.1 km/s, and the tf of "
+         "gamma(0) = 70.1 deg)")
     ref, facts = _references(args)
     cat = aj.load_catalogue()
+    _say("selecting the motors stage by stage against the reference")
     sel = select_motors(ref["x"], ref["h"])
     sel_701 = (select_motors(*facts["ref_701"]) if facts["ref_701"] is not None else None)
+    _say("flying each stage's candidates for Figs 11-16")
     _candidate_figures(out, cat, sel, ref)
 
     # The coast sweep and Table 6 are the study's, for its vehicle 1D+2B+3C, whatever the
     # selection above picked.
+    _say("sweeping the coast 0..300 s for 1D+2B+3C (Table 6)")
     res = sweep(coast1_s=np.arange(301.0), stage1=[STUDY_PICKS[0]], stage2=[STUDY_PICKS[1]],
                 stage3=[STUDY_PICKS[2]])
     out.write_csv("table6.csv", ("coast_s",) + COLS + ("status",),
                   [(f"{res.coast1_s[i]:g}",) + tuple(f"{v:.8g}" for v in row_of(res, i))
                    + (aj.status_name(res.status[i]),) for i in range(len(res))])
+    _say("refining the best-periapsis coast and drawing Figs 17-21")
     best_c, best_rp, best_grid = _best_coast(res, cat)
     f0 = _coast_figures(out, res, best_c, best_rp, ref)
+    _say("writing the report")
     arc = _stage1_arc(res)
 
     report = ["# Reproduction of the study (ascent_jax)", ""]
@@ -216,7 +244,8 @@ def _run(args, out):
         "assumes this report is in `results/study/`).", ""]
     # The report last: its presence means the run is complete.
     out.write_text("report.md", "\n".join(report))
-    print(f"wrote {args.out}/report.md, table6.csv and figures")
+    print(f"wrote {args.out}/report.md, table6.csv and figures in "
+          f"{time.perf_counter() - _T0:.1f} s")
     return 0
 
 
@@ -230,9 +259,9 @@ _FIGURES = [
     "- `fig14_stage1_thrust.png`, `fig15_stage2_thrust.png`, `fig16_stage3_thrust.png`: thrust "
     "against time of each candidate, one panel per candidate, zoomed on its burn.",
     "- `fig17_18_traj_coast.png`: altitude against downrange of 1D+2B+3C without a coast and "
-    "with the best-perigee coast, with the reference.",
-    "- `fig19_rp_ra_vs_coast.png`: perigee and apogee radius against the coast, ours (lines) "
-    "and the study's Table 6 (markers), the best-perigee coasts, R_E.",
+    "with the best-periapsis coast, with the reference.",
+    "- `fig19_rp_ra_vs_coast.png`: periapsis and apoapsis radius against the coast, ours (lines) "
+    "and the study's Table 6 (markers), the best-periapsis coasts, R_E.",
     "- `fig20_21_thrust_coast.png`: thrust against time of the same two flights, one panel per "
     "burn.", ""]
 
@@ -327,16 +356,16 @@ def _verdicts(res, sel, f0, best_c, best_rp, best_grid):
                  f"{s0[7]:g} km, ra = {s0[8]:g} km; ours rp = {rp[i0]:.2f} km "
                  f"({rp[i0] - s0[7]:+.1f} km), ra = {ra[i0]:.2f} km ({ra[i0] - s0[8]:+.1f} km), "
                  f"peak altitude {float(f0.max_alt_km):,.0f} km against the target's "
-                 f"{TARGET_RA_ALT:g} km. The apogee overshoots the target by "
-                 f"{ra[i0] - aj.R_EARTH_KM - TARGET_RA_ALT:,.0f} km and the perigee "
+                 f"{TARGET_RA_ALT:g} km. The apoapsis overshoots the target by "
+                 f"{ra[i0] - aj.R_EARTH_KM - TARGET_RA_ALT:,.0f} km and the periapsis "
                  f"radius is {aj.R_EARTH_KM - rp[i0]:,.0f} km below the surface, so the "
                  "vehicle falls back.")
-    # 3. best-perigee coast near 214 s
+    # 3. best-periapsis coast near 214 s
     near = abs(best_c - STUDY_BEST_COAST_S) <= NEAR_S
     verdict = ("reproduced" if near and abs(best_rp - s_best[7]) <= MATCH_REL * s_best[7]
                else "reproduced in kind" if near else "not reproduced")
     i214 = res.index(STUDY_PICKS, STUDY_BEST_COAST_S)
-    lines.append(f"3. **Best-perigee coast near {STUDY_BEST_COAST_S:g} s: {verdict}.** Study: "
+    lines.append(f"3. **Best-periapsis coast near {STUDY_BEST_COAST_S:g} s: {verdict}.** Study: "
                  f"rp = {s_best[7]:g} km at {STUDY_BEST_COAST_S:g} s. Ours: the highest rp is "
                  f"{best_rp:.2f} km ({best_rp - s_best[7]:+.1f} km) at a coast of "
                  f"{best_c:.2f} s (grid {best_grid:g} s), {best_c - STUDY_BEST_COAST_S:+.1f} s "
@@ -350,8 +379,8 @@ def _verdicts(res, sel, f0, best_c, best_rp, best_grid):
     rp_max = max(float(np.max(np.where(ok, rp, -np.inf))), best_rp)
     lines.append(f"4. **No orbit: {'reproduced' if n_orbit == 0 else 'not reproduced'}.** "
                  f"{n_orbit} of {len(res)} coasts (0–{float(res.coast1_s.max()):g} s) give a "
-                 f"perigee above R_E + {TARGET_RP_ALT:g} km = {floor:g} km; the "
-                 f"highest perigee, {rp_max:.2f} km, is {aj.R_EARTH_KM - rp_max:,.0f} km below "
+                 f"periapsis above R_E + {TARGET_RP_ALT:g} km = {floor:g} km; the "
+                 f"highest periapsis, {rp_max:.2f} km, is {aj.R_EARTH_KM - rp_max:,.0f} km below "
                  f"the surface (study: {max(r[7] for r in TABLE6):g} km at best).")
     return lines + [""]
 
@@ -371,7 +400,7 @@ def _stage_summary(sel, stage):
 
 def _stage1_arc(res):
     """Our stage-1 ballistic arc, read from the states at stage-2 ignition along the sweep:
-    the coast where γ turns negative (the arc's apogee) and the altitude there."""
+    the coast where γ turns negative (the arc's apoapsis) and the altitude there."""
     c = np.asarray(res.coast1_s)
     g = np.rad2deg(np.asarray(res.phase_end.gamma_rad)[:, 1])
     h = np.asarray(res.phase_end.r_km)[:, 1] - aj.R_EARTH_KM
@@ -472,20 +501,20 @@ def _fall_section(res, arc, best_c):
             f"Ours does not re-enter by t_final. Our stage 1 burns out at "
             f"t = {arc['t_bo1']:.2f} s; its ballistic arc peaks at "
             f"{arc['apogee_h']:.0f} km at t = {arc['t_bo1'] + apo:.1f} s, i.e. stage 2 lit "
-            f"after a coast of {apo:.1f} s would light at the apogee, and our best-perigee "
+            f"after a coast of {apo:.1f} s would light at the apoapsis, and our best-periapsis "
             f"coast ({best_c:.2f} s) "
-            "is near it, as firing at apogee raises the perigee most. So, in ours, stage 2 "
+            "is near it, as firing at apoapsis raises the periapsis most. So, in ours, stage 2 "
             f"lights while the vehicle is still climbing for every coast below {apo:.0f} s "
             f"(γ at ignition {arc['gamma'][res.index(STUDY_PICKS, 220.0)]:+.1f}° at 220 s, "
             f"{arc['gamma'][res.index(STUDY_PICKS, 250.0)]:+.1f}° at 250 s), and at t_final "
             f"the vehicle is still at least {h_low:.0f} km up at these coasts (table above), "
             "far above the atmosphere, so drag cannot collapse its speed. If the study's best "
             "coast also sits near its stage-1 "
-            "apogee, as its statement that past about 220 s stage 2 lights while the vehicle "
+            "apoapsis, as its statement that past about 220 s stage 2 lights while the vehicle "
             f"already falls implies, its arc peaks about {apo - STUDY_BEST_COAST_S:.0f} s "
             f"earlier than ours, and at a coast of {STUDY_BEST_COAST_S:g} s its vehicle ends "
             f"{h214_ours - h214_study:,.0f} km lower than ours: the study flies a lower, "
-            "shorter arc than our default model (without a coast its apogee altitude is "
+            "shorter arc than our default model (without a coast its apoapsis altitude is "
             f"{s0[8] - aj.R_EARTH_KM:,.0f} km, ours {ra0 - aj.R_EARTH_KM:,.0f} km), "
             "consistent with the lower, flatter path its Table 6 shows against ours.")]
     return lines + [""]
@@ -522,7 +551,7 @@ def _distance_section(sel, ref):
         "candidate misses it.")
     if ref.get("burnouts"):
         cat = aj.load_catalogue()
-        bo = ", ".join(f"{b:.1f}" for b in ref["burnouts"])
+        bo = ", ".join(f"{b:.2f}" for b in ref["burnouts"])
         thrusts = ", ".join(f"{cat[c].mdot_kgs * aj.G0_KMS2 * cat[c].isp_s:,.0f}" for c in pick)
         lines += ["", (
             f"The cause is the thrust history. The reference flight burns its stages out at "

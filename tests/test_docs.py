@@ -205,6 +205,29 @@ def test_no_internal_references():
     assert "shared/" not in text, "docs/model.md points at the internal shared/ folder"
 
 
+def test_user_facing_text_cites_no_internal_notes():
+    """The package, the experiments, the READMEs and every command's --help cite docs/model.md,
+    never the internal notes ("SPEC"), which users cannot follow."""
+    import argparse
+
+    from ascent_jax.cli import build_parser
+
+    internal = re.compile(r"\bSPEC\b")
+    bad = [f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}"
+           for path in _citing_files()
+           for text in [path.read_text(encoding="utf-8", errors="replace")]
+           for m in internal.finditer(text)]
+    parser = build_parser()
+    helps = [("python -m ascent_jax", parser.format_help())]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps += [(f"{name} --help", sub.format_help())
+                      for name, sub in action.choices.items()]
+    assert len(helps) > 5, "the subcommands were not found; the scan itself is broken"
+    bad += [name for name, text in helps if internal.search(text)]
+    assert not bad, f"internal citations in user-facing text: {bad}"
+
+
 # --------------------------------------------------------------------------------------------
 # 4. The motor table is motors.csv
 

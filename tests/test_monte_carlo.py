@@ -221,6 +221,20 @@ def test_cli_bad_input_exits_2_with_one_line(argv, needle, tmp_path, capsys):
     assert len(err) == 1 and needle in err[0], err
 
 
+@pytest.mark.parametrize("design", [["--motors", "1D", "2B", "3C"],
+                                    ["--isp", "260", "250", "280", "--mdot", "380", "90", "20"]])
+def test_cli_refuses_study_without_a_design_file(design, tmp_path, capsys):
+    """--study names a study of a --design file: with --motors (or --isp/--mdot) it would be
+    dropped, so it is a one-line error naming both flags, before any work."""
+    out = tmp_path / "o"
+    rc = cli_main(["dispersion", "--out", str(out), *design, "--study", "b", "--n", "10",
+                   "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert "--study" in err[0] and design[0] in err[0] and "--design" in err[0]
+    assert not out.exists()
+
+
 def test_cli_reads_a_design_result(tmp_path, capsys):
     # The layout of the main job's result.json: target, criterion, provenance, studies.
     result = {"target": {"rp_km": 6478.14, "ra_km": 6578.14},

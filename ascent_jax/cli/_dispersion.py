@@ -25,6 +25,11 @@ def _design_from_args(args):
     if len(given) != 1:
         raise CLIError("give the design as exactly one of --motors CODES, --isp I1 I2 I3 with "
                        f"--mdot M1 M2 M3, or --design FILE --study NAME (got {given or 'none'})")
+    if args.study is not None and not args.design:
+        # Refused, not ignored: --study names a study of a --design file.
+        raise CLIError(f"--study = {args.study!r} applies only with --design FILE, not with "
+                       f"{given[0]}; drop --study, or give the design as --design FILE "
+                       "--study NAME")
     coasts = [args.coast1, args.coast2]
     if args.motors:
         codes = motor_codes("--motors", args.motors, load_catalogue())
@@ -164,8 +169,12 @@ def register(sub) -> None:
     p.add_argument("--mdot", nargs="+", type=float, metavar="KGS", help="mass flow per stage")
     p.add_argument("--design", metavar="FILE", help="a result.json of the design experiment")
     p.add_argument("--study", metavar="NAME", help="the study of --design (e.g. b)")
-    p.add_argument("--coast1", type=float, default=None, help="coast after stage-1 burnout, s")
-    p.add_argument("--coast2", type=float, default=None, help="coast after stage-2 burnout, s")
+    p.add_argument("--coast1", type=float, default=None,
+                   help="coast after stage-1 burnout, s (default: the design's; 0 for --motors "
+                        "and --isp/--mdot)")
+    p.add_argument("--coast2", type=float, default=None,
+                   help="coast after stage-2 burnout, s (default: the design's; 0 for --motors "
+                        "and --isp/--mdot)")
     p.add_argument("--max-half-width", type=float, default=None, metavar="P",
                    help="stop early once the 95 %% interval's half-width is at most P")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")

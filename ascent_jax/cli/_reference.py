@@ -8,7 +8,8 @@ from ._common import CLIError, add_config_option, load_config_option
 
 APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf); the 2PBVP "
            "has no vehicle, atmosphere or catalogue, leaves the launch angle free, and injects "
-           "at the fixed r = 6578.14 km, v = 7.75439 km/s, gamma = 0 (SPEC Table 3), so "
+           "at the fixed r = 6578.14 km, v = 7.75439 km/s, gamma = 0 (docs/model.md, "
+           "\"Reference trajectory\"), so "
            "[vehicle], [catalogue], gamma0_deg, the atmosphere and [target] do not apply.")
 
 
@@ -21,7 +22,8 @@ def _target_note(config) -> str | None:
     if rp == float(TARGET.rp_km) and ra == float(TARGET.ra_km):
         return None
     return (f"note: [target] rp_km = {rp:g}, ra_km = {ra:g} of {config.path} does not apply to "
-            f"reference: the 2PBVP injects at the fixed r = {R_TARGET_KM:g} km (SPEC Table 3)")
+            f"reference: the 2PBVP injects at the fixed r = {R_TARGET_KM:g} km (docs/model.md, "
+            "\"Reference trajectory\")")
 
 
 def _cmd_reference(args) -> int:

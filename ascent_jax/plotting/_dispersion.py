@@ -33,8 +33,24 @@ def _central(values, lo=0.5, hi=99.5):
     return a - pad, b + pad
 
 
+def _bulk(values, fence=3.0):
+    """(low, high) spanning the bulk of the finite values: the quartiles widened by `fence`
+    interquartile ranges (Tukey's far-out fences), never beyond the data's own range, padded a
+    little. A few far outliers (a nearly degenerate orbit with rp near 0) then do not squash
+    the histogram of thousands of samples into three bins."""
+    v = values[np.isfinite(values)]
+    if v.size == 0:
+        return 0.0, 1.0
+    q1, q3 = np.percentile(v, [25.0, 75.0])
+    iqr = q3 - q1
+    a = max(float(v.min()), q1 - fence * iqr)
+    b = min(float(v.max()), q3 + fence * iqr)
+    pad = 0.02 * max(b - a, 1.0)
+    return a - pad, b + pad
+
+
 def plot_apsides(result, path) -> str:
-    """Perigee against apogee altitude of every bound sample: the central 99 % (left) and a
+    """Periapsis against apoapsis altitude of every bound sample: the central 99 % (left) and a
     zoom on the reach box, which is only 2 km wide in ra (right)."""
     import matplotlib.pyplot as plt
 
@@ -56,8 +72,8 @@ def plot_apsides(result, path) -> str:
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
         ax.set_title(title)
-        ax.set_xlabel("apogee altitude ra − R_E (km)")
-        ax.set_ylabel("perigee altitude rp − R_E (km)")
+        ax.set_xlabel("apoapsis altitude ra − R_E (km)")
+        ax.set_ylabel("periapsis altitude rp − R_E (km)")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
     fig.suptitle(f"dispersions: {result.n:,} samples, insertion {100 * result.probability:.2f} %"
@@ -67,19 +83,20 @@ def plot_apsides(result, path) -> str:
 
 
 def plot_apsis_histograms(result, path) -> str:
-    """Histograms of perigee and apogee radius (central 99 % of the samples) with the reach
-    criterion's lines."""
+    """Histograms of periapsis and apoapsis radius over the bulk of the samples (`_bulk`; the
+    number left out is in the title) with the reach criterion's lines."""
     import matplotlib.pyplot as plt
 
     rp, ra, ok = _apsides(result)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    shown = 0
-    for ax, values, color, label in ((a1, rp, "tab:blue", "perigee radius rp (km)"),
-                                     (a2, ra, "tab:orange", "apogee radius ra (km)")):
-        lo, hi = _central(values)
+    outside = []
+    for ax, values, color, label in ((a1, rp, "tab:blue", "periapsis radius rp (km)"),
+                                     (a2, ra, "tab:orange", "apoapsis radius ra (km)")):
+        lo, hi = _bulk(np.where(ok, values, np.nan))
         inside = ok & (values >= lo) & (values <= hi)
-        shown = max(shown, int((ok & ~inside).sum()))
+        outside.append(int((ok & ~inside).sum()))
         ax.hist(values[inside], bins=120, range=(lo, hi), color=color)
+        ax.set_xlim(lo, hi)
         ax.set_xlabel(label)
         ax.grid(True, alpha=0.3)
     a1.set_ylabel("samples")
@@ -92,8 +109,8 @@ def plot_apsis_histograms(result, path) -> str:
     a1.legend(fontsize=8)
     a2.legend(fontsize=8)
     unbound = int((~ok).sum())
-    fig.suptitle(f"{result.n:,} samples; central 99 % shown ({shown} outside the range, "
-                 f"{unbound} unbound or non-finite)")
+    fig.suptitle(f"{result.n:,} samples; outside the ranges shown: {outside[0]:,} in rp, "
+                 f"{outside[1]:,} in ra; {unbound:,} unbound or non-finite")
     return save(fig, path)
 
 
@@ -109,12 +126,16 @@ def plot_fan(flights, inserted, path, *, target=None) -> str:
         color = "tab:green" if inserted[k] else "tab:gray"
         ax.plot(x[k], h[k], color=color, lw=0.5, alpha=0.6)
     if target is not None:
-        for r, style, name in ((target.ra_km, "--", "target apogee"),
-                               (target.rp_km, ":", "target perigee")):
+        for r, style, name in ((target.ra_km, "--", "target apoapsis"),
+                               (target.rp_km, ":", "target periapsis")):
             ax.axhline(float(r) - R_EARTH_KM, color="k", ls=style, lw=0.8,
                        label=f"{name} {float(r) - R_EARTH_KM:g} km")
-    ax.plot([], [], color="tab:green", label="inserted")
-    ax.plot([], [], color="tab:gray", label="missed")
+    # A legend entry only for what is drawn: no "inserted" when no plotted sample is.
+    n_in = int(np.sum(np.asarray(inserted[: x.shape[0]], dtype=bool)))
+    for count, color, name in ((n_in, "tab:green", "inserted"),
+                               (x.shape[0] - n_in, "tab:gray", "missed")):
+        if count:
+            ax.plot([], [], color=color, label=f"{name} ({count})")
     ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=8)
     return save(fig, path)
