@@ -23,8 +23,8 @@ import numpy as np
 
 import ascent_jax as aj
 import ascent_jax.plotting as figs
+from ascent_jax.calibration import fitted_flights
 from ascent_jax.cli import ScriptParser, run_script
-from ascent_jax.design import fitted_flights
 from ascent_jax.io import provenance
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
@@ -38,13 +38,19 @@ FITS = {
             "mdot_scale3"),
 }
 QUANTITIES = ("r_km", "V_kms", "gamma_deg")
+MAX_STEPS = 2000
 
 
 def parse_args(argv=None):
     p = ScriptParser(description=__doc__)
     p.add_argument("--out", default="results/calibration", help="output folder")
-    p.add_argument("--max-steps", type=int, default=200, help="Levenberg-Marquardt steps")
-    return p.parse_args(argv)
+    p.add_argument("--max-steps", type=int, default=MAX_STEPS,
+                   help=f"Levenberg-Marquardt step limit of each fit (default {MAX_STEPS}); a "
+                        "fit that reaches it is reported as not converged")
+    args = p.parse_args(argv)
+    if args.max_steps < 1:
+        p.error(f"--max-steps = {args.max_steps} is outside the valid range: an integer >= 1")
+    return args
 
 
 def study_observations(catalogue=None):
@@ -70,21 +76,46 @@ def _orbit(flights):
     return np.asarray(o.rp_km), np.asarray(o.ra_km)
 
 
+def _worst_row(res, obs, k):
+    """(label, value) of the row with the largest |physical residual| in quantity k."""
+    col = np.abs(res.residuals_physical[:, k])
+    i = int(np.nanargmax(col))
+    return obs.labels[int(obs.flight[i])], float(res.residuals_physical[i, k])
+
+
 def _verdict(res, obs):
     within = np.nanmax(np.abs(res.residuals)) <= 1.0
     med = {q: float(np.nanmedian(np.abs(res.residuals_physical[:, k + 1])))
            for k, q in enumerate(QUANTITIES)}
     worst = {q: float(np.nanmax(np.abs(res.residuals_physical[:, k + 1])))
              for k, q in enumerate(QUANTITIES)}
-    if within:
+    converged = res.status != aj.FitStatus.NOT_CONVERGED
+    if within and converged:
         text = "reproduced within the printed digits"
+    elif within:
+        text = (f"within the printed digits, though the fit stopped at its step limit "
+                f"({res.iterations} steps) before converging")
     else:
-        text = (f"not reproduced within the printed digits: the best fit inside the bounds "
-                f"leaves median |residuals| of {med['r_km']:.2f} km in r, "
-                f"{med['V_kms']:.4f} km/s in V and {med['gamma_deg']:.2f}° in γ (worst "
-                f"{worst['r_km']:.1f} km, {worst['V_kms']:.3f} km/s, {worst['gamma_deg']:.2f}°), "
-                f"against printed precisions of 0.005 km, 5e-6 km/s and 0.05°")
+        which = ("the best fit inside the bounds" if converged else
+                 f"the fit, which stopped at its step limit ({res.iterations} of "
+                 f"{res.max_steps} steps) before converging,")
+        text = (f"not reproduced within the printed digits: {which} leaves median "
+                f"|residuals| of {med['r_km']:.2f} km in r, {med['V_kms']:.4f} km/s in V and "
+                f"{med['gamma_deg']:.2f}° in γ (worst {worst['r_km']:.1f} km, "
+                f"{worst['V_kms']:.3f} km/s, {worst['gamma_deg']:.2f}°), against printed "
+                "precisions of 0.005 km, 5e-6 km/s and 0.05°")
     return within, med, worst, text
+
+
+def _status_line(res):
+    """The status, every condition that holds, and the steps against the limit."""
+    also = [str(c) for c in res.conditions[1:]]
+    conv = ("converged in" if res.status != aj.FitStatus.NOT_CONVERGED
+            else "did **not** converge: stopped at its step limit after")
+    return (f"Status: **{res.status}**" + (f" (also {', '.join(also)})" if also else "")
+            + f"; the solver {conv} {res.iterations} steps (limit {res.max_steps}); χ² = "
+            f"{res.chi2:.4g} for {res.dof} degrees of freedom (χ²/dof = "
+            f"{res.chi2_per_dof:.3g}).")
 
 
 def _report(results, obs, defaults):
@@ -98,8 +129,7 @@ def _report(results, obs, defaults):
     for name, res in results.items():
         within, med, worst, text = _verdict(res, obs)
         lines += [f"## Fit \"{name}\": {', '.join(res.free)}", "",
-                  f"Status: **{res.status}**; χ² = {res.chi2:.4g} for {res.dof} degrees of "
-                  f"freedom (χ²/dof = {res.chi2_per_dof:.3g}); {res.iterations} steps.", "",
+                  _status_line(res), "",
                   f"Verdict: **{text}**.", "",
                   "| parameter | default | fitted | 1σ | bounds | identified |",
                   "|---|---|---|---|---|---|"]
@@ -151,16 +181,22 @@ def _report(results, obs, defaults):
                 fitted = base * full.parameters[key]
                 lines.append(f"| {stage} | {code} | {q} | {base:g} | {fitted:.4g} | "
                              f"{', '.join(f'{a:g}' for a in alts) or '—'} |")
+    sigmas = np.abs(full.residuals[:, 1:])
+    (r_row, r_val), (g_row, g_val) = _worst_row(full, obs, 1), _worst_row(full, obs, 3)
+    converged = full.status != aj.FitStatus.NOT_CONVERGED
+    lead = ("No parameter set inside the physical bounds reproduces the rows to their printed "
+            "digits: what remains after the fullest fit" if converged else
+            f"The fullest fit stopped at its step limit ({full.iterations} steps) before "
+            "converging, so this is what remains where it stopped, not a proven best: it")
     lines += ["", "## What it would take", "",
-              "No parameter set inside the physical bounds reproduces the rows to their "
-              "printed digits: what remains after the fullest fit is hundreds to thousands of "
-              "σ, largest in γ on the rows where the vehicle falls back (coasts 230 s and "
-              "250 s). A constant-thrust, zero-lift point mass with these equations cannot "
-              "bend its trajectory the way the study's did: reproducing the rows would take a "
-              "different model (the study's own simulation rather than its printed "
-              "equations), not different parameter values, which is also what the "
-              "independent restoration concluded (docs/model.md, \"The study and its "
-              "restoration\").", ""]
+              f"{lead} is {np.nanmin(sigmas):,.0f} to {np.nanmax(sigmas):,.0f} σ (median "
+              f"{np.nanmedian(sigmas):,.0f} σ); the largest r residual is {r_val:+.2f} km at "
+              f"{r_row}, the largest γ residual {g_val:+.2f}° at {g_row}. A constant-thrust, "
+              "zero-lift point mass with these equations cannot bend its trajectory the way "
+              "the study's did: reproducing the rows would take a different model (the "
+              "study's own simulation rather than its printed equations), not different "
+              "parameter values, which is also what the independent restoration concluded "
+              "(docs/model.md, \"The study and its restoration\").", ""]
     return "\n".join(lines)
 
 
@@ -171,13 +207,18 @@ def _run(args, out) -> int:
     results, defaults = {}, {}
     for name, free in FITS.items():
         t = time.perf_counter()
+        print(f"fitting {name!r} ({len(free)} parameters, at most {args.max_steps} steps; "
+              "compiling, then fitting: a minute or more) ...", flush=True)
         res = aj.calibrate(obs, free, max_steps=args.max_steps, vehicle=cfg.vehicle,
                            scenario=cfg.scenario)
         results[name] = res
         defaults[name] = res.start
-        print(f"fit {name!r} ({len(free)} parameters): {res.status}, chi2/dof "
-              f"{res.chi2_per_dof:.3g}, {time.perf_counter() - t:.1f} s")
+        also = "".join(f", {c}" for c in res.conditions[1:])
+        print(f"fit {name!r}: {res.status}{also}; {res.iterations} of at most "
+              f"{res.max_steps} steps, chi2 {res.chi2:.4g} (chi2/dof {res.chi2_per_dof:.3g}), "
+              f"{time.perf_counter() - t:.1f} s")
         print(f"  {_verdict(res, obs)[3]}")
+    print("flying the fitted flights and drawing the figures ...", flush=True)
     coasts = np.array([r.coast_s for r in aj.study_table6()])
     study = np.array([[r.values["rp_km"], r.values["ra_km"]] for r in aj.study_table6()])
     curves = {"study (Table 6)": (study[:, 0], study[:, 1])}
