@@ -54,12 +54,12 @@ def fly_cli(capsys, *args):
 
 
 def test_fly_flags_a_suborbital_result(capsys):
-    # The SPEC default flight ends on an ellipse whose perigee (878 km) is inside the Earth.
+    # The SPEC default flight ends on an ellipse whose periapsis (878 km) is inside the Earth.
     rc, out, err = fly_cli(capsys, "--motors", "1D", "2B", "3C")
     assert rc == 0 and err == ""
     lines = out.splitlines()
     assert lines[1].startswith("status      ok")  # the simulator's status is kept
-    assert ("suborbital: perigee 878.0 km is below the Earth's surface (R_E 6378.14 km)"
+    assert ("suborbital: periapsis 878.0 km is below the Earth's surface (R_E 6378.14 km)"
             in lines)
     assert "target orbit rp 6478.14 km, ra 6578.14 km: not reached" in lines
     assert not [ln for ln in lines if ln.startswith("warning")]

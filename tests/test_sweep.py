@@ -174,8 +174,30 @@ def test_cli_writes_csv(tmp_path, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("batched call (without compile):")
     assert out[1].startswith("compile:")
+    assert out[3].startswith("reach the target") and out[3].endswith(": 0 of 4 flights")
+    # 1A cannot lift the vehicle (impact): one combination with status ok to rank.
+    assert out[4].startswith("the best motor combination by periapsis radius rp")
+    assert out[5].split()[0] == "1D+2B+3C" and len(out) == 6
     lines = (tmp_path / "sweep.csv").read_text().splitlines()
     assert len(lines) == 1 + 2 * 2
+
+
+def test_verdict_counts_reached_flights_and_ranks_combinations(result):
+    lines = _sweep_cli.verdict_lines(result, aj.TARGET, best=3)
+    n_hit = int(aj.reached(result.status, result.orbit.rp_km, result.orbit.ra_km).sum())
+    assert lines[0].endswith(f": {n_hit} of {len(result)} flights")
+    ok = np.asarray(result.status) == aj.Status.OK
+    rp = np.where(ok, np.asarray(result.orbit.rp_km), -np.inf)
+    # Each combination's highest rp, best first.
+    per = {}
+    for i in range(len(result)):
+        key = "+".join((result.stage1[i], result.stage2[i], result.stage3[i]))
+        per[key] = max(per.get(key, -np.inf), rp[i])
+    expect = sorted(per, key=lambda k: -per[k])[:3]
+    assert lines[1].startswith("the best 3 motor combinations by periapsis radius rp")
+    assert [ln.split()[0] for ln in lines[2:]] == expect
+    for ln, key in zip(lines[2:], expect, strict=True):
+        assert f"rp {per[key]:.2f} km" in ln
 
 
 def test_jit_compatible_inputs_are_plain():

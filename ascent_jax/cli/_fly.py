@@ -1,7 +1,7 @@
 """`python -m ascent_jax fly`: one flight of three catalogue motors.
 
 Besides the simulator's status (which is never changed here) it says whether the result is
-suborbital (the final orbit's perigee lies below the Earth's surface, so the vehicle comes back
+suborbital (the final orbit's periapsis lies below the Earth's surface, so the vehicle comes back
 down without more thrust), whether it reaches the target orbit, and warns when the coasts and
 burns push a stage's ignition past t_final or the flight stops before a stage fires.
 """
@@ -28,7 +28,7 @@ def _fly_compiled(design, vehicle, scenario):
 
 def suborbital(flight) -> bool | None:
     """True when the flight ends on a path that meets the ground: it struck the ground, or its
-    final orbit's perigee lies below the Earth's surface (bound, or unbound and descending).
+    final orbit's periapsis lies below the Earth's surface (bound, or unbound and descending).
     None when the final orbit is not finite (a failed flight)."""
     from ..model import R_EARTH_KM, Status
 
@@ -73,7 +73,7 @@ def _cmd_fly(args) -> int:
     rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
             ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
             ("semi-major axis a", "a_km", "km"), ("eccentricity e", "e", ""),
-            ("perigee radius rp", "rp_km", "km"), ("apogee radius ra", "ra_km", "km")]
+            ("periapsis radius rp", "rp_km", "km"), ("apoapsis radius ra", "ra_km", "km")]
     for label, key, unit in rows:
         value = record[key]
         text = "inf" if value is None else f"{value:.6g}"
@@ -81,11 +81,11 @@ def _cmd_fly(args) -> int:
     rp = record["rp_km"]
     target = config.target
     if record["suborbital"]:
-        where = (f"perigee {rp:.1f} km is below the Earth's surface (R_E {R_EARTH_KM:g} km)"
+        where = (f"periapsis {rp:.1f} km is below the Earth's surface (R_E {R_EARTH_KM:g} km)"
                  if rp is not None and rp < R_EARTH_KM else "the flight struck the ground")
         print(f"suborbital: {where}")
     elif rp is not None and rp < float(target.rp_km):
-        print(f"low perigee: perigee {rp:.1f} km is below the target perigee "
+        print(f"low periapsis: periapsis {rp:.1f} km is below the target periapsis "
               f"{float(target.rp_km):g} km ({rp - R_EARTH_KM:.1f} km altitude)")
     print(f"target orbit rp {float(target.rp_km):g} km, ra {float(target.ra_km):g} km: "
           f"{'reached' if record['reached_target'] else 'not reached'}")
@@ -97,13 +97,15 @@ def _cmd_fly(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("fly", help="fly one motor combination",
                        description="Fly three catalogue motors from liftoff and print the final "
-                                   "state and orbit, whether it is suborbital (perigee below "
+                                   "state and orbit, whether it is suborbital (periapsis below "
                                    "the Earth's surface) and whether it reaches the target "
                                    "orbit, and warnings about stages that fire late or never.")
     p.add_argument("--motors", nargs="+", required=True, metavar="CODE",
                    help="three catalogue codes, stage 1 first, e.g. 1D 2B 3C")
-    p.add_argument("--coast1", type=float, default=0.0, help="coast after stage-1 burnout, s")
-    p.add_argument("--coast2", type=float, default=0.0, help="coast after stage-2 burnout, s")
+    p.add_argument("--coast1", type=float, default=0.0,
+                   help="coast after stage-1 burnout, s (default 0: stage 2 fires at once)")
+    p.add_argument("--coast2", type=float, default=0.0,
+                   help="coast after stage-2 burnout, s (default 0: stage 3 fires at once)")
     p.add_argument("--t-final", type=float, default=None,
                    help="end of the flight, s (default: [scenario] t_final_s of --config, "
                         "else 555)")

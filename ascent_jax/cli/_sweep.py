@@ -75,6 +75,41 @@ def write_csv(result, out, name: str = "sweep.csv") -> str:
     return out.write_csv(name, CSV_COLUMNS, csv_rows(result))
 
 
+def verdict_lines(result, target, best: int = 5) -> list[str]:
+    """The sweep's verdict: how many flights reach `target` by the reach criterion
+    (`ascent_jax.reached`), and the `best` motor combinations by periapsis radius, each at its
+    best coasts (flights with status ok)."""
+    from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM, Status, reached
+
+    status = np.asarray(result.status)
+    rp, ra = np.asarray(result.orbit.rp_km, dtype=float), np.asarray(result.orbit.ra_km,
+                                                                      dtype=float)
+    hit = reached(status, rp, ra, target)
+    n = len(result)
+    lines = [f"reach the target (status ok, |ra − {float(target.ra_km):g} km| ≤ "
+             f"{REACH_RA_TOL_KM:g} km, rp ≥ {REACH_RP_MIN_KM:g} km): {int(hit.sum())} of {n} "
+             "flights"]
+    score = np.where((status == int(Status.OK)) & np.isfinite(rp), rp, -np.inf)
+    combos = {}
+    for i in np.argsort(-score, kind="stable"):
+        if not np.isfinite(score[i]) or len(combos) == best:
+            break
+        key = (str(result.stage1[i]), str(result.stage2[i]), str(result.stage3[i]))
+        combos.setdefault(key, int(i))
+    if not combos:
+        return lines + ["no flight ended with status ok: no periapsis to rank"]
+    k = len(combos)
+    lines.append(("the best motor combination" if k == 1 else
+                  f"the best {k} motor combinations") + " by periapsis radius rp (each at its "
+                 "best coasts; status ok):")
+    for key, i in combos.items():
+        ra_text = f"{ra[i]:.2f} km" if np.isfinite(ra[i]) else "inf (unbound)"
+        lines.append(f"  {'+'.join(key):<9} coast1 {float(result.coast1_s[i]):g} s, coast2 "
+                     f"{float(result.coast2_s[i]):g} s: rp {rp[i]:.2f} km, ra {ra_text}"
+                     + (", reaches the target" if hit[i] else ""))
+    return lines
+
+
 def _cmd_sweep(args) -> int:
     from ..batch import sweep
     from ..io._output import OutputFolder
@@ -100,12 +135,18 @@ def _cmd_sweep(args) -> int:
     print(f"batched call (without compile): {t.run_s:.3f} s for {t.n_flights} flights")
     print(f"compile: {t.compile_s:.3f} s")
     print(f"wrote {path} ({t.n_flights} rows, {t.n_devices} device(s))")
+    for line in verdict_lines(result, config.target):
+        print(line)
     return 0
 
 
 def register(subparsers) -> None:
     """Add the `sweep` subcommand."""
     p = subparsers.add_parser("sweep", help="fly the motor x coast grid and write sweep.csv",
+                              description="Fly every motor combination against the coast grids, "
+                                          "write sweep.csv, and print how many flights reach "
+                                          "the target orbit and the best combinations by "
+                                          "periapsis.",
                               epilog=ALL_CORES_HELP)
     p.add_argument("--coast1", default="0:300:1", metavar="START:STOP:STEP",
                    help="coast-1 grid, s, inclusive (default 0:300:1)")
@@ -119,6 +160,6 @@ def register(subparsers) -> None:
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_config_option(p, "sweep uses [vehicle], [scenario] and [catalogue] (the motors of "
-                         "--stage1/2/3 and the default 'all'); [target] does not apply (the "
-                         "CSV holds the orbits, not a verdict).")
+                         "--stage1/2/3 and the default 'all'), and [target] for the printed "
+                         "verdict only (the CSV holds the orbits, not a verdict).")
     p.set_defaults(func=_cmd_sweep)
