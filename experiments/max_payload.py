@@ -6,7 +6,7 @@ Studies (every optimum re-flown by `fly` at rtol 1e-12 and judged by the reach c
     P2  P1 plus the stage split (12,750 kg in all, structure 0.2 of each stage, each ≥ 1 %);
     P3  catalogue motors only: a batched screen of all 320 combinations, then the largest
         payload of the best few, coasts, γ0 and payload free;
-    trade  P1 against the target's apoapsis altitude (perigee 100 km).
+    trade  P1 against the target's apoapsis altitude (periapsis 100 km).
 
     python experiments/max_payload.py --out results/max_payload
 """
@@ -89,7 +89,7 @@ def _p3(cfg, progress):
 
 
 def _trade(p1, cfg, progress):
-    """P1 at each apoapsis altitude (perigee as in the target), warm-started from the
+    """P1 at each apoapsis altitude (periapsis as in the target), warm-started from the
     neighbouring solution."""
     points, starts = {}, {200.0: p1}
     order = sorted(TRADE_RA_ALT_KM, key=lambda a: (abs(a - 200.0), a))
@@ -145,7 +145,7 @@ def _summary(records, trade, p3_note, target):
                      f"{mdot:>24}{r['coast1_s']:>8.1f},{r['coast2_s']:<7.1f}{stages:>22}"
                      f"{str(r['reached']):>9}{r['multiplier_kg_per_km']:>14.4f}"
                      f"{r['wall_s']:>8.1f}")
-    lines += ["", p3_note, "", "trade (P1, perigee as in the target): " + ", ".join(
+    lines += ["", p3_note, "", "trade (P1, periapsis as in the target): " + ", ".join(
         f"ra {t['ra_alt_km']:g} km: {t['payload_kg']:.1f} kg" for t in trade)]
     return "\n".join(lines)
 
@@ -157,14 +157,21 @@ def _run(args, out) -> int:
         print("note: [vehicle] does not apply here: the payload sits on top of the stages as "
               "built and the split is a design variable (docs/model.md, \"Payload\")",
               file=sys.stderr)
+    print("P1: the largest payload with Isp, mdot, coasts and gamma0 free (compiling first) ...",
+          flush=True)
     p1, w1 = _timed(lambda: maximize_payload(STUDY_B, target=cfg.target, scenario=cfg.scenario,
                                              desc="P1", progress=progress))
+    print(f"P1: {p1.payload_kg:.1f} kg ({w1:.1f} s); P2: with the stage split free too ...",
+          flush=True)
     p2, w2 = _timed(lambda: maximize_payload(p1.design, free=PAYLOAD_FREE + ("split",),
                                              vehicle=p1.vehicle, scenario=p1.scenario,
                                              target=cfg.target,
                                              multiplier=p1.multiplier_kg_per_km, desc="P2",
                                              progress=progress))
+    print(f"P2: {p2.payload_kg:.1f} kg ({w2:.1f} s); the trade against the apoapsis altitude ...",
+          flush=True)
     trade, _ = _timed(lambda: _trade(p1, cfg, progress))
+    print("P3: screening all 320 catalogue combinations, then their best three ...", flush=True)
     (screen, best3, tried), w3 = _timed(lambda: _p3(cfg, progress))
     records = dict(
         P1=_study(p1, w1, "payload, Isp, mdot, coasts and gamma0 free; stages as built"),
@@ -185,6 +192,7 @@ def _run(args, out) -> int:
                              tried=tried, best_miss_km=float(d))
         p3_note = (f"P3: no catalogue combination reaches the target for any payload of the "
                    f"screen; the nearest misses by {d:.1f} km")
+    print("drawing the figures ...", flush=True)
     _figures(out, dict(P1=p1, P2=p2), trade, cfg)
     result = dict(
         target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km)),

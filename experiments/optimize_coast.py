@@ -120,6 +120,8 @@ def study_record(res, budget, target, extra=None):
         e=float(o.e),
         reached=bool(res.reached),
         iterations=int(res.iterations),
+        compile_s=float(res.compile_s),
+        run_s=float(res.run_s),
         wall_s=float(res.wall_s),
         status=status_name(res.flight.status),
         ra_error_km=float(o.ra_km) - float(target.ra_km),
@@ -224,19 +226,22 @@ def print_summary(records, target, path, wall_s):
           f"{REACH_RA_TOL_KM:g} km and rp ≥ {REACH_RP_MIN_KM:g} km (docs/model.md, "
           "\"Target orbit\")")
     print(f"\n{'study':<6}{'Isp (s)':<22}{'mdot (kg/s)':<24}{'t_c1,t_c2 (s)':<16}"
-          f"{'rp (km)':>10}{'ra (km)':>10}{'|ρ| km':>9}{'reached':>9}{'iter':>6}{'wall s':>8}")
+          f"{'rp (km)':>10}{'ra (km)':>10}{'|ρ| km':>9}{'reached':>9}{'iter':>6}"
+          f"{'compile s':>11}{'run s':>7}{'wall s':>8}")
     for key, rec in records.items():
         isp = ",".join(f"{v:.1f}" for v in rec["isp_s"])
         mdot = ",".join(f"{v:.1f}" for v in rec["mdot_kgs"])
         tc = f"{rec['coast1_s']:.1f},{rec['coast2_s']:.1f}"
         print(f"{key:<6}{isp:<22}{mdot:<24}{tc:<16}{rec['rp_km']:>10.2f}{rec['ra_km']:>10.2f}"
               f"{rec['final_residual_km']:>9.3g}{str(rec['reached']):>9}{rec['iterations']:>6}"
-              f"{rec['wall_s']:>8.1f}")
+              f"{rec['compile_s']:>11.1f}{rec['run_s']:>7.1f}{rec['wall_s']:>8.1f}")
         print(f"      {rec['verdict']} Status {rec['status']}, stop {rec['stop']}.")
         for m in rec.get("nearest_catalogue_motors", []):
             print(f"      stage {m['stage']}: nearest catalogue motor {m['code']} (Isp "
                   f"{m['isp_s']:g} s, ṁ {m['mdot_kgs']:g} kg/s); design − motor: "
                   f"{m['isp_difference_s']:+.1f} s, {m['mdot_difference_kgs']:+.1f} kg/s")
+    print("compile s: the optimiser made ready (traced and compiled, or loaded from the cache); "
+          "run s: its steps; wall s: the study's whole call, with the confirming re-flight")
     print(f"\nwrote {path} and figures; total wall {wall_s:.1f} s")
 
 

@@ -95,6 +95,7 @@ def _gamma0_figure(args, sol, out, written):
 
 def _run(args, out):
     t0 = time.perf_counter()
+    print("solving the 2PBVP (compiling first) ...", flush=True)
     if args.gamma0 is not None:
         sol = aj.solve_reference_for_gamma0(args.gamma0, v0_kms=args.v0)
         mode = f"tf for gamma(0) = {args.gamma0:g} deg"
@@ -125,6 +126,8 @@ def _run(args, out):
     out.write_csv("reference_trajectory.csv",
                   ["t_s", "downrange_km", "altitude_km", "thrust_kN", "stage"], rows)
 
+    print(f"solving the gamma(0)-tf curve over tf = {args.tf_grid} s, one 2PBVP per tf "
+          "...", flush=True)
     curve, at_study, crossing = _gamma0_figure(args, sol, out, written)
 
     gamma_f = float(np.rad2deg(final.gamma_rad))

@@ -115,6 +115,9 @@ def test_recovers_perturbed_feasible_design():
                           scenario=SCENARIO, method=METHOD, max_iter=100, tol_km=0.05,
                           rtol=TOL, atol=TOL, confirm_tol=None, progress=False)
     assert res.stop == "tolerance", (res.stop, res.distance_history[-1])
+    # Compile and run time apart (the main job prints both), inside the whole call's wall time.
+    assert res.compile_s > 0.0 and res.run_s > 0.0
+    assert res.compile_s + res.run_s <= res.wall_s
     np.testing.assert_allclose(float(res.design.isp_s[2]), float(FEASIBLE.isp_s[2]), atol=0.01)
     np.testing.assert_array_equal(np.asarray(res.design.coast_s), np.asarray(FEASIBLE.coast_s))
 

@@ -32,3 +32,20 @@ def test_long_arrays_print_shape_and_range():
     assert f"ra_km=f8[20] in [{lo:.4g}, {hi:.4g}]" in text
     # A batch of conic codes has no single name: the numbers alone.
     assert "conic=i4[20] in [0, 0]" in text
+
+
+def test_progress_bar_closes_at_its_real_end():
+    """A loop that stops after 19 of 300 allowed steps ends its bar at 19/19, not 19/300."""
+    import io
+
+    from tqdm import tqdm
+
+    from ascent_jax._util import close_at_end
+
+    out = io.StringIO()
+    bar = tqdm(total=300, desc="study a", file=out, ascii=True)
+    bar.update(19)
+    close_at_end(bar, "stop tolerance")
+    last = out.getvalue().replace("\r", "\n").strip().splitlines()[-1]
+    assert "19/19" in last and "/300" not in last and "stop tolerance" in last
+    close_at_end(None)  # no bar (progress off): nothing to do

@@ -1,5 +1,6 @@
 """Support shared by every layer: input checks that name the field, value and valid range;
-results that print with their numbers; names of status codes."""
+results that print with their numbers; names of status codes; progress bars closed at their
+real end."""
 
 from ._checks import as_float_array as as_float_array
 from ._checks import as_float_numpy as as_float_numpy
@@ -11,5 +12,6 @@ from ._checks import check_shape as check_shape
 from ._checks import check_tolerance as check_tolerance
 from ._checks import is_concrete as is_concrete
 from ._enum import enum_name as enum_name
+from ._progress import close_at_end as close_at_end
 from ._repr import json_number as json_number
 from ._repr import numeric_repr as numeric_repr

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._util import close_at_end
 from ..flight import N_PHASES, Flight, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
@@ -265,8 +266,7 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
             break
         pending = ahead if ahead is not None else (
             dispatch(starts[k + 1]) if k + 1 < len(starts) else None)
-    if bar is not None:
-        bar.close()
+    close_at_end(bar)
     merged = jax.tree_util.tree_map(lambda *a: np.concatenate(a), *outs)
     return merged, compile_s, time.perf_counter() - t0 - compile_s
 

@@ -29,7 +29,14 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float
 
-from .._util import check_choice, check_count, check_range, check_tolerance, numeric_repr
+from .._util import (
+    check_choice,
+    check_count,
+    check_range,
+    check_tolerance,
+    close_at_end,
+    numeric_repr,
+)
 from ..flight import Flight, fly
 from ..io._export import persistent_jit
 from ..model import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle, reached_target
@@ -210,7 +217,7 @@ def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
     values, distances = [], []
     best_u, best_value = u, np.inf
     stop, step = OptimizeStop.MAX_ITER, 0
-    bar = tqdm(total=max_iter, desc=desc or method, disable=not progress, leave=False)
+    bar = tqdm(total=max_iter, desc=desc or method, disable=not progress)
     while True:
         u, opt_state, n, done, f, d, s, chunk_best_u, _, _ = _run_chunk(
             u, opt_state, jnp.asarray(step, dtype=jnp.int64), problem, hyper, method)
@@ -240,7 +247,7 @@ def minimize(problem: Problem, *, method: str = "lbfgs", max_iter: int = 300,
         if not improved:
             stop = OptimizeStop.STALLED
             break
-    bar.close()
+    close_at_end(bar, f"stop {stop}")
     return MinimizeResult(u=jnp.where(problem.mask, _box(best_u), problem.base_u),
                           value_history=np.asarray(values), distance_history=np.asarray(distances),
                           iterations=step, stop=stop)
@@ -254,7 +261,12 @@ class OptimizeResult:
     flight: `design` re-flown by the plain simulator `fly` at the confirmation tolerance.
     reached: the reach criterion for `flight` (`ascent_jax.reached_target`).
     value_history: objective f (km²) of each evaluated iterate; distance_history: |ρ| (km).
-    iterations: optimiser steps taken. wall_s: wall time, compile and confirmation included, s.
+    iterations: optimiser steps taken.
+    compile_s: the optimiser's compiled chunk made ready (traced and compiled, or loaded from the
+        cache), measured as one call with no step taken (one objective evaluation), s.
+    run_s: the optimisation steps themselves, s.
+    wall_s: wall time of the whole call, compile, steps and the confirming re-flight (with its
+        own compilation) included, s.
     stop: why the loop ended (`OptimizeStop`: "tolerance", "stalled" or "max_iter").
     """
 
@@ -268,6 +280,8 @@ class OptimizeResult:
     wall_s: float
     stop: str
     method: str
+    compile_s: float = float("nan")
+    run_s: float = float("nan")
 
     def __repr__(self) -> str:
         return numeric_repr(self)
@@ -330,8 +344,14 @@ def optimize_design(
     space = design_space(bounds=bounds, vehicle=vehicle, scenario=scenario)
     t0 = time.perf_counter()
     problem = orbit_problem(space, start, free, target, rtol, atol)
+    # The compiled chunk made ready on its own (no step taken), so that compile and run time
+    # are reported apart; the loop below reuses it.
+    evaluate(problem, problem.base_u, method)
+    compile_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
     res = minimize(problem, method=method, max_iter=max_iter, learning_rate=learning_rate,
                    tol=tol_km, progress=progress, desc=desc)
+    run_s = time.perf_counter() - t1
     design, _, _ = space.from_unit(res.u)
     flight = None
     if confirm_tol is not None:
@@ -342,7 +362,7 @@ def optimize_design(
         reached=flight is not None and reached_target(flight, target),
         value_history=res.value_history, distance_history=res.distance_history,
         iterations=res.iterations, wall_s=time.perf_counter() - t0, stop=res.stop,
-        method=method)
+        method=method, compile_s=compile_s, run_s=run_s)
 
 
 def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario=None):
