@@ -107,3 +107,93 @@ def test_gamma0_figure_marks_the_crossing():
     fh = _png()
     figs.gamma0_vs_tf(tf, g0, fh, target_deg=70.1, used=(555.0, 88.92), study=(555.0, 70.1))
     assert fh.getvalue().startswith(PNG)
+
+
+def _captured(monkeypatch, module):
+    """The figures `module` saves, kept open for inspection (closed afterwards)."""
+    figures = []
+
+    def keep(fig, path):
+        figures.append(fig)
+        fig.savefig(path, format="png")
+        return "captured"
+
+    monkeypatch.setattr(module, "save", keep)
+    return figures
+
+
+def test_fan_legend_lists_only_what_is_plotted(monkeypatch):
+    from types import SimpleNamespace
+
+    figures = _captured(monkeypatch, figs._dispersion)
+    x = np.linspace(0.0, 500.0, 9)
+    state = SimpleNamespace(x_km=np.stack([x, x]), r_km=aj.R_EARTH_KM + np.stack([x, 0.5 * x]))
+    flights = SimpleNamespace(trajectory=SimpleNamespace(flat=lambda: SimpleNamespace(
+        state=state)))
+    labels = []
+    for inserted in ([False, False], [True, False]):
+        figs.plot_fan(flights, np.array(inserted), _png(), target=aj.TARGET)
+        labels.append([t.get_text() for t in figures[-1].axes[0].get_legend().get_texts()])
+    plt.close("all")
+    assert not any(t.startswith("inserted") for t in labels[0]), labels[0]
+    assert "missed (2)" in labels[0]
+    assert "inserted (1)" in labels[1] and "missed (1)" in labels[1]
+
+
+def test_apsis_histograms_span_the_bulk_of_the_samples(monkeypatch):
+    """A few nearly degenerate orbits (rp near 0) do not stretch the rp axis to 0-7,000 km."""
+    from types import SimpleNamespace
+
+    figures = _captured(monkeypatch, figs._dispersion)
+    rng = np.random.default_rng(0)
+    rp = np.concatenate([6400.0 + 60.0 * rng.standard_normal(4000), [0.1, 300.0, 1500.0]])
+    ra = 6620.0 + 50.0 * np.abs(rng.standard_normal(rp.size))
+    result = SimpleNamespace(flight=SimpleNamespace(orbit=SimpleNamespace(rp_km=rp, ra_km=ra)),
+                             target=aj.TARGET, n=rp.size)
+    figs.plot_apsis_histograms(result, _png())
+    lo, hi = figures[-1].axes[0].get_xlim()
+    title = figures[-1].texts[0].get_text() if figures[-1].texts else \
+        figures[-1]._suptitle.get_text()
+    plt.close("all")
+    assert 5800.0 < lo < rp[:4000].min() and rp[:4000].max() <= hi < 6700.0
+    assert "3 in rp" in title
+
+
+def test_calibration_residuals_have_whole_observation_ticks(monkeypatch):
+    from types import SimpleNamespace
+
+    figures = _captured(monkeypatch, figs._calibration)
+    n = 5
+    values = np.full((n, 4), np.nan)
+    values[:, 1] = 6500.0
+    obs = SimpleNamespace(n=n, values=values)
+    res = SimpleNamespace(start_residuals=np.where(np.isfinite(values), 30.0, np.nan),
+                          residuals=np.where(np.isfinite(values), 0.5, np.nan),
+                          chi2_per_dof=0.3, dof=4, status="converged", conditions=())
+    figs.plot_calibration_residuals(res, obs, _png(), title="t")
+    figures[-1].canvas.draw()
+    ticks = [t for t in figures[-1].axes[0].get_xticks() if -0.5 <= t <= n - 0.5]
+    plt.close("all")
+    assert ticks and all(float(t).is_integer() for t in ticks), ticks
+
+
+def test_altitude_legend_sits_below_the_panels(monkeypatch):
+    """The legend is the figure's, below the panels: on a panel it covered the catalogue
+    start's trajectory end (top right of study_b_altitude.png)."""
+    from types import SimpleNamespace
+
+    figures = _captured(monkeypatch, figs._design)
+
+    def flight(peak):
+        x = np.linspace(0.0, 3000.0, 50)
+        tr = SimpleNamespace(t_s=x / 5.0, thrust_kN=np.zeros(50), state=SimpleNamespace(
+            x_km=x, r_km=aj.R_EARTH_KM + peak * np.sin(np.pi * x / 6000.0)))
+        return SimpleNamespace(trajectory=SimpleNamespace(flat=lambda: tr))
+
+    figs.plot_altitude_downrange({"start": flight(1800.0), "optimised": flight(190.0)}, _png(),
+                                 title="t")
+    fig = figures[-1]
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    plt.close("all")
+    assert labels[:2] == ["start", "optimised"]

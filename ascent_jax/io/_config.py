@@ -118,9 +118,9 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
     ),
     "target": (
         _Key("rp_km", "number", float(TARGET.rp_km), f"({R_EARTH_KM:g}, inf)",
-             "km, > R_E: the target orbit's perigee radius (R_E + 100 km)", "Target orbit"),
+             "km, > R_E: the target orbit's periapsis radius (R_E + 100 km)", "Target orbit"),
         _Key("ra_km", "number", float(TARGET.ra_km), "[rp_km, inf)",
-             "km, >= rp_km: the target orbit's apogee radius (R_E + 200 km)", "Target orbit"),
+             "km, >= rp_km: the target orbit's apoapsis radius (R_E + 200 km)", "Target orbit"),
     ),
 }
 

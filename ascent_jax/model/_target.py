@@ -80,7 +80,7 @@ class InjectionState(NamedTuple):
 
 
 INJECTION = InjectionState(r_km=float(TARGET.ra_km), v_kms=7.75439, gamma_rad=0.0)
-"""Injection at the target's apocentre (docs/model.md, "Reference trajectory"): r = ra* =
+"""Injection at the target's apoapsis (docs/model.md, "Reference trajectory"): r = ra* =
 6578.14 km, V = 7.75439 km/s (the study's printed value; the vis-viva speed at ra* is 7.754379),
 γ = 0. The 2PBVP's terminal condition."""
 

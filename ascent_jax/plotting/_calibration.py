@@ -2,6 +2,7 @@
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from ..model import R_EARTH_KM
 from ._style import save
@@ -61,17 +62,22 @@ def plot_calibration_residuals(result, observations, path, *, title: str) -> str
                 label=f"{name} fitted")
     ax.axhspan(-1, 1, color="tab:green", alpha=0.15, label="±1σ")
     ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel("observation")
+    # Observations are counted: whole-number ticks only.
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("observation (row of the observations, from 0)")
     ax.set_ylabel("(model − obs) / σ")
     ax.set_title(f"{title}: χ²/dof {result.chi2_per_dof:.3g} (start "
-                 f"{np.nansum(result.start_residuals**2) / max(result.dof, 1):.3g})")
+                 f"{np.nansum(result.start_residuals**2) / max(result.dof, 1):.3g}), "
+                 f"{', '.join(map(str, result.conditions)) or result.status}")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=4)
+    # Below the axes: residuals fill the whole height, so any place inside covers some.
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", fontsize=7, ncol=5)
     return save(fig, path)
 
 
 def plot_apsides_against_coast(coasts_s, curves, path) -> str:
-    """Perigee and apogee radius against the coast after stage-1 burnout; `curves` maps a label
+    """Periapsis and apoapsis radius against the coast after stage-1 burnout; `curves` maps a label
     to (rp_km, ra_km), one value per coast."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     styles = ("ko", "-", "--", "-.", ":")
@@ -79,7 +85,7 @@ def plot_apsides_against_coast(coasts_s, curves, path) -> str:
         st = styles[k % len(styles)]
         a1.plot(coasts_s, rp, st, label=label, ms=4)
         a2.plot(coasts_s, ra, st, label=label, ms=4)
-    for ax, name in ((a1, "perigee radius rp (km)"), (a2, "apogee radius ra (km)")):
+    for ax, name in ((a1, "periapsis radius rp (km)"), (a2, "apoapsis radius ra (km)")):
         ax.axhline(R_EARTH_KM, color="tab:brown", lw=0.8, label=f"R_E = {R_EARTH_KM:g} km")
         ax.set_xlabel("coast after stage-1 burnout (s)")
         ax.set_ylabel(name)

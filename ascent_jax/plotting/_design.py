@@ -53,7 +53,11 @@ def plot_altitude_downrange(flights: Mapping[str, object], path, *, title: str) 
         ax.set_xlabel("downrange x (km)")
         ax.set_ylabel("altitude h (km)")
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(**LEGEND)
+    # Below the panels, not on them: inside, the box covers a trajectory's end (the catalogue
+    # start ends top right, the optimised ascent bottom right).
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4),
+               **LEGEND)
     if zoom:
         axes[0, 0].set_title("whole flights")
         axes[0, 1].set_ylim(0.0, zoom_top)
@@ -88,9 +92,9 @@ def plot_objective_history(histories: Mapping[str, Sequence[float]], path, *,
 
 
 def plot_payload_trade(points, path) -> str:
-    """The largest payload (kg) against the target's apoapsis altitude (km), perigee 100 km;
+    """The largest payload (kg) against the target's apoapsis altitude (km), periapsis 100 km;
     `points` are dicts with ra_alt_km, payload_kg, reached."""
-    fig, ax = new_figure("Largest payload against the target's apoapsis (perigee 100 km)",
+    fig, ax = new_figure("Largest payload against the target's apoapsis (periapsis 100 km)",
                          "target apoapsis altitude (km)", "payload (kg)")
     alt = np.array([p["ra_alt_km"] for p in points], dtype=float)
     pay = np.array([np.nan if p["payload_kg"] is None else p["payload_kg"] for p in points])

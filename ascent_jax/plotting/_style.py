@@ -41,7 +41,7 @@ def altitude_km(r_km):
 
 
 def mark_earth_radius(ax, **kw) -> None:
-    """A labelled horizontal line at R_E (for axes of radius in km): a perigee below it means
+    """A labelled horizontal line at R_E (for axes of radius in km): a periapsis below it means
     the conic meets the Earth."""
     ax.axhline(R_EARTH_KM, color="tab:brown", lw=1.0, ls="-.",
                label=f"R_E = {R_EARTH_KM:g} km (Earth's surface)", **kw)
@@ -49,11 +49,11 @@ def mark_earth_radius(ax, **kw) -> None:
 
 def mark_target_altitudes(ax) -> None:
     """Labelled horizontal lines at the target orbit's apsis altitudes (km): injection at the
-    apocentre sits on the upper one."""
+    apoapsis sits on the upper one."""
     ax.axhline(TARGET_APOGEE_ALT_KM, color="k", ls="--", lw=0.8,
-               label=f"target apocentre {TARGET_APOGEE_ALT_KM:g} km")
+               label=f"target apoapsis {TARGET_APOGEE_ALT_KM:g} km")
     ax.axhline(TARGET_PERIGEE_ALT_KM, color="k", ls=":", lw=0.8,
-               label=f"target pericentre {TARGET_PERIGEE_ALT_KM:g} km")
+               label=f"target periapsis {TARGET_PERIGEE_ALT_KM:g} km")
 
 
 def colours() -> list[str]:

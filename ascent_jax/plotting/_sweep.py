@@ -134,11 +134,11 @@ def with_and_without_coast(curves: dict, path, *, kind: str, reference=None) -> 
 
 def perigee_apogee_vs_coast(coast_s, rp_km, ra_km, path, *, study=None, best=None,
                             study_best=None) -> str:
-    """Perigee and apogee radius (km) at t_final against the coast after stage-1 burnout (s)
+    """Periapsis and apoapsis radius (km) at t_final against the coast after stage-1 burnout (s)
     (study Fig 19). study: (coast_s, rp_km, ra_km) of the study's Table 6 rows, drawn as
-    markers; best, study_best: (coast_s, rp_km) of the best-perigee coast, ours and the
+    markers; best, study_best: (coast_s, rp_km) of the best-periapsis coast, ours and the
     study's, marked with a star and a vertical line."""
-    fig, ax = new_figure("1D+2B+3C: perigee and apogee radius at t_final against the coast",
+    fig, ax = new_figure("1D+2B+3C: periapsis and apoapsis radius at t_final against the coast",
                          "coast after stage-1 burnout t_c1 (s)", "radius (km)",
                          figsize=(10.5, 5.0))
     ax.plot(coast_s, rp_km, color="tab:blue", label="rp (ours)")
