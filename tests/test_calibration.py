@@ -114,15 +114,24 @@ def test_covariance_is_the_inverse_of_the_normal_matrix(fit):
     np.testing.assert_allclose(np.diag(res.correlation), 1.0, rtol=1e-12)
 
 
-def test_drag_coefficient_and_area_are_not_identifiable_together_and_a_capped_fit_says_so():
-    """Drag depends on C_D S only. The fit is stopped at 2 steps: its status is not_converged
-    first (it used to say only not_identifiable), with every condition that holds."""
-    obs = synthetic(dict(drag_coefficient=0.6), seed=3)
-    res = aj.calibrate(obs, ("drag_coefficient", "reference_area_m2"), max_steps=2)
+# Every time before stage 3 fires (at about 76, 176 and 313 s in FLIGHTS), as many per flight
+# as in TIMES (the synthetic flights' compiled samplers are shared).
+EARLY = [[5.0, 12.0, 20.0, 24.0, 30.0, 45.0, 60.0], [3.0, 15.0, 25.0, 40.0, 50.0, 60.0],
+         [10.0, 20.0, 30.0, 42.0, 50.0, 55.0, 60.0]]
+
+
+def test_a_capped_fit_says_not_converged_first_with_every_condition():
+    """Drag depends on C_D S only, and stage 3's Isp moves nothing before stage 3 fires. The fit
+    is stopped at 2 steps: its status is not_converged first (it used to say only
+    not_identifiable), then not_identifiable, naming all three."""
+    obs = synthetic(dict(drag_coefficient=0.6), seed=3, times=EARLY)
+    free = ("drag_coefficient", "reference_area_m2", "isp_scale3")
+    res = aj.calibrate(obs, free, max_steps=2)
     assert res.iterations == res.max_steps == 2
     assert res.status == "not_converged"
     assert res.conditions[:2] == (aj.FitStatus.NOT_CONVERGED, aj.FitStatus.NOT_IDENTIFIABLE)
-    assert set(res.unidentifiable) == {"drag_coefficient", "reference_area_m2"}
+    assert np.all(res.jacobian[:, 2] == 0.0)
+    assert set(res.unidentifiable) == set(free)
     assert all(np.isinf(res.sigma[n]) for n in res.unidentifiable)
     record = res.record()
     assert record["status"] == "not_converged" and record["conditions"][0] == "not_converged"
@@ -312,23 +321,6 @@ def test_cli_json_and_files(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["fit.json", "fit.png", "residuals.png"]
     saved = json.loads((out / "fit.json").read_text())
     assert saved["parameters"] == record["parameters"] and len(saved["observations"]) == 13
-
-
-def test_cli_stage3_isp_before_stage3_fires_is_not_identifiable(tmp_path, capsys):
-    """Every observation before stage 3 fires (t ≤ 60 s, stage 2 lights at 74.5 s): stage 3's
-    Isp moves nothing. `calibrate --free isp_scale3` used to print converged with σ = 1."""
-    rows = [f"1D,2B,3C,50,0,{t:g},{6378.14 + h!r},0.1,{v!r},{g!r}"
-            for t, h, v, g in ((5.0, 0.4, 0.2, 69.0), (20.0, 5.1, 0.9, 66.0),
-                               (60.0, 31.0, 1.1, 48.0))]
-    path = write(tmp_path, HEADER + "\n".join(rows) + "\n")
-    rc = cli_main(["calibrate", "--observations", str(path), "--free", "isp_scale3",
-                   "--out", str(tmp_path / "cal"), "--json"])
-    record = json.loads(capsys.readouterr().out)
-    assert rc == 0
-    assert record["status"] == "not_identifiable" and "not_identifiable" in record["conditions"]
-    assert record["sigma"]["isp_scale3"] is None  # infinite, written as null
-    assert json.loads((tmp_path / "cal" / "fit.json").read_text())["unidentifiable"] == [
-        "isp_scale3"]
 
 
 def test_cli_unknown_parameter_is_one_line(tmp_path, capsys):
