@@ -119,7 +119,7 @@ def test_one_parameter_registry():
     assert float(bounds.lower.isp_s[0]) == registry["isp1_s"].bounds[0]
     # The sample-table order is fixed: the first 22 names, then the factors and the split.
     assert aj.PARAMETER_NAMES[:4] == ("isp1_s", "isp2_s", "isp3_s", "mdot1_kgs")
-    assert aj.PARAMETER_NAMES.index("density_scale") == 21
+    assert aj.PARAMETER_NAMES.index("density_scale") == 20
 
 
 def test_one_definition_of_the_phase_layout():

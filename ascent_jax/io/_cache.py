@@ -57,7 +57,7 @@ def use_compilation_cache(enabled: bool = True) -> Path | None:
     """
     import jax
 
-    from .. import _export
+    from . import _export
 
     _checks_as_nan()
     if not enabled:
