@@ -434,7 +434,8 @@ def _gamma0_section(sel, sel_701, facts):
         "### (i) The reference launch angle γ(0)", "",
         f"The study says the 2PBVP at tf = {STUDY_TF_S:g} s yields γ(0) = "
         f"{STUDY_GAMMA0_DEG:g}°. Our 2PBVP (docs/model.md, \"Reference trajectory\"; multiple "
-        f"shooting in `ascent_jax/_bvp.py`) gives γ(0) = {facts['gamma0_555']:.2f}° at "
+        f"shooting in `ascent_jax/reference/_shooting.py`) gives γ(0) = "
+        f"{facts['gamma0_555']:.2f}° at "
         f"tf = {STUDY_TF_S:g} s for V0 = {V0_KMS:g} km/s ({facts['gamma0_555_v01']:.2f}° for "
         f"V0 = 0.1 km/s, the other reading of the printed V0). γ(0) = {STUDY_GAMMA0_DEG:g}° "
         f"needs tf = {facts['tf_701']:.2f} s (V0 = {V0_KMS:g} km/s; "
@@ -524,7 +525,7 @@ def _distance_section(sel, ref):
     pick = tuple(sel.picks)
     lines = [
         f"### (iii) A selection distance of {sel.all_distances[pick]:,.0f} km", "",
-        f"The reference is {ref['source']}. The metric (`ascent_jax/_selection.py`; "
+        f"The reference is {ref['source']}. The metric (`ascent_jax/reference/_selection.py`; "
         f"docs/model.md, \"Selection and coast sweep\"): {sel.metric}. In words, d is the "
         "root-mean-square of (candidate altitude − reference altitude), in km, taken at the "
         "reference's own downrange samples from the candidate's stage-n burnout onwards; the "
