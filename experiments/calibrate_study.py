@@ -60,7 +60,7 @@ def study_observations(catalogue=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    with aj.io.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out, result="report.md") as out:
         return _run(args, out)
 
 

@@ -49,7 +49,7 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    with aj.io.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out, result="result.json") as out:
         return _run(args, out)
 
 

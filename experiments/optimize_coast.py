@@ -243,7 +243,7 @@ def print_summary(records, target, path, wall_s):
 def main(argv=None) -> int:
     args = parse_args(argv)
     # Checked before any work, held for the run: a second run into the folder refuses.
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="result.json") as out:
         return _run(args, out)
 
 

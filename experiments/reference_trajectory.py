@@ -67,7 +67,7 @@ def gamma0_curve(tfs, v0):
 def main(argv=None):
     args = parse_args(argv)
     # Checked before any work, held for the run: a second run into the folder refuses.
-    with aj.io.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out, result="reference.json") as out:
         return _run(args, out)
 
 

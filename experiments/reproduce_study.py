@@ -70,7 +70,7 @@ def main(argv=None):
                  "own model and takes no configuration (use fly, sweep or optimize_coast.py "
                  "for other vehicles)")
     # Checked before any work, held for the run: a second run into the folder refuses.
-    with aj.io.OutputFolder(args.out) as out:
+    with aj.io.OutputFolder(args.out, result="report.md") as out:
         return _run(args, out)
 
 

@@ -23,7 +23,7 @@ def _cmd_calibrate(args) -> int:
         raise CLIError(f"--free = {' '.join(bad) or '(none)'} is not a calibration parameter; "
                        f"valid names: {', '.join(CALIBRATION_PARAMETERS)}")
     obs = load_observations(args.observations)
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="fit.json") as out:
         res = calibrate(obs, free)
         record = dict(res.record(), observations=observation_records(obs, res),
                       observations_file=str(args.observations), model="docs/model.md")

@@ -110,7 +110,7 @@ def _cmd_dispersion(args) -> int:
                        "(0, 0.5]")
     design, source = _design_from_args(args)
     spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="summary.json") as out:
         result = monte_carlo(design, spec, n=args.n, seed=args.seed, rtol=args.rtol,
                              atol=args.rtol, chunk_size=args.chunk_size,
                              max_half_width=args.max_half_width, progress=not args.quiet)

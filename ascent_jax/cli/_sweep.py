@@ -91,7 +91,7 @@ def _cmd_sweep(args) -> int:
     if not (args.rtol > 0 and math.isfinite(args.rtol)):
         raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
     # The folder is checked and held before any work: a second run into it refuses at once.
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="sweep.csv") as out:
         result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=config.scenario,
                        catalogue=catalogue, rtol=args.rtol,
                        atol=args.rtol, chunk_size=args.chunk_size, progress=not args.quiet)

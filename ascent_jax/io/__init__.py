@@ -13,8 +13,11 @@ from ._devices import use_all_cores as use_all_cores
 from ._export import persistent_jit as persistent_jit
 from ._memo import clear_memo as clear_memo
 from ._memo import memo as memo
+from ._output import MANIFEST_NAME as MANIFEST_NAME
 from ._output import FolderInUse as FolderInUse
 from ._output import OutputFolder as OutputFolder
+from ._output import read_manifest as read_manifest
+from ._output import run_complete as run_complete
 from ._records import json_safe as json_safe
 from ._records import package_version as package_version
 from ._records import provenance as provenance
