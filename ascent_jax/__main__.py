@@ -1,5 +1,12 @@
 import sys
 
-from .cli import main
+try:
+    from .cli import main
 
-sys.exit(main())
+    status = main()
+except KeyboardInterrupt:  # while importing, before `main` catches it
+    from .cli._script import INTERRUPTED
+
+    print(INTERRUPTED, file=sys.stderr)
+    status = 130
+sys.exit(status)

@@ -8,9 +8,8 @@ naming the field and the value on bad input; the physics lives in the library, n
 import argparse
 import sys
 
-from ..io._cache import use_compilation_cache
 from ._common import ALL_CORES_HELP, CLIError
-from ._script import CACHE_HELP, OneLineParser
+from ._script import CACHE_HELP, INTERRUPTED, OneLineParser, start_cache
 from ._script import ScriptParser as ScriptParser
 from ._script import run_script as run_script
 
@@ -40,8 +39,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        use_compilation_cache(not args.no_cache)
+        start_cache(not args.no_cache)
         return args.func(args)
     except (CLIError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return 130

@@ -3,6 +3,7 @@ status 2 on bad input."""
 
 import argparse
 import sys
+import warnings
 
 from ..io._cache import use_compilation_cache
 from ..io._config import load_config
@@ -17,6 +18,20 @@ CONFIG_HELP = ("a configuration file (TOML: [vehicle], [scenario], [catalogue], 
 CACHE_HELP = ("do not use the persistent compilation cache (default: on, in "
               "$ASCENT_JAX_CACHE_DIR, else $XDG_CACHE_HOME/ascent_jax, else "
               "~/.cache/ascent_jax)")
+
+
+INTERRUPTED = "error: interrupted (SIGINT)"
+"""The one line of an interrupted command or experiment (exit status 130)."""
+
+
+def start_cache(enabled: bool) -> None:
+    """`use_compilation_cache(enabled)`, its warning (a folder that cannot be written) on one
+    line of stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        use_compilation_cache(enabled)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -45,7 +60,7 @@ class ScriptParser(OneLineParser):
     def parse_args(self, args=None, namespace=None):
         parsed = super().parse_args(args, namespace)
         try:
-            use_compilation_cache(not parsed.no_cache)
+            start_cache(not parsed.no_cache)
             parsed.config = load_config(parsed.config)
         except ValueError as err:
             self.exit(2, f"error: {err}\n")
@@ -54,11 +69,15 @@ class ScriptParser(OneLineParser):
 
 def run_script(main, argv=None) -> int:
     """Run an experiment's `main(argv)` as the command line runs a subcommand: one XLA host
-    device per core (unless XLA_FLAGS is set), and a ValueError (bad input, a busy or
-    unwritable output folder) printed as one line with exit status 2."""
+    device per core (unless XLA_FLAGS is set), a ValueError (bad input, a busy or unwritable
+    output folder) printed as one line with exit status 2, and an interrupt (SIGINT) as one
+    line with exit status 130."""
     use_all_cores()
     try:
         return main(argv) or 0
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return 130

@@ -7,9 +7,15 @@ times) are host callbacks by default. The command line and the experiments there
 those checks into NaN (equinox's `EQX_ON_ERROR=nan` mode): every input is checked on the host
 before tracing, and a NaN that still appears is reported as the flight's `nonfinite` status.
 A user's own `EQX_ON_ERROR` is kept as given.
+
+A cache folder that cannot be made or written turns the cache off for the run, with one
+warning (results are the same, only slower). A damaged entry of JAX's cache is replaced: JAX
+reads it, fails, warns and compiles afresh, but would never overwrite it, so every later run
+would warn and compile again (`_ReplacingCache`).
 """
 
 import os
+import uuid
 import warnings
 from pathlib import Path
 
@@ -50,30 +56,98 @@ def _checks_as_nan() -> bool:
     return True
 
 
+def _writable(path: Path) -> str | None:
+    """None when files can be made in `path` (made if needed), else why not."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        (path / "exports").mkdir(exist_ok=True)
+        probe = path / "exports" / f".ascent_jax-tmp-{os.getpid()}-{uuid.uuid4().hex}-probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        return err.strerror or str(err)
+    return None
+
+
+class _ReplacingCache:
+    """JAX's file cache, except that an entry which failed to load is replaced.
+
+    JAX asks the cache for an entry (`get`) and, only when it could not use what it got,
+    compiles and offers the new executable (`put`), which its file cache ignores for a key it
+    already has. A `put` of a key that this process was served is therefore a damaged entry:
+    it is removed first, so the new executable takes its place.
+    """
+
+    def __init__(self, base):
+        self._base = base
+        self._served: set[str] = set()
+
+    def __getattr__(self, name):
+        return getattr(self._base, name)
+
+    def get(self, key):
+        value = self._base.get(key)
+        if value is not None:
+            self._served.add(key)
+        return value
+
+    def put(self, key, value):
+        if key in self._served:
+            self._served.discard(key)
+            path = Path(self._base.path) / f"{key}-cache"
+            try:
+                path.unlink(missing_ok=True)
+            except OSError:
+                pass
+        return self._base.put(key, value)
+
+
+def _replace_damaged_entries() -> bool:
+    """Wrap JAX's file cache in `_ReplacingCache`; False where this JAX has no such cache (the
+    cache then works as JAX's own: a damaged entry is compiled afresh each run)."""
+    try:
+        from jax._src import compilation_cache as cc
+        from jax._src.lru_cache import LRUCache
+
+        if cc._cache is None:
+            cc._initialize_cache()
+        if isinstance(cc._cache, _ReplacingCache):
+            return True
+        if not isinstance(cc._cache, LRUCache):
+            return False
+        cc._cache = _ReplacingCache(cc._cache)
+        return True
+    except Exception:  # noqa: BLE001 - another JAX: its own cache, unchanged
+        return False
+
+
 def use_compilation_cache(enabled: bool = True) -> Path | None:
     """Turn on JAX's persistent compilation cache in `cache_dir()` (unless `enabled` is False)
     and equinox's NaN mode for runtime checks, so that the executables can be stored. Returns
-    the cache folder, or None when the cache stays off. Call it before the first compilation.
+    the cache folder, or None when the cache stays off: not enabled, or a folder that cannot be
+    made or written (then with one warning). Call it before the first compilation.
     """
     import jax
 
-    from .. import _export
+    from . import _export
 
     _checks_as_nan()
     if not enabled:
         _export.enable(None)
         return None
     path = cache_dir()
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ValueError(f"compilation cache folder {str(path)!r} cannot be made ({err}); set "
-                         f"{_ENV_DIR} to a writable folder or pass --no-cache") from err
+    why = _writable(path)
+    if why is not None:
+        _export.enable(None)
+        warnings.warn(f"compilation cache folder {str(path)!r} cannot be written ({why}); "
+                      f"running without the cache (set {_ENV_DIR} to a writable folder, or "
+                      "pass --no-cache)", RuntimeWarning, stacklevel=2)
+        return None
     jax.config.update("jax_compilation_cache_dir", str(path))
     # Every compiled core is worth keeping: the small ones are the ones a user waits on in
     # `fly`, and their entries are a few hundred kB.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    _replace_damaged_entries()
     _export.enable(path / "exports")
-    (path / "exports").mkdir(exist_ok=True)
     return path

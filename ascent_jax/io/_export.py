@@ -8,16 +8,34 @@ JAX and the libraries it traces through, the platform and device count, and the 
 tree structure, static values, shapes and dtypes. A run with the same key loads the
 computation and calls it; the compilation cache then supplies the executable.
 
+Only computations made of code that the key covers are stored: the package's and the pinned
+libraries' (`_TRUSTED_CODE`). A function, a class (e.g. a user's own `eqx.Module` atmosphere),
+a static value or a closure from anywhere else is code the key cannot see (a user edits it and
+the key stays the same), so such a call takes the ordinary `equinox.filter_jit` path instead.
+
+An entry is the exported computation's own bytes (no code) behind a JSON header, and the
+output's tree structure, read by a restricted unpickler (`_Unpickler`): it resolves only the
+tree machinery of JAX (`PyTreeDef`, its default registry), NumPy's scalar and dtype, and data
+classes (`equinox.Module`,
+`NamedTuple` and `Enum` subclasses) of the package and of equinox, optax, diffrax, optimistix
+and lineax modules already imported, and refuses every other global. A refused or damaged
+entry is traced afresh and replaced. The cache folder must still be trusted not to hold a
+forged computation: a StableHLO entry decides what the call returns (README, "Latency: the
+compilation cache").
+
 Off (plain `equinox.filter_jit`) unless the command line or an experiment turns the cache on,
 and always off under an outer transformation (a traced argument).
 """
 
+import enum
 import functools
 import hashlib
 import io
+import json
 import os
 import pickle
 import sys
+import types
 from importlib import metadata
 from pathlib import Path
 
@@ -29,8 +47,17 @@ import numpy as np
 __all__ = ["persistent_jit"]
 
 _STATE = {"folder": None}
-_PACKAGE = Path(__file__).resolve().parent
+_PACKAGE = Path(__file__).resolve().parent.parent
 _LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "optax", "lineax")
+
+_TRUSTED_CODE = ("ascent_jax", *_LIBRARIES, "numpy", "builtins", "jaxtyping")
+"""Top-level modules whose code the store's key covers (the package's own files by their
+digest, the libraries by their versions): a computation built only from them may be stored."""
+
+_DATA_MODULES = ("ascent_jax", "equinox", "optax", "diffrax", "optimistix", "lineax")
+"""Top-level modules whose data classes an entry's output structure may name."""
+
+_MAGIC = b"ascent_jax export 2\n"
 
 try:
     # equinox marks absent fields of a module's tree structure with this sentinel; it must
@@ -39,10 +66,115 @@ try:
 except ImportError:  # another equinox: the export store stays off, nothing else changes
     _EQX_MISSING = None
 
+try:
+    from jax._src.tree_util import default_registry as _DEFAULT_REGISTRY
+except ImportError:  # another JAX: entries do not load (each is traced afresh)
+    _DEFAULT_REGISTRY = None
+
+_PYTREEDEF = type(jax.tree_util.tree_structure(0))
+
+
+def _allowed_globals() -> dict:
+    """The globals other than data classes that an entry's output structure may name: JAX's
+    tree structure and its registry, and NumPy's scalar and dtype (static numbers)."""
+    allowed = {(_PYTREEDEF.__module__, _PYTREEDEF.__name__): _PYTREEDEF, ("numpy", "dtype"):
+               np.dtype}
+    if _DEFAULT_REGISTRY is not None:
+        allowed[("jax._src.tree_util", "default_registry")] = _DEFAULT_REGISTRY
+    try:
+        from numpy._core.multiarray import scalar
+    except ImportError:  # NumPy 1
+        from numpy.core.multiarray import scalar
+    allowed[("numpy._core.multiarray", "scalar")] = scalar
+    allowed[("numpy.core.multiarray", "scalar")] = scalar
+    return allowed
+
+
+_ALLOWED_GLOBALS = _allowed_globals()
+
 
 def enable(folder: Path | None) -> None:
     """Keep exported computations in `folder` (None: off). Called by `use_compilation_cache`."""
     _STATE["folder"] = None if folder is None or _EQX_MISSING is None else Path(folder)
+
+
+# ---- what may be stored ------------------------------------------------------------------
+
+
+def _within(name, modules) -> bool:
+    return isinstance(name, str) and any(name == m or name.startswith(m + ".")
+                                         for m in modules)
+
+
+def _trusted_module(name) -> bool:
+    return _within(name, _TRUSTED_CODE)
+
+
+def _trusted_object(x, depth: int = 0) -> bool:
+    """True when `x` (a static value, a pytree node's class or auxiliary data) is made of code
+    that the store's key covers."""
+    if depth > 64:
+        return False
+    if x is None or x is _EQX_MISSING or isinstance(x, bool | int | float | complex | str |
+                                                     bytes | np.dtype | np.generic):
+        return True
+    if isinstance(x, tuple | list | set | frozenset):
+        return all(_trusted_object(v, depth + 1) for v in x)
+    if isinstance(x, dict):
+        return all(_trusted_object(k, depth + 1) and _trusted_object(v, depth + 1)
+                   for k, v in x.items())
+    if isinstance(x, type):
+        return _trusted_module(x.__module__)
+    if isinstance(x, functools.partial):
+        return all(_trusted_object(v, depth + 1) for v in (x.func, x.args, x.keywords))
+    if isinstance(x, types.MethodType):
+        return (_trusted_object(x.__func__, depth + 1)
+                and _trusted_object(x.__self__, depth + 1))
+    if isinstance(x, types.FunctionType):
+        cells = [c.cell_contents for c in (x.__closure__ or ()) if _cell_full(c)]
+        return (_trusted_module(x.__module__)
+                and all(_trusted_object(v, depth + 1) for v in cells)
+                and all(_trusted_object(v, depth + 1) for v in (x.__defaults__ or ())))
+    if isinstance(x, enum.Enum):
+        return _trusted_object(type(x), depth + 1)
+    if isinstance(x, types.BuiltinFunctionType):
+        return _trusted_module(getattr(x, "__module__", None))
+    return _trusted_object(type(x), depth + 1)
+
+
+def _cell_full(cell) -> bool:
+    try:
+        cell.cell_contents  # noqa: B018 - an empty cell raises
+    except ValueError:
+        return False
+    return True
+
+
+def _trusted_tree(treedef) -> bool:
+    """True when every node class and every auxiliary datum of `treedef` is trusted code."""
+    stack = [treedef]
+    while stack:
+        node = stack.pop()
+        data = node.node_data()
+        if data is not None:
+            kind, aux = data
+            if not (_trusted_object(kind) and _trusted_object(aux)):
+                return False
+        stack.extend(node.children())
+    return True
+
+
+def storable(fun, static, in_tree) -> bool:
+    """True when the call of `fun` on arguments of this tree structure and static part can be
+    kept in the store: all of it is code that the key covers (see the module docstring)."""
+    try:
+        return (_trusted_object(fun) and _trusted_tree(in_tree)
+                and all(_trusted_object(x) for x in jax.tree_util.tree_leaves(static)))
+    except Exception:  # noqa: BLE001 - anything unexpected: not stored, the plain path runs
+        return False
+
+
+# ---- the entry's format ------------------------------------------------------------------
 
 
 class _Pickler(pickle.Pickler):
@@ -50,7 +182,28 @@ class _Pickler(pickle.Pickler):
         return "eqx.MISSING" if obj is _EQX_MISSING else None
 
 
+def _data_class(obj) -> bool:
+    if not isinstance(obj, type):
+        return False
+    named_tuple = issubclass(obj, tuple) and hasattr(obj, "_fields")
+    return issubclass(obj, eqx.Module | enum.Enum) or named_tuple
+
+
 class _Unpickler(pickle.Unpickler):
+    """Reads an entry's output structure; refuses every global but JAX's tree machinery and
+    the data classes of already imported package and library modules (module docstring)."""
+
+    def find_class(self, module, name):
+        if (module, name) in _ALLOWED_GLOBALS:
+            return _ALLOWED_GLOBALS[(module, name)]
+        if _within(module, _DATA_MODULES) and module in sys.modules:
+            obj = sys.modules[module]
+            for part in name.split("."):
+                obj = getattr(obj, part, None)
+            if _data_class(obj) and _trusted_module(getattr(obj, "__module__", None)):
+                return obj
+        raise pickle.UnpicklingError(f"global {module}.{name} is not allowed in an entry")
+
     def persistent_load(self, pid):
         if pid != "eqx.MISSING":
             raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
@@ -67,13 +220,36 @@ def _loads(data: bytes):
     return _Unpickler(io.BytesIO(data)).load()
 
 
+def _encode(name: str, exported: bytes, structure: bytes) -> bytes:
+    header = json.dumps(dict(name=name, exported=len(exported), structure=len(structure),
+                             sha256=hashlib.sha256(exported + structure).hexdigest()))
+    return _MAGIC + header.encode() + b"\n" + exported + structure
+
+
+def _decode(data: bytes):
+    """(exported bytes, structure bytes) of an entry; ValueError when it is not one."""
+    if not data.startswith(_MAGIC):
+        raise ValueError("not an entry")
+    head, _, body = data[len(_MAGIC):].partition(b"\n")
+    header = json.loads(head)
+    n_exp, n_str = int(header["exported"]), int(header["structure"])
+    if len(body) != n_exp + n_str or hashlib.sha256(body).hexdigest() != header["sha256"]:
+        raise ValueError("a damaged entry")
+    return body[:n_exp], body[n_exp:]
+
+
+def _digested_files() -> list[Path]:
+    """The package's source and data files, every layer's: the key covers all of them."""
+    return [p for p in sorted(_PACKAGE.rglob("*"))
+            if p.is_file() and p.suffix in (".py", ".csv", ".toml", ".json")]
+
+
 @functools.cache
 def _environment_digest() -> str:
     h = hashlib.sha256()
-    for path in sorted(_PACKAGE.rglob("*")):
-        if path.is_file() and path.suffix in (".py", ".csv", ".toml", ".json"):
-            h.update(str(path.relative_to(_PACKAGE)).encode())
-            h.update(path.read_bytes())
+    for path in _digested_files():
+        h.update(str(path.relative_to(_PACKAGE)).encode())
+        h.update(path.read_bytes())
     for name in _LIBRARIES:
         try:
             h.update(f"{name}={metadata.version(name)}".encode())
@@ -85,10 +261,14 @@ def _environment_digest() -> str:
     return h.hexdigest()
 
 
-def _key(name: str, static, in_tree, leaves) -> str:
+def _key(name: str, static, in_tree, leaves) -> str | None:
+    """The entry's key, or None when the static part cannot be keyed (then nothing is stored)."""
     h = hashlib.sha256(_environment_digest().encode())
     h.update(name.encode())
-    h.update(_dumps((static, in_tree)))
+    try:
+        h.update(_dumps((static, in_tree)))
+    except Exception:  # noqa: BLE001 - e.g. a lambda: not keyed, the plain path runs
+        return None
     for x in leaves:
         h.update(repr((x.shape, str(x.dtype), getattr(x, "weak_type", False))).encode())
     return h.hexdigest()[:32]
@@ -105,13 +285,13 @@ def _export(build, specs, name: str, path: Path):
         return out_leaves
 
     exported = jax.export.export(jax.jit(flat))(*specs)
-    _write(path, _dumps(dict(name=name, exported=exported.serialize(), tree=out_info["tree"],
-                             static=out_info["static"])))
+    structure = _dumps((out_info["tree"], out_info["static"]))
+    _write(path, _encode(name, bytes(exported.serialize()), structure))
     return exported, out_info["tree"], out_info["static"]
 
 
 def _write(path: Path, record: bytes) -> None:
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
+    tmp = path.with_name(f".ascent_jax-tmp-{os.getpid()}-{path.name}")
     try:
         tmp.write_bytes(record)
         os.replace(tmp, path)  # atomic: a concurrent run reads the old file or the new one
@@ -120,16 +300,22 @@ def _write(path: Path, record: bytes) -> None:
 
 
 def _load(path: Path):
+    """The entry at `path` as (exported, output tree, output static part); None when it is
+    missing, damaged, of another format, or names a global that is not allowed."""
     try:
-        record = _loads(path.read_bytes())
-        return (jax.export.deserialize(record["exported"]), record["tree"], record["static"])
-    except Exception:  # noqa: BLE001 - a damaged or foreign entry is traced afresh
+        exported, structure = _decode(path.read_bytes())
+        tree, static = _loads(structure)
+        if not isinstance(tree, _PYTREEDEF):
+            return None
+        return jax.export.deserialize(bytearray(exported)), tree, static
+    except Exception:  # noqa: BLE001 - a damaged, foreign or refused entry is traced afresh
         return None
 
 
 def _entry(build, specs, name: str, path: Path):
-    """The stored entry at `path`, or a new one traced by `_export`; None when the function
-    cannot be exported (the caller then takes its ordinary path, which raises or runs)."""
+    """The stored entry at `path`, or a new one traced by `_export` (which replaces a damaged
+    or refused one); None when the function cannot be exported (the caller then takes its
+    ordinary path, which raises or runs)."""
     entry = _load(path) if path.exists() else None
     if entry is None:
         try:
@@ -143,7 +329,9 @@ def persistent_jit(name: str):
     """Decorator: `equinox.filter_jit`, plus the export store when the cache is on.
 
     `name` identifies the function in the store; its arguments are pytrees whose array leaves
-    are traced and whose other leaves are static (as for `filter_jit`).
+    are traced and whose other leaves are static (as for `filter_jit`). Only a function of the
+    package (or of the pinned libraries) called on arguments made of their classes is stored
+    (module docstring); any other call is a plain `filter_jit` call.
     """
 
     def wrap(fun):
@@ -157,7 +345,11 @@ def persistent_jit(name: str):
             leaves, in_tree = jax.tree.flatten(dynamic)
             if folder is None or any(isinstance(x, jax.core.Tracer) for x in leaves):
                 return jitted(*args, **kwargs)
+            if not storable(fun, static, in_tree):
+                return jitted(*args, **kwargs)
             key = _key(name, static, in_tree, leaves)
+            if key is None:
+                return jitted(*args, **kwargs)
             if key not in calls:
                 def build(flat_leaves):
                     positional, keyword = eqx.combine(jax.tree.unflatten(in_tree, flat_leaves),
@@ -186,13 +378,19 @@ def persistent_jit(name: str):
 def compile_ahead(fn, args, name: str):
     """`fn.lower(*args).compile()` for a jitted `fn` whose arguments are placed arrays (any
     sharding), with the traced computation taken from, or put in, the store when it is on.
-    Returns a callable with `fn`'s signature and output structure."""
+    `name` must fix everything about `fn` that its arguments do not; arguments whose tree
+    structure names code outside the package and the pinned libraries (a user's atmosphere
+    class) are never stored. Returns a callable with `fn`'s signature and output structure."""
     folder = _STATE["folder"]
     leaves, in_tree = jax.tree.flatten(args)
-    if folder is None or not all(isinstance(x, jax.Array) for x in leaves):
+    if (folder is None or not all(isinstance(x, jax.Array) for x in leaves)
+            or not storable(None, None, in_tree)):
         return fn.lower(*args).compile()
     shardings = tuple(str(x.sharding) for x in leaves)
-    path = folder / f"{name}-{_key(name, shardings, in_tree, leaves)}.jaxexport"
+    key = _key(name, shardings, in_tree, leaves)
+    if key is None:
+        return fn.lower(*args).compile()
+    path = folder / f"{name}-{key}.jaxexport"
     specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in leaves]
     entry = _entry(lambda flat: fn(*jax.tree.unflatten(in_tree, flat)), specs, name, path)
     if entry is None:
