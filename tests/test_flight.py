@@ -289,3 +289,23 @@ def test_round_downrange_is_shorter_than_flat():
     rnd = fly(study_design(), VEHICLE, Scenario(downrange="round"))
     assert float(rnd.final.x_km) < float(flat.final.x_km)
     np.testing.assert_allclose(rnd.final.r_km, flat.final.r_km, rtol=1e-12)
+
+
+def test_gradient_of_a_flight_with_a_burn_of_millions_of_seconds_is_finite():
+    # Guards issue 21 item 15: diffrax's first step was 1 % of the phase (hours for a 9e6 s
+    # burn of ṁ = 1e-3 kg/s); its stages overflowed, the step was rejected, and reverse mode
+    # through it gave NaN although the flight (impact at t = 1.92 s) is finite.
+    isp, mdot = jnp.array([263.0, 250.0, 250.0]), jnp.array([1e-3, 30.0, 5.0])
+
+    def out(isp):
+        f = fly(Design(isp, mdot))
+        return jnp.stack([f.t_s, f.final.x_km, f.orbit.a_km, f.final.r_km])
+
+    flight = fly(Design(isp, mdot))
+    assert flight.status == Status.IMPACT and float(flight.t_s) == pytest.approx(1.918, abs=1e-3)
+    jac = jax.jacrev(out)(isp)
+    assert np.all(np.isfinite(np.asarray(jac)))
+    step = jnp.array([0.1, 0.0, 0.0])
+    jitted = jax.jit(out)
+    fd = (jitted(isp + step) - jitted(isp - step)) / 0.2
+    np.testing.assert_allclose(np.asarray(jac[:3, 0]), np.asarray(fd[:3]), rtol=1e-2)

@@ -21,7 +21,14 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float, Int
 
-from .._util import check_count, check_tolerance, json_number, numeric_repr
+from .._util import (
+    as_float_numpy,
+    check_count,
+    check_solver_tolerance,
+    is_concrete,
+    json_number,
+    numeric_repr,
+)
 from ..model import (
     R_EARTH_KM,
     Design,
@@ -154,14 +161,35 @@ def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n
         kind = {"design": Design, "vehicle": Vehicle, "scenario": Scenario}[name]
         if not isinstance(value, kind):
             raise ValueError(f"{name} = {type(value).__name__} is not a {kind.__name__}")
-    check_tolerance("rtol", rtol)
-    check_tolerance("atol", atol)
+    check_solver_tolerance("rtol", rtol)
+    check_solver_tolerance("atol", atol)
     check_count("max_steps", max_steps)
     check_count("n_peak", n_peak, 0)
     if 0 < n_peak < 3:
         raise ValueError(f"n_peak = {n_peak} is outside the valid range: 0 (no peak) or an "
                          "integer >= 3")
     check_count("n_save", n_save, 0)
+
+
+def _check_samples(t_samples_s) -> None:
+    """t_samples_s: None, or finite times in non-decreasing order (shape (K,)); skipped for
+    traced values, which the flight then reports through its status."""
+    if t_samples_s is None or not is_concrete(t_samples_s):
+        return
+    t = as_float_numpy("t_samples_s", t_samples_s)
+    if t.ndim > 1:
+        raise ValueError(f"t_samples_s has shape {t.shape}; expected a number or a 1-D array")
+    t = np.atleast_1d(t)
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ValueError(f"t_samples_s[{bad[0]}] = {float(t[bad[0]])!r} is not finite; valid: "
+                         "finite times in s, in non-decreasing order")
+    down = np.flatnonzero(np.diff(t) < 0)
+    if down.size:
+        i = int(down[0])
+        raise ValueError(f"t_samples_s[{i + 1}] = {float(t[i + 1])!r} is before "
+                         f"t_samples_s[{i}] = {float(t[i])!r}; valid: times in non-decreasing "
+                         "order")
 
 
 def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_samples_s,
@@ -181,6 +209,25 @@ def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_
         event=diffrax.Event(impact_condition, root_finder=optx.Newton(rtol=rtol, atol=atol)),
         subs=subs, t_samples=t_samples, vehicle=vehicle, scenario=scenario,
         max_steps=max_steps, n_peak=n_peak, n_save=n_save)
+
+
+# diffrax 0.7 chooses a first step of 0.01 of the interval when dt0 is None (it wraps the
+# term before its initial-step estimate, which then takes the fallback for non-ODE terms). In
+# a phase of normalised time that is 1 % of the phase: harmless for the phases of a real
+# flight (seconds), but a burn of millions of seconds (a tiny mass flow) then tries a step of
+# hours, whose stages overflow to inf and NaN. The step is rejected, yet reverse mode
+# differentiates through it and 0 · NaN poisons the gradient. So the first step is at most
+# _FIRST_STEP_S of physical time: the same 0.01 for every phase up to 1,000 s.
+_FIRST_STEP_S = 10.0
+_FIRST_STEP = 0.01
+
+
+def _first_step(tau):
+    """The first step of a phase of duration `tau` s, in its normalised time (no gradient: the
+    step sizes are the controller's choice, as diffrax treats them)."""
+    long = tau * _FIRST_STEP > _FIRST_STEP_S
+    safe = jnp.where(long, tau, 1.0)
+    return jax.lax.stop_gradient(jnp.where(long, _FIRST_STEP_S / safe, _FIRST_STEP))
 
 
 def _phase_status(sol, stopped, status, y_end):
@@ -210,7 +257,7 @@ def _phase(cfg: _Solver, carry, params):
         s_obs = jnp.clip((cfg.t_samples - t) / jnp.where(tau_eff > 0, tau_eff, 1.0), 0.0, 1.0)
         subs.append(diffrax.SubSaveAt(ts=s_obs))
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(phase_vector_field), cfg.solver, 0.0, 1.0, None, y,
+        diffrax.ODETerm(phase_vector_field), cfg.solver, 0.0, 1.0, _first_step(tau_eff), y,
         args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario),
         saveat=diffrax.SaveAt(subs=subs), stepsize_controller=cfg.controller,
         adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
@@ -294,6 +341,7 @@ def fly(
     scenario = Scenario() if scenario is None else scenario
     _check_inputs(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                   n_peak=n_peak, n_save=n_save)
+    _check_samples(t_samples_s)
     cfg = _make_solver(vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                        n_peak=n_peak, n_save=n_save, t_samples_s=t_samples_s, solver=solver,
                        adjoint=adjoint)
