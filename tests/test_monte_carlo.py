@@ -81,6 +81,43 @@ def test_distributions_have_their_moments_and_bounds():
     assert v["payload_kg"].min() >= 40.0 and v["payload_kg"].max() <= 80.0
 
 
+@pytest.mark.parametrize("sigma, lower, upper", [
+    (0.01, 0.4, 0.41),      # 40σ .. 41σ: every sample sat on the upper bound
+    (1.0, 10.0, 11.0),      # 10σ .. 11σ: the same
+    (1.0, -11.0, -10.0),    # the lower tail
+    (0.05, -0.15, 0.15),    # the default ±3σ
+    (1.0, 0.0, 1.0),
+    (1.0, -1.0, 0.5),
+    (1.0, 5.0, 30.0),
+    (2.0, -6.0, 16.0),
+])
+def test_truncated_normal_has_scipys_moments_however_far_in_a_tail(sigma, lower, upper):
+    # Guards issue 21 item 5: jax.random.truncated_normal collapses onto a bound far in a tail.
+    spec = aj.Dispersions({"density_scale": aj.TruncatedNormal(sigma, lower=lower,
+                                                               upper=upper)})
+    n = 20_000
+    d = draw_deviations(spec, 3, 0, n)[:, 0]
+    a, b = lower / sigma, upper / sigma
+    mean, var, _, kurt = (float(x) for x in stats.truncnorm.stats(a, b, loc=0.0, scale=sigma,
+                                                                   moments="mvsk"))
+    assert d.min() >= lower and d.max() <= upper and np.unique(d).size == n
+    assert abs(d.mean() - mean) < 5.0 * np.sqrt(var / n)
+    assert abs(d.var() - var) < 5.0 * var * np.sqrt((kurt + 2.0) / n)
+
+
+BEFORE_TAIL_SAMPLER = ['-0x1.4df7f05ed45d2p-4', '-0x1.a68c78433838fp-4', '0x1.00bebde39061fp-5',
+                       '0x1.55187b120d4aep-7']
+
+
+def test_truncated_normal_draws_inside_the_bounds_are_unchanged():
+    # Guards issue 21 item 5: an interval that holds 0 (the default ±3σ) draws the same bits as
+    # before the tail sampler (the same compiled sampler), so the default dispersions' samples
+    # are unchanged; these are the first draws of seed 5 before the change.
+    spec = aj.Dispersions({"density_scale": aj.TruncatedNormal(0.05, relative=True)})
+    d = draw_deviations(spec, 5, 0, 4)[:, 0]
+    assert [float.hex(float(x)) for x in d] == BEFORE_TAIL_SAMPLER
+
+
 # ---- outcomes -----------------------------------------------------------------------------
 
 
@@ -191,8 +228,8 @@ def test_cli_writes_samples_summary_and_figures(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("batched call (without compile):")
     assert lines[1].startswith("compile:")
-    assert sorted(os.listdir(out)) == ["apsides.png", "apsis_histograms.png", "fan.png",
-                                       "samples.csv", "summary.json"]
+    assert sorted(n for n in os.listdir(out) if not n.startswith(".ascent_jax")) == [
+        "apsides.png", "apsis_histograms.png", "fan.png", "samples.csv", "summary.json"]
     rows = (out / "samples.csv").read_text().splitlines()
     header = rows[0].split(",")
     assert header[:8] == list(aj.batch._monte_carlo.DESIGN_COLUMNS)

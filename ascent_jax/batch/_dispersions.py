@@ -5,7 +5,8 @@ value of that parameter:
 
 - `Normal(sigma)`: nominal + σ z, z ~ N(0, 1);
 - `TruncatedNormal(sigma, lower, upper)`: the same, z restricted to [lower/σ, upper/σ]
-  (default ±3σ);
+  (default ±3σ), sampled correctly however far in a tail the bounds lie
+  (`tail_truncated_normal`);
 - `Uniform(lower, upper)`: nominal + u, u ~ U(lower, upper).
 
 σ and the bounds are deviations from the nominal value, in the parameter's unit, or as a
@@ -29,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._util import short_number
 from ..io._memo import memo
 from ..model import PARAMETER_NAMES, PARAMETERS, parameter
 
@@ -41,16 +43,27 @@ SAMPLE_BLOCK = 4096
 _SIX_SIGMA = 6.0
 
 
+def _as_finite(value) -> float | None:
+    """`value` as a finite float, or None (not a number, not finite, or an integer too large
+    for a float)."""
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return None
+    try:
+        x = float(value)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
 def _positive(field, value):
-    if not (isinstance(value, int | float) and not isinstance(value, bool)
-            and math.isfinite(value) and value > 0):
-        raise ValueError(f"{field} = {value!r} is outside the valid range (0, inf)")
+    x = _as_finite(value)
+    if x is None or not x > 0:
+        raise ValueError(f"{field} = {short_number(value)} is outside the valid range (0, inf)")
 
 
 def _finite(field, value):
-    if not (isinstance(value, int | float) and not isinstance(value, bool)
-            and math.isfinite(value)):
-        raise ValueError(f"{field} = {value!r} is not a finite number")
+    if _as_finite(value) is None:
+        raise ValueError(f"{field} = {short_number(value)} is not a finite number")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -211,6 +224,8 @@ def load_dispersions(path) -> Dispersions:
         raise ValueError(f"{path}: cannot read the dispersion file ({err.strerror})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"{path}: not a TOML file ({err})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: nested too deeply to be a dispersion file") from None
     spec = {}
     for name, table in data.items():
         if name not in PARAMETERS:
@@ -264,9 +279,55 @@ def dispersions_toml(spec: Dispersions) -> str:
 # Sampling
 
 
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+def _upper_tail_inverse(log_p):
+    """z ≥ 0 with log Φ(−z) = log_p (log_p ≤ log ½), accurate however far in the tail: an
+    initial guess (the quantile while Φ(−z) is a normal number, else the asymptote
+    log Φ(−z) ≈ −z²/2 − log z − ½ log 2π), then Newton steps on log Φ(−z)."""
+    from jax.scipy.special import log_ndtr, ndtri
+
+    representable = log_p > -700.0
+    quantile = -ndtri(jnp.exp(jnp.where(representable, log_p, -1.0)))
+    t = -2.0 * jnp.where(representable, -1.0, log_p)
+    asymptote = jnp.sqrt(t - jnp.log(t) - _LOG_2PI)
+    z = jnp.where(representable, quantile, asymptote)
+    for _ in range(3):
+        log_tail = log_ndtr(-z)
+        slope = -jnp.exp(-0.5 * z * z - 0.5 * _LOG_2PI - log_tail)
+        z = z - (log_tail - log_p) / slope
+    return z
+
+
+def _tail_truncated_normal(u, a, b):
+    """z ~ N(0, 1) on [a, b] with 0 ≤ a < b, by the inverse CDF of the upper tail in log
+    space: Φ(−z) runs from Φ(−a) (u = 0) to Φ(−b) (u → 1)."""
+    from jax.scipy.special import log_ndtr
+
+    log_a, log_b = log_ndtr(-a), log_ndtr(-b)
+    log_p = log_a + jnp.log1p(u * jnp.expm1(log_b - log_a))
+    return jnp.clip(_upper_tail_inverse(log_p), a, b)
+
+
+def tail_truncated_normal(key, a, b):
+    """One z ~ N(0, 1) restricted to [a, b] (a < b, finite, both on one side of 0), float64.
+
+    `jax.random.truncated_normal` inverts erf, and erf(10/√2) is 1 in float64: far in a tail
+    every draw lands on a bound. This inverts the tail's CDF in log space instead, correct
+    however far out the interval lies (e.g. [40, 41]). An interval that holds 0 is drawn by
+    `jax.random.truncated_normal`, as before (`draw_deviations` picks the method)."""
+    u = jax.random.uniform(key, dtype=jnp.float64)
+    right = a >= 0.0
+    lo = jnp.where(right, a, -b)
+    hi = jnp.where(right, b, -a)
+    z = _tail_truncated_normal(u, lo, hi)
+    return jnp.where(right, z, -z)
+
+
 def _draw(key, index, codes, a, b):
-    """Standard draws of one sample: per parameter, z ~ N(0,1), or z ~ N(0,1) on [a, b], or
-    u ~ U(a, b) (codes 0, 1, 2)."""
+    """Standard draws of one sample: per parameter, z ~ N(0,1), or z ~ N(0,1) on [a, b] (an
+    interval that holds 0, or one on one side of 0), or u ~ U(a, b) (codes 0, 1, 3, 2)."""
     k = jax.random.fold_in(key, index)
     out = []
     for j, code in codes:
@@ -275,6 +336,8 @@ def _draw(key, index, codes, a, b):
             out.append(jax.random.normal(kj, dtype=jnp.float64))
         elif code == 1:
             out.append(jax.random.truncated_normal(kj, a[j], b[j], dtype=jnp.float64))
+        elif code == 3:
+            out.append(tail_truncated_normal(kj, a[j], b[j]))
         else:
             out.append(jax.random.uniform(kj, dtype=jnp.float64, minval=a[j], maxval=b[j]))
     return jnp.stack(out) if out else jnp.zeros((0,))
@@ -302,8 +365,10 @@ def draw_deviations(spec: Dispersions, seed: int, start: int, stop: int,
             codes.append((j, 0))
         elif isinstance(d, TruncatedNormal):
             lo, hi = d.bounds
-            codes.append((j, 1))
             a[j], b[j] = lo / d.sigma, hi / d.sigma
+            # An interval that holds 0 keeps the draws of earlier versions (bit for bit); one
+            # in a tail takes the sampler that is correct there.
+            codes.append((j, 1 if a[j] < 0.0 < b[j] else 3))
         else:
             codes.append((j, 2))
             a[j], b[j] = d.lower, d.upper
