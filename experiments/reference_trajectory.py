@@ -41,6 +41,8 @@ def parse_args(argv=None):
     p.add_argument("--tf-grid", default="300:800:25",
                    help="START:STOP:STEP of the γ(0)–tf curve, s (default 300:800:25)")
     args = p.parse_args(argv)
+    # Every input is checked before any work (the solve takes seconds).
+    args.tf_grid_s = tf_grid(p, args.tf_grid)
     # The 2PBVP has no vehicle, atmosphere or catalogue: of a configuration only the launch
     # speed applies (docs/model.md, "Reference trajectory").
     if args.v0 is None:
@@ -50,6 +52,22 @@ def parse_args(argv=None):
         print(f"note: --config: {', '.join(ignored)} do not apply to the reference problem",
               file=sys.stderr)
     return args
+
+
+def tf_grid(parser, text):
+    """The --tf-grid START:STOP:STEP as its inclusive grid, s; one-line error (exit 2) naming
+    the field otherwise."""
+    try:
+        start, stop, step = (float(v) for v in text.split(":"))
+    except ValueError:
+        parser.error(f"--tf-grid = {text!r} is not START:STOP:STEP (three numbers, s)")
+    if not start > 0:
+        parser.error(f"--tf-grid = {text!r}: START {start:g} is outside the valid range "
+                     "(0, inf)")
+    try:
+        return aj.coast_grid(start, stop, step, field="--tf-grid")
+    except ValueError as err:
+        parser.error(str(err))
 
 
 def gamma0_curve(tfs, v0):
@@ -74,9 +92,7 @@ def main(argv=None):
 def _gamma0_figure(args, sol, out, written):
     """γ(0) against tf over --tf-grid, with the tf whose γ(0) is the study's 70.1°: this run's
     solution in --gamma0 70.1 mode, else solved for (a few seconds)."""
-    start, stop, step = (float(v) for v in args.tf_grid.split(":"))
-    tfs = aj.coast_grid(start, stop, step)  # an inclusive START:STOP:STEP grid, s
-    curve = gamma0_curve(tfs, args.v0)
+    curve = gamma0_curve(args.tf_grid_s, args.v0)
     out.write_csv("gamma0_vs_tf.csv", ["tf_s", "gamma0_deg", "status"], curve)
     at_study = (sol if args.gamma0 == STUDY_GAMMA0_DEG
                 else aj.solve_reference_for_gamma0(STUDY_GAMMA0_DEG, v0_kms=args.v0))

@@ -221,3 +221,31 @@ def test_batch_shape_mismatch_names_both_fields():
 def test_bad_options_name_the_field(kw, field):
     with pytest.raises(ValueError, match=field):
         aj.fly_batch(STUDY_B, **kw)
+
+
+def _denser_air(h_km):
+    # A plain-function atmosphere: twice the default exponential (2 × 1.225 is exact).
+    import jax.numpy as jnp
+
+    return 2.45 * jnp.exp(-jnp.maximum(jnp.asarray(h_km), -5.0) / 7.2)
+
+
+def test_fly_batch_takes_a_plain_function_atmosphere_as_fly_does():
+    # Guards issue 21 item 12: fly_batch refused a plain-function atmosphere that fly takes.
+    design = aj.Design.from_catalogue(["1D", "2B", "3C"], 214.0)
+    as_function = aj.Scenario(atmosphere=_denser_air)
+    as_module = aj.Scenario(atmosphere=aj.ExponentialAtmosphere(rho0_kgm3=2.45))
+    batch = aj.fly_batch(design, scenario=as_function)
+    single = aj.fly(design, scenario=as_function, rtol=1e-8, atol=1e-8)
+    assert int(batch.status[0]) == int(single.status)
+    assert rel(batch.final.r_km[0], single.final.r_km) < 1e-6
+    module = aj.fly_batch(design, scenario=as_module)  # the same density, as a module
+    np.testing.assert_allclose(batch.final.r_km, module.final.r_km, rtol=1e-12)
+
+
+def test_an_empty_batch_is_one_line_naming_the_field():
+    # Guards issue 21 item 13: an empty batch gave a multi-line JAX error.
+    empty = aj.Design(np.full((0, 3), 250.0), np.full((0, 3), 100.0))
+    with pytest.raises(ValueError, match=r"^design\.isp_s has batch size 0; a batch needs at "
+                                         r"least one member$"):
+        aj.fly_batch(empty)

@@ -254,7 +254,8 @@ def test_cli_json_and_files(tmp_path, capsys):
     assert record["status"] == "converged"
     assert abs(record["parameters"]["drag_coefficient"] - 0.6) < 3 * record["sigma"][
         "drag_coefficient"]
-    assert sorted(p.name for p in out.iterdir()) == ["fit.json", "fit.png", "residuals.png"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".ascent_jax")) == [
+        "fit.json", "fit.png", "residuals.png"]
     saved = json.loads((out / "fit.json").read_text())
     assert saved["parameters"] == record["parameters"] and len(saved["observations"]) == 13
 

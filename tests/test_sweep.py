@@ -131,7 +131,7 @@ def test_csv_columns_rows(result, tmp_path):
     row = lines[i + 1].split(",")
     assert row[:6] == ["1D", "2B", "3C", "0", "0", "ok"]
     assert float(row[11]) == pytest.approx(float(result.orbit.rp_km[i]), rel=1e-15)
-    assert os.listdir(tmp_path) == ["sweep.csv"]
+    assert [n for n in os.listdir(tmp_path) if not n.startswith(".ascent_jax")] == ["sweep.csv"]
 
 
 def test_csv_atomic_on_interrupt(result, tmp_path, monkeypatch):
@@ -145,7 +145,8 @@ def test_csv_atomic_on_interrupt(result, tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         with aj.io.OutputFolder(tmp_path) as out:
             _sweep_cli.write_csv(result, out)
-    assert os.listdir(tmp_path) == [] and not target.exists()
+    assert [n for n in os.listdir(tmp_path) if not n.startswith(".ascent_jax")] == []
+    assert not target.exists() and not aj.io.run_complete(tmp_path)
 
 
 @pytest.mark.parametrize(

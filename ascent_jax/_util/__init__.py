@@ -1,6 +1,7 @@
 """Support shared by every layer: input checks that name the field, value and valid range;
 results that print with their numbers; names of status codes."""
 
+from ._checks import SOLVER_TOLERANCE_RANGE as SOLVER_TOLERANCE_RANGE
 from ._checks import as_float_array as as_float_array
 from ._checks import as_float_numpy as as_float_numpy
 from ._checks import check_batch_shapes as check_batch_shapes
@@ -8,8 +9,10 @@ from ._checks import check_choice as check_choice
 from ._checks import check_count as check_count
 from ._checks import check_range as check_range
 from ._checks import check_shape as check_shape
+from ._checks import check_solver_tolerance as check_solver_tolerance
 from ._checks import check_tolerance as check_tolerance
 from ._checks import is_concrete as is_concrete
+from ._checks import short_number as short_number
 from ._enum import enum_name as enum_name
 from ._repr import json_number as json_number
 from ._repr import numeric_repr as numeric_repr

@@ -12,6 +12,25 @@ def is_concrete(value) -> bool:
     return all(not isinstance(leaf, jax.core.Tracer) for leaf in leaves)
 
 
+def short_number(value) -> str:
+    """`value` for a message: a float as repr (e.g. 1e+300, never 300 digits), an integer in
+    full up to 24 digits, a longer one by its leading digits and exponent."""
+    if isinstance(value, bool | np.bool_):
+        return repr(bool(value))
+    if isinstance(value, int | np.integer):
+        text = str(int(value))
+        digits = text.lstrip("-")
+        if len(digits) <= 24:
+            return text
+        sign = "-" if text.startswith("-") else ""
+        return (f"{sign}{digits[0]}.{digits[1:7]}e+{len(digits) - 1} (an integer of "
+                f"{len(digits)} digits)")
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    text = repr(value)
+    return text if len(text) <= 80 else text[:60] + "..."
+
+
 def _fmt(value) -> str:
     arr = np.asarray(value)
     if arr.ndim == 0:
@@ -44,8 +63,11 @@ def check_range(
         if not _is_number_like(value):
             raise TypeError
         arr = np.asarray(value, dtype=float)
+    except OverflowError:
+        raise ValueError(f"{field} = {short_number(value)} is outside the valid range: too "
+                         "large for a float") from None
     except (TypeError, ValueError):
-        raise ValueError(f"{field} = {value!r} is not a number") from None
+        raise ValueError(f"{field} = {short_number(value)} is not a number") from None
     ok = np.isfinite(arr)
     ok &= (arr > lo) if lo_open else (arr >= lo)
     ok &= (arr < hi) if hi_open else (arr <= hi)
@@ -65,11 +87,13 @@ def check_shape(field: str, value, shape: tuple[int, ...]) -> None:
         raise ValueError(f"{field} has shape {got}; expected trailing shape {shape}")
 
 
-def check_count(field: str, value, lo: int = 1) -> None:
-    """Raise ValueError unless `value` is an integer (not a bool) ≥ lo."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
-        raise ValueError(f"{field} = {value!r} is outside the valid range: an integer "
-                         f">= {lo}")
+def check_count(field: str, value, lo: int = 1, hi: int | None = None) -> None:
+    """Raise ValueError unless `value` is an integer (not a bool) ≥ lo (and ≤ hi, if given)."""
+    if (isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo
+            or (hi is not None and value > hi)):
+        valid = f">= {lo}" if hi is None else f"in [{lo}, {hi:,}]"
+        raise ValueError(f"{field} = {short_number(value)} is outside the valid range: an "
+                         f"integer {valid}")
 
 
 def check_tolerance(field: str, value) -> None:
@@ -78,10 +102,28 @@ def check_tolerance(field: str, value) -> None:
         if not _is_number_like(value) or np.ndim(value) != 0:
             raise TypeError
         x = float(value)
+    except OverflowError:
+        x = math.inf
     except (TypeError, ValueError):
-        raise ValueError(f"{field} = {value!r} is not a number; valid range (0, inf)") from None
+        raise ValueError(f"{field} = {short_number(value)} is not a number; valid range "
+                         "(0, inf)") from None
     if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{field} = {x!r} is outside the valid range (0, inf)")
+        raise ValueError(f"{field} = {short_number(x)} is outside the valid range (0, inf)")
+
+
+SOLVER_TOLERANCE_RANGE = (1e-14, 1e-2)
+"""Valid ODE solver tolerances (rtol, atol), the interval (lo, hi]: below 1e-14 float64
+cannot deliver them, above 1e-2 the solution is too coarse to mean anything."""
+
+
+def check_solver_tolerance(field: str, value) -> None:
+    """Raise ValueError unless `value` is a number in SOLVER_TOLERANCE_RANGE, (1e-14, 1e-2]."""
+    check_tolerance(field, value)
+    lo, hi = SOLVER_TOLERANCE_RANGE
+    x = float(value)
+    if not lo < x <= hi:
+        raise ValueError(f"{field} = {short_number(x)} is outside the valid range "
+                         f"({lo:g}, {hi:g}]")
 
 
 def check_choice(field: str, value, choices) -> None:
@@ -125,8 +167,12 @@ def as_float_numpy(field: str, value) -> np.ndarray:
         if not _is_number_like(value) or _holds_bool(value):
             raise TypeError
         return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{field} = {value!r} is not a number or an array of numbers") from None
+    except OverflowError:
+        raise ValueError(f"{field} holds an integer too large for a float (valid: finite "
+                         "numbers)") from None
+    except (TypeError, ValueError, RecursionError):
+        raise ValueError(f"{field} = {short_number(value)} is not a number or an array of "
+                         "numbers") from None
 
 
 def _holds_bool(value) -> bool:

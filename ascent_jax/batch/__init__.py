@@ -13,6 +13,8 @@ from ._engine import fly_batch as fly_batch
 from ._monte_carlo import MonteCarloResult as MonteCarloResult
 from ._monte_carlo import monte_carlo as monte_carlo
 from ._monte_carlo import wilson_interval as wilson_interval
+from ._sweep import MAX_GRID_POINTS as MAX_GRID_POINTS
+from ._sweep import MAX_SWEEP_FLIGHTS as MAX_SWEEP_FLIGHTS
 from ._sweep import SweepResult as SweepResult
 from ._sweep import SweepTiming as SweepTiming
 from ._sweep import coast_grid as coast_grid

@@ -25,6 +25,7 @@ from ..flight import N_PHASES, Flight, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
 from ..model import R_EARTH_KM, Design, Scenario, State, Status, Vehicle, orbital_elements
+from ..model._scenario import static_atmosphere
 from . import _kernel
 
 __all__ = ["BatchFlight", "BatchTiming", "fly_batch"]
@@ -66,11 +67,14 @@ _VECTOR_FIELDS = {Design: ("isp_s", "mdot_kgs", "coast_s"),
 
 
 def _member_leaves(name: str, tree):
-    """(field names, leaves, one member's ndim per leaf, treedef) of a Design/Vehicle/Scenario."""
+    """(field names, leaves, one member's ndim per leaf, treedef) of a Design/Vehicle/Scenario.
+    A scenario's plain-function atmosphere becomes part of the structure (static_atmosphere)."""
     kind = next((k for k in _VECTOR_FIELDS if isinstance(tree, k)), None)
     if kind is None:
         raise TypeError(f"{name} is a {type(tree).__name__}; expected a Design, Vehicle or "
                         "Scenario")
+    if kind is Scenario:
+        tree = static_atmosphere(tree)
     flat, treedef = jax.tree_util.tree_flatten_with_path(tree)
     names = [name + jax.tree_util.keystr(path) for path, _ in flat]
     core = [1 if len(path) == 1 and getattr(path[0], "name", None) in _VECTOR_FIELDS[kind]
@@ -94,6 +98,8 @@ def batch_size(**trees) -> int | None:
             if len(shape) != core + 1:
                 raise ValueError(f"{field} has shape {shape}; expected one member's shape "
                                  f"({core} dimension(s)) or a batch of them ({core + 1})")
+            if shape[0] == 0:
+                raise ValueError(f"{field} has batch size 0; a batch needs at least one member")
             if n is None:
                 n, where = shape[0], field
             elif shape[0] != n:
@@ -354,9 +360,9 @@ def fly_batch(
 
 
 def _check_options(**options):
-    from .._util import check_count, check_tolerance
+    from .._util import check_count, check_solver_tolerance
 
     for name in ("rtol", "atol"):
-        check_tolerance(name, options[name])
+        check_solver_tolerance(name, options[name])
     for name in ("max_steps", "chunk_size", "first_cap", "straggler_div"):
         check_count(name, options[name])

@@ -50,6 +50,12 @@ PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 
 _Z95 = 1.959963984540054  # the 97.5 % quantile of N(0, 1)
 
+MAX_SAMPLES = 10_000_000
+"""The most samples one run may draw: its results take about 500 bytes per sample (5 GB)."""
+
+SEED_MAX = 2**63 - 1
+"""The largest random seed (a JAX key holds a 64-bit signed seed)."""
+
 
 def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
     """Wilson score interval (low, high) of a binomial proportion k/n (95 % for the default z).
@@ -168,7 +174,8 @@ def monte_carlo(
 
     dispersions: a `Dispersions` spec or a mapping name → distribution (default
         `DEFAULT_DISPERSIONS`). The nominal values are those of design, vehicle and scenario.
-    n, seed: sample count and random seed; sample i's draws depend only on (seed, i).
+    n, seed: sample count (at most MAX_SAMPLES) and random seed (in [0, SEED_MAX]); sample i's
+        draws depend only on (seed, i).
     max_half_width: stop after the first chunk at which the Wilson 95 % interval's half-width
         is at most this (a probability, e.g. 0.005); None runs all n.
     rtol, atol, chunk_size, first_cap, straggler_div, devices: as for `fly_batch`.
@@ -180,9 +187,8 @@ def monte_carlo(
     scenario = Scenario() if scenario is None else scenario
     spec = DEFAULT_DISPERSIONS if dispersions is None else (
         dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
-    check_count("n", n)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed = {seed!r} is outside the valid range: an integer >= 0")
+    check_count("n", n, 1, MAX_SAMPLES)
+    check_count("seed", seed, 0, SEED_MAX)
     if max_half_width is not None:
         check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
     _engine._check_options(rtol=rtol, atol=atol, max_steps=4096, chunk_size=chunk_size,

@@ -43,6 +43,7 @@ from ..model import (
     orbital_elements,
     phase_vector_field,
 )
+from ..model._scenario import static_atmosphere
 from . import _engine, _kernel
 
 __all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]
@@ -53,16 +54,34 @@ _BURN2 = BURN_PHASES[1]
 _N_BURN_SAVE = 129
 
 
-def coast_grid(start: float, stop: float, step: float) -> np.ndarray:
-    """Coast values start, start+step, ..., stop (inclusive when stop is on the grid), s."""
+MAX_GRID_POINTS = 1_000_000
+"""The most points a coast grid may have."""
+
+MAX_SWEEP_FLIGHTS = 10_000_000
+"""The most flights one sweep may fly (motor combinations × coast-1 × coast-2 points): its
+results take about 200 bytes per flight."""
+
+
+def grid_points(start: float, stop: float, step: float) -> int:
+    """The number of points of `coast_grid(start, stop, step)` (valid arguments)."""
+    return int(math.floor((stop - start) / step + 1e-9)) + 1
+
+
+def coast_grid(start: float, stop: float, step: float, field: str = "coast grid") -> np.ndarray:
+    """Coast values start, start+step, ..., stop (inclusive when stop is on the grid), s; at
+    most MAX_GRID_POINTS of them. `field` names the grid in an error."""
+    where = f"{field} = {start:g}:{stop:g}:{step:g}"
     if not (math.isfinite(start) and math.isfinite(stop) and math.isfinite(step)):
-        raise ValueError(f"coast grid = {start:g}:{stop:g}:{step:g} is not finite")
+        raise ValueError(f"{where} is not finite")
     if step <= 0:
-        raise ValueError(f"coast grid step = {step:g} is outside the valid range (0, inf)")
+        raise ValueError(f"{where}: STEP {step:g} is outside the valid range (0, inf)")
     if start < 0 or stop < start:
-        raise ValueError(f"coast grid = {start:g}:{stop:g}:{step:g} needs 0 <= start <= stop")
-    n = int(math.floor((stop - start) / step + 1e-9)) + 1
-    return start + step * np.arange(n, dtype=float)
+        raise ValueError(f"{where} needs 0 <= START <= STOP")
+    span = (stop - start) / step
+    if not span < MAX_GRID_POINTS:
+        raise ValueError(f"{where} has {span + 1:.4g} points; at most {MAX_GRID_POINTS:,} "
+                         "(a coarser STEP or a shorter range)")
+    return start + step * np.arange(grid_points(start, stop, step), dtype=float)
 
 
 # --------------------------------------------------------------------------------------------
@@ -280,18 +299,20 @@ def _run_prefix(m1s, c1, vehicle, scenario):
 
 
 def _motors(catalogue: Catalogue, stage: int, codes):
-    valid = {m.code: m for m in catalogue.stage(stage)}
-    if not valid:
+    motors = catalogue.stage(stage)
+    if not motors:
         raise ValueError(f"catalogue has no stage-{stage} motors; a sweep needs at least one "
                          "per stage")
     if codes is None:
-        return list(valid.values())
+        return list(motors)
+    # Codes match whatever their case (the catalogue's own spelling is kept).
+    valid = {m.code.upper(): m for m in motors}
     out = []
     for code in codes:
-        if code not in valid:
+        if not isinstance(code, str) or code.upper() not in valid:
             raise ValueError(f"stage{stage} = {code!r} is not a stage-{stage} motor; "
-                             f"valid codes: {', '.join(valid)}")
-        out.append(valid[code])
+                             f"valid codes: {', '.join(m.code for m in motors)}")
+        out.append(valid[code.upper()])
     if not out:
         raise ValueError(f"stage{stage} = [] is empty; give at least one code")
     return out
@@ -301,6 +322,8 @@ def _grid(name, values, default):
     grid = default if values is None else np.atleast_1d(np.asarray(values, dtype=float))
     if grid.ndim != 1 or grid.size == 0:
         raise ValueError(f"{name} has shape {grid.shape}; expected a non-empty 1-D grid")
+    if grid.size > MAX_GRID_POINTS:
+        raise ValueError(f"{name} has {grid.size:,} points; at most {MAX_GRID_POINTS:,}")
     if not np.all(np.isfinite(grid)) or np.any(grid < 0):
         bad = grid[~(np.isfinite(grid) & (grid >= 0))][0]
         raise ValueError(f"{name} = {bad:g} is outside the valid range [0, inf)")
@@ -371,7 +394,7 @@ def sweep(
     Never raises on a numerical failure: each flight has its own `status`.
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     catalogue = load_catalogue() if catalogue is None else catalogue
     c1 = _grid("coast1_s", coast1_s, np.arange(301, dtype=float))
     c2 = _grid("coast2_s", coast2_s, None)
@@ -379,6 +402,12 @@ def sweep(
                            first_cap=first_cap, straggler_div=straggler_div)
     motors = tuple(_motors(catalogue, n, codes)
                    for n, codes in ((1, stage1), (2, stage2), (3, stage3)))
+    n_flights = math.prod(len(m) for m in motors) * c1.size * c2.size
+    if n_flights > MAX_SWEEP_FLIGHTS:
+        counts = " x ".join(str(len(m)) for m in motors)
+        raise ValueError(f"sweep of {n_flights:,} flights ({counts} motors x {c1.size:,} "
+                         f"coast1_s x {c2.size:,} coast2_s) is more than the valid "
+                         f"{MAX_SWEEP_FLIGHTS:,}; sweep fewer motors or coarser grids")
     mesh = _engine.mesh_of(devices)
 
     t0 = time.perf_counter()

@@ -145,7 +145,12 @@ def _number(row, field, line, path, lo=None, lo_open=False, required=True):
     except ValueError:
         raise ValueError(f"{path}: row {line}: field {field!r} = {text!r} is not a "
                          "number") from None
-    if not math.isfinite(value) or (lo is not None and (value <= lo if lo_open else value < lo)):
+    if not math.isfinite(value):
+        valid = "a finite number" if lo is None else \
+            f"the valid range {'(' if lo_open else '['}{lo:g}, inf)"
+        raise ValueError(f"{path}: row {line}: field {field!r} = {text!r} is not finite; "
+                         f"valid: {valid} (leave the field empty where nothing was measured)")
+    if lo is not None and (value <= lo if lo_open else value < lo):
         bracket = "(" if lo_open else "["
         raise ValueError(f"{path}: row {line}: field {field!r} = {text!r} is outside the valid "
                          f"range {bracket}{lo:g}, inf)")
@@ -155,12 +160,12 @@ def _number(row, field, line, path, lo=None, lo_open=False, required=True):
 def _observation_row(row, line, path, catalogue):
     codes = []
     for stage in (1, 2, 3):
-        code = (row.get(f"stage{stage}") or "").strip().upper()
-        valid = [m.code for m in catalogue.stage(stage)]
-        if code not in valid:
+        code = (row.get(f"stage{stage}") or "").strip()
+        valid = {m.code.upper(): m.code for m in catalogue.stage(stage)}
+        if code.upper() not in valid:
             raise ValueError(f"{path}: row {line}: field 'stage{stage}' = {code!r} is not a "
-                             f"stage-{stage} motor; valid codes: {', '.join(valid)}")
-        codes.append(code)
+                             f"stage-{stage} motor; valid codes: {', '.join(valid.values())}")
+        codes.append(valid[code.upper()])
     c1 = _number(row, "coast1_s", line, path, lo=0.0)
     c2 = _number(row, "coast2_s", line, path, lo=0.0)
     t = _number(row, "t_s", line, path, lo=0.0)

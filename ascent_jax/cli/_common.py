@@ -22,21 +22,54 @@ def positive(field: str, value: float) -> float:
     return value
 
 
+def integer(field: str, value: int, lo: int, hi: int) -> int:
+    """`value` if it is in [lo, hi], else a CLIError naming the field and the range."""
+    if not lo <= value <= hi:
+        from .._util import short_number
+
+        raise CLIError(f"{field} = {short_number(value)} is outside the valid range: an "
+                       f"integer in [{lo}, {hi:,}]")
+    return value
+
+
+def solver_tolerance(field: str, value: float) -> float:
+    """`value` if it is a valid ODE tolerance (`SOLVER_TOLERANCE_RANGE`), else a CLIError."""
+    from .._util import check_solver_tolerance
+
+    try:
+        check_solver_tolerance(field, value)
+    except ValueError as err:
+        raise CLIError(str(err)) from None
+    return value
+
+
+def stage_code(field: str, code: str, stage: int, catalogue) -> str | None:
+    """The catalogue's own spelling of stage-`stage` motor `code` (matched whatever the case
+    of either), or None when there is none."""
+    for motor in catalogue.stage(stage):
+        if motor.code.upper() == code.upper():
+            return motor.code
+    return None
+
+
 def motor_codes(field: str, codes, catalogue, stages=(1, 2, 3)) -> list[str]:
-    """Catalogue codes, one per stage in `stages`, case-insensitive; every wrong one is named."""
-    codes = [c.strip().upper() for item in codes for c in item.replace(",", " ").split()]
+    """Catalogue codes, one per stage in `stages`, case-insensitive (returned as the catalogue
+    spells them); every wrong one is named."""
+    codes = [c.strip() for item in codes for c in item.replace(",", " ").split()]
     if len(codes) != len(stages):
         raise CLIError(f"{field} = {' '.join(codes)} has {len(codes)} codes; expected "
                        f"{len(stages)} (one per stage, e.g. 1D 2B 3C)")
-    bad = []
+    bad, out = [], []
     for stage, code in zip(stages, codes, strict=True):
-        valid = [m.code for m in catalogue.stage(stage)]
-        if code not in valid:
+        known = stage_code(field, code, stage, catalogue)
+        if known is None:
+            valid = [m.code for m in catalogue.stage(stage)]
             bad.append(f"{field}[{stage}] = {code!r} is not a stage-{stage} motor "
                        f"(valid: {', '.join(valid)})")
+        out.append(known)
     if bad:
         raise CLIError("; ".join(bad))
-    return codes
+    return out
 
 
 def config_help(applies: str) -> str:

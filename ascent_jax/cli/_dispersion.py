@@ -9,7 +9,15 @@ import os
 
 import numpy as np
 
-from ._common import ALL_CORES_HELP, CLIError, motor_codes, nonnegative, positive
+from ._common import (
+    ALL_CORES_HELP,
+    CLIError,
+    integer,
+    motor_codes,
+    nonnegative,
+    positive,
+    solver_tolerance,
+)
 
 OUTCOME_COLUMNS = ("status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km",
                    "inserted")
@@ -61,6 +69,9 @@ def _design_from_file(path, study):
         raise CLIError(f"--design = {path!r} cannot be read: {err.strerror}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CLIError(f"--design = {path!r} is not a JSON file: {err}") from None
+    except RecursionError:
+        raise CLIError(f"--design = {path!r} is nested too deeply to be a result file") \
+            from None
     studies = data.get("studies", data) if isinstance(data, dict) else {}
     rec = studies.get(study) if isinstance(studies, dict) else None
     keys = ("isp_s", "mdot_kgs", "coast1_s", "coast2_s")
@@ -92,19 +103,15 @@ def sample_rows(result):
 
 def _cmd_dispersion(args) -> int:
     from ..batch import DEFAULT_DISPERSIONS, load_dispersions, monte_carlo
-    from ..batch._monte_carlo import sample_members
+    from ..batch._monte_carlo import MAX_SAMPLES, SEED_MAX, sample_members
     from ..flight import fly
     from ..io._output import OutputFolder
     from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan
 
-    if args.n < 1:
-        raise CLIError(f"--n = {args.n} is outside the valid range: an integer >= 1")
-    if args.seed < 0:
-        raise CLIError(f"--seed = {args.seed} is outside the valid range: an integer >= 0")
-    if args.chunk_size < 1:
-        raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range: an "
-                       "integer >= 1")
-    positive("--rtol", args.rtol)
+    integer("--n", args.n, 1, MAX_SAMPLES)
+    integer("--seed", args.seed, 0, SEED_MAX)
+    integer("--chunk-size", args.chunk_size, 1, MAX_SAMPLES)
+    solver_tolerance("--rtol", args.rtol)
     if args.max_half_width is not None and not (0 < args.max_half_width <= 0.5):
         raise CLIError(f"--max-half-width = {args.max_half_width:g} is outside the valid range "
                        "(0, 0.5]")

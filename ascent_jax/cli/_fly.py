@@ -69,7 +69,9 @@ def _cmd_fly(args) -> int:
         print(f"config {config.path}")
     print(f"motors {' + '.join(codes)}, coast1 {args.coast1:g} s, "
           f"coast2 {args.coast2:g} s, t_final {t_final:g} s")
-    print(f"status      {record['status']} at t = {record['t_s']:.3f} s")
+    t_s = record["t_s"]
+    when = "t = ?" if t_s is None else (f"t = {t_s:.3f}" if abs(t_s) < 1e7 else f"t = {t_s:.6g}")
+    print(f"status      {record['status']} at {when} s")
     rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
             ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
             ("semi-major axis a", "a_km", "km"), ("eccentricity e", "e", ""),

@@ -7,7 +7,14 @@ import math
 
 import numpy as np
 
-from ._common import ALL_CORES_HELP, CLIError, add_config_option, load_config_option
+from ._common import (
+    ALL_CORES_HELP,
+    CLIError,
+    add_config_option,
+    load_config_option,
+    solver_tolerance,
+    stage_code,
+)
 
 CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "r_km",
                "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km", "max_alt_km")
@@ -35,20 +42,24 @@ def parse_grid(field: str, text: str) -> np.ndarray:
         raise CLIError(f"{field} = {text!r}: STEP {step:g} is outside the valid range (0, inf)")
     from ..batch import coast_grid
 
-    return coast_grid(start, stop, step)
+    try:
+        return coast_grid(start, stop, step, field=field)
+    except ValueError as err:
+        raise CLIError(str(err)) from None
 
 
 def _codes(field: str, codes, stage: int, catalogue):
     if codes is None:
         return None
-    out = []
-    for item in codes:
-        out.extend(c.upper() for c in item.replace(",", " ").split() if c)
+    given = [c for item in codes for c in item.replace(",", " ").split() if c]
     valid = [m.code for m in catalogue.stage(stage)]
-    for code in out:
-        if code not in valid:
+    out = []
+    for code in given:
+        known = stage_code(field, code, stage, catalogue)
+        if known is None:
             raise CLIError(f"{field} = {code!r} is not a stage-{stage} motor; "
-                        f"valid codes: {', '.join(valid)}")
+                           f"valid codes: {', '.join(valid)}")
+        out.append(known)
     if not out:
         raise CLIError(f"{field} = '' names no motor")
     return out
@@ -88,8 +99,7 @@ def _cmd_sweep(args) -> int:
     s3 = _codes("--stage3", args.stage3, 3, catalogue)
     if args.chunk_size < 1:
         raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range [1, inf)")
-    if not (args.rtol > 0 and math.isfinite(args.rtol)):
-        raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
+    solver_tolerance("--rtol", args.rtol)
     # The folder is checked and held before any work: a second run into it refuses at once.
     with OutputFolder(args.out, result="sweep.csv") as out:
         result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=config.scenario,

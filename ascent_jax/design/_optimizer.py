@@ -29,7 +29,13 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float
 
-from .._util import check_choice, check_count, check_range, check_tolerance, numeric_repr
+from .._util import (
+    check_choice,
+    check_count,
+    check_range,
+    check_solver_tolerance,
+    numeric_repr,
+)
 from ..flight import Flight, fly
 from ..io._export import persistent_jit
 from ..model import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle, reached_target
@@ -279,8 +285,8 @@ class OptimizeResult:
 
 def _check_common(method, rtol, atol, target):
     check_choice("method", method, METHODS)
-    check_tolerance("rtol", rtol)
-    check_tolerance("atol", atol)
+    check_solver_tolerance("rtol", rtol)
+    check_solver_tolerance("atol", atol)
     if not isinstance(target, OrbitTarget):
         raise ValueError(f"target = {target!r} is not an OrbitTarget")
 
@@ -323,7 +329,7 @@ def optimize_design(
     check_range("learning_rate", learning_rate, 0.0, lo_open=True)
     check_range("tol_km", tol_km, 0.0)
     if confirm_tol is not None:
-        check_tolerance("confirm_tol", confirm_tol)
+        check_solver_tolerance("confirm_tol", confirm_tol)
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds

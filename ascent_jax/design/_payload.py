@@ -28,7 +28,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._util import check_count, check_range, check_tolerance, numeric_repr
+from .._util import (
+    as_float_numpy,
+    check_count,
+    check_range,
+    check_solver_tolerance,
+    check_tolerance,
+    numeric_repr,
+)
 from ..flight import BURN_PHASES, Flight
 from ..model import (
     TARGET,
@@ -213,7 +220,12 @@ def maximize_payload(
     check_count("max_outer", max_outer)
     check_count("max_inner", max_inner)
     if confirm_tol is not None:
-        check_tolerance("confirm_tol", confirm_tol)
+        check_solver_tolerance("confirm_tol", confirm_tol)
+    multiplier = as_float_numpy("multiplier", multiplier)
+    if multiplier.shape != (2,):
+        raise ValueError(f"multiplier has shape {multiplier.shape}; expected (2,): (λ_ra, "
+                         "λ_rp), kg/km")
+    check_range("multiplier", multiplier)  # finite numbers
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     if payload_kg is not None:

@@ -11,6 +11,12 @@ __all__ = ["phase_warnings"]
 _PHASE_LABELS = ("burn 1", "coast 1", "burn 2", "coast 2", "burn 3", "the final coast")
 
 
+def _t(seconds: float) -> str:
+    """A time for a warning: one decimal, or 4 significant digits when that would be long
+    (never the 300 digits of `f"{1e300:.1f}"`)."""
+    return f"{seconds:.1f}" if abs(seconds) < 1e7 else f"{seconds:.4g}"
+
+
 def phase_warnings(flight, design, vehicle, scenario) -> list[str]:
     """Warnings about the phase timing of one flight (`fly`'s phase plan and phase end times):
     stages that never fired because the flight stopped first (and, when it was due after
@@ -43,22 +49,22 @@ def phase_warnings(flight, design, vehicle, scenario) -> list[str]:
         stop = int(np.argmax(end >= t_end))
         why = ("struck the ground" if status == Status.IMPACT
                else f"stopped with status {status_name(status)}")
-        due = f"at t = {ignition:.1f} s" if ignition > 0 else "at liftoff"
-        text = (f"{stages(never)} never fired: the flight {why} at t = {t_end:.1f} s during "
+        due = f"at t = {_t(ignition)} s" if ignition > 0 else "at liftoff"
+        text = (f"{stages(never)} never fired: the flight {why} at t = {_t(t_end)} s during "
                 f"{_PHASE_LABELS[stop]}, before stage {first}'s ignition {due}")
         if ignition > t_final:
-            text += (f", which the coasts and burns put after t_final = {t_final:g} s "
+            text += (f", which the coasts and burns put after t_final = {t_final:.6g} s "
                      f"({schedule(k_ign)})")
         warnings.append(text)
     late = [n for n in (2, 3) if n not in never and start[BURN_PHASES[n - 1]] > t_final]
     burnout3 = start[BURN_PHASES[-1]] + duration[BURN_PHASES[-1]]
     if late:
-        times = " and ".join(f"stage {n} at t = {start[BURN_PHASES[n - 1]]:.1f} s"
+        times = " and ".join(f"stage {n} at t = {_t(start[BURN_PHASES[n - 1]])} s"
                              for n in late)
-        warnings.append(f"ignition of {times}, after t_final = {t_final:g} s "
+        warnings.append(f"ignition of {times}, after t_final = {t_final:.6g} s "
                         f"({schedule(BURN_PHASES[late[0] - 1])}): the flight runs past t_final to "
-                        f"stage-3 burnout at t = {t_end:.1f} s")
+                        f"stage-3 burnout at t = {_t(t_end)} s")
     elif not never and burnout3 > t_final and status == Status.OK:
-        warnings.append(f"stage 3 burns out at t = {burnout3:.1f} s, after t_final = "
-                        f"{t_final:g} s: the flight ends at that burnout, not at t_final")
+        warnings.append(f"stage 3 burns out at t = {_t(burnout3)} s, after t_final = "
+                        f"{t_final:.6g} s: the flight ends at that burnout, not at t_final")
     return warnings

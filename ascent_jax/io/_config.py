@@ -26,6 +26,7 @@ from collections.abc import Mapping
 
 import equinox as eqx
 
+from .._util import short_number
 from ..model import (
     PAYLOAD_READINGS,
     R_EARTH_KM,
@@ -218,6 +219,9 @@ def load_config(path: str | os.PathLike | None = None) -> Config:
                          "`python -m ascent_jax config --print`)") from None
     except tomllib.TOMLDecodeError as err:
         raise ValueError(_syntax_error(name, err)) from None
+    except RecursionError:
+        raise ValueError(f"{name}: nested too deeply to be a configuration (see `python -m "
+                         "ascent_jax config --print`)") from None
     folder = os.path.dirname(os.path.abspath(name))
     return _build(data, name=name, folder=folder, path=name)
 
@@ -271,22 +275,42 @@ def _is_number(value) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
+def _shown(value) -> str:
+    """`value` as TOML writes it, with an integer of more than 24 digits shortened."""
+    if isinstance(value, int) and not isinstance(value, bool) and len(str(abs(value))) > 24:
+        return short_number(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_shown(v) for v in value) + "]"
+    text = _toml_value(value)
+    return text if len(text) <= 200 else text[:120] + "..."
+
+
+def _finite_float(value, where: str, valid: str) -> float:
+    """A TOML number as a finite float; an integer too large for a float, or inf/nan, is a
+    ValueError naming the key and the valid range."""
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ValueError(f"{where} is too large for a float; valid range {valid}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{where} is not finite; valid range {valid}")
+    return x
+
+
 def _convert(section: str, key: _Key, value, name: str):
-    where = f"{name}: [{section}] {key.name} = {_toml_value(value)}"
+    where = f"{name}: [{section}] {key.name} = {_shown(value)}"
     if key.kind == "number":
         if not _is_number(value):
             raise ValueError(f"{where} is not a number; valid range {key.valid}")
-        if not math.isfinite(value):
-            raise ValueError(f"{where} is not finite; valid range {key.valid}")
-        return float(value)
+        return _finite_float(value, where, key.valid)
     if key.kind in ("numbers3", "number_or_numbers3"):
         if key.kind == "number_or_numbers3" and _is_number(value):
-            return float(value)
+            return _finite_float(value, where, key.valid)
         if not (isinstance(value, list) and len(value) == 3 and all(map(_is_number, value))):
             what = ("a number or a list of 3 numbers" if key.kind == "number_or_numbers3"
                     else "a list of 3 numbers")
             raise ValueError(f"{where} is not {what}; valid: {key.valid}")
-        return tuple(float(v) for v in value)
+        return tuple(_finite_float(v, where, key.valid) for v in value)
     if key.kind == "choice":
         if value not in key.choices:
             raise ValueError(f"{where} is not one of {key.valid}")

@@ -6,6 +6,7 @@ Everything here is pure: functions of arrays, usable inside jit, vmap and grad.
 """
 
 from ._atmosphere import ExponentialAtmosphere as ExponentialAtmosphere
+from ._atmosphere import FunctionAtmosphere as FunctionAtmosphere
 from ._atmosphere import USStandardAtmosphere1976 as USStandardAtmosphere1976
 from ._catalogue import ISP_RANGE_S as ISP_RANGE_S
 from ._catalogue import Catalogue as Catalogue

@@ -335,3 +335,25 @@ class USStandardAtmosphere1976(eqx.Module):
     @staticmethod
     def _clamped(h_km) -> Array:
         return _at_least(jnp.asarray(h_km, dtype=jnp.float64), H_MIN_KM)
+
+
+class FunctionAtmosphere(eqx.Module):
+    """A plain function h_km -> density kg/m³ as an atmosphere model, the function held as a
+    static field: a batch then carries it in its structure instead of as a leaf (a leaf must be
+    an array to be batched, sharded or looped over). `fly` takes the function itself;
+    `fly_batch`, `sweep` and `monte_carlo` wrap it in this."""
+
+    function: object = eqx.field(static=True)
+
+    def __check_init__(self):
+        if not callable(self.function):
+            raise ValueError(f"atmosphere = {self.function!r} is not callable")
+        try:
+            hash(self.function)
+        except TypeError:
+            raise ValueError(f"atmosphere = {type(self.function).__name__} object is not "
+                             "hashable; a plain-function atmosphere must be (a function is), "
+                             "or make it an equinox.Module") from None
+
+    def __call__(self, h_km):
+        return self.function(h_km)

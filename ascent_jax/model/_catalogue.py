@@ -95,25 +95,32 @@ class UnknownMotorError(KeyError, ValueError):
 
 
 class Catalogue(Mapping[str, Motor]):
-    """Immutable mapping from motor code to `Motor`, iterated in code order."""
+    """Immutable mapping from motor code to `Motor`, iterated in code order. Codes are looked up
+    whatever their case ("1d" is "1D"); two codes that differ only in case are refused."""
 
-    __slots__ = ("_motors",)
+    __slots__ = ("_motors", "_folded")
 
     def __init__(self, motors: Iterable[Motor]):
         by_code: dict[str, Motor] = {}
+        folded: dict[str, str] = {}
         for motor in motors:
-            if motor.code in by_code:
-                raise ValueError(f"duplicate motor code {motor.code!r}")
+            key = motor.code.upper()
+            if key in folded:
+                raise ValueError(f"duplicate motor code {motor.code!r} (codes match whatever "
+                                 f"their case; {folded[key]!r} is already in the catalogue)")
+            folded[key] = motor.code
             by_code[motor.code] = motor
         object.__setattr__(self, "_motors", dict(sorted(by_code.items())))
+        object.__setattr__(self, "_folded", folded)
 
     def __setattr__(self, name, value):
         raise AttributeError("Catalogue is immutable; use with_alternative() for a new one")
 
     def __getitem__(self, code: str) -> Motor:
         try:
-            return self._motors[code]
-        except KeyError:
+            return self._motors[code] if code in self._motors else \
+                self._motors[self._folded[code.upper()]]
+        except (KeyError, AttributeError):
             raise UnknownMotorError(
                 f"unknown motor code {code!r}; valid codes: {', '.join(self._motors)}"
             ) from None
@@ -213,7 +220,7 @@ class Catalogue(Mapping[str, Motor]):
         if not changes:
             return self
         new = dataclasses.replace(motor, **changes)
-        return Catalogue(new if m.code == code else m for m in self._motors.values())
+        return Catalogue(new if m.code == motor.code else m for m in self._motors.values())
 
 
 def _default_path():
@@ -342,12 +349,12 @@ def _parse(text: str, name: str) -> Catalogue:
             if not any((v or "").strip() for k, v in row.items() if k is not None):
                 continue  # a blank line
             motor = _parse_row(row, f"{name}: row {line}")
-            if motor.code in seen:
+            if motor.code.upper() in seen:
                 raise ValueError(
                     f"{name}: row {line}: field 'code' = {motor.code!r} duplicates row "
-                    f"{seen[motor.code]}; codes must be unique"
+                    f"{seen[motor.code.upper()]}; codes must be unique (whatever their case)"
                 )
-            seen[motor.code] = line
+            seen[motor.code.upper()] = line
             motors.append(motor)
     if not motors:
         raise ValueError(f"{name}: no motors")

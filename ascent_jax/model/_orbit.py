@@ -113,13 +113,15 @@ def _as_float(*xs: ArrayLike) -> list[Array]:
 
 
 def _safe_sqrt(x: Array) -> Array:
-    """sqrt(max(x, 0)) whose gradient is 0, not inf/NaN, where x ≤ 0.
+    """sqrt(max(x, 0)) whose gradient is 0, not inf/NaN, where x ≤ 0; NaN where x is NaN (a
+    NaN state has no eccentricity, not a circular orbit).
 
     At x = 0 the true derivative is infinite (e = |e_vec| is a cone at the circle); 0 is the
     minimum-norm subgradient, which is what an optimiser driving e to 0 wants.
     """
     positive = x > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1.0)), 0.0)
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1.0)),
+                     jnp.where(jnp.isnan(x), jnp.nan, 0.0))
 
 
 def orbital_elements(

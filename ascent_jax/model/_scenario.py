@@ -8,12 +8,12 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._util import check_batch_shapes, check_choice, check_range, is_concrete
-from ._atmosphere import ExponentialAtmosphere
+from ._atmosphere import ExponentialAtmosphere, FunctionAtmosphere
 from ._constants import MU_KM3_S2, R_EARTH_KM
 from ._state import State
 from ._vehicle import Vehicle
 
-__all__ = ["Scenario"]
+__all__ = ["Scenario", "static_atmosphere"]
 
 
 class Scenario(eqx.Module):
@@ -69,3 +69,13 @@ class Scenario(eqx.Module):
             gamma_rad=gamma0,
             m_kg=vehicle.liftoff_mass_kg,
         )
+
+
+def static_atmosphere(scenario: Scenario) -> Scenario:
+    """`scenario` with a plain-function atmosphere (not an equinox.Module) wrapped in a
+    `FunctionAtmosphere`, so that every leaf of the scenario is an array; as given otherwise."""
+    if isinstance(scenario.atmosphere, eqx.Module):
+        return scenario
+    import dataclasses
+
+    return dataclasses.replace(scenario, atmosphere=FunctionAtmosphere(scenario.atmosphere))

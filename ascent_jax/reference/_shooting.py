@@ -35,6 +35,7 @@ from .._util import (
     check_choice,
     check_count,
     check_range,
+    check_solver_tolerance,
     check_tolerance,
     json_number,
     numeric_repr,
@@ -524,8 +525,8 @@ def _check_options(*, v0_kms, n_segments, node_power, rtol, atol, R, method, tol
     check_range("v0_kms", v0_kms, 0.0, lo_open=True)
     check_count("n_segments", n_segments)
     check_range("node_power", node_power, 0.0, lo_open=True)
-    check_tolerance("rtol", rtol)
-    check_tolerance("atol", atol)
+    check_solver_tolerance("rtol", rtol)
+    check_solver_tolerance("atol", atol)
     check_range("R", R, 0.0, lo_open=True)
     check_choice("method", method, ("newton", "lm", "auto"))
     check_tolerance("tol", tol)
