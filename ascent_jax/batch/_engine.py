@@ -344,7 +344,7 @@ def fly_batch(
     iteration counts and the run's timing. Never raises on a numerical failure.
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
                    first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1

@@ -36,6 +36,7 @@ from ..model import (
     set_values,
     status_name,
 )
+from ..model._scenario import static_atmosphere
 from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 
@@ -184,7 +185,7 @@ def monte_carlo(
     """
     t_start = time.perf_counter()
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     spec = DEFAULT_DISPERSIONS if dispersions is None else (
         dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
     check_count("n", n, 1, MAX_SAMPLES)
@@ -245,7 +246,7 @@ def sample_members(result: MonteCarloResult, indices, design: Design,
     """(design, vehicle, scenario) of the samples `indices`, batched, to re-fly them (e.g. with
     `fly(..., n_save=...)` for their trajectories)."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     idx = np.asarray(indices)
     values = {name: result.samples[name][idx] for name in result.dispersions}
     d, v, s = set_values(values, design, vehicle, scenario)
