@@ -280,7 +280,9 @@ def test_sigint_is_one_line_and_exit_130(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "ascent_jax", "sweep", "--stage1", "1D",
                           "--stage2", "2B", "--stage3", "3C", "--out", str(out), "--quiet",
                           "--no-cache"], env=env, cwd=ROOT, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True,
+                         # A child of a background job starts with SIGINT ignored.
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while not (out / ".ascent_jax.lock").exists() and time.time() < deadline:
         time.sleep(0.05)

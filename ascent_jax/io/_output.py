@@ -66,12 +66,9 @@ def _missing_dirs(path: str) -> list[str]:
     return missing
 
 
-def check_writable_folder(path) -> str:
-    """Create `path` if needed and check that files can be made in it; returns it as str."""
-    return _make_folder(path)[0]
-
-
 def _make_folder(path) -> tuple[str, list[str]]:
+    """Create `path` if needed and check that files can be made in it; returns it as str and
+    the folders this made (deepest first)."""
     path = os.fspath(path)
     missing = _missing_dirs(path)
     try:
