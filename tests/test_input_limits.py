@@ -277,12 +277,14 @@ def test_sigint_is_one_line_and_exit_130(tmp_path):
     # and wrote nothing leaves no empty folder.
     out = tmp_path / "o"
     env = dict(os.environ, ASCENT_JAX_CACHE_DIR=str(tmp_path / "cache"), JAX_PLATFORMS="cpu")
-    p = subprocess.Popen([sys.executable, "-m", "ascent_jax", "sweep", "--stage1", "1D",
+    # `python -m ascent_jax`, with SIGINT handled as Python does by default (a child of a
+    # background job starts with it ignored, and Python then keeps it so).
+    main = ("import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "runpy.run_module('ascent_jax', run_name='__main__', alter_sys=True)")
+    p = subprocess.Popen([sys.executable, "-c", main, "sweep", "--stage1", "1D",
                           "--stage2", "2B", "--stage3", "3C", "--out", str(out), "--quiet",
                           "--no-cache"], env=env, cwd=ROOT, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True,
-                         # A child of a background job starts with SIGINT ignored.
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                         stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not (out / ".ascent_jax.lock").exists() and time.time() < deadline:
         time.sleep(0.05)

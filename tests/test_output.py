@@ -28,11 +28,6 @@ HOLD = textwrap.dedent("""
 """)
 
 
-def default_sigint():
-    # A child of a background job starts with SIGINT ignored, and Python then keeps it so.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def results(folder):
     """The files of a result folder, without the project's own lock, manifest and temps."""
     return sorted(n for n in os.listdir(folder) if not n.startswith(".ascent_jax"))
@@ -191,8 +186,10 @@ def test_two_holders_never_overlap(tmp_path):
 
 
 KILLED_RERUN = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
     import importlib.util
+    # A child of a background job starts with SIGINT ignored, and Python then keeps it so.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     spec = importlib.util.spec_from_file_location("output_under_test", sys.argv[1])
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -213,7 +210,7 @@ def test_an_interrupted_rerun_is_never_complete(tmp_path, sig):
     assert aj.io.run_complete(tmp_path)
     assert aj.io.read_manifest(tmp_path)["files"] == ["samples.csv", "summary.json"]
     p = subprocess.Popen([sys.executable, "-c", KILLED_RERUN, OUTPUT_MODULE, str(tmp_path)],
-                         stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint)
+                         stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "replaced"
     p.send_signal(sig)
     p.wait(timeout=30)
