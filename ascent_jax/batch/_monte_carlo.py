@@ -36,6 +36,7 @@ from ..model import (
     set_values,
     status_name,
 )
+from ..model._scenario import static_atmosphere
 from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 
@@ -49,6 +50,12 @@ PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 """Percentile levels of the summary, %."""
 
 _Z95 = 1.959963984540054  # the 97.5 % quantile of N(0, 1)
+
+MAX_SAMPLES = 10_000_000
+"""The most samples one run may draw: its results take about 500 bytes per sample (5 GB)."""
+
+SEED_MAX = 2**63 - 1
+"""The largest random seed (a JAX key holds a 64-bit signed seed)."""
 
 
 def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
@@ -168,7 +175,8 @@ def monte_carlo(
 
     dispersions: a `Dispersions` spec or a mapping name → distribution (default
         `DEFAULT_DISPERSIONS`). The nominal values are those of design, vehicle and scenario.
-    n, seed: sample count and random seed; sample i's draws depend only on (seed, i).
+    n, seed: sample count (at most MAX_SAMPLES) and random seed (in [0, SEED_MAX]); sample i's
+        draws depend only on (seed, i).
     max_half_width: stop after the first chunk at which the Wilson 95 % interval's half-width
         is at most this (a probability, e.g. 0.005); None runs all n.
     rtol, atol, chunk_size, first_cap, straggler_div, devices: as for `fly_batch`.
@@ -177,12 +185,11 @@ def monte_carlo(
     """
     t_start = time.perf_counter()
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     spec = DEFAULT_DISPERSIONS if dispersions is None else (
         dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
-    check_count("n", n)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed = {seed!r} is outside the valid range: an integer >= 0")
+    check_count("n", n, 1, MAX_SAMPLES)
+    check_count("seed", seed, 0, SEED_MAX)
     if max_half_width is not None:
         check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
     _engine._check_options(rtol=rtol, atol=atol, max_steps=4096, chunk_size=chunk_size,
@@ -239,7 +246,7 @@ def sample_members(result: MonteCarloResult, indices, design: Design,
     """(design, vehicle, scenario) of the samples `indices`, batched, to re-fly them (e.g. with
     `fly(..., n_save=...)` for their trajectories)."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     idx = np.asarray(indices)
     values = {name: result.samples[name][idx] for name in result.dispersions}
     d, v, s = set_values(values, design, vehicle, scenario)

@@ -29,7 +29,7 @@ def _cmd_calibrate(args) -> int:
         raise CLIError(f"--max-steps = {args.max_steps} is outside the valid range: an integer "
                        ">= 1")
     obs = load_observations(args.observations)
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="fit.json") as out:
         res = calibrate(obs, free, max_steps=args.max_steps)
         record = dict(res.record(), observations=observation_records(obs, res),
                       observations_file=str(args.observations), model="docs/model.md")
