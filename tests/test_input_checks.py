@@ -300,7 +300,7 @@ def test_cli_bad_numbers_exit_2_with_one_line(case, value, tmp_path_factory):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["fly", "--motors", "1d", "2x", "3q"], "2X"),
+    (["fly", "--motors", "1d", "2x", "3q"], "--motors[2] = '2x'"),
     (["sweep", "--out", "/proc/ascent_jax_cannot_write_here"], "--out"),
 ])
 def test_cli_other_bad_input(argv, needle, capsys):

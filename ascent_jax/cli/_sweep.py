@@ -15,6 +15,8 @@ from ._common import (
     apply_site_options,
     load_config_option,
     site_text,
+    solver_tolerance,
+    stage_code,
 )
 
 CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "r_km",
@@ -44,20 +46,24 @@ def parse_grid(field: str, text: str) -> np.ndarray:
         raise CLIError(f"{field} = {text!r}: STEP {step:g} is outside the valid range (0, inf)")
     from ..batch import coast_grid
 
-    return coast_grid(start, stop, step)
+    try:
+        return coast_grid(start, stop, step, field=field)
+    except ValueError as err:
+        raise CLIError(str(err)) from None
 
 
 def _codes(field: str, codes, stage: int, catalogue):
     if codes is None:
         return None
-    out = []
-    for item in codes:
-        out.extend(c.upper() for c in item.replace(",", " ").split() if c)
+    given = [c for item in codes for c in item.replace(",", " ").split() if c]
     valid = [m.code for m in catalogue.stage(stage)]
-    for code in out:
-        if code not in valid:
+    out = []
+    for code in given:
+        known = stage_code(field, code, stage, catalogue)
+        if known is None:
             raise CLIError(f"{field} = {code!r} is not a stage-{stage} motor; "
-                        f"valid codes: {', '.join(valid)}")
+                           f"valid codes: {', '.join(valid)}")
+        out.append(known)
     if not out:
         raise CLIError(f"{field} = '' names no motor")
     return out
@@ -84,6 +90,41 @@ def write_csv(result, out, name: str = "sweep.csv") -> str:
     return out.write_csv(name, CSV_COLUMNS, csv_rows(result))
 
 
+def verdict_lines(result, target, best: int = 5) -> list[str]:
+    """The sweep's verdict: how many flights reach `target` by the reach criterion
+    (`ascent_jax.reached`), and the `best` motor combinations by periapsis radius, each at its
+    best coasts (flights with status ok)."""
+    from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM, Status, reached
+
+    status = np.asarray(result.status)
+    rp, ra = np.asarray(result.orbit.rp_km, dtype=float), np.asarray(result.orbit.ra_km,
+                                                                      dtype=float)
+    hit = reached(status, rp, ra, target)
+    n = len(result)
+    lines = [f"reach the target (status ok, |ra − {float(target.ra_km):g} km| ≤ "
+             f"{REACH_RA_TOL_KM:g} km, rp ≥ {REACH_RP_MIN_KM:g} km): {int(hit.sum())} of {n} "
+             "flights"]
+    score = np.where((status == int(Status.OK)) & np.isfinite(rp), rp, -np.inf)
+    combos = {}
+    for i in np.argsort(-score, kind="stable"):
+        if not np.isfinite(score[i]) or len(combos) == best:
+            break
+        key = (str(result.stage1[i]), str(result.stage2[i]), str(result.stage3[i]))
+        combos.setdefault(key, int(i))
+    if not combos:
+        return lines + ["no flight ended with status ok: no periapsis to rank"]
+    k = len(combos)
+    lines.append(("the best motor combination" if k == 1 else
+                  f"the best {k} motor combinations") + " by periapsis radius rp (each at its "
+                 "best coasts; status ok):")
+    for key, i in combos.items():
+        ra_text = f"{ra[i]:.2f} km" if np.isfinite(ra[i]) else "inf (unbound)"
+        lines.append(f"  {'+'.join(key):<9} coast1 {float(result.coast1_s[i]):g} s, coast2 "
+                     f"{float(result.coast2_s[i]):g} s: rp {rp[i]:.2f} km, ra {ra_text}"
+                     + (", reaches the target" if hit[i] else ""))
+    return lines
+
+
 def _cmd_sweep(args) -> int:
     from ..batch import sweep
     from ..io._output import OutputFolder
@@ -97,11 +138,10 @@ def _cmd_sweep(args) -> int:
     s3 = _codes("--stage3", args.stage3, 3, catalogue)
     if args.chunk_size < 1:
         raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range [1, inf)")
-    if not (args.rtol > 0 and math.isfinite(args.rtol)):
-        raise CLIError(f"--rtol = {args.rtol:g} is outside the valid range (0, inf)")
+    solver_tolerance("--rtol", args.rtol)
     scenario = apply_site_options(args, config.scenario)
     # The folder is checked and held before any work: a second run into it refuses at once.
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="sweep.csv") as out:
         result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=scenario,
                        catalogue=catalogue, rtol=args.rtol,
                        atol=args.rtol, chunk_size=args.chunk_size, progress=not args.quiet)
@@ -111,12 +151,18 @@ def _cmd_sweep(args) -> int:
     print(f"compile: {t.compile_s:.3f} s")
     print(site_text(scenario))
     print(f"wrote {path} ({t.n_flights} rows, {t.n_devices} device(s))")
+    for line in verdict_lines(result, config.target):
+        print(line)
     return 0
 
 
 def register(subparsers) -> None:
     """Add the `sweep` subcommand."""
     p = subparsers.add_parser("sweep", help="fly the motor x coast grid and write sweep.csv",
+                              description="Fly every motor combination against the coast grids, "
+                                          "write sweep.csv, and print how many flights reach "
+                                          "the target orbit and the best combinations by "
+                                          "periapsis.",
                               epilog=ALL_CORES_HELP)
     p.add_argument("--coast1", default="0:300:1", metavar="START:STOP:STEP",
                    help="coast-1 grid, s, inclusive (default 0:300:1)")
@@ -130,7 +176,7 @@ def register(subparsers) -> None:
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_config_option(p, "sweep uses [vehicle], [scenario] and [catalogue] (the motors of "
-                         "--stage1/2/3 and the default 'all'); [target] does not apply (the "
-                         "CSV holds the orbits, not a verdict).")
+                         "--stage1/2/3 and the default 'all'), and [target] for the printed "
+                         "verdict only (the CSV holds the orbits, not a verdict).")
     add_site_options(p)
     p.set_defaults(func=_cmd_sweep)

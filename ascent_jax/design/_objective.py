@@ -6,7 +6,7 @@ The terminal orbit's distance from the target, as a residual vector in km:
     ρ = (r̂a − ra*, rp − rp*),   r̂a = 2â − rp,   â = a*(2 − a*/a) = a* (2 + 2a*ε/μ),
 
 and, for a target with an inclination i*, a third component ra* (i − i*) (the plane's tilt
-as a distance at the target's apocentre, km),
+as a distance at the target's apoapsis, km),
 
 from the terminal specific energy ε = V²/2 − μ/r and angular momentum h = r V cos γ, with
 rp = h²/(μ(1 + e)) (`orbital_elements`). rp is exact; â is the tangent of a at a* in 1/a

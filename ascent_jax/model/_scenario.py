@@ -8,13 +8,13 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._util import check_batch_shapes, check_choice, check_range, is_concrete
-from ._atmosphere import ExponentialAtmosphere
+from ._atmosphere import ExponentialAtmosphere, FunctionAtmosphere
 from ._constants import MU_KM3_S2, R_EARTH_KM
 from ._frames import basis
 from ._state import State
 from ._vehicle import Vehicle
 
-__all__ = ["EQUATIONS", "Scenario"]
+__all__ = ["EQUATIONS", "Scenario", "static_atmosphere"]
 
 EQUATIONS = ("auto", "planar", "cartesian")
 """Values of `Scenario.equations`."""
@@ -136,3 +136,13 @@ class Scenario(eqx.Module):
                      gamma_rad=jnp.arctan2(v_up, v_h), m_kg=vehicle.liftoff_mass_kg,
                      latitude_rad=lat + zero, longitude_rad=lon + zero,
                      heading_rad=jnp.arctan2(v_east, v_north))
+
+
+def static_atmosphere(scenario: Scenario) -> Scenario:
+    """`scenario` with a plain-function atmosphere (not an equinox.Module) wrapped in a
+    `FunctionAtmosphere`, so that every leaf of the scenario is an array; as given otherwise."""
+    if isinstance(scenario.atmosphere, eqx.Module):
+        return scenario
+    import dataclasses
+
+    return dataclasses.replace(scenario, atmosphere=FunctionAtmosphere(scenario.atmosphere))
