@@ -6,6 +6,7 @@ down without more thrust), whether it reaches the target orbit, and warns when t
 burns push a stage's ignition past t_final or the flight stops before a stage fires.
 """
 
+import contextlib
 import dataclasses
 import json
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from ..flight import FLY_KEYS, phase_warnings
 from ..io._export import persistent_jit
+from ..io._output import OutputFolder
 from ._common import (
     CLIError,
     add_config_option,
@@ -65,17 +67,16 @@ def _cmd_fly(args) -> int:
     scenario = apply_site_options(args, config.scenario)
     if args.t_final is not None:
         scenario = dataclasses.replace(scenario, t_final_s=float(args.t_final))
-    if args.out is not None:
-        from ..io._output import check_writable_folder
-
-        check_writable_folder(args.out)  # before any work
-    flight = _fly_compiled(design, config.vehicle, scenario)
-    record = flight.record()
-    record["suborbital"] = suborbital(flight)
-    record["reached_target"] = reached_target(flight, config.target)
-    record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
-    if args.out is not None:
-        written = _write_out(args.out, record, design, config, scenario)
+    # The folder is taken before any work, so a folder in use fails fast.
+    with (OutputFolder(args.out, result="flight.json") if args.out is not None
+          else contextlib.nullcontext()) as out:
+        flight = _fly_compiled(design, config.vehicle, scenario)
+        record = flight.record()
+        record["suborbital"] = suborbital(flight)
+        record["reached_target"] = reached_target(flight, config.target)
+        record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
+        if out is not None:
+            written = _write_out(out, record, design, config, scenario)
     if args.json:
         print(json.dumps({k: record[k] for k in JSON_KEYS}))
         return 0
@@ -118,29 +119,27 @@ def _cmd_fly(args) -> int:
     return 0
 
 
-def _write_out(folder, record, design, config, scenario) -> list[str]:
+def _write_out(out, record, design, config, scenario) -> list[str]:
     """flight.json (the JSON record), trajectory.csv and ground_track.png, atomically; the
     record last: its presence means the folder is complete."""
     from ..flight import fly
-    from ..io._output import OutputFolder
     from ..model import R_EARTH_KM
     from ..plotting import plot_ground_track
 
     dense = fly(design, config.vehicle, scenario, n_save=61)
     traj = dense.trajectory.flat()
-    with OutputFolder(folder) as out:
-        rows = zip(*(np.asarray(a) for a in (
-            traj.t_s, traj.state.x_km, traj.state.r_km - R_EARTH_KM, traj.state.V_kms,
-            np.rad2deg(traj.state.gamma_rad), traj.state.m_kg,
-            np.rad2deg(traj.state.latitude_rad), np.rad2deg(traj.state.longitude_rad),
-            traj.thrust_kN)), strict=True)
-        out.write_csv("trajectory.csv", ("t_s", "x_km", "h_km", "V_kms", "gamma_deg", "m_kg",
-                                         "latitude_deg", "longitude_deg", "thrust_kN"),
-                      ([repr(float(v)) for v in row] for row in rows))
-        with out.open("ground_track.png") as fh:
-            plot_ground_track(dense, fh, site=(float(scenario.latitude_deg),
-                                               float(scenario.longitude_deg)))
-        path = out.write_json("flight.json", {k: record[k] for k in JSON_KEYS})
+    rows = zip(*(np.asarray(a) for a in (
+        traj.t_s, traj.state.x_km, traj.state.r_km - R_EARTH_KM, traj.state.V_kms,
+        np.rad2deg(traj.state.gamma_rad), traj.state.m_kg,
+        np.rad2deg(traj.state.latitude_rad), np.rad2deg(traj.state.longitude_rad),
+        traj.thrust_kN)), strict=True)
+    out.write_csv("trajectory.csv", ("t_s", "x_km", "h_km", "V_kms", "gamma_deg", "m_kg",
+                                     "latitude_deg", "longitude_deg", "thrust_kN"),
+                  ([repr(float(v)) for v in row] for row in rows))
+    with out.open("ground_track.png") as fh:
+        plot_ground_track(dense, fh, site=(float(scenario.latitude_deg),
+                                           float(scenario.longitude_deg)))
+    path = out.write_json("flight.json", {k: record[k] for k in JSON_KEYS})
     return [path, "trajectory.csv", "ground_track.png"]
 
 

@@ -239,11 +239,8 @@ def maximize_payload(
     check_count("max_inner", max_inner)
     if confirm_tol is not None:
         check_solver_tolerance("confirm_tol", confirm_tol)
-    multiplier = as_float_numpy("multiplier", multiplier)
-    if multiplier.shape != (2,):
-        raise ValueError(f"multiplier has shape {multiplier.shape}; expected (2,): (λ_ra, "
-                         "λ_rp), kg/km")
-    check_range("multiplier", multiplier)  # finite numbers
+    if multiplier is not None:
+        multiplier = as_float_numpy("multiplier", multiplier)
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     if payload_kg is not None:
@@ -254,10 +251,11 @@ def maximize_payload(
                               azimuth="azimuth_deg" in _expand(free))
     t0 = time.perf_counter()
     u = _box(space.to_unit(start, vehicle, scenario))
-    lam0 = np.zeros(target.n_residuals) if multiplier is None else np.asarray(multiplier, float)
-    if lam0.shape != (target.n_residuals,) or not np.all(np.isfinite(lam0)):
-        raise ValueError(f"multiplier = {np.asarray(multiplier).tolist()} is outside the valid "
-                         f"range: {target.n_residuals} finite numbers (kg/km), one per residual")
+    lam0 = np.zeros(target.n_residuals) if multiplier is None else multiplier
+    if lam0.shape != (target.n_residuals,):
+        raise ValueError(f"multiplier has shape {lam0.shape}; expected ({target.n_residuals},):"
+                         " one λ per residual of the target (ra, rp[, inclination]), kg/km")
+    check_range("multiplier", lam0)  # finite numbers
     loop = _augmented_lagrangian(
         space, u, free_mask(free, space.names), target, lam0,
         float(penalty), tol_km=tol_km, max_outer=max_outer, max_inner=max_inner,
