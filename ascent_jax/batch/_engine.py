@@ -21,10 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._util import close_at_end
 from ..flight import N_PHASES, Flight, Loads, form_of, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
 from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
+from ..model._scenario import static_atmosphere
 from . import _kernel
 from ._forms import kernel_form
 
@@ -69,11 +71,14 @@ _VECTOR_FIELDS = {Design: {("isp_s",), ("mdot_kgs",), ("coast_s",)},
 
 
 def _member_leaves(name: str, tree):
-    """(field names, leaves, one member's ndim per leaf, treedef) of a Design/Vehicle/Scenario."""
+    """(field names, leaves, one member's ndim per leaf, treedef) of a Design/Vehicle/Scenario.
+    A scenario's plain-function atmosphere becomes part of the structure (static_atmosphere)."""
     kind = next((k for k in _VECTOR_FIELDS if isinstance(tree, k)), None)
     if kind is None:
         raise TypeError(f"{name} is a {type(tree).__name__}; expected a Design, Vehicle or "
                         "Scenario")
+    if kind is Scenario:
+        tree = static_atmosphere(tree)
     flat, treedef = jax.tree_util.tree_flatten_with_path(tree)
     names = [name + jax.tree_util.keystr(path) for path, _ in flat]
     core = [1 if tuple(getattr(k, "name", None) for k in path) in _VECTOR_FIELDS[kind] else 0
@@ -97,6 +102,8 @@ def batch_size(**trees) -> int | None:
             if len(shape) != core + 1:
                 raise ValueError(f"{field} has shape {shape}; expected one member's shape "
                                  f"({core} dimension(s)) or a batch of them ({core + 1})")
+            if shape[0] == 0:
+                raise ValueError(f"{field} has batch size 0; a batch needs at least one member")
             if n is None:
                 n, where = shape[0], field
             elif shape[0] != n:
@@ -273,8 +280,7 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
             break
         pending = ahead if ahead is not None else (
             dispatch(starts[k + 1]) if k + 1 < len(starts) else None)
-    if bar is not None:
-        bar.close()
+    close_at_end(bar)
     merged = jax.tree_util.tree_map(lambda *a: np.concatenate(a), *outs)
     return merged, compile_s, time.perf_counter() - t0 - compile_s
 
@@ -361,7 +367,7 @@ def fly_batch(
     iteration counts and the run's timing. Never raises on a numerical failure.
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else scenario
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
                    first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1
@@ -377,9 +383,9 @@ def fly_batch(
 
 
 def _check_options(**options):
-    from .._util import check_count, check_tolerance
+    from .._util import check_count, check_solver_tolerance
 
     for name in ("rtol", "atol"):
-        check_tolerance(name, options[name])
+        check_solver_tolerance(name, options[name])
     for name in ("max_steps", "chunk_size", "first_cap", "straggler_div"):
         check_count(name, options[name])

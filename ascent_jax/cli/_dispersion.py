@@ -16,11 +16,12 @@ from ._common import (
     add_design_flags,
     add_site_options,
     apply_site_options,
+    integer,
     load_config_option,
     motors_or_flows,
     nonnegative,
-    positive,
     site_text,
+    solver_tolerance,
 )
 
 OUTCOME_COLUMNS = ("status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km",
@@ -33,6 +34,12 @@ def _design_from_args(args, catalogue):
     """The nominal Design and a description of where it came from."""
     from ..model import Design
 
+    if args.study is not None and not args.design:
+        # Refused, not ignored: --study names a study of a --design file.
+        given = "--motors" if args.motors else "--isp/--mdot"
+        raise CLIError(f"--study = {args.study!r} applies only with --design FILE, not with "
+                       f"{given}; drop --study, or give the design as --design FILE "
+                       "--study NAME")
     coasts = [args.coast1, args.coast2]
     d, source = motors_or_flows(args, catalogue)
     if d is None:
@@ -55,6 +62,9 @@ def _design_from_file(path, study):
         raise CLIError(f"--design = {path!r} cannot be read: {err.strerror}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CLIError(f"--design = {path!r} is not a JSON file: {err}") from None
+    except RecursionError:
+        raise CLIError(f"--design = {path!r} is nested too deeply to be a result file") \
+            from None
     studies = data.get("studies", data) if isinstance(data, dict) else {}
     rec = studies.get(study) if isinstance(studies, dict) else None
     keys = ("isp_s", "mdot_kgs", "coast1_s", "coast2_s")
@@ -89,20 +99,16 @@ def sample_rows(result):
 
 def _cmd_dispersion(args) -> int:
     from ..batch import DEFAULT_DISPERSIONS, load_dispersions, monte_carlo
-    from ..batch._monte_carlo import sample_members
+    from ..batch._monte_carlo import MAX_SAMPLES, SEED_MAX, sample_members
     from ..flight import fly
     from ..io._output import OutputFolder
     from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM
     from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan, plot_ground_track
 
-    if args.n < 1:
-        raise CLIError(f"--n = {args.n} is outside the valid range: an integer >= 1")
-    if args.seed < 0:
-        raise CLIError(f"--seed = {args.seed} is outside the valid range: an integer >= 0")
-    if args.chunk_size < 1:
-        raise CLIError(f"--chunk-size = {args.chunk_size} is outside the valid range: an "
-                       "integer >= 1")
-    positive("--rtol", args.rtol)
+    integer("--n", args.n, 1, MAX_SAMPLES)
+    integer("--seed", args.seed, 0, SEED_MAX)
+    integer("--chunk-size", args.chunk_size, 1, MAX_SAMPLES)
+    solver_tolerance("--rtol", args.rtol)
     if args.max_half_width is not None and not (0 < args.max_half_width <= 0.5):
         raise CLIError(f"--max-half-width = {args.max_half_width:g} is outside the valid range "
                        "(0, 0.5]")
@@ -110,7 +116,7 @@ def _cmd_dispersion(args) -> int:
     scenario = apply_site_options(args, config.scenario)
     design, source = _design_from_args(args, config.catalogue)
     spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
-    with OutputFolder(args.out) as out:
+    with OutputFolder(args.out, result="summary.json") as out:
         result = monte_carlo(design, spec, n=args.n, seed=args.seed, vehicle=config.vehicle,
                              scenario=scenario, target=config.target, rtol=args.rtol,
                              atol=args.rtol, chunk_size=args.chunk_size,
@@ -173,8 +179,12 @@ def register(sub) -> None:
     add_design_flags(p)
     p.add_argument("--design", metavar="FILE", help="a result.json of the design experiment")
     p.add_argument("--study", metavar="NAME", help="the study of --design (e.g. b)")
-    p.add_argument("--coast1", type=float, default=None, help="coast after stage-1 burnout, s")
-    p.add_argument("--coast2", type=float, default=None, help="coast after stage-2 burnout, s")
+    p.add_argument("--coast1", type=float, default=None,
+                   help="coast after stage-1 burnout, s (default: the design's; 0 for --motors "
+                        "and --isp/--mdot)")
+    p.add_argument("--coast2", type=float, default=None,
+                   help="coast after stage-2 burnout, s (default: the design's; 0 for --motors "
+                        "and --isp/--mdot)")
     p.add_argument("--max-half-width", type=float, default=None, metavar="P",
                    help="stop early once the 95 %% interval's half-width is at most P")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")

@@ -1,11 +1,12 @@
 """`python -m ascent_jax fly`: one flight of three catalogue motors.
 
 Besides the simulator's status (which is never changed here) it says whether the result is
-suborbital (the final orbit's perigee lies below the Earth's surface, so the vehicle comes back
+suborbital (the final orbit's periapsis lies below the Earth's surface, so the vehicle comes back
 down without more thrust), whether it reaches the target orbit, and warns when the coasts and
 burns push a stage's ignition past t_final or the flight stops before a stage fires.
 """
 
+import contextlib
 import dataclasses
 import json
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from ..flight import FLY_KEYS, phase_warnings
 from ..io._export import persistent_jit
+from ..io._output import OutputFolder
 from ._common import (
     CLIError,
     add_config_option,
@@ -38,7 +40,7 @@ def _fly_compiled(design, vehicle, scenario):
 
 def suborbital(flight) -> bool | None:
     """True when the flight ends on a path that meets the ground: it struck the ground, or its
-    final orbit's perigee lies below the Earth's surface (bound, or unbound and descending).
+    final orbit's periapsis lies below the Earth's surface (bound, or unbound and descending).
     None when the final orbit is not finite (a failed flight)."""
     from ..model import R_EARTH_KM, Status
 
@@ -67,17 +69,16 @@ def _cmd_fly(args) -> int:
     scenario = apply_site_options(args, config.scenario)
     if args.t_final is not None:
         scenario = dataclasses.replace(scenario, t_final_s=float(args.t_final))
-    if args.out is not None:
-        from ..io._output import check_writable_folder
-
-        check_writable_folder(args.out)  # before any work
-    flight = _fly_compiled(design, config.vehicle, scenario)
-    record = flight.record()
-    record["suborbital"] = suborbital(flight)
-    record["reached_target"] = reached_target(flight, config.target)
-    record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
-    if args.out is not None:
-        written = _write_out(args.out, record, design, config, scenario)
+    # The folder is taken before any work, so a folder in use fails fast.
+    with (OutputFolder(args.out, result="flight.json") if args.out is not None
+          else contextlib.nullcontext()) as out:
+        flight = _fly_compiled(design, config.vehicle, scenario)
+        record = flight.record()
+        record["suborbital"] = suborbital(flight)
+        record["reached_target"] = reached_target(flight, config.target)
+        record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
+        if out is not None:
+            written = _write_out(out, record, design, config, scenario)
     if args.json:
         print(json.dumps({k: record[k] for k in JSON_KEYS}))
         return 0
@@ -89,11 +90,13 @@ def _cmd_fly(args) -> int:
     print(f"motors {motors}, coast1 {args.coast1:g} s, coast2 {args.coast2:g} s, t_final "
           f"{t_final:g} s")
     print(site_text(scenario))
-    print(f"status      {record['status']} at t = {record['t_s']:.3f} s")
+    t_s = record["t_s"]
+    when = "t = ?" if t_s is None else (f"t = {t_s:.3f}" if abs(t_s) < 1e7 else f"t = {t_s:.6g}")
+    print(f"status      {record['status']} at {when} s")
     rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
             ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
             ("semi-major axis a", "a_km", "km"), ("eccentricity e", "e", ""),
-            ("perigee radius rp", "rp_km", "km"), ("apogee radius ra", "ra_km", "km"),
+            ("periapsis radius rp", "rp_km", "km"), ("apoapsis radius ra", "ra_km", "km"),
             ("inclination i", "inclination_deg", "deg"),
             ("speed to ground", "V_rel_kms", "km/s"),
             ("path angle to gnd", "gamma_rel_deg", "deg"),
@@ -105,11 +108,11 @@ def _cmd_fly(args) -> int:
     rp = record["rp_km"]
     target = config.target
     if record["suborbital"]:
-        where = (f"perigee {rp:.1f} km is below the Earth's surface (R_E {R_EARTH_KM:g} km)"
+        where = (f"periapsis {rp:.1f} km is below the Earth's surface (R_E {R_EARTH_KM:g} km)"
                  if rp is not None and rp < R_EARTH_KM else "the flight struck the ground")
         print(f"suborbital: {where}")
     elif rp is not None and rp < float(target.rp_km):
-        print(f"low perigee: perigee {rp:.1f} km is below the target perigee "
+        print(f"low periapsis: periapsis {rp:.1f} km is below the target periapsis "
               f"{float(target.rp_km):g} km ({rp - R_EARTH_KM:.1f} km altitude)")
     print(f"target orbit rp {float(target.rp_km):g} km, ra {float(target.ra_km):g} km: "
           f"{'reached' if record['reached_target'] else 'not reached'}")
@@ -120,29 +123,27 @@ def _cmd_fly(args) -> int:
     return 0
 
 
-def _write_out(folder, record, design, config, scenario) -> list[str]:
+def _write_out(out, record, design, config, scenario) -> list[str]:
     """flight.json (the JSON record), trajectory.csv and ground_track.png, atomically; the
     record last: its presence means the folder is complete."""
     from ..flight import fly
-    from ..io._output import OutputFolder
     from ..model import R_EARTH_KM
     from ..plotting import plot_ground_track
 
     dense = fly(design, config.vehicle, scenario, n_save=61)
     traj = dense.trajectory.flat()
-    with OutputFolder(folder) as out:
-        rows = zip(*(np.asarray(a) for a in (
-            traj.t_s, traj.state.x_km, traj.state.r_km - R_EARTH_KM, traj.state.V_kms,
-            np.rad2deg(traj.state.gamma_rad), traj.state.m_kg,
-            np.rad2deg(traj.state.latitude_rad), np.rad2deg(traj.state.longitude_rad),
-            traj.thrust_kN)), strict=True)
-        out.write_csv("trajectory.csv", ("t_s", "x_km", "h_km", "V_kms", "gamma_deg", "m_kg",
-                                         "latitude_deg", "longitude_deg", "thrust_kN"),
-                      ([repr(float(v)) for v in row] for row in rows))
-        with out.open("ground_track.png") as fh:
-            plot_ground_track(dense, fh, site=(float(scenario.latitude_deg),
-                                               float(scenario.longitude_deg)))
-        path = out.write_json("flight.json", {k: record[k] for k in JSON_KEYS})
+    rows = zip(*(np.asarray(a) for a in (
+        traj.t_s, traj.state.x_km, traj.state.r_km - R_EARTH_KM, traj.state.V_kms,
+        np.rad2deg(traj.state.gamma_rad), traj.state.m_kg,
+        np.rad2deg(traj.state.latitude_rad), np.rad2deg(traj.state.longitude_rad),
+        traj.thrust_kN)), strict=True)
+    out.write_csv("trajectory.csv", ("t_s", "x_km", "h_km", "V_kms", "gamma_deg", "m_kg",
+                                     "latitude_deg", "longitude_deg", "thrust_kN"),
+                  ([repr(float(v)) for v in row] for row in rows))
+    with out.open("ground_track.png") as fh:
+        plot_ground_track(dense, fh, site=(float(scenario.latitude_deg),
+                                           float(scenario.longitude_deg)))
+    path = out.write_json("flight.json", {k: record[k] for k in JSON_KEYS})
     return [path, "trajectory.csv", "ground_track.png"]
 
 
@@ -151,12 +152,14 @@ def register(sub) -> None:
                        description="Fly three catalogue motors (or given Isp and mass flows) "
                                    "from liftoff and print the final state and orbit, the peak "
                                    "dynamic pressure and axial load, whether it is suborbital "
-                                   "(perigee below the Earth's surface) and whether it reaches "
-                                   "the target orbit, and warnings about stages that fire late "
-                                   "or never.")
+                                   "(periapsis below the Earth's surface) and whether it "
+                                   "reaches the target orbit, and warnings about stages that "
+                                   "fire late or never.")
     add_design_flags(p)
-    p.add_argument("--coast1", type=float, default=0.0, help="coast after stage-1 burnout, s")
-    p.add_argument("--coast2", type=float, default=0.0, help="coast after stage-2 burnout, s")
+    p.add_argument("--coast1", type=float, default=0.0,
+                   help="coast after stage-1 burnout, s (default 0: stage 2 fires at once)")
+    p.add_argument("--coast2", type=float, default=0.0,
+                   help="coast after stage-2 burnout, s (default 0: stage 3 fires at once)")
     p.add_argument("--t-final", type=float, default=None,
                    help="end of the flight, s (default: [scenario] t_final_s of --config, "
                         "else 555)")
