@@ -85,8 +85,13 @@ def test_the_default_toml_lists_every_key_with_a_comment():
     text = aj.default_config_toml()
     data = tomllib.loads(text)
     assert {s: set(keys) for s, keys in data.items()} == {
-        s: {k.name for k in keys} for s, keys in _SCHEMA.items()}
+        s: {k.name for k in keys if k.default is not None} for s, keys in _SCHEMA.items()}
     lines = text.splitlines()
+    # A key absent by default (the target's inclination) is listed, commented out.
+    for keys in _SCHEMA.values():
+        for k in keys:
+            if k.default is None:
+                assert f"# {k.name} =   (absent by default)" in lines, k.name
     doc = Path(__file__).resolve().parents[1] / "docs" / "model.md"
     headings = (re.findall(r"^## (.+?)\s*$", doc.read_text(encoding="utf-8"), re.M)
                 if doc.is_file() else None)
