@@ -15,8 +15,9 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from ascent_jax import TARGET, Design, Scenario, Vehicle, fly
+from ascent_jax import TARGET, Design, Limits, Scenario, Vehicle, fly
 from ascent_jax.design import apsis_residual_km, design_objective
+from ascent_jax.design._limits import augmented_term
 
 VEHICLE = Vehicle.from_shares(warn=False)
 SCENARIO = Scenario()
@@ -82,6 +83,37 @@ def test_gradient_to_forward_ratio(benchmark):
     print(f"forward {t_fwd * 1e3:.3f} ms; value_and_grad {t_grad * 1e3:.3f} ms "
           f"({t_grad / t_fwd:.2f}x); with the default checkpointing {t_default * 1e3:.3f} ms "
           f"({t_default / t_fwd:.2f}x)")
+    benchmark.pedantic(lambda: None, rounds=1)
+
+
+LIMITS = Limits(max_q_kPa=150.0, max_axial_g=15.0)
+
+
+def _limited_value(d):
+    terms = design_objective(d, TARGET, VEHICLE, SCENARIO, limits=LIMITS)
+    return terms.value + augmented_term(terms.limit_g, jnp.zeros(2), 1e4)
+
+
+limited_forward = eqx.filter_jit(_limited_value)
+limited_gradient = eqx.filter_jit(jax.value_and_grad(_limited_value))
+
+
+def test_limited_gradient_to_forward_ratio(benchmark):
+    """value_and_grad of the objective under both load limits (the augmented-Lagrangian term of
+    the peak q and axial load) over a forward flight of the unlimited objective (goal ≤ 5),
+    and over the limited objective's own forward pass; recorded, not asserted."""
+    fns = [forward, limited_forward, limited_gradient]
+    for fn in fns:
+        jax.block_until_ready(fn(DESIGN))
+    n = 3 if benchmark.disabled else 40
+    t_fwd, t_lim, t_grad = _interleaved_best(fns, n)
+    benchmark.extra_info.update(forward_ms=t_fwd * 1e3, limited_forward_ms=t_lim * 1e3,
+                                limited_grad_ms=t_grad * 1e3,
+                                limited_grad_over_forward=t_grad / t_fwd,
+                                limited_grad_over_limited_forward=t_grad / t_lim)
+    print(f"forward {t_fwd * 1e3:.3f} ms; limited forward {t_lim * 1e3:.3f} ms; limited "
+          f"value_and_grad {t_grad * 1e3:.3f} ms ({t_grad / t_fwd:.2f}x the forward flight, "
+          f"{t_grad / t_lim:.2f}x the limited forward)")
     benchmark.pedantic(lambda: None, rounds=1)
 
 

@@ -124,10 +124,13 @@ def _trade(p1, cfg, progress):
     return [points[a] for a in TRADE_RA_ALT_KM]
 
 
-def _p4(p1, cfg, progress):
-    """P4 under the limits: the gravity turn from P1's optimum, then with steering from it."""
+def _p4(cfg, progress):
+    """P4 under the limits: the gravity turn from P1's start (the study-(b) design), then with
+    steering from that optimum. Not from P1's optimum: its 415 g0 burnout is so far outside
+    the limits that the penalty grows to its cap before the solve gets near them (measured:
+    stopped infeasible at 33.9 kg and 200 kPa)."""
     limits = Limits(**LIMITS)
-    gt = maximize_payload(p1.design, vehicle=p1.vehicle, scenario=p1.scenario,
+    gt = maximize_payload(STUDY_B, scenario=cfg.scenario,
                           target=cfg.target, limits=limits, desc="P4 gravity turn",
                           progress=progress)
     steering = aj.Steering(STEERING_KNOTS_S, np.zeros(len(STEERING_KNOTS_S)))
@@ -242,7 +245,7 @@ def _run(args, out) -> int:
     trade, _ = _timed(lambda: _trade(p1, cfg, progress))
     print("P4: under the limits q <= 150 kPa and axial load <= 15 g0, gravity turn and "
           "steered, then the trade against the axial limit ...", flush=True)
-    (p4_gt, p4), w4 = _timed(lambda: _p4(p1, cfg, progress))
+    (p4_gt, p4), w4 = _timed(lambda: _p4(cfg, progress))
     axial_trade = _axial_trade(p4, cfg, progress)
     print("P3: screening all 320 catalogue combinations, then their best three ...", flush=True)
     (screen, best3, tried), w3 = _timed(lambda: _p3(cfg, progress))
