@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax import _bvp
+from ascent_jax.reference import _shooting as _bvp
 from ascent_jax.reference import (
     BVPStatus,
     costate_rhs,
