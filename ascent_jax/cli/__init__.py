@@ -1,4 +1,5 @@
-"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate | config`.
+"""Command line: `python -m ascent_jax fly | sweep | reference | dispersion | calibrate | config |
+motor`.
 
 One module per subcommand. Each validates its input and exits with status 2 and one line
 naming the field and the value on bad input; the physics lives in the library, not here.
@@ -15,7 +16,7 @@ __all__ = ["build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import _calibrate, _config, _dispersion, _fly, _reference, _sweep
+    from . import _calibrate, _config, _dispersion, _fly, _motor, _reference, _sweep
 
     parser = OneLineParser(
         prog="python -m ascent_jax",
@@ -23,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "The model is described in docs/model.md.",
         epilog=ALL_CORES_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (_fly, _sweep, _reference, _dispersion, _calibrate, _config):
+    for module in (_fly, _sweep, _reference, _dispersion, _calibrate, _config, _motor):
         module.register(sub)
     for command in sub.choices.values():
         command.add_argument("--no-cache", action="store_true", help=CACHE_HELP)

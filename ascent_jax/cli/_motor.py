@@ -1,0 +1,179 @@
+"""`python -m ascent_jax motor FILE`: one motor's burn, from a thrust curve or by ballistics.
+
+FILE is a RASP `.eng` or CSV thrust curve, an openMotor `.ric` or an ascent_jax grain-motor
+TOML (`ascent_jax.model.motors`). A bad file is one line naming the file, the line and the
+field, with exit status 2; the physics lives in `ascent_jax.model.motors`.
+"""
+
+import json
+import math
+import os
+
+import numpy as np
+
+from ._common import CLIError, nonnegative
+
+JSON_KEYS = ("burn_time_s", "total_impulse_Ns", "propellant_kg", "isp_s", "average_thrust_N",
+             "peak_pressure_Pa", "t_s", "thrust_N", "pressure_Pa", "mdot_kgs")
+"""Keys of `motor --json`: the summary (null where it does not apply), then the traces."""
+
+_SUMMARY = (("burn time", "burn_time_s", "s"), ("total impulse", "total_impulse_Ns", "N s"),
+            ("propellant mass", "propellant_kg", "kg"), ("delivered Isp", "isp_s", "s"),
+            ("average thrust", "average_thrust_N", "N"),
+            ("peak chamber pressure", "peak_pressure_Pa", "Pa"))
+
+
+def _number(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _trace(x) -> list | None:
+    return None if x is None else [_number(v) for v in np.asarray(x, dtype=float)]
+
+
+def motor_record(motor, ambient_Pa=None, fixed_step: bool = False) -> dict:
+    """The JSON_KEYS record of one motor: a ThrustCurve's table as given, or a GrainMotor's
+    simulation at `ambient_Pa` (Pa; default the file's own)."""
+    from ..model.motors import G0_MS2, GrainMotor, total_impulse
+
+    if not isinstance(motor, GrainMotor):
+        table = motor.table()
+        impulse = float(total_impulse(table))
+        mass, burn = float(table.propellant_kg), float(table.burn_time_s)
+        summary = dict(burn_time_s=burn, total_impulse_Ns=impulse, propellant_kg=mass,
+                       isp_s=impulse / (mass * G0_MS2), average_thrust_N=impulse / burn,
+                       peak_pressure_Pa=None)
+        traces = dict(t_s=table.t_s, thrust_N=table.thrust_N, pressure_Pa=None,
+                      mdot_kgs=table.mdot_kgs)
+    else:
+        result = (motor.simulate_fixed_step(ambient_Pa=ambient_Pa) if fixed_step
+                  else motor.simulate(ambient_Pa))
+        if not bool(result.ok):
+            raise CLIError(f"{motor.name}: the ballistics solve failed (no result); check the "
+                           "grain and nozzle geometry")
+        summary = {key: getattr(result, key) for _, key, _ in _SUMMARY}
+        traces = dict(t_s=result.table.t_s, thrust_N=result.thrust_N,
+                      pressure_Pa=result.pressure_Pa, mdot_kgs=result.table.mdot_kgs)
+    record = {k: None if v is None else _number(v) for k, v in summary.items()}
+    record.update({k: _trace(v) for k, v in traces.items()})
+    return {k: record[k] for k in JSON_KEYS}
+
+
+def _figure(record, title: str, fh) -> None:
+    import matplotlib.pyplot as plt
+
+    from ..plotting._style import save
+
+    panels = 1 if record["pressure_Pa"] is None else 2
+    fig, axes = plt.subplots(panels, 1, figsize=(7.0, 2.8 * panels + 0.6), sharex=True,
+                             constrained_layout=True, squeeze=False)
+    t = np.asarray(record["t_s"], dtype=float)
+    # Zero before the first knot and after the last: drawn so that ignition and burnout show.
+    t_plot = np.concatenate([[t[0]], t, [t[-1]]])
+
+    def framed(y):
+        return np.concatenate([[0.0], np.asarray(y, dtype=float), [0.0]])
+
+    axes[0, 0].plot(t_plot, framed(record["thrust_N"]), lw=1.5)
+    axes[0, 0].set_ylabel("thrust (N)")
+    if panels == 2:
+        p = framed(record["pressure_Pa"]) / 1e6
+        axes[1, 0].plot(t_plot, p, lw=1.5, color="C3")
+        axes[1, 0].set_ylabel("chamber pressure (MPa)")
+    axes[-1, 0].set_xlabel("time since ignition (s)")
+    for ax in axes[:, 0]:
+        ax.grid(True, alpha=0.3)
+        ax.set_ylim(bottom=0.0)
+    fig.suptitle(title)
+    save(fig, fh)
+
+
+def _write_out(folder, motor, record, name: str, ambient_Pa) -> None:
+    from .._output import OutputFolder
+    from ..model.motors import GrainMotor, ThrustCurve, to_eng_text
+
+    if isinstance(motor, GrainMotor):
+        t, f = np.asarray(record["t_s"], float), np.asarray(record["thrust_N"], float)
+        keep = np.append(np.diff(t) > 0, True)  # a burnout's repeated knot keeps its last value
+        length = sum(float(c) * float(g.length_m) for g, c in zip(motor.grains, motor.counts,
+                                                                   strict=True))
+        curve = ThrustCurve(t_s=t[keep], thrust_N=f[keep], propellant_kg=record["propellant_kg"],
+                            name=name, total_kg=record["propellant_kg"], manufacturer="ascent_jax",
+                            diameter_mm=1e3 * max(float(g.diameter_m) for g in motor.grains),
+                            length_mm=1e3 * length)
+        note = (f"{name}: internal ballistics by ascent_jax as openMotor computes it, thrust at "
+                f"ambient {ambient_Pa:g} Pa; total mass = propellant mass (no case)")
+    else:
+        curve, note = motor, f"{name}: thrust curve re-written by ascent_jax"
+    title = f"{name}: {record['total_impulse_Ns']:.5g} N s in {record['burn_time_s']:.4g} s"
+    with OutputFolder(folder) as out:
+        with out.open("thrust_pressure.png") as fh:
+            _figure(record, title, fh)
+        out.write_text(f"{name}.eng", to_eng_text(curve, note))
+        print(f"wrote {os.path.join(out.path, 'thrust_pressure.png')} and "
+              f"{os.path.join(out.path, name + '.eng')}")
+
+
+def _print(record, motor, path, ambient_Pa) -> None:
+    from ..model.motors import MOTOR_FILE_KINDS, GrainMotor
+
+    kind = MOTOR_FILE_KINDS[os.path.splitext(path)[1].lower()]
+    where = (f", ambient {ambient_Pa:g} Pa" if isinstance(motor, GrainMotor)
+             else ", thrust as given")
+    print(f"motor {path} ({kind}{where})")
+    for label, key, unit in _SUMMARY:
+        value = record[key]
+        text = "n/a (no chamber model)" if value is None else f"{value:.6g} {unit}"
+        if key == "peak_pressure_Pa" and value is not None:
+            text += f" ({value / 1e6:.4g} MPa)"
+        print(f"{label:<22}  {text}")
+
+
+def _cmd_motor(args) -> int:
+    from ..model.motors import GrainMotor, load_motor
+
+    if args.ambient_pressure is not None:
+        nonnegative("--ambient-pressure", args.ambient_pressure)
+    if not os.path.isfile(args.file):
+        raise CLIError(f"FILE = {args.file!r} is not a file")
+    motor = load_motor(args.file)
+    ambient = args.ambient_pressure
+    if isinstance(motor, GrainMotor) and ambient is None:
+        ambient = float(motor.ambient_Pa)
+    record = motor_record(motor, ambient, fixed_step=args.fixed_step)
+    if args.json:
+        print(json.dumps(record))
+    else:
+        _print(record, motor, args.file, ambient if ambient is not None else 0.0)
+    if args.out is not None:
+        name = "_".join(os.path.splitext(os.path.basename(args.file))[0].split()) or "motor"
+        _write_out(args.out, motor, record, name, ambient)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("motor", help="simulate one motor (.eng, .csv, .ric, .toml)",
+                       description="Burn one motor and print its burn time, total impulse, "
+                                   "propellant mass, delivered Isp, average thrust and peak "
+                                   "chamber pressure. A thrust curve (.eng, .csv) is used as "
+                                   "given; a grain motor (openMotor .ric, ascent_jax .toml) is "
+                                   "simulated by internal ballistics as openMotor does it.")
+    p.add_argument("file", metavar="FILE", help="the motor file: .eng, .csv, .ric or .toml")
+    p.add_argument("--ambient-pressure", type=float, default=None, metavar="PA",
+                   help="ambient pressure, Pa, for a grain motor's thrust (default: the "
+                        "file's own, a .ric's ambPressure, else 101325)")
+    p.add_argument("--fixed-step", action="store_true",
+                   help="grain motors: openMotor's own fixed-time-step scheme at the file's "
+                        "timestep, instead of the ODE in web distance")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object: burn_time_s, total_impulse_Ns, propellant_kg, "
+                        "isp_s, average_thrust_N, peak_pressure_Pa (null where not "
+                        "applicable), then the traces t_s, thrust_N, pressure_Pa, mdot_kgs")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="write the thrust and chamber-pressure figure (thrust_pressure.png) "
+                        "and an .eng export of the thrust into DIR")
+    p.set_defaults(func=_cmd_motor)
+
+
+__all__ = ["JSON_KEYS", "motor_record", "register"]

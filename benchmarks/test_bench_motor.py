@@ -1,0 +1,52 @@
+"""One grain-motor simulation (`ascent_jax.model.motors.simulate`, the ODE in web distance):
+warm (compiled; target ≤ 20 ms) and cold (first call: tracing and compilation included, caches
+cleared), with openMotor's fixed-step scheme (`simulate_fixed_step`, jitted loop) for scale.
+
+Motor: openMotor's regression motor "simple" (two BATES grains, Cherry Limeade, 4.57 s burn),
+tests/data/motors/openmotor/simple.ric, 129 knots, rtol = atol = 1e-10.
+
+Run: python -m pytest benchmarks/test_bench_motor.py --benchmark-group-by=group
+(CI: --benchmark-disable, which times each once and only checks that it runs.)
+"""
+
+from pathlib import Path
+
+import jax
+import pytest
+
+from ascent_jax.model import motors as M
+
+RIC = Path(__file__).resolve().parents[1] / "tests" / "data" / "motors" / "openmotor" / "simple.ric"
+
+
+@pytest.fixture(scope="module")
+def motor():
+    return M.load_ric(RIC)
+
+
+def _simulate(motor):
+    return jax.block_until_ready(M.simulate(motor))
+
+
+@pytest.mark.benchmark(group="motor simulation")
+def test_bench_motor_cold(benchmark, motor):
+    def cold():
+        jax.clear_caches()
+        return _simulate(motor)
+
+    res = benchmark.pedantic(cold, rounds=1, iterations=1, warmup_rounds=0)
+    assert bool(res.ok) and abs(float(res.burn_time_s) - 4.5658) < 1e-3
+
+
+@pytest.mark.benchmark(group="motor simulation")
+def test_bench_motor_warm(benchmark, motor):
+    _simulate(motor)  # compile outside the timing
+    res = benchmark(_simulate, motor)
+    assert bool(res.ok) and abs(float(res.total_impulse_Ns) - 4927.1) < 0.1
+
+
+@pytest.mark.benchmark(group="motor simulation")
+def test_bench_motor_fixed_step_warm(benchmark, motor):
+    motor.simulate_fixed_step()
+    res = benchmark(motor.simulate_fixed_step)
+    assert abs(float(res.burn_time_s) - 4.59) < 1e-9

@@ -1,0 +1,242 @@
+"""Motor physics against closed forms, finite differences and each other.
+
+- A tube (BATES with both ends inhibited) has a burning area linear in the web, so with
+  Saint-Robert's law the time to any web depth, the pressure, the thrust and the impulse are
+  closed forms (below): the ODE in web distance to 1e-8. An end burner (constant area) too.
+- The exit pressure ratio of the closed forms comes from scipy's brentq on the area-Mach
+  relation (independent of the Newton iteration in the model).
+- Gradients of burn time and impulse by jax.grad against central finite differences.
+- A constant-thrust table flown through thrust_at / mdot_at against the ConstantMotor.
+"""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from ascent_jax.model import motors as M
+
+R = 8314.462618
+PROP = dict(density_kgm3=1700.0, a=5.0e-5, n=0.35, k=1.2, T_K=3000.0, M_gmol=24.0)
+
+
+def nozzle():
+    return M.Nozzle(throat_m=0.02, exit_m=0.05, efficiency=0.95, divergence_deg=12.0,
+                    throat_length_m=0.005)
+
+
+def pressure_ratio(k, eps):
+    """p_e / p_c on the supersonic branch, by brentq on A/A*(M) = eps (independent)."""
+    def area(m):
+        return (1 / m) * ((2 / (k + 1)) * (1 + (k - 1) / 2 * m * m)) ** ((k + 1) / (2 * (k - 1)))
+    mach = brentq(lambda m: area(m) - eps, 1.0 + 1e-12, 100.0, xtol=1e-15, rtol=1e-15)
+    return (1 + (k - 1) / 2 * mach ** 2) ** (-k / (k - 1))
+
+
+def thrust_constants(noz, k):
+    """F = alpha P - beta p_a for openMotor's losses (nozzle.py), in closed form."""
+    at, ae = math.pi / 4 * 0.02 ** 2, math.pi / 4 * 0.05 ** 2
+    pr = pressure_ratio(k, (0.05 / 0.02) ** 2)
+    mom = math.sqrt(2 * k * k / (k - 1) * (2 / (k + 1)) ** ((k + 1) / (k - 1))
+                    * (1 - pr ** ((k - 1) / k)))
+    factor = (1 + math.cos(math.radians(12.0))) / 2 * (0.99 - 0.0333 * 0.005 / 0.02) * 0.95
+    alpha = factor * (0.99 * (mom * at + pr * ae) + 0.01 * at)
+    return alpha, factor * 0.99 * ae, at
+
+
+def cstar(k=1.2, t=3000.0, m=24.0):
+    return math.sqrt(R / m * t / k) / (2 / (k + 1)) ** ((k + 1) / (2 * (k - 1)))
+
+
+def rel(a, b):
+    return np.max(np.abs(np.asarray(a, float) - np.asarray(b, float)) / np.abs(np.asarray(b)))
+
+
+def test_tube_matches_the_closed_form_to_1e_8():
+    big_d, length, d, thres, pa = 0.1, 0.5, 0.04, 1e-4, 101325.0
+    motor = M.GrainMotor((M.Tube(big_d, length, d),), M.Propellant(**PROP), nozzle(),
+                         ambient_Pa=pa, web_threshold_m=thres)
+    res = motor.simulate()
+    rho, a, n = PROP["density_kgm3"], PROP["a"], PROP["n"]
+    alpha, beta, at = thrust_constants(motor.nozzle, PROP["k"])
+    big_k = rho * a * cstar() / at
+    m = n / (1 - n)
+    w = np.asarray(res.web_m)
+    wb = (big_d - d) / 2 - thres
+    assert abs(w[-1] - wb) < 1e-15 and w[0] == 0.0
+    time = ((big_k * math.pi * length) ** -m / a
+            * ((d + 2 * w) ** (1 - m) - d ** (1 - m)) / (2 * (1 - m)))
+    area = math.pi * (d + 2 * w) * length
+    p = (big_k * area) ** (1 / (1 - n))
+    assert float(res.table.t_s[0]) == 0.0
+    assert rel(res.table.t_s[1:], time[1:]) < 1e-8
+    assert rel(res.burn_time_s, time[-1]) < 1e-8
+    assert rel(res.pressure_Pa, p) < 1e-12
+    assert rel(res.kn, area / at) < 1e-12
+    assert rel(res.table.thrust_N, alpha * p) < 1e-12
+    assert rel(res.thrust_N, alpha * p - beta * pa) < 1e-12
+    assert rel(res.table.mdot_kgs, rho * area * a * p ** n) < 1e-12
+    p_dt = big_k * math.pi * length / a * (d * wb + wb * wb)  # ∫ P dt = ∫ K A / a dw
+    assert rel(res.vacuum_impulse_Ns, alpha * p_dt) < 1e-8
+    assert rel(res.total_impulse_Ns, alpha * p_dt - beta * pa * time[-1]) < 1e-8
+    assert rel(res.expended_kg, rho * length * math.pi / 4 * ((d + 2 * wb) ** 2 - d ** 2)) < 1e-12
+    assert rel(res.propellant_kg, rho * length * math.pi / 4 * (big_d ** 2 - d ** 2)) < 1e-12
+    # The table's own integral (trapezoid on 129 knots) is close to the quadrature.
+    assert rel(M.total_impulse(res.table, pa), res.total_impulse_Ns) < 1e-4
+
+
+def test_end_burner_has_constant_pressure_and_closed_form_burn_time():
+    big_d, length, thres = 0.05, 0.2, 2.54e-5
+    motor = M.GrainMotor((M.EndBurner(big_d, length),), M.Propellant(**PROP), nozzle(),
+                         ambient_Pa=0.0, web_threshold_m=thres)
+    res = motor.simulate()
+    alpha, _, at = thrust_constants(motor.nozzle, PROP["k"])
+    kn = math.pi / 4 * big_d ** 2 / at
+    p = (kn * PROP["density_kgm3"] * PROP["a"] * cstar()) ** (1 / (1 - PROP["n"]))
+    burn = (length - thres) / (PROP["a"] * p ** PROP["n"])
+    assert rel(res.pressure_Pa, np.full(res.pressure_Pa.shape, p)) < 1e-12
+    assert rel(res.burn_time_s, burn) < 1e-10
+    assert rel(res.total_impulse_Ns, alpha * p * burn) < 1e-10
+    assert rel(M.total_impulse(res.table), alpha * p * burn) < 1e-10
+
+
+def simple_motor():
+    return M.load_ric(__import__("pathlib").Path(__file__).parent / "data" / "motors" /
+                      "openmotor" / "simple.ric")
+
+
+def burn_and_impulse(motor, core, throat):
+    m = eqx.tree_at(lambda m: (m.grains[0].core_diameter_m, m.nozzle.throat_m), motor,
+                    (core, throat))
+    res = M.simulate(m)
+    return jnp.stack([res.burn_time_s, res.total_impulse_Ns])
+
+
+def test_gradients_match_central_finite_differences():
+    """jax.jacrev of burn time and impulse w.r.t. core and throat diameter against central
+    differences with step h = 1e-4 × the value, Richardson-extrapolated from h and h/2 (error
+    O(h⁴) ≈ 1e-16 relative); the ODE's rtol = 1e-10 leaves ~1e-10/1e-4 = 1e-6 of noise in a
+    difference quotient. Tolerance 1e-5 relative."""
+    motor = simple_motor()
+    core, throat = motor.grains[0].core_diameter_m, motor.nozzle.throat_m
+    # Jitted: an eager jacrev compiles the backward pass op by op (26 s instead of 10 s).
+    jac = jax.jit(jax.jacrev(lambda c, t: burn_and_impulse(motor, c, t), argnums=(0, 1)))(
+        core, throat)
+    for arg, x in enumerate((core, throat)):
+        def f(v, arg=arg):
+            args = [core, throat]
+            args[arg] = v
+            return np.asarray(burn_and_impulse(motor, *args))
+
+        def central(h, f=f, x=x):
+            return (f(x + h) - f(x - h)) / (2 * h)
+
+        h = 1e-4 * float(x)
+        fd = (4 * central(h / 2) - central(h)) / 3
+        grad = np.asarray(jac[arg])
+        assert np.all(np.abs(grad - fd) <= 1e-5 * np.abs(fd)), (arg, grad, fd)
+        assert np.all(np.abs(fd) > 0)
+
+
+def flown(table):
+    """Impulse and mass of a table by 3-point Gauss-Legendre on each knot interval and on one
+    burn time after the last knot: exact for piecewise-linear thrust and mass flow."""
+    nodes, weights = np.polynomial.legendre.leggauss(3)
+    ts = np.concatenate([np.asarray(table.t_s), [2 * float(table.t_s[-1])]])
+    impulse = mass = 0.0
+    for t0, t1 in zip(ts[:-1], ts[1:], strict=True):
+        t = 0.5 * (t1 - t0) * nodes + 0.5 * (t1 + t0)
+        w = 0.5 * (t1 - t0) * weights
+        impulse += float(jnp.sum(w * M.thrust_at(table, t, 50_000.0)))
+        mass += float(jnp.sum(w * M.mdot_at(table, t)))
+    return impulse, mass
+
+
+def test_constant_thrust_curve_flies_as_the_constant_motor():
+    motor = M.ConstantMotor(isp_s=263.0, mdot_kgs=380.228, propellant_kg=9000.0)
+    curve = M.ThrustCurve(t_s=[0.0, float(motor.burn_time_s)],
+                          thrust_N=[float(motor.thrust_N)] * 2, propellant_kg=9000.0)
+    want = float(motor.thrust_N * motor.burn_time_s)
+    for table in (motor.table(), curve.table()):
+        impulse, mass = flown(table)
+        assert float(table.burn_time_s) == float(motor.burn_time_s)
+        assert abs(impulse - want) <= 1e-12 * want
+        assert abs(mass - 9000.0) <= 1e-12 * 9000.0
+        assert float(M.thrust_at(table, table.burn_time_s * (1 + 1e-9))) == 0.0
+        assert float(M.mdot_at(table, -1e-9)) == 0.0
+
+
+def test_thrust_at_is_pure_and_differentiable():
+    table = M.ThrustCurve(t_s=[0.0, 1.0, 3.0], thrust_N=[10.0, 30.0, 0.0],
+                          propellant_kg=1.0).table()
+    f = jax.jit(jax.vmap(M.thrust_at, in_axes=(None, 0)))
+    np.testing.assert_allclose(f(table, jnp.array([-0.5, 0.0, 0.5, 2.0, 3.0, 3.5])),
+                               [0.0, 10.0, 20.0, 15.0, 0.0, 0.0], rtol=1e-15)
+    assert float(jax.grad(M.thrust_at, argnums=1)(table, 0.5)) == pytest.approx(20.0, rel=1e-15)
+    assert float(jax.grad(M.thrust_at, argnums=1)(table, 2.0)) == pytest.approx(-15.0, rel=1e-15)
+    # ṁ ∝ F with ∫ṁ dt = m_p: I = 10 + 30 + 30 = 50 N s (trapezoid), so ṁ(0.5) = 20/50 kg/s.
+    assert float(M.mdot_at(table, 0.5)) == pytest.approx(20.0 / 50.0, rel=1e-15)
+
+
+def test_grain_table_flown_at_ambient_gives_the_simulated_thrust():
+    motor = simple_motor()
+    res = motor.simulate()
+    at_knots = M.thrust_at(res.table, res.table.t_s, res.ambient_Pa)
+    np.testing.assert_allclose(at_knots, res.thrust_N, rtol=1e-13)
+    vac = M.thrust_at(res.table, res.table.t_s, 0.0)
+    np.testing.assert_allclose(vac, res.table.thrust_N, rtol=1e-15)
+    assert rel(M.total_impulse(res.table, res.ambient_Pa), res.total_impulse_Ns) < 1e-5
+    assert rel(M.expended_mass(res.table), res.expended_kg) < 1e-5
+    # The sliver under openMotor's 0.254 mm web threshold stays unburnt.
+    assert 0.98 < float(res.expended_kg / res.propellant_kg) < 1.0
+
+
+@pytest.mark.slow
+def test_grains_of_different_webs_burn_out_in_turn_as_in_the_fixed_step_scheme():
+    """Two BATES of different lengths: the short one burns out first (thrust jumps down at a
+    repeated knot). The ODE against the fixed-step scheme at 1e-4 s (openMotor's scheme step
+    for step, test_motors_openmotor): 2e-4 relative. Slow: two more compilations (~12 s)."""
+    grains = (M.BatesGrain(0.0831, 0.04, 0.0318), M.BatesGrain(0.0831, 0.14, 0.0318))
+    motor = M.GrainMotor(grains, M.Propellant(**PROP), M.Nozzle(0.0165, 0.04, 0.9, 15.0),
+                         web_threshold_m=2.54e-4)
+    res = motor.simulate()
+    fine = motor.simulate_fixed_step(1e-4)
+    assert rel(res.burn_time_s, fine.burn_time_s) < 2e-4
+    assert rel(res.total_impulse_Ns, fine.total_impulse_Ns) < 2e-4
+    t = np.asarray(res.table.t_s)
+    jump = np.flatnonzero(np.diff(t) == 0)
+    assert jump.size == 1 and res.table.thrust_N[jump[0] + 1] < 0.9 * res.table.thrust_N[jump[0]]
+
+
+def test_propellant_tabs_follow_openmotors_rule():
+    # openMotor test/unit/propellant.py: in range and out of range.
+    two = M.Propellant(1650, a=[1.467e-05, 1e-05], n=[0.382, 0.3], k=1.25, T_K=3500,
+                       M_gmol=23.67, min_pressure_Pa=[0, 7e6], max_pressure_Pa=[6.895e6, 1.379e7])
+    from ascent_jax.model.motors._propellant import combustion_tab
+    assert [int(combustion_tab(two, p)) for p in (8e5, 6.9e5, 8e6, 8e10, 6.95e6)] == \
+        [0, 0, 1, 1, 0]
+    with pytest.raises(ValueError, match=r"max_pressure_Pa\[0\] = 0"):
+        M.Propellant(1650, a=1.4e-5, n=0.38, k=1.25, T_K=3500, M_gmol=23.67,
+                     min_pressure_Pa=[6.895e6, 6.895e6], max_pressure_Pa=[0, 1.379e7])
+    with pytest.raises(ValueError, match="overlaps"):
+        M.Propellant(1650, a=1.4e-5, n=0.38, k=1.25, T_K=3500, M_gmol=23.67,
+                     min_pressure_Pa=[0, 6e6], max_pressure_Pa=[6.895e6, 1.379e7])
+
+
+@pytest.mark.parametrize("make, needle", [
+    (lambda: M.BatesGrain(0.05, 0.1, 0.05), "core_diameter_m = 0.05 is outside the valid range"),
+    (lambda: M.Propellant(1700, 5e-5, 1.0, 1.2, 3000, 24), "Propellant.n = 1 is outside"),
+    (lambda: M.Nozzle(0.02, 0.01), "Nozzle.exit_m = 0.01"),
+    (lambda: M.ConstantMotor(263, -1, 10), "ConstantMotor.mdot_kgs = -1"),
+    (lambda: M.ThrustCurve(t_s=[0, 1, 1], thrust_N=[0, 1, 0], propellant_kg=1), "t_s[2] = 1"),
+    (lambda: M.GrainMotor((M.BatesGrain(0.05, 0.1, 0.02), M.EndBurner(0.05, 0.1)),
+                          M.Propellant(**PROP), nozzle()), "grains[1] = EndBurner"),
+])
+def test_misuse_is_a_one_line_error_naming_field_and_value(make, needle):
+    with pytest.raises(ValueError) as err:
+        make()
+    assert needle in str(err.value) and "\n" not in str(err.value)
