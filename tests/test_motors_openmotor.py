@@ -51,6 +51,8 @@ OPENMOTOR_FINE = {
     "tabular": (1.7065999999998285, 682.2140340564914, 4889952.670566578),
     "nozzleErosion": (5.1065000000014376, 11011.517696418607, 4822919.222381245),
     "nozzleSlag": (3.5497000000030665, 1119.3869915432977, 8861113.788342467),
+    "o3100": (9.648099999990853, 31323.450274789724, 3125977.311048914),
+    "o3800": (7.862799999995014, 33304.74021276936, 5340890.534341753),
 }
 
 # openMotor's regression and test motors whose grains ascent_jax does not model.
@@ -102,11 +104,10 @@ def test_ode_in_web_distance_matches_openmotor_within_its_step_error(motors, nam
     assert bool(res.ok)
     assert rel(res.burn_time_s, burn) < 1.5e-2
     assert rel(res.total_impulse_Ns, thrust * (burn + step)) < 1.5e-2
-    if name in OPENMOTOR_FINE:
-        fine_burn, fine_impulse, fine_peak = OPENMOTOR_FINE[name]
-        assert rel(res.burn_time_s, fine_burn) < 1e-4
-        assert rel(res.total_impulse_Ns, fine_impulse) < 1e-4
-        assert rel(res.peak_pressure_Pa, fine_peak) < 1e-4
+    fine_burn, fine_impulse, fine_peak = OPENMOTOR_FINE[name]
+    assert rel(res.burn_time_s, fine_burn) < 1e-4
+    assert rel(res.total_impulse_Ns, fine_impulse) < 1e-4
+    assert rel(res.peak_pressure_Pa, fine_peak) < 1e-4
 
 
 @pytest.mark.parametrize("name", sorted(OUT_OF_SCOPE))

@@ -5,12 +5,14 @@
   closed forms (below): the ODE in web distance to 1e-8. An end burner (constant area) too.
 - The exit pressure ratio of the closed forms comes from scipy's brentq on the area-Mach
   relation (independent of the Newton iteration in the model).
-- Gradients of burn time and impulse by jax.grad against central finite differences.
+- Gradients of burn time and impulse (forward and reverse mode) against central finite
+  differences.
 - A constant-thrust table flown through thrust_at / mdot_at against the ConstantMotor.
 """
 
 import math
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -24,9 +26,10 @@ R = 8314.462618
 PROP = dict(density_kgm3=1700.0, a=5.0e-5, n=0.35, k=1.2, T_K=3000.0, M_gmol=24.0)
 
 
-def nozzle():
-    return M.Nozzle(throat_m=0.02, exit_m=0.05, efficiency=0.95, divergence_deg=12.0,
-                    throat_length_m=0.005)
+def nozzle(throat=0.02):
+    """Expansion ratio 6.25 and throat length / diameter 0.25 whatever the throat."""
+    return M.Nozzle(throat_m=throat, exit_m=2.5 * throat, efficiency=0.95, divergence_deg=12.0,
+                    throat_length_m=0.25 * throat)
 
 
 def pressure_ratio(k, eps):
@@ -37,13 +40,13 @@ def pressure_ratio(k, eps):
     return (1 + (k - 1) / 2 * mach ** 2) ** (-k / (k - 1))
 
 
-def thrust_constants(noz, k):
-    """F = alpha P - beta p_a for openMotor's losses (nozzle.py), in closed form."""
-    at, ae = math.pi / 4 * 0.02 ** 2, math.pi / 4 * 0.05 ** 2
-    pr = pressure_ratio(k, (0.05 / 0.02) ** 2)
+def thrust_constants(throat, k):
+    """F = alpha P - beta p_a for openMotor's losses (nozzle.py) on `nozzle(throat)`."""
+    at, ae = math.pi / 4 * throat ** 2, math.pi / 4 * (2.5 * throat) ** 2
+    pr = pressure_ratio(k, 2.5 ** 2)
     mom = math.sqrt(2 * k * k / (k - 1) * (2 / (k + 1)) ** ((k + 1) / (k - 1))
                     * (1 - pr ** ((k - 1) / k)))
-    factor = (1 + math.cos(math.radians(12.0))) / 2 * (0.99 - 0.0333 * 0.005 / 0.02) * 0.95
+    factor = (1 + math.cos(math.radians(12.0))) / 2 * (0.99 - 0.0333 * 0.25) * 0.95
     alpha = factor * (0.99 * (mom * at + pr * ae) + 0.01 * at)
     return alpha, factor * 0.99 * ae, at
 
@@ -62,7 +65,7 @@ def test_tube_matches_the_closed_form_to_1e_8():
                          ambient_Pa=pa, web_threshold_m=thres)
     res = motor.simulate()
     rho, a, n = PROP["density_kgm3"], PROP["a"], PROP["n"]
-    alpha, beta, at = thrust_constants(motor.nozzle, PROP["k"])
+    alpha, beta, at = thrust_constants(0.02, PROP["k"])
     big_k = rho * a * cstar() / at
     m = n / (1 - n)
     w = np.asarray(res.web_m)
@@ -90,11 +93,11 @@ def test_tube_matches_the_closed_form_to_1e_8():
 
 
 def test_end_burner_has_constant_pressure_and_closed_form_burn_time():
-    big_d, length, thres = 0.05, 0.2, 2.54e-5
-    motor = M.GrainMotor((M.EndBurner(big_d, length),), M.Propellant(**PROP), nozzle(),
+    big_d, length, thres = 0.05, 0.2, 2.54e-5  # Kn 278: 10.7 MPa for 13.9 s
+    motor = M.GrainMotor((M.EndBurner(big_d, length),), M.Propellant(**PROP), nozzle(0.003),
                          ambient_Pa=0.0, web_threshold_m=thres)
     res = motor.simulate()
-    alpha, _, at = thrust_constants(motor.nozzle, PROP["k"])
+    alpha, _, at = thrust_constants(0.003, PROP["k"])
     kn = math.pi / 4 * big_d ** 2 / at
     p = (kn * PROP["density_kgm3"] * PROP["a"] * cstar()) ** (1 / (1 - PROP["n"]))
     burn = (length - thres) / (PROP["a"] * p ** PROP["n"])
@@ -109,26 +112,23 @@ def simple_motor():
                       "openmotor" / "simple.ric")
 
 
-def burn_and_impulse(motor, core, throat):
+def burn_and_impulse(motor, core, throat, adjoint=None):
     m = eqx.tree_at(lambda m: (m.grains[0].core_diameter_m, m.nozzle.throat_m), motor,
                     (core, throat))
-    res = M.simulate(m)
+    res = M.simulate(m, adjoint=adjoint)
     return jnp.stack([res.burn_time_s, res.total_impulse_Ns])
 
 
-def test_gradients_match_central_finite_differences():
-    """jax.jacrev of burn time and impulse w.r.t. core and throat diameter against central
-    differences with step h = 1e-4 × the value, Richardson-extrapolated from h and h/2 (error
-    O(h⁴) ≈ 1e-16 relative); the ODE's rtol = 1e-10 leaves ~1e-10/1e-4 = 1e-6 of noise in a
-    difference quotient. Tolerance 1e-5 relative."""
-    motor = simple_motor()
-    core, throat = motor.grains[0].core_diameter_m, motor.nozzle.throat_m
-    # Jitted: an eager jacrev compiles the backward pass op by op (26 s instead of 10 s).
-    jac = jax.jit(jax.jacrev(lambda c, t: burn_and_impulse(motor, c, t), argnums=(0, 1)))(
-        core, throat)
-    for arg, x in enumerate((core, throat)):
+def finite_differences(motor):
+    """d(burn time, impulse)/d(core, throat) by central differences with step h = 1e-4 × the
+    value, Richardson-extrapolated from h and h/2 (truncation O(h⁴) ≈ 1e-16 relative). The
+    ODE's rtol = 1e-10 would leave at most ~1e-10/1e-4 = 1e-6 of noise in a quotient if the
+    step sequence changed between the two sides (measured: 1e-11 to 6e-11)."""
+    x0 = (motor.grains[0].core_diameter_m, motor.nozzle.throat_m)
+    out = []
+    for arg, x in enumerate(x0):
         def f(v, arg=arg):
-            args = [core, throat]
+            args = list(x0)
             args[arg] = v
             return np.asarray(burn_and_impulse(motor, *args))
 
@@ -136,10 +136,33 @@ def test_gradients_match_central_finite_differences():
             return (f(x + h) - f(x - h)) / (2 * h)
 
         h = 1e-4 * float(x)
-        fd = (4 * central(h / 2) - central(h)) / 3
-        grad = np.asarray(jac[arg])
-        assert np.all(np.abs(grad - fd) <= 1e-5 * np.abs(fd)), (arg, grad, fd)
-        assert np.all(np.abs(fd) > 0)
+        out.append((4 * central(h / 2) - central(h)) / 3)
+    return x0, out
+
+
+def test_forward_mode_gradients_match_central_finite_differences():
+    """jax.jacfwd (diffrax ForwardMode) of burn time and impulse w.r.t. core and throat
+    diameter against `finite_differences`: 1e-6 relative."""
+    motor = simple_motor()
+    x0, fd = finite_differences(motor)
+    jac = jax.jit(jax.jacfwd(lambda c, t: burn_and_impulse(motor, c, t, diffrax.ForwardMode()),
+                             argnums=(0, 1)))(*x0)
+    for arg in range(2):
+        assert np.all(np.abs(fd[arg]) > 0)
+        assert np.all(np.abs(np.asarray(jac[arg]) - fd[arg]) <= 1e-6 * np.abs(fd[arg]))
+
+
+@pytest.mark.slow
+def test_reverse_mode_gradients_match_central_finite_differences():
+    """jax.jacrev through the default adjoint (RecursiveCheckpointAdjoint), as jax.grad uses
+    it, against `finite_differences`: 1e-6 relative. Slow: the backward pass compiles in
+    ~10-40 s (three times forward mode's)."""
+    motor = simple_motor()
+    x0, fd = finite_differences(motor)
+    # Jitted: an eager jacrev compiles the backward pass op by op (2-3 times longer).
+    jac = jax.jit(jax.jacrev(lambda c, t: burn_and_impulse(motor, c, t), argnums=(0, 1)))(*x0)
+    for arg in range(2):
+        assert np.all(np.abs(np.asarray(jac[arg]) - fd[arg]) <= 1e-6 * np.abs(fd[arg]))
 
 
 def flown(table):
@@ -176,8 +199,9 @@ def test_thrust_at_is_pure_and_differentiable():
     f = jax.jit(jax.vmap(M.thrust_at, in_axes=(None, 0)))
     np.testing.assert_allclose(f(table, jnp.array([-0.5, 0.0, 0.5, 2.0, 3.0, 3.5])),
                                [0.0, 10.0, 20.0, 15.0, 0.0, 0.0], rtol=1e-15)
-    assert float(jax.grad(M.thrust_at, argnums=1)(table, 0.5)) == pytest.approx(20.0, rel=1e-15)
-    assert float(jax.grad(M.thrust_at, argnums=1)(table, 2.0)) == pytest.approx(-15.0, rel=1e-15)
+    slope = jax.jit(jax.vmap(jax.grad(M.thrust_at, argnums=1), in_axes=(None, 0)))
+    np.testing.assert_allclose(slope(table, jnp.array([0.5, 2.0, 3.5])), [20.0, -15.0, 0.0],
+                               rtol=1e-15)
     # ṁ ∝ F with ∫ṁ dt = m_p: I = 10 + 30 + 30 = 50 N s (trapezoid), so ṁ(0.5) = 20/50 kg/s.
     assert float(M.mdot_at(table, 0.5)) == pytest.approx(20.0 / 50.0, rel=1e-15)
 
@@ -217,8 +241,8 @@ def test_propellant_tabs_follow_openmotors_rule():
     two = M.Propellant(1650, a=[1.467e-05, 1e-05], n=[0.382, 0.3], k=1.25, T_K=3500,
                        M_gmol=23.67, min_pressure_Pa=[0, 7e6], max_pressure_Pa=[6.895e6, 1.379e7])
     from ascent_jax.model.motors._propellant import combustion_tab
-    assert [int(combustion_tab(two, p)) for p in (8e5, 6.9e5, 8e6, 8e10, 6.95e6)] == \
-        [0, 0, 1, 1, 0]
+    assert [int(combustion_tab(two, p)) for p in (8e5, 6.9e5, 8e6, 8e10, 6.92e6, 6.96e6)] == \
+        [0, 0, 1, 1, 0, 1]
     with pytest.raises(ValueError, match=r"max_pressure_Pa\[0\] = 0"):
         M.Propellant(1650, a=1.4e-5, n=0.38, k=1.25, T_K=3500, M_gmol=23.67,
                      min_pressure_Pa=[6.895e6, 6.895e6], max_pressure_Pa=[0, 1.379e7])
@@ -229,12 +253,12 @@ def test_propellant_tabs_follow_openmotors_rule():
 
 @pytest.mark.parametrize("make, needle", [
     (lambda: M.BatesGrain(0.05, 0.1, 0.05), "core_diameter_m = 0.05 is outside the valid range"),
-    (lambda: M.Propellant(1700, 5e-5, 1.0, 1.2, 3000, 24), "Propellant.n = 1 is outside"),
+    (lambda: M.Propellant(1700, 5e-5, 1.0, 1.2, 3000, 24), "Propellant.n[0] = 1 is outside"),
     (lambda: M.Nozzle(0.02, 0.01), "Nozzle.exit_m = 0.01"),
     (lambda: M.ConstantMotor(263, -1, 10), "ConstantMotor.mdot_kgs = -1"),
     (lambda: M.ThrustCurve(t_s=[0, 1, 1], thrust_N=[0, 1, 0], propellant_kg=1), "t_s[2] = 1"),
     (lambda: M.GrainMotor((M.BatesGrain(0.05, 0.1, 0.02), M.EndBurner(0.05, 0.1)),
-                          M.Propellant(**PROP), nozzle()), "grains[1] = EndBurner"),
+                          M.Propellant(**PROP), nozzle()), "grains[1] = 'EndBurner' must be"),
 ])
 def test_misuse_is_a_one_line_error_naming_field_and_value(make, needle):
     with pytest.raises(ValueError) as err:

@@ -140,7 +140,8 @@ def _throat_rate(nozzle, p):
     return 2.0 * nozzle.erosion_coeff * p - 2.0 * slag
 
 
-def _solve_segment(motor, aux, w0, w1, mask, y0, ambient, knots, rtol, atol, max_steps):
+def _solve_segment(motor, aux, w0, w1, mask, y0, ambient, knots, rtol, atol, max_steps,
+                   adjoint):
     def rhs(s, y, args):
         w = w0 + s * (w1 - w0)
         p, _, r, f_vac, f_amb = _chamber(motor, aux, w, y[1], mask, ambient)
@@ -151,7 +152,7 @@ def _solve_segment(motor, aux, w0, w1, mask, y0, ambient, knots, rtol, atol, max
         diffrax.ODETerm(rhs), diffrax.Tsit5(), 0.0, 1.0, None, y0,
         saveat=diffrax.SaveAt(ts=jnp.linspace(0.0, 1.0, knots)),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
-        max_steps=max_steps, throw=False)
+        max_steps=max_steps, adjoint=adjoint, throw=False)
     w = w0 + jnp.linspace(0.0, 1.0, knots) * (w1 - w0)
     return w, sol.ys, sol.result == diffrax.RESULTS.successful
 
@@ -167,14 +168,15 @@ def _segments(motor):
     return starts, ends, masks
 
 
-def _simulate(motor, ambient, knots, rtol, atol, max_steps):
+def _simulate(motor, ambient, knots, rtol, atol, max_steps, adjoint):
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     aux = _aux(motor)
     starts, ends, masks = _segments(motor)
     y = jnp.zeros(4)
     parts, ok = [], jnp.array(True)
     for j, mask in enumerate(masks):
         w, ys, good = _solve_segment(motor, aux, starts[j], ends[j], mask, y, ambient, knots,
-                                     rtol, atol, max_steps)
+                                     rtol, atol, max_steps, adjoint)
         p, kn, r, f_vac, f_amb = jax.vmap(
             lambda wi, di, mask=mask: _chamber(motor, aux, wi, di, mask, ambient))(w, ys[:, 1])
         area = kn * throat_area(motor.nozzle, ys[:, 1])
@@ -199,7 +201,7 @@ _simulate_jit = eqx.filter_jit(_simulate)
 
 
 def simulate(motor, ambient_Pa=None, *, knots: int = 129, rtol: float = 1e-10,
-             atol: float = 1e-10, max_steps: int = 4096) -> BallisticsResult:
+             atol: float = 1e-10, max_steps: int = 4096, adjoint=None) -> BallisticsResult:
     """Simulate a GrainMotor by the ODE in web distance (module docstring).
 
     Args:
@@ -210,6 +212,8 @@ def simulate(motor, ambient_Pa=None, *, knots: int = 129, rtol: float = 1e-10,
             knots, the segments' ends repeated (a burnout makes the thrust jump).
         rtol, atol: diffrax PID tolerances on (t, d_throat, impulses) (static).
         max_steps: diffrax step limit per segment (static).
+        adjoint: the diffrax adjoint (static): default RecursiveCheckpointAdjoint (reverse
+            mode, jax.grad); diffrax.ForwardMode() for jax.jacfwd / jax.jvp.
 
     Jitted (equinox.filter_jit); differentiable in every array field of the motor.
     """
@@ -220,7 +224,7 @@ def simulate(motor, ambient_Pa=None, *, knots: int = 129, rtol: float = 1e-10,
     check("simulate", "ambient_Pa", ambient_Pa, 0.0)
     # Always an array: traced, so that no ambient pressure compiles the solve again.
     ambient_Pa = jnp.asarray(ambient_Pa, dtype=jnp.float64)
-    return _simulate_jit(motor.anonymous(), ambient_Pa, knots, rtol, atol, max_steps)
+    return _simulate_jit(motor.anonymous(), ambient_Pa, knots, rtol, atol, max_steps, adjoint)
 
 
 def _fixed_step_loop(motor, ambient, dt, max_steps):
