@@ -8,7 +8,9 @@ pressure P = (Kn ρ a c*)^(1/(1-n)) (the tab rule of `_propellant`), P gives the
 r = a Pⁿ and the thrust (`_nozzle`). No erosive burning (openMotor computes the core mass flux
 only to warn about it), no ignition or tail-off transient: the burn ends when the last grain's
 web left reaches the web burnout threshold, and the grains that reach it earlier stop adding
-area then.
+area then. (openMotor also stops when the thrust falls to thrust_threshold_pct % of its peak;
+before the last burnout that happens only to a motor whose thrust collapses, so `simulate`
+leaves it to `simulate_fixed_step`, which applies it as openMotor does.)
 
 `simulate` solves the regression as an ODE in web distance w, with diffrax (Tsit5, PID step
 control): dt/dw = 1/r, d(d_t)/dw = (2 c_e P - 2 c_s / P) / r for the throat erosion and slag
