@@ -97,6 +97,31 @@ def test_every_internal_import_names_a_module_of_the_package():
     assert not missing, missing
 
 
+def test_tests_benchmarks_and_experiments_import_what_the_package_has():
+    # A test that imports a private module from where it lived before a move fails at
+    # collection in a fresh clone; here it fails by name.
+    missing = []
+    for folder in ("tests", "benchmarks", "experiments"):
+        for path in (PACKAGE.parent / folder).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if not (isinstance(node, ast.ImportFrom) and not node.level and node.module
+                        and node.module.split(".")[0] == "ascent_jax"):
+                    continue
+                target = PACKAGE.parent.joinpath(*node.module.split("."))
+                if target.with_suffix(".py").exists():
+                    continue
+                if not (target / "__init__.py").exists():
+                    missing.append(f"{folder}/{path.name} imports {node.module}")
+                    continue
+                known = _names_of(target / "__init__.py")
+                for alias in node.names:
+                    if not ((target / f"{alias.name}.py").exists()
+                            or (target / alias.name).is_dir() or alias.name in known):
+                        missing.append(f"{folder}/{path.name} imports {alias.name} from "
+                                       f"{node.module}")
+    assert not missing, missing
+
+
 def test_layers_import_only_downward():
     wrong = []
     for path in PACKAGE.rglob("*.py"):
