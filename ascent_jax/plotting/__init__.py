@@ -17,6 +17,7 @@ from ._dispersion import plot_fan as plot_fan
 from ._ground import plot_ground_track as plot_ground_track
 from ._loads import plot_loads as plot_loads
 from ._loads import plot_steering as plot_steering
+from ._motor import plot_motor as plot_motor
 from ._reference import bvp_histories as bvp_histories
 from ._reference import gamma0_vs_tf as gamma0_vs_tf
 from ._reference import reference_thrust as reference_thrust
