@@ -9,8 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ascent_jax.model import _atmosphere as atm
 from ascent_jax.model import ExponentialAtmosphere, USStandardAtmosphere1976
+from ascent_jax.model import _atmosphere as atm
 
 from .helpers import central_difference, rel_err
 

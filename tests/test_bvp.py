@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax.reference import _shooting as _bvp
 from ascent_jax.reference import (
     BVPStatus,
     costate_rhs,
@@ -15,6 +14,7 @@ from ascent_jax.reference import (
     solve_reference,
     solve_reference_for_gamma0,
 )
+from ascent_jax.reference import _shooting as _bvp
 
 from .scipy_bvp import (
     _A,
