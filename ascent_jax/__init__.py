@@ -116,6 +116,7 @@ from .design import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE
 from .design import PAYLOAD_FREE as PAYLOAD_FREE
 from .design import CatalogueScreen as CatalogueScreen
 from .design import DesignBounds as DesignBounds
+from .design import LIMIT_NAMES as LIMIT_NAMES
 from .design import DesignSpace as DesignSpace
 from .design import Limits as Limits
 from .design import ObjectiveTerms as ObjectiveTerms

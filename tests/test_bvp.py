@@ -147,9 +147,10 @@ def test_failure_is_reported_not_raised():
 
 @pytest.mark.slow
 def test_linear_guess_robust_300_to_800():
-    """Every tf in 300:25:800 s converges from the linear guess: one batched call, each tf
-    solved independently from the same guess."""
-    tfs = np.arange(300.0, 801.0, 25.0)
+    """tf across 300–800 s converges from the linear guess: one batched call, each tf solved
+    independently from the same guess. Five of the grid 300:25:800 (all 21 pass too, but take
+    five minutes of the suite on a 2-core machine)."""
+    tfs = np.array([300.0, 425.0, 550.0, 675.0, 800.0])
     sol = solve_reference(tfs, v0_kms=0.01)
     ok = np.asarray(sol.ok)
     assert ok.shape == tfs.shape

@@ -58,7 +58,8 @@ def test_fly_flags_a_suborbital_result(capsys):
     rc, out, err = fly_cli(capsys, "--motors", "1D", "2B", "3C")
     assert rc == 0 and err == ""
     lines = out.splitlines()
-    assert lines[1].startswith("status      ok")  # the simulator's status is kept
+    assert lines[1].startswith("site latitude 0°, longitude 0°, azimuth 90°, non-rotating")
+    assert lines[2].startswith("status      ok")  # the simulator's status is kept
     assert ("suborbital: periapsis 878.0 km is below the Earth's surface (R_E 6378.14 km)"
             in lines)
     assert "target orbit rp 6478.14 km, ra 6578.14 km: not reached" in lines

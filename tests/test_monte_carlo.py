@@ -229,13 +229,17 @@ def test_cli_writes_samples_summary_and_figures(tmp_path, capsys):
     assert lines[0].startswith("batched call (without compile):")
     assert lines[1].startswith("compile:")
     assert sorted(n for n in os.listdir(out) if not n.startswith(".ascent_jax")) == [
-        "apsides.png", "apsis_histograms.png", "fan.png", "samples.csv", "summary.json"]
+        "apsides.png", "apsis_histograms.png", "fan.png", "ground_tracks.png", "samples.csv",
+        "summary.json"]
     rows = (out / "samples.csv").read_text().splitlines()
     header = rows[0].split(",")
     assert header[:8] == list(aj.batch._monte_carlo.DESIGN_COLUMNS)
-    assert header[-9:] == ["status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km",
-                           "ra_km", "inserted"]
-    assert set(header[:-9]) <= set(aj.PARAMETER_NAMES) and len(rows) == 301
+    outcomes = list(aj.cli._dispersion.OUTCOME_COLUMNS)
+    assert outcomes == ["status", "r_km", "V_kms", "gamma_deg", "a_km", "e", "rp_km", "ra_km",
+                        "inserted", "inclination_deg", "max_q_kPa", "max_q_t_s", "max_axial_g",
+                        "max_axial_t_s"]
+    assert header[-len(outcomes):] == outcomes
+    assert set(header[:-len(outcomes)]) <= set(aj.PARAMETER_NAMES) and len(rows) == 301
     summary = json.loads((out / "summary.json").read_text())
     for key in ("n", "inserted", "probability", "ci_low", "ci_high", "wall_s", "compile_s",
                 "percentiles", "dispersions"):

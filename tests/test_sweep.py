@@ -125,7 +125,7 @@ def test_csv_columns_rows(result, tmp_path):
         path = _sweep_cli.write_csv(result, out)
     lines = open(path).read().splitlines()
     assert lines[0] == ("stage1,stage2,stage3,coast1_s,coast2_s,status,r_km,V_kms,gamma_deg,"
-                        "a_km,e,rp_km,ra_km,max_alt_km")
+                        "a_km,e,rp_km,ra_km,max_alt_km,inclination_deg,max_q_kPa,max_axial_g")
     assert len(lines) == len(result) + 1
     i = result.index(("1D", "2B", "3C"), 0.0)
     row = lines[i + 1].split(",")
@@ -175,10 +175,11 @@ def test_cli_writes_csv(tmp_path, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("batched call (without compile):")
     assert out[1].startswith("compile:")
-    assert out[3].startswith("reach the target") and out[3].endswith(": 0 of 4 flights")
+    assert out[2] == "site latitude 0°, longitude 0°, azimuth 90°, non-rotating Earth"
+    assert out[4].startswith("reach the target") and out[4].endswith(": 0 of 4 flights")
     # 1A cannot lift the vehicle (impact): one combination with status ok to rank.
-    assert out[4].startswith("the best motor combination by periapsis radius rp")
-    assert out[5].split()[0] == "1D+2B+3C" and len(out) == 6
+    assert out[5].startswith("the best motor combination by periapsis radius rp")
+    assert out[6].split()[0] == "1D+2B+3C" and len(out) == 7
     lines = (tmp_path / "sweep.csv").read_text().splitlines()
     assert len(lines) == 1 + 2 * 2
 
