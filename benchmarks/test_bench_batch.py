@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from diffrax_formulations import UnrolledDopri8, single_solve
 from scipy_flight import scipy_flight
+from timing import timed
 
 import ascent_jax as aj
 
@@ -39,26 +40,12 @@ def batch(small):
     return d, v, s, n
 
 
-def _timed(benchmark, fn, rounds):
-    """min and mean wall time of `fn` over `rounds` calls (also under --benchmark-disable)."""
-    times = []
-
-    def run():
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-        return out
-
-    benchmark.pedantic(run, rounds=rounds, iterations=1, warmup_rounds=0)
-    return min(times), float(np.mean(times))
-
-
 def test_bench_monte_carlo_100k(benchmark, small):
     n = 2000 if small else 100_000
     t0 = time.perf_counter()
     first = aj.monte_carlo(STUDY_B, n=n, seed=0)
     first_s = time.perf_counter() - t0
-    best, mean = _timed(benchmark, lambda: aj.monte_carlo(STUDY_B, n=n, seed=0),
+    best, mean = timed(benchmark, lambda: aj.monte_carlo(STUDY_B, n=n, seed=0),
                         1 if small else 5)
     benchmark.extra_info.update(
         flights=n, devices=len(jax.devices()), first_call_s=first_s,
@@ -74,7 +61,7 @@ def test_bench_engine(benchmark, batch, devices):
     d, v, s, n = batch
     devs = None if devices == "all" else jax.devices()[:1]
     aj.fly_batch(d, v, s, devices=devs)
-    best, mean = _timed(benchmark, lambda: aj.fly_batch(d, v, s, devices=devs), 3)
+    best, mean = timed(benchmark, lambda: aj.fly_batch(d, v, s, devices=devs), 3)
     benchmark.extra_info.update(flights=n, us_per_flight_min=best / n * 1e6,
                                 devices=1 if devs else len(jax.devices()))
     print(f"\nfly_batch, {devices} devices: {best / n * 1e6:.2f} us/flight")
@@ -95,7 +82,7 @@ def test_bench_diffrax(benchmark, batch, name):
     t0 = time.perf_counter()
     out = jax.block_until_ready(fn(d, v, s))
     first_s = time.perf_counter() - t0
-    best, mean = _timed(benchmark, lambda: jax.block_until_ready(fn(d, v, s)), 3)
+    best, mean = timed(benchmark, lambda: jax.block_until_ready(fn(d, v, s)), 3)
     ref = jax.jit(jax.vmap(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12)))(
         *(jax.tree_util.tree_map(lambda a: a[:64], t) for t in (d, v, s)))
     final = np.asarray(ref.final.to_array())
@@ -112,7 +99,7 @@ def test_bench_scipy_dop853(benchmark, batch, small):
     cases = [(np.asarray(d.isp_s)[i], np.asarray(d.mdot_kgs)[i], np.asarray(d.coast_s)[i],
               np.asarray(v.structure_kg)[i], float(np.asarray(s.gamma0_deg)[i]),
               float(np.asarray(s.density_scale)[i])) for i in range(k)]
-    best, _ = _timed(benchmark, lambda: [scipy_flight(*c, rtol=RTOL) for c in cases], 1)
+    best, _ = timed(benchmark, lambda: [scipy_flight(*c, rtol=RTOL) for c in cases], 1)
     benchmark.extra_info.update(flights=k, s_per_flight=best / k)
     print(f"\nscipy DOP853: {best / k * 1e3:.2f} ms/flight")
 

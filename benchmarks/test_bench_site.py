@@ -7,8 +7,8 @@ Under `--benchmark-disable` (CI) the workloads shrink so that the file only chec
 import time
 
 import jax
-import numpy as np
 import pytest
+from timing import timed
 
 import ascent_jax as aj
 
@@ -25,19 +25,6 @@ def small(request):
     return request.config.getoption("benchmark_disable")
 
 
-def _timed(benchmark, fn, rounds):
-    times = []
-
-    def run():
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-        return out
-
-    benchmark.pedantic(run, rounds=rounds, iterations=1, warmup_rounds=0)
-    return min(times), float(np.mean(times))
-
-
 @pytest.mark.parametrize("site", list(SITES))
 def test_bench_monte_carlo_site(benchmark, small, site):
     n = 2000 if small else 100_000
@@ -45,7 +32,7 @@ def test_bench_monte_carlo_site(benchmark, small, site):
     t0 = time.perf_counter()
     first = aj.monte_carlo(STUDY_B, n=n, seed=0, scenario=scenario)
     first_s = time.perf_counter() - t0
-    best, mean = _timed(benchmark, lambda: aj.monte_carlo(STUDY_B, n=n, seed=0,
+    best, mean = timed(benchmark, lambda: aj.monte_carlo(STUDY_B, n=n, seed=0,
                                                           scenario=scenario), 1 if small else 3)
     benchmark.extra_info.update(flights=n, site=site, devices=len(jax.devices()),
                                 first_call_s=first_s, compile_s=first.compile_s,
@@ -60,7 +47,7 @@ def test_bench_fly_site(benchmark, site):
     fly = jax.jit(aj.fly)
     vehicle = aj.Vehicle.from_shares(warn=False)
     jax.block_until_ready(fly(STUDY_B, vehicle, SITES[site]))
-    best, mean = _timed(benchmark, lambda: jax.block_until_ready(
+    best, mean = timed(benchmark, lambda: jax.block_until_ready(
         fly(STUDY_B, vehicle, SITES[site])), 5)
     benchmark.extra_info.update(site=site, wall_min_s=best, wall_mean_s=mean)
     print(f"\nfly {site}: warm min {best * 1e3:.2f} ms, mean {mean * 1e3:.2f} ms")
