@@ -1,7 +1,10 @@
 """The 3-D flight over a turning Earth written again with NumPy and scipy's DOP853, from the
 equations in docs/model.md ("Launch site and the rotating Earth"), independent of the package's
 code: inertial Cartesian state, thrust and drag along v − ω×r, gravity μr/|r|³, the exponential
-atmosphere, the six phases with structure drops and a ground impact at 1 mm below R_E."""
+atmosphere, the six phases with structure drops and a ground impact at 1 mm below R_E. A stage
+may burn a motor table instead of a constant thrust: thrust and mass flow linear between knots
+(each knot interval integrated on its own), less the pressure thrust p_a A_e × factor at the
+isothermal ambient pressure 101,325 Pa · exp(−h/7.2), clamped at zero."""
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -23,10 +26,15 @@ def site_state(lat_deg, lon_deg, az_deg, v0, gamma0_deg, omega, r0=RE):
 
 def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, *,
              lat_deg, lon_deg, az_deg, omega, v0=0.01, gamma0_deg=70.0, t_final=555.0,
-             area_m2=np.pi * 0.55**2 / 4, cd=0.5, rtol=1e-12, steering=None, loads=None):
+             area_m2=np.pi * 0.55**2 / 4, cd=0.5, rtol=1e-12, steering=None, loads=None,
+             tables=None):
     """(t_end, r⃗, v⃗, m, status) at the end of the flight. steering: (t_s, angle_deg) knots of
     δ(t), the thrust turned from v_rel toward the local vertical in the plane of r and v_rel.
-    loads: a list that receives (t, q kPa, axial g0) on a dense grid of every phase."""
+    loads: a list that receives (t, q kPa, axial g0) on a dense grid of every phase.
+    tables: None, or per stage None or a dict of NumPy arrays t_s, thrust_N, mdot_kgs,
+    pressure_factor and numbers exit_area_m2, propellant_kg: that stage burns the table (its
+    propellant replaces propellant_kg[k]; what the table leaves unburnt goes with the
+    structure)."""
     w = np.array([0.0, 0.0, omega])
     area = area_m2 * 1e-6
 
@@ -43,6 +51,8 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
     def rhs(t, y, thrust, mdot):
         r, v, m = y[0:3], y[3:6], y[6]
         rn = np.linalg.norm(r)
+        if callable(thrust):
+            thrust, mdot = thrust(t, rn - RE)
         u = v - np.cross(w, r)
         un = np.linalg.norm(u)
         rho = 1.225e9 * np.exp(-max(rn - RE, -5.0) / 7.2)
@@ -66,28 +76,58 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
         return np.linalg.norm(y[0:3]) - RE + 1e-6
     hit.terminal = True
 
+    tables = [None] * 3 if tables is None else list(tables)
+    propellant_kg = [m if tab is None else tab["propellant_kg"]
+                     for m, tab in zip(propellant_kg, tables, strict=True)]
     r0, v0_vec = site_state(lat_deg, lon_deg, az_deg, v0, gamma0_deg, omega)
     y = np.concatenate([r0, v0_vec, [np.sum(propellant_kg) + np.sum(structure_kg) + payload_kg]])
     phases = []
     for k in range(3):
-        phases.append((propellant_kg[k] / mdot_kgs[k], mdot_kgs[k] * G0 * isp_s[k], mdot_kgs[k],
-                       structure_kg[k]))
+        tab = tables[k]
+        if tab is None:
+            phases.append((propellant_kg[k] / mdot_kgs[k], mdot_kgs[k] * G0 * isp_s[k],
+                           mdot_kgs[k], structure_kg[k], None))
+        else:
+            ts, md = tab["t_s"], tab["mdot_kgs"]
+            burnt = np.sum(0.5 * np.diff(ts) * (md[:-1] + md[1:]))
+            phases.append((ts[-1], None, None, structure_kg[k] + propellant_kg[k] - burnt, tab))
         if k < 2:
-            phases.append((coast_s[k], 0.0, 0.0, 0.0))
+            phases.append((coast_s[k], 0.0, 0.0, 0.0, None))
     end = sum(p[0] for p in phases)
-    phases.append((max(t_final - end, 0.0), 0.0, 0.0, 0.0))
+    phases.append((max(t_final - end, 0.0), 0.0, 0.0, 0.0, None))
     t = 0.0
-    for dur, thrust, mdot, drop in phases:
-        if dur > 0:
-            sol = solve_ivp(rhs, (t, t + dur), y, method="DOP853", rtol=rtol, atol=rtol,
-                            args=(thrust, mdot), events=hit, dense_output=loads is not None)
+    for dur, thrust, mdot, drop, tab in phases:
+        pieces = [(t, t + dur, thrust, mdot)] if tab is None else _table_pieces(tab, t)
+        for a, b, f, md in pieces:
+            if b <= a:
+                continue
+            sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=rtol, atol=rtol,
+                            args=(f, md), events=hit, dense_output=loads is not None)
             if loads is not None:
-                record(sol, t, sol.t[-1], thrust)
+                record(sol, a, sol.t[-1], f)
             y, t = sol.y[:, -1].copy(), sol.t[-1]
             if sol.status == 1:
                 return t, y[0:3], y[3:6], y[6], "impact"
         y[6] -= drop
     return t, y[0:3], y[3:6], y[6], "ok"
+
+
+def _table_pieces(tab, t0):
+    """One (start, end, thrust(t, h), None) per knot interval of a table ignited at t0: the
+    thrust function returns (thrust kN, mass flow kg/s), linear inside its interval."""
+    ts = tab["t_s"]
+    pieces = []
+    for i in range(len(ts) - 1):
+        def f(t, h, i=i):
+            frac = (t - t0 - ts[i]) / (ts[i + 1] - ts[i])
+            lin = {k: tab[k][i] + frac * (tab[k][i + 1] - tab[k][i])
+                   for k in ("thrust_N", "mdot_kgs", "pressure_factor")}
+            p_amb = 101325.0 * np.exp(-max(h, -5.0) / 7.2)
+            thrust = max(lin["thrust_N"] - p_amb * tab["exit_area_m2"] * lin["pressure_factor"],
+                         0.0)
+            return 1e-3 * thrust, lin["mdot_kgs"]
+        pieces.append((t0 + ts[i], t0 + ts[i + 1], f, None))
+    return pieces
 
 
 def describe(t, r, v, omega):

@@ -25,7 +25,7 @@ from .._util import close_at_end
 from ..flight import N_PHASES, Flight, Loads, form_of, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
-from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
+from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of, require_constant_thrust
 from ..model._scenario import static_atmosphere
 from . import _kernel
 from ._forms import kernel_form
@@ -366,6 +366,7 @@ def fly_batch(
     Returns a `BatchFlight`: `fly`'s `Flight` with a leading axis n (NumPy), the kernel's
     iteration counts and the run's timing. Never raises on a numerical failure.
     """
+    require_constant_thrust(design, "fly_batch")
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,

@@ -33,6 +33,7 @@ from ..model import (
     Vehicle,
     nominal,
     reached,
+    require_constant_thrust,
     set_values,
     status_name,
 )
@@ -183,6 +184,7 @@ def monte_carlo(
 
     A sample's numerical failure is its status; the run never raises on one.
     """
+    require_constant_thrust(design, "monte_carlo")
     t_start = time.perf_counter()
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)

@@ -1,6 +1,7 @@
 """Pieces shared by the subcommands: the input error, number checks and the help text."""
 
 import math
+from pathlib import Path
 
 ALL_CORES_HELP = ("Runs on every CPU core: one XLA host device per core, unless XLA_FLAGS is "
                   "set in the environment (then it is used as given).")
@@ -167,6 +168,8 @@ def motors_or_flows(args, catalogue):
                       "--study NAME"
         raise CLIError(f"give the design as exactly one of {options} (got {given or 'none'})")
     if args.motors:
+        if getattr(args, "motor_files", False) and any(_is_motor_file(v) for v in args.motors):
+            return _design_with_files(args.motors, catalogue)
         codes = motor_codes("--motors", args.motors, catalogue)
         return Design.from_catalogue(codes, catalogue=catalogue), dict(motors=codes)
     if given == ["--design"]:
@@ -181,10 +184,47 @@ def motors_or_flows(args, catalogue):
     return Design(args.isp, args.mdot), dict(given="--isp/--mdot")
 
 
-def add_design_flags(parser, *, motors_required: bool = False) -> None:
-    """--motors, --isp, --mdot."""
-    parser.add_argument("--motors", nargs="+", required=motors_required, metavar="CODE",
-                        help="three catalogue codes, stage 1 first, e.g. 1D 2B 3C")
+def _is_motor_file(value: str) -> bool:
+    from ..model.motors import MOTOR_FILE_KINDS
+
+    return any(value.lower().endswith(ext) for ext in MOTOR_FILE_KINDS)
+
+
+def _design_with_files(values, catalogue):
+    """(Design, source) of --motors where some stages are motor files (a thrust curve or a
+    grain, docs/model.md "Motors in flight")."""
+    from ..model import Design
+    from ..model.motors import FieldError, MotorFileError, load_motor
+
+    if len(values) != 3:
+        raise CLIError(f"--motors = {' '.join(values)} has {len(values)} entries; expected 3 "
+                       "(one per stage: a catalogue code or a motor file)")
+    specs = []
+    for stage, value in enumerate(values, start=1):
+        if not _is_motor_file(value):
+            specs.append(motor_codes("--motors", [value], catalogue, stages=(stage,))[0])
+            continue
+        try:
+            specs.append(load_motor(value))
+        except (MotorFileError, FieldError, OSError) as err:
+            raise CLIError(f"--motors[{stage}] = {value}: {err}".splitlines()[0]) from None
+    try:
+        design = Design.from_motors(specs, catalogue=catalogue)
+    except (ValueError, FieldError) as err:
+        raise CLIError(f"--motors: {err}".splitlines()[0]) from None
+    labels = [v if isinstance(s, str) else Path(v).name for v, s in zip(values, specs,
+                                                                          strict=True)]
+    return design, dict(motors=labels)
+
+
+def add_design_flags(parser, *, motors_required: bool = False, files: bool = False) -> None:
+    """--motors, --isp, --mdot (`files`: a stage of --motors may be a motor file)."""
+    what = ("three motors, stage 1 first: each a catalogue code (e.g. 1D 2B 3C) or a motor "
+            "file (.eng, .csv, .ric, .toml; docs/model.md, \"Motors in flight\")" if files
+            else "three catalogue codes, stage 1 first, e.g. 1D 2B 3C")
+    parser.add_argument("--motors", nargs="+", required=motors_required, metavar="MOTOR",
+                        help=what)
+    parser.set_defaults(motor_files=files)
     parser.add_argument("--isp", nargs="+", type=float, metavar="S",
                         help="Isp per stage, s (with --mdot, instead of --motors)")
     parser.add_argument("--mdot", nargs="+", type=float, metavar="KGS",

@@ -63,8 +63,10 @@ def _cmd_fly(args) -> int:
         nonnegative("--t-final", args.t_final)
     config = load_config_option(args)
     catalogue = config.catalogue
+    if config.motors is not None and not (args.motors or args.isp or args.mdot):
+        args.motors = list(config.motors)  # the configuration's [motors]
     base, source = motors_or_flows(args, catalogue)
-    design = Design(base.isp_s, base.mdot_kgs, [args.coast1, args.coast2])
+    design = Design(base.isp_s, base.mdot_kgs, [args.coast1, args.coast2], motors=base.motors)
     codes = source.get("motors")
     scenario = apply_site_options(args, config.scenario)
     if args.t_final is not None:
@@ -155,7 +157,7 @@ def register(sub) -> None:
                                    "(periapsis below the Earth's surface) and whether it "
                                    "reaches the target orbit, and warnings about stages that "
                                    "fire late or never.")
-    add_design_flags(p)
+    add_design_flags(p, files=True)
     p.add_argument("--coast1", type=float, default=0.0,
                    help="coast after stage-1 burnout, s (default 0: stage 2 fires at once)")
     p.add_argument("--coast2", type=float, default=0.0,

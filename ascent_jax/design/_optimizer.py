@@ -40,7 +40,16 @@ from .._util import (
 from ..flight import Flight, fly
 from ..io._export import persistent_jit
 from ..io._memo import memo
-from ..model import TARGET, Design, OrbitTarget, Scenario, Status, Vehicle, reached_target
+from ..model import (
+    TARGET,
+    Design,
+    OrbitTarget,
+    Scenario,
+    Status,
+    Vehicle,
+    reached_target,
+    require_constant_thrust,
+)
 from ._limits import Limits, augmented_term
 from ._objective import design_objective
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
@@ -377,6 +386,7 @@ def optimize_design(
         (`_limits`), up to `max_outer` multiplier updates, each an inner solve of `max_iter`
         steps; met at g ≤ 1e-4.
     """
+    require_constant_thrust(start, "optimize_design")
     _check_common(method, rtol, atol, target)
     check_count("max_iter", max_iter, 0)
     check_range("learning_rate", learning_rate, 0.0, lo_open=True)

@@ -45,6 +45,7 @@ from ..model import (
     Status,
     Vehicle,
     reached_target,
+    require_constant_thrust,
     status_name,
 )
 from ._limits import Limits
@@ -264,6 +265,7 @@ def maximize_payload(
 
     Never raises on a numerical failure; `stop` and `reached` say how it ended.
     """
+    require_constant_thrust(start, "maximize_payload")
     _check_common(method, rtol, atol, target)
     check_tolerance("tol_km", tol_km)
     check_tolerance("inner_tol", inner_tol)

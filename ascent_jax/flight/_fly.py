@@ -41,13 +41,15 @@ from ..model import (
     Status,
     Vehicle,
     orbit_of,
+    phase_thrust,
     relative_velocity,
     status_name,
     steering_angle,
 )
+from ..model.motors import MotorTable
 from ._forms import Form, form_of
 from ._limits import loads, peak_and_position, phase_samples
-from ._phases import drop_structure, inputs_finite, phase_plan
+from ._phases import drop_structure, flown_vehicle, inputs_finite, phase_plan
 
 FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
             "a_km", "e", "rp_km", "ra_km", "inclination_deg", "V_rel_kms", "gamma_rel_deg",
@@ -305,6 +307,17 @@ def _phase_status(sol, stopped, status, y_end):
     ).astype(jnp.int32)
 
 
+def _controller(cfg: _Solver, thrust, tau):
+    """The phase's step controller: a motor table's phase steps onto each knot, where its
+    thrust and mass flow have kinks. Why: a step across a kink is accurate to its error
+    estimate, but the solution's derivative with respect to the knot's time (a grain's
+    geometry moves every knot) is then 0.2 % off, and the mass integral off by 1e-8."""
+    if not isinstance(thrust, MotorTable):
+        return cfg.controller
+    knots = jnp.clip(thrust.t_s / jnp.where(tau > 0, tau, 1.0), 0.0, 1.0)
+    return diffrax.ClipStepSizeController(cfg.controller, step_ts=knots)
+
+
 def _phase(cfg: _Solver, carry, params):
     """One phase: solve it from `carry` = (state, time, stopped, status), drop the structure at
     its end; returns the next carry and the phase's `_PhaseEnd`."""
@@ -323,7 +336,7 @@ def _phase(cfg: _Solver, carry, params):
         diffrax.ODETerm(form.vector_field), cfg.solver, 0.0, 1.0, _first_step(tau_eff),
         form.tree(y),
         args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario, t),
-        saveat=diffrax.SaveAt(subs=subs), stepsize_controller=cfg.controller,
+        saveat=diffrax.SaveAt(subs=subs), stepsize_controller=_controller(cfg, thrust, tau_eff),
         adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
     )
     saved = [form.flat(ys) if i != 1 or not cfg.n_peak else ys for i, ys in enumerate(sol.ys)]
@@ -367,12 +380,22 @@ def _phase(cfg: _Solver, carry, params):
         burning = (grid <= s_end) & (tau_eff > 0)
         dense = jnp.where(jnp.isfinite(dense), dense, y_end)
         s_at = jnp.minimum(grid, s_end)
-        dense_thrust = jnp.where(burning, thrust, 0.0)
+        dense_thrust = jnp.where(burning, _thrust_at_samples(cfg, dense, s_at, thrust, mdot,
+                                                             tau_eff), 0.0)
         out = eqx.tree_at(lambda o: (o.dense, o.dense_t, o.dense_thrust, o.dense_loads), out, (
             dense, t + tau_eff * s_at, dense_thrust,
             jax.vmap(lambda y, s, f: _dense_loads(cfg, y, s, f, tau_eff, t))(
                 dense, s_at, dense_thrust)), is_leaf=lambda x: x is None)
     return (dropped, t_end, stopped_now, new_status), out
+
+
+def _thrust_at_samples(cfg: _Solver, dense, s_at, thrust, mdot, tau):
+    """The thrust (kN) at flat states `dense` (n, size) at normalised times s_at (n,)."""
+    def one(y, s):
+        h = cfg.form.tree_air(cfg.form.tree(y), cfg.scenario)[0]
+        return phase_thrust(thrust, mdot, tau, s, h, cfg.scenario)[0]
+
+    return jax.vmap(one)(dense, s_at) + jnp.zeros_like(s_at)
 
 
 def _samples(cfg: _Solver, ends: _PhaseEnd, t_samples, y0, t_last) -> State:
@@ -426,6 +449,8 @@ def fly(
     _check_inputs(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                   n_peak=n_peak, n_save=n_save)
     _check_samples(t_samples_s)
+    # A stage that burns a motor table carries that motor's propellant.
+    vehicle = flown_vehicle(design, vehicle)
     cfg = _make_solver(vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                        n_peak=n_peak, n_save=n_save, t_samples_s=t_samples_s, solver=solver,
                        adjoint=adjoint)
@@ -437,7 +462,8 @@ def fly(
     bad_input = ~inputs_finite(plan, y0, vehicle, scenario)
     init = (y0, jnp.zeros(()), bad_input,
             jnp.where(bad_input, Status.NONFINITE, Status.OK).astype(jnp.int32))
-    params = (plan.duration_s, plan.thrust_kN, plan.mdot_kgs, plan.drop_kg)
+    thrust = plan.thrust_kN if plan.tables is None else plan.tables
+    params = (plan.duration_s, thrust, plan.mdot_kgs, plan.drop_kg)
     (_, t_last, _, status), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p), init, params)
 
     form = cfg.form

@@ -8,7 +8,7 @@ through its neighbours; the batched kernel follows them step by step (`batch/_ke
 
 import jax.numpy as jnp
 
-from ..model import G0_KMS2, drag_kN, dynamic_pressure_kPa, steering_angle
+from ..model import G0_KMS2, drag_kN, dynamic_pressure_kPa, phase_thrust, steering_angle
 
 __all__ = ["loads", "peak_and_position", "phase_samples"]
 
@@ -25,7 +25,8 @@ def loads(form, y, thrust_kN, delta_rad, vehicle, scenario):
 def phase_samples(form, s, y, args):
     """(radius km, q kPa, axial g0) of the solver's state at normalised time s of a phase, for
     a diffrax `SubSaveAt(fn=...)`; args = (τ, thrust, ṁ, vehicle, scenario, t0)."""
-    tau, thrust, _, vehicle, scenario, t0 = args
+    tau, thrust, mdot, vehicle, scenario, t0 = args
+    thrust, _ = phase_thrust(thrust, mdot, tau, s, form.tree_air(y, scenario)[0], scenario)
     q, axial = loads(form, y, thrust, steering_angle(scenario, t0, tau, s), vehicle, scenario)
     return jnp.stack([form.tree_radius(y), q, axial])
 

@@ -11,10 +11,11 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
+from ..model.motors import MotorTable, expended_mass, total_impulse
 from ._forms import IMPACT_MARGIN_KM
 
 __all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES", "PhasePlan",
-           "drop_structure", "inputs_finite", "liftoff_thrust_to_weight",
+           "drop_structure", "flown_vehicle", "inputs_finite", "liftoff_thrust_to_weight",
            "phase_plan", "stage_of_phase"]
 
 PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
@@ -43,6 +44,11 @@ class PhasePlan(eqx.Module):
     mdot_kgs: Float[Array, "6"]
     drop_kg: Float[Array, "6"]
     """Mass dropped at the end of the phase (the stage structure, at burnout)."""
+    tables: MotorTable | None = None
+    """Where the design flies motor tables: each phase's MotorTable, fields (6, K) (a burn's
+    motor, a constant-thrust stage as its two-knot table, a coast's zero thrust), padded to a
+    common K by repeating the last knot; thrust_kN and mdot_kgs are then the burns'
+    averages (for reports). None: every burn has constant thrust."""
 
 
 def _interleave(burns, coasts, final):
@@ -57,9 +63,81 @@ def _interleave(burns, coasts, final):
     return jnp.stack(values)
 
 
+def flown_vehicle(design: Design, vehicle: Vehicle) -> Vehicle:
+    """The vehicle as the design flies it: a stage that burns a motor table carries that
+    motor's propellant (its structure stays the vehicle's); otherwise `vehicle` itself."""
+    if design.motors is None:
+        return vehicle
+    loaded = jnp.stack([vehicle.propellant_kg[..., i] if t is None else
+                        jnp.broadcast_to(t.propellant_kg, vehicle.propellant_kg.shape[:-1])
+                        for i, t in enumerate(design.motors)], axis=-1)
+    return eqx.tree_at(lambda v: v.propellant_kg, vehicle, loaded)
+
+
+def _padded(table: MotorTable, k: int) -> MotorTable:
+    """The same table with k knots: the last knot repeated (a zero-width tail)."""
+    extra = k - table.t_s.shape[-1]
+    if extra == 0:
+        return table
+
+    def pad(a):
+        return jnp.concatenate([a, jnp.repeat(a[-1:], extra)])
+
+    return MotorTable(t_s=pad(table.t_s), thrust_N=pad(table.thrust_N),
+                      mdot_kgs=pad(table.mdot_kgs), pressure_factor=pad(table.pressure_factor),
+                      exit_area_m2=table.exit_area_m2, propellant_kg=table.propellant_kg)
+
+
+def _stage_tables(design: Design, vehicle: Vehicle) -> list[MotorTable]:
+    """Each stage's MotorTable: its own, or the two-knot table of its constant thrust."""
+    tables = []
+    for i, table in enumerate(design.motors):
+        if table is None:
+            mdot, m_p = design.mdot_kgs[i], vehicle.propellant_kg[i]
+            two = jnp.ones(2)
+            table = MotorTable(t_s=jnp.stack([jnp.zeros(()), m_p / mdot]),
+                               thrust_N=1e3 * mdot * G0_KMS2 * design.isp_s[i] * two,
+                               mdot_kgs=mdot * two, pressure_factor=two, exit_area_m2=0.0,
+                               propellant_kg=m_p)
+        tables.append(table)
+    return tables
+
+
+def _table_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePlan:
+    """The phase plan of a design with motor tables (`phase_plan`)."""
+    vehicle = flown_vehicle(design, vehicle)
+    stages = _stage_tables(design, vehicle)
+    k = max(t.t_s.shape[-1] for t in stages)
+    stages = [_padded(t, k) for t in stages]
+    zeros = jnp.zeros(k)
+    coast = MotorTable(t_s=zeros, thrust_N=zeros, mdot_kgs=zeros, pressure_factor=zeros,
+                       exit_area_m2=0.0, propellant_kg=0.0)
+    burn = [t.burn_time_s for t in stages]
+    burnt = [expended_mass(t) for t in stages]
+    tc1, tc2 = design.coast_s[0], design.coast_s[1]
+    final = jnp.maximum(scenario.t_final_s - (burn[0] + tc1 + burn[1] + tc2 + burn[2]), 0.0)
+    zero = jnp.zeros(())
+    # The sliver a grain leaves unburnt goes with the structure at burnout.
+    drop = [vehicle.structure_kg[n] + vehicle.propellant_kg[n] - burnt[n] for n in range(3)]
+    by_phase = [stages[0], coast, stages[1], coast, stages[2], coast]
+    tables = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *by_phase)
+    return PhasePlan(
+        duration_s=_interleave(burn, (tc1, tc2), final),
+        thrust_kN=_interleave([1e-3 * total_impulse(t) / b for t, b in zip(stages, burn,
+                                                                          strict=True)],
+                              (zero, zero), zero),
+        mdot_kgs=_interleave([m / b for m, b in zip(burnt, burn, strict=True)],
+                             (zero, zero), zero),
+        drop_kg=_interleave(drop, (zero, zero), zero),
+        tables=tables,
+    )
+
+
 def phase_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePlan:
     """Durations, thrust, mass flow and dropped mass of the six phases (docs/model.md, "Motor
-    catalogue" and "Phases and end of flight")."""
+    catalogue", "Motors in flight" and "Phases and end of flight")."""
+    if design.motors is not None:
+        return _table_plan(design, vehicle, scenario)
     burn = vehicle.propellant_kg / design.mdot_kgs
     thrust = design.mdot_kgs * G0_KMS2 * design.isp_s
     tc1, tc2 = design.coast_s[0], design.coast_s[1]

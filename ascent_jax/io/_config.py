@@ -7,6 +7,8 @@
                  azimuth_deg, earth_rotation_rad_s            (Scenario)
     [catalogue]  path (a motor CSV; relative to the TOML file's folder; "" = the packaged one)
     [target]     rp_km, ra_km                                (OrbitTarget)
+    [motors]     stage1, stage2, stage3 (each a catalogue code or a motor file, relative to
+                 the TOML file's folder; all three or none)   (Design.from_motors)
 
 Every section and key is optional; a missing one keeps the library default, so an empty file
 is the default configuration. `default_config_toml()` (`python -m ascent_jax config --print`)
@@ -139,6 +141,11 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
              "deg, in [0, 180]: the target orbit's inclination (absent: any plane), e.g. 10.0",
              "Target orbit"),
     ),
+    "motors": tuple(
+        _Key(f"stage{n}", "path", "", 'a catalogue code (e.g. "1D"), a motor file, or ""',
+             f"stage {n}'s motor: a catalogue code, or a .eng/.csv/.ric/.toml file relative to "
+             'this file\'s folder ("" = none; give all three or none)', "Motors in flight")
+        for n in (1, 2, 3)),
     "steering": (
         _Key("t_s", "numbers", None, "strictly increasing times, s, one per angle",
              "s: the knot times of the thrust's steering angle (absent: the gravity turn)",
@@ -155,6 +162,8 @@ _SECTION_TITLES = {
     "catalogue": "The solid-motor catalogue that motor codes refer to (load_catalogue).",
     "target": "The target orbit: the reach criterion and the design objective (OrbitTarget).",
     "steering": "A steering program of the thrust, delta(t), during the burns (Steering).",
+    "motors": "The motors `fly` flies when no --motors, --isp or --mdot is given "
+              "(Design.from_motors).",
 }
 
 # Library argument names that differ from the file's keys (for error messages).
@@ -184,6 +193,8 @@ class Config:
     path: str | None = None
     settings: Mapping = dataclasses.field(default_factory=dict)
     given: frozenset = frozenset()
+    motors: tuple[str, str, str] | None = None
+    """[motors]: each stage's catalogue code or motor file (resolved), or None."""
 
     def __eq__(self, other):
         if not isinstance(other, Config):
@@ -191,7 +202,8 @@ class Config:
         return (bool(eqx.tree_equal(self.vehicle, other.vehicle))
                 and bool(eqx.tree_equal(self.scenario, other.scenario))
                 and bool(eqx.tree_equal(self.target, other.target))
-                and dict(self.catalogue) == dict(other.catalogue))
+                and dict(self.catalogue) == dict(other.catalogue)
+                and self.motors == other.motors)
 
     __hash__ = None
 
@@ -460,7 +472,31 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
         target = TARGET
 
     return Config(vehicle=vehicle, scenario=scenario, catalogue=catalogue, target=target,
-                  path=path, settings=settings, given=given)
+                  path=path, settings=settings, given=given,
+                  motors=_motors(settings["motors"], folder, name))
+
+
+def _motors(values: dict, folder: str, name: str) -> tuple[str, str, str] | None:
+    """[motors] resolved: codes as given, motor files relative to the TOML file's folder."""
+    from ..model.motors import MOTOR_FILE_KINDS
+
+    given = [values[f"stage{n}"].strip() for n in (1, 2, 3)]
+    if not any(given):
+        return None
+    if not all(given):
+        missing = ", ".join(f"stage{n}" for n, v in zip((1, 2, 3), given, strict=True) if not v)
+        raise ValueError(f"{name}: [motors] {missing} is missing; give all three stages (a "
+                         "catalogue code or a motor file each) or none")
+    out = []
+    for n, value in zip((1, 2, 3), given, strict=True):
+        if any(value.lower().endswith(ext) for ext in MOTOR_FILE_KINDS):
+            resolved = os.path.expanduser(value)
+            if not os.path.isabs(resolved):
+                resolved = os.path.normpath(os.path.join(folder, resolved))
+            values[f"stage{n}"] = resolved
+            value = resolved
+        out.append(value)
+    return tuple(out)
 
 
 # ---- writing ---------------------------------------------------------------------------------

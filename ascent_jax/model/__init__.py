@@ -8,6 +8,7 @@ Everything here is pure: functions of arrays, usable inside jit, vmap and grad.
 from ._atmosphere import ExponentialAtmosphere as ExponentialAtmosphere
 from ._atmosphere import FunctionAtmosphere as FunctionAtmosphere
 from ._atmosphere import USStandardAtmosphere1976 as USStandardAtmosphere1976
+from ._atmosphere import ambient_pressure_Pa as ambient_pressure_Pa
 from ._catalogue import ISP_RANGE_S as ISP_RANGE_S
 from ._catalogue import Catalogue as Catalogue
 from ._catalogue import Motor as Motor
@@ -18,6 +19,7 @@ from ._constants import MU_KM3_S2 as MU_KM3_S2
 from ._constants import OMEGA_EARTH_RAD_S as OMEGA_EARTH_RAD_S
 from ._constants import R_EARTH_KM as R_EARTH_KM
 from ._design import Design as Design
+from ._design import require_constant_thrust as require_constant_thrust
 from ._dynamics import V_FLOOR_KMS as V_FLOOR_KMS
 from ._dynamics import cartesian_equations_of_motion as cartesian_equations_of_motion
 from ._dynamics import cartesian_phase_vector_field as cartesian_phase_vector_field
@@ -25,6 +27,7 @@ from ._dynamics import density_kgm3 as density_kgm3
 from ._dynamics import drag_kN as drag_kN
 from ._dynamics import dynamic_pressure_kPa as dynamic_pressure_kPa
 from ._dynamics import equations_of_motion as equations_of_motion
+from ._dynamics import phase_thrust as phase_thrust
 from ._dynamics import phase_vector_field as phase_vector_field
 from ._dynamics import polar_equations_of_motion as polar_equations_of_motion
 from ._dynamics import specific_forces as specific_forces

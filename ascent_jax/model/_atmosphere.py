@@ -357,3 +357,15 @@ class FunctionAtmosphere(eqx.Module):
 
     def __call__(self, h_km):
         return self.function(h_km)
+
+
+def ambient_pressure_Pa(atmosphere, h_km: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+    """Ambient pressure, Pa, at geometric altitude `h_km` (km), for a motor's pressure thrust
+    (docs/model.md, "Motors in flight"). A model with its own pressure (U.S. 1976) gives it;
+    any other (the exponential atmosphere, a user's density function) gives the sea-level
+    pressure scaled by density, 101,325 Pa · ρ(h)/ρ(0): exact for an isothermal atmosphere,
+    which is what the exponential model is."""
+    own = getattr(atmosphere, "pressure_Pa", None)
+    if own is not None:
+        return own(h_km)
+    return P0_PA * atmosphere(h_km) / atmosphere(jnp.zeros(()))

@@ -22,19 +22,27 @@ class Design(eqx.Module):
     isp_s: specific impulse of each stage's motor, s, shape (..., 3).
     mdot_kgs: mass flow of each stage's motor, kg/s, shape (..., 3).
     coast_s: (t_c1, t_c2), the coasts after stage-1 and stage-2 burnout, s, shape (..., 2).
+    motors: None (every stage burns at constant thrust, Isp and ṁ above), or one entry per
+        stage: None for a constant-thrust stage, or a `MotorTable` (a thrust curve or a grain,
+        or any motor with a `table()`, converted) that the stage burns instead, with its own
+        propellant mass (docs/model.md, "Motors in flight"). A table stage's Isp and ṁ are
+        then its averages, for reports only (`Design.from_motors` sets them).
     """
 
     isp_s: Float[Array, "... 3"]
     mdot_kgs: Float[Array, "... 3"]
     coast_s: Float[Array, "... 2"]
+    motors: tuple | None = None
 
     def __repr__(self) -> str:
         return numeric_repr(self)
 
-    def __init__(self, isp_s: ArrayLike, mdot_kgs: ArrayLike, coast_s: ArrayLike = (0.0, 0.0)):
+    def __init__(self, isp_s: ArrayLike, mdot_kgs: ArrayLike, coast_s: ArrayLike = (0.0, 0.0),
+                 motors=None):
         self.isp_s = as_float_array("isp_s", isp_s)
         self.mdot_kgs = as_float_array("mdot_kgs", mdot_kgs)
         self.coast_s = as_float_array("coast_s", coast_s)
+        self.motors = _motor_tables(motors)
 
     def __check_init__(self):
         check_shape("isp_s", self.isp_s, (3,))
@@ -47,6 +55,48 @@ class Design(eqx.Module):
         check_range("isp_s", self.isp_s, 0.0, lo_open=True)
         check_range("mdot_kgs", self.mdot_kgs, 0.0, lo_open=True)
         check_range("coast_s", self.coast_s, 0.0)
+
+    @property
+    def has_tables(self) -> bool:
+        """True when a stage burns a MotorTable rather than at constant thrust."""
+        return self.motors is not None
+
+    @classmethod
+    def from_motors(cls, motors, coast1_s: float = 0.0, coast2_s: float = 0.0,
+                    catalogue=None) -> "Design":
+        """The design that flies `motors`, one per stage: a catalogue code (e.g. "1D"), or a
+        motor (`ThrustCurve`, `GrainMotor`, `MotorTable`, ...). A motor stage's Isp and ṁ
+        are its averages: total impulse over (propellant burnt · g0), and that propellant over
+        the burn time."""
+        from ._catalogue import load_catalogue
+        from .motors import G0_MS2, expended_mass, total_impulse
+
+        motors = tuple(motors)
+        if len(motors) != 3:
+            raise ValueError(f"motors has {len(motors)} entries; expected 3 (one per stage)")
+        catalogue = load_catalogue() if catalogue is None else catalogue
+        codes = [m if isinstance(m, str) else None for m in motors]
+        if all(c is not None for c in codes):
+            return cls.from_catalogue(codes, coast1_s, coast2_s, catalogue)
+        isp, mdot, tables = [], [], []
+        for stage, motor in enumerate(motors, start=1):
+            if isinstance(motor, str):
+                base = cls.from_catalogue([_stage_code(catalogue, s, motor, stage)
+                                           for s in (1, 2, 3)], catalogue=catalogue)
+                isp.append(base.isp_s[stage - 1])
+                mdot.append(base.mdot_kgs[stage - 1])
+                tables.append(None)
+                continue
+            table = _as_table(motor, f"motors[{stage - 1}]")
+            burnt = expended_mass(table)
+            isp.append(total_impulse(table) / (burnt * G0_MS2))
+            mdot.append(burnt / table.burn_time_s)
+            tables.append(table)
+        import jax.numpy as jnp
+
+        return cls(isp_s=jnp.stack([jnp.asarray(v, dtype=float) for v in isp]),
+                   mdot_kgs=jnp.stack([jnp.asarray(v, dtype=float) for v in mdot]),
+                   coast_s=[coast1_s, coast2_s], motors=tables)
 
     @classmethod
     def from_catalogue(
@@ -77,3 +127,45 @@ class Design(eqx.Module):
             mdot_kgs=[m.mdot_kgs for m in motors],
             coast_s=[coast1_s, coast2_s],
         )
+
+
+def _stage_code(catalogue, stage, code, wanted):
+    """`code` for its own stage, any valid code for the others (from_catalogue checks all)."""
+    if stage == wanted:
+        return code
+    return catalogue.stage(stage)[0].code
+
+
+def _as_table(motor, field):
+    from .motors import MotorTable
+
+    if isinstance(motor, MotorTable):
+        return motor
+    make = getattr(motor, "table", None)
+    if not callable(make):
+        raise ValueError(f"{field} = {type(motor).__name__} is not a motor: expected a "
+                         "catalogue code, a MotorTable or a motor with a table() (ThrustCurve, "
+                         "GrainMotor, ConstantMotor)")
+    return make()
+
+
+def _motor_tables(motors):
+    """Design.motors normalised: None, or a tuple of three (MotorTable | None), not all None."""
+    if motors is None:
+        return None
+    motors = tuple(motors)
+    if len(motors) != 3:
+        raise ValueError(f"motors has {len(motors)} entries; expected 3 (one per stage, None "
+                         "for a constant-thrust stage)")
+    tables = tuple(None if m is None else _as_table(m, f"motors[{i}]")
+                   for i, m in enumerate(motors))
+    return None if all(t is None for t in tables) else tables
+
+
+def require_constant_thrust(design, where: str) -> None:
+    """ValueError where `design` has motor-table stages: `where` (a function of the batched
+    engine, the design optimisers or calibration) flies constant-thrust stages only."""
+    if getattr(design, "motors", None) is not None:
+        raise ValueError(f"design.motors: {where} flies constant-thrust stages only; a design "
+                         "with thrust-curve or grain stages flies with `fly` (docs/model.md, "
+                         "\"Motors in flight\")")

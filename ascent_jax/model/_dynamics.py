@@ -23,7 +23,9 @@ Cartesian one with ω = 0 in the plane of the planar state, to 1e-12.
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from ._atmosphere import ambient_pressure_Pa
 from ._constants import R_EARTH_KM
+from .motors._table import MotorTable, mdot_at, thrust_at
 
 __all__ = [
     "V_FLOOR_KMS",
@@ -33,6 +35,7 @@ __all__ = [
     "drag_kN",
     "dynamic_pressure_kPa",
     "equations_of_motion",
+    "phase_thrust",
     "phase_vector_field",
     "polar_equations_of_motion",
     "specific_forces",
@@ -166,12 +169,26 @@ def steering_angle(scenario, t0_s, tau_s, s):
     return scenario.steering.angle_rad(t0_s + tau_s * s)
 
 
+def phase_thrust(thrust, mdot_kgs, tau_s, s, h_km, scenario):
+    """(thrust kN, propellant mass flow kg/s) at normalised time s of a phase of τ s, at
+    altitude h (km): the phase's constants, or, where `thrust` is a `MotorTable` (a motor that
+    really burns, docs/model.md "Motors in flight"), its values at τ·s after ignition, the
+    thrust less the pressure thrust of the ambient pressure at h (`mdot_kgs` is then unused)."""
+    if not isinstance(thrust, MotorTable):
+        return thrust, mdot_kgs
+    t = tau_s * s
+    p_amb = ambient_pressure_Pa(scenario.atmosphere, h_km)
+    return 1e-3 * thrust_at(thrust, t, p_amb), mdot_at(thrust, t)
+
+
 def phase_vector_field(s, y, args):
     """dy/ds = τ f(y) for the study's state y = (x, r, V, γ, m), in a phase's normalised time
     s ∈ [0, 1]. args = (τ s, thrust kN, ṁ kg/s, vehicle, scenario[, t0 s]); a phase of τ = 0 is
-    a solve of zero length; t0, the phase's start, places a steering program in time."""
+    a solve of zero length; t0, the phase's start, places a steering program in time. The
+    thrust may be a `MotorTable` (`phase_thrust`)."""
     tau, thrust, mdot, vehicle, scenario = args[:5]
     delta = steering_angle(scenario, args[5], tau, s) if len(args) > 5 else None
+    thrust, mdot = phase_thrust(thrust, mdot, tau, s, y[1] - R_EARTH_KM, scenario)
     return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario, delta)
 
 
@@ -228,6 +245,9 @@ def cartesian_phase_vector_field(s, y, args):
     normalised time: the vector field of every 3-D per-phase diffrax solve."""
     tau, thrust, mdot, vehicle, scenario = args[:5]
     delta = steering_angle(scenario, args[5], tau, s) if len(args) > 5 else None
+    if isinstance(thrust, MotorTable):
+        h = jnp.sqrt(y[1] * y[1] + y[2] * y[2] + y[3] * y[3]) - R_EARTH_KM
+        thrust, mdot = phase_thrust(thrust, mdot, tau, s, h, scenario)
     dy = cartesian_equations_of_motion(tuple(y[i] for i in range(8)), thrust, mdot, vehicle,
                                        scenario, delta)
     return tau * jnp.stack(dy)
