@@ -395,7 +395,7 @@ def _thrust_at_samples(cfg: _Solver, dense, s_at, thrust, mdot, tau):
         h = cfg.form.tree_air(cfg.form.tree(y), cfg.scenario)[0]
         return phase_thrust(thrust, mdot, tau, s, h, cfg.scenario)[0]
 
-    return jax.vmap(one)(dense, s_at) + jnp.zeros_like(s_at)
+    return jax.vmap(one)(dense, s_at)
 
 
 def _samples(cfg: _Solver, ends: _PhaseEnd, t_samples, y0, t_last) -> State:

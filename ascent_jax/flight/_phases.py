@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
-from ..model.motors import MotorTable, expended_mass, total_impulse
+from ..model.motors import ConstantMotor, MotorTable, expended_mass, total_impulse
 from ._forms import IMPACT_MARGIN_KM
 
 __all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES", "PhasePlan",
@@ -93,12 +93,8 @@ def _stage_tables(design: Design, vehicle: Vehicle) -> list[MotorTable]:
     tables = []
     for i, table in enumerate(design.motors):
         if table is None:
-            mdot, m_p = design.mdot_kgs[i], vehicle.propellant_kg[i]
-            two = jnp.ones(2)
-            table = MotorTable(t_s=jnp.stack([jnp.zeros(()), m_p / mdot]),
-                               thrust_N=1e3 * mdot * G0_KMS2 * design.isp_s[i] * two,
-                               mdot_kgs=mdot * two, pressure_factor=two, exit_area_m2=0.0,
-                               propellant_kg=m_p)
+            table = ConstantMotor(design.isp_s[i], design.mdot_kgs[i],
+                                  vehicle.propellant_kg[i]).table()
         tables.append(table)
     return tables
 

@@ -81,10 +81,9 @@ class Design(eqx.Module):
         isp, mdot, tables = [], [], []
         for stage, motor in enumerate(motors, start=1):
             if isinstance(motor, str):
-                base = cls.from_catalogue([_stage_code(catalogue, s, motor, stage)
-                                           for s in (1, 2, 3)], catalogue=catalogue)
-                isp.append(base.isp_s[stage - 1])
-                mdot.append(base.mdot_kgs[stage - 1])
+                entry = _catalogue_motor(catalogue, motor, stage)
+                isp.append(entry.isp_s)
+                mdot.append(entry.mdot_kgs)
                 tables.append(None)
                 continue
             table = _as_table(motor, f"motors[{stage - 1}]")
@@ -114,14 +113,8 @@ class Design(eqx.Module):
         if len(codes) != 3:
             raise ValueError(f"motors = {list(codes)} has {len(codes)} codes; expected 3 "
                              "(one per stage)")
-        motors = []
-        for stage, code in enumerate(codes, start=1):
-            motor = catalogue[code]
-            if motor.stage != stage:
-                raise ValueError(f"motors[{stage - 1}] = {code!r} is a stage-{motor.stage} "
-                                 f"motor; stage {stage} takes one of "
-                                 f"{[m.code for m in catalogue.stage(stage)]}")
-            motors.append(motor)
+        motors = [_catalogue_motor(catalogue, code, stage)
+                  for stage, code in enumerate(codes, start=1)]
         return cls(
             isp_s=[m.isp_s for m in motors],
             mdot_kgs=[m.mdot_kgs for m in motors],
@@ -129,11 +122,13 @@ class Design(eqx.Module):
         )
 
 
-def _stage_code(catalogue, stage, code, wanted):
-    """`code` for its own stage, any valid code for the others (from_catalogue checks all)."""
-    if stage == wanted:
-        return code
-    return catalogue.stage(stage)[0].code
+def _catalogue_motor(catalogue, code, stage):
+    """The catalogue's motor `code`, which must be a stage-`stage` motor."""
+    motor = catalogue[code]
+    if motor.stage != stage:
+        raise ValueError(f"motors[{stage - 1}] = {code!r} is a stage-{motor.stage} motor; stage "
+                         f"{stage} takes one of {[m.code for m in catalogue.stage(stage)]}")
+    return motor
 
 
 def _as_table(motor, field):
