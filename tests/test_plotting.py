@@ -197,3 +197,16 @@ def test_altitude_legend_sits_below_the_panels(monkeypatch):
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     plt.close("all")
     assert labels[:2] == ["start", "optimised"]
+
+
+def test_loads_beyond_the_axes_give_their_peak_in_the_legend(monkeypatch, flights):
+    figures = _captured(monkeypatch, figs._loads)
+    f = flights["coast 270 s"]   # the study's flight: about 405 kPa and 400 g0
+    figs.plot_loads({"study": f}, _png(), max_q_kPa=150.0, max_axial_g=15.0)
+    fig = figures[-1]
+    texts = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    plt.close("all")
+    peak_q = float(np.max(np.asarray(f.trajectory.q_kPa)))
+    assert texts[0][0] == f"study: peak {peak_q:.4g} kPa, off scale"
+    assert texts[1][0].startswith("study: peak ") and texts[1][0].endswith(" g0, off scale")
+    assert fig.axes[0].get_ylim() == (0.0, 375.0) and fig.axes[1].get_ylim()[1] == 37.5

@@ -25,10 +25,16 @@ def plot_loads(flights: Mapping[str, object], path, *, max_q_kPa=None, max_axial
     """Dynamic pressure (kPa, top) and axial acceleration (g0, bottom) against time of
     labelled flights (flown with n_save > 0), with the limits as dashed lines."""
     fig, (aq, aa) = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True, constrained_layout=True)
+    # A limited flight's loads sit near the limits; an unlimited one's can be 30× higher: the
+    # axes stop at 2.5× the limits, and a curve that leaves them says its peak in the legend.
+    q_top = None if max_q_kPa is None else 2.5 * max_q_kPa
+    a_top = None if max_axial_g is None else 2.5 * max_axial_g
+    a_low = 0.0
     for label, f in flights.items():
         t, q, a, _ = _curves(f)
-        aq.plot(t, q, label=label)
-        aa.plot(t, a, label=label)
+        aq.plot(t, q, label=_off_scale(label, q, q_top, "kPa"))
+        aa.plot(t, a, label=_off_scale(label, a, a_top, "g0"))
+        a_low = min(a_low, float(np.nanmin(a)))
     if max_q_kPa is not None:
         aq.axhline(max_q_kPa, color="k", ls="--", lw=1, label=f"limit {max_q_kPa:g} kPa")
     if max_axial_g is not None:
@@ -39,13 +45,19 @@ def plot_loads(flights: Mapping[str, object], path, *, max_q_kPa=None, max_axial
     for ax in (aq, aa):
         ax.grid(True, alpha=0.3)
         ax.legend(**LEGEND)
-    # A limited flight's loads sit near the limits; an unlimited one's can be 30× higher.
-    if max_axial_g is not None:
-        aa.set_ylim(min(0.0, aa.get_ylim()[0]), 2.5 * max_axial_g)
-    if max_q_kPa is not None:
-        aq.set_ylim(0.0, 2.5 * max_q_kPa)
+    if a_top is not None:
+        aa.set_ylim(a_low - 0.05 * (a_top - a_low), a_top)
+    if q_top is not None:
+        aq.set_ylim(0.0, q_top)
     aq.set_title(title)
     return save(fig, path)
+
+
+def _off_scale(label, values, top, unit):
+    peak = float(np.nanmax(values))
+    if top is None or peak <= top:
+        return label
+    return f"{label}: peak {peak:.4g} {unit}, off scale"
 
 
 def plot_steering(flights: Mapping[str, object], path, *,
