@@ -168,7 +168,9 @@ def motors_or_flows(args, catalogue):
                       "--study NAME"
         raise CLIError(f"give the design as exactly one of {options} (got {given or 'none'})")
     if args.motors:
-        if getattr(args, "motor_files", False) and any(_is_motor_file(v) for v in args.motors):
+        from ..model.motors import is_motor_file
+
+        if getattr(args, "motor_files", False) and any(is_motor_file(v) for v in args.motors):
             return _design_with_files(args.motors, catalogue)
         codes = motor_codes("--motors", args.motors, catalogue)
         return Design.from_catalogue(codes, catalogue=catalogue), dict(motors=codes)
@@ -184,24 +186,18 @@ def motors_or_flows(args, catalogue):
     return Design(args.isp, args.mdot), dict(given="--isp/--mdot")
 
 
-def _is_motor_file(value: str) -> bool:
-    from ..model.motors import MOTOR_FILE_KINDS
-
-    return any(value.lower().endswith(ext) for ext in MOTOR_FILE_KINDS)
-
-
 def _design_with_files(values, catalogue):
     """(Design, source) of --motors where some stages are motor files (a thrust curve or a
     grain, docs/model.md "Motors in flight")."""
     from ..model import Design
-    from ..model.motors import FieldError, MotorFileError, load_motor
+    from ..model.motors import FieldError, MotorFileError, is_motor_file, load_motor
 
     if len(values) != 3:
         raise CLIError(f"--motors = {' '.join(values)} has {len(values)} entries; expected 3 "
                        "(one per stage: a catalogue code or a motor file)")
     specs = []
     for stage, value in enumerate(values, start=1):
-        if not _is_motor_file(value):
+        if not is_motor_file(value):
             specs.append(motor_codes("--motors", [value], catalogue, stages=(stage,))[0])
             continue
         try:

@@ -478,7 +478,7 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
 
 def _motors(values: dict, folder: str, name: str) -> tuple[str, str, str] | None:
     """[motors] resolved: codes as given, motor files relative to the TOML file's folder."""
-    from ..model.motors import MOTOR_FILE_KINDS
+    from ..model.motors import is_motor_file
 
     given = [values[f"stage{n}"].strip() for n in (1, 2, 3)]
     if not any(given):
@@ -489,7 +489,7 @@ def _motors(values: dict, folder: str, name: str) -> tuple[str, str, str] | None
                          "catalogue code or a motor file each) or none")
     out = []
     for n, value in zip((1, 2, 3), given, strict=True):
-        if any(value.lower().endswith(ext) for ext in MOTOR_FILE_KINDS):
+        if is_motor_file(value):
             resolved = os.path.expanduser(value)
             if not os.path.isabs(resolved):
                 resolved = os.path.normpath(os.path.join(folder, resolved))

@@ -30,7 +30,7 @@ from ._csv import parse_csv
 from ._curve import ThrustCurve
 from ._eng import parse_eng, to_eng_text, write_eng
 from ._grain import BatesGrain, EndBurner, Tube
-from ._load import MOTOR_FILE_KINDS, load_motor, load_thrust_curve
+from ._load import MOTOR_FILE_KINDS, is_motor_file, load_motor, load_thrust_curve
 from ._motor import GrainMotor
 from ._nozzle import Nozzle, exit_pressure_ratio
 from ._propellant import Propellant, burn_rate, chamber_pressure, characteristic_velocity
@@ -43,7 +43,8 @@ __all__ = [
     "BatesGrain", "ConstantMotor", "EndBurner", "FieldError", "GrainMotor", "MotorFileError",
     "MotorTable", "Nozzle", "Propellant", "ThrustCurve", "Tube", "burn_rate",
     "chamber_pressure", "characteristic_velocity", "exit_pressure_ratio", "expended_mass",
-    "load_grain_toml", "load_motor", "load_ric", "load_thrust_curve", "mdot_at", "parse_csv",
-    "parse_eng", "parse_grain_toml", "parse_ric", "simulate", "simulate_fixed_step",
-    "thrust_at", "to_eng_text", "to_toml_text", "total_impulse", "write_eng",
+    "is_motor_file", "load_grain_toml", "load_motor", "load_ric", "load_thrust_curve",
+    "mdot_at", "parse_csv", "parse_eng", "parse_grain_toml", "parse_ric", "simulate",
+    "simulate_fixed_step", "thrust_at", "to_eng_text", "to_toml_text", "total_impulse",
+    "write_eng",
 ]

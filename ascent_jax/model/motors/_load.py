@@ -17,6 +17,12 @@ MOTOR_FILE_KINDS = {".eng": "RASP thrust curve", ".csv": "CSV thrust curve",
 """Extensions `load_motor` reads, and what they hold."""
 
 
+def is_motor_file(name) -> bool:
+    """True when `name` (a path or a string) ends in one of MOTOR_FILE_KINDS' extensions: a
+    motor file rather than, say, a catalogue code."""
+    return any(str(name).lower().endswith(ext) for ext in MOTOR_FILE_KINDS)
+
+
 def _read(path) -> str:
     try:
         with open(path, encoding="utf-8") as fh:
