@@ -246,6 +246,10 @@ def test_cli_writes_samples_summary_and_figures(tmp_path, capsys):
         assert key in summary
     direct = aj.monte_carlo(STUDY_B, n=300, seed=2)
     assert summary["inserted"] == int(direct.inserted.sum())
+    # The result file is written last, and the manifest names it last.
+    names = [n for n in os.listdir(out) if not n.startswith(".ascent_jax")]
+    assert max(names, key=lambda n: os.stat(out / n).st_mtime_ns) == "summary.json"
+    assert aj.io.run_complete(out) and aj.io.read_manifest(out)["files"][-1] == "summary.json"
 
 
 @pytest.mark.parametrize("argv, needle", [

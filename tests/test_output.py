@@ -125,14 +125,8 @@ def test_an_unwritable_out_is_one_line_before_any_work(folder, capsys):
     assert len(err) == 1 and "--out" in err[0]
 
 
-def test_the_result_file_is_written_last(tmp_path):
-    rc = cli_main(["dispersion", "--out", str(tmp_path), "--n", "40", "--motors", "1D", "2B",
-                   "3C", "--quiet"])
-    assert rc == 0
-    names = sorted(results(tmp_path), key=lambda n: os.stat(tmp_path / n).st_mtime_ns)
-    assert names[-1] == "summary.json"
-    assert aj.io.run_complete(tmp_path)
-    assert aj.io.read_manifest(tmp_path)["files"][-1] == "summary.json"
+# That a command writes its result file last, with the manifest: in
+# tests/test_monte_carlo.py::test_cli_writes_samples_summary_and_figures (one compiled run).
 
 
 # ---- issue 21 ------------------------------------------------------------------------------
@@ -183,6 +177,50 @@ def test_two_holders_never_overlap(tmp_path):
     held, overlaps = race(tmp_path)
     assert held > 100 and overlaps == 0
     assert (tmp_path / ".ascent_jax.lock").exists()  # never deleted
+
+
+def test_a_lock_on_a_removed_folder_is_not_a_hold(tmp_path, monkeypatch):
+    # A run that made its folder and wrote nothing removes the folder and its lock file. A
+    # second run that opened the old lock file just before it went must not count its lock:
+    # a third run locks the new file in the new folder, and only one of the two may hold it.
+    import fcntl
+
+    from ascent_jax.io import _output
+
+    folder = tmp_path / "new"
+    first = _output.OutputFolder(folder)
+    first.__enter__()
+    second = _output.OutputFolder(folder)
+    real, order = fcntl.flock, {}
+
+    def flock(fd, op):
+        if op & fcntl.LOCK_EX and not order:
+            order["third"] = None
+            first.__exit__(None, None, None)  # unlinks the lock file, removes the folder
+            order["third"] = _output.OutputFolder(folder).__enter__()
+        return real(fd, op)
+
+    monkeypatch.setattr(_output.fcntl, "flock", flock)
+    with pytest.raises(aj.io.FolderInUse, match=f"pid {os.getpid()}"):
+        second.__enter__()
+    monkeypatch.setattr(_output.fcntl, "flock", real)
+    assert second._lock is None and order["third"]._lock is not None
+    order["third"].__exit__(None, None, None)
+
+
+def test_a_holder_that_removed_its_folder_leaves_the_next_run_a_new_one(tmp_path, monkeypatch):
+    # The folder goes between a run's construction and its lock: the run makes it again.
+    from ascent_jax.io import _output
+
+    folder = tmp_path / "new"
+    first = _output.OutputFolder(folder)
+    second = _output.OutputFolder(folder)
+    with first:
+        pass  # wrote nothing: the folder goes
+    assert not folder.exists()
+    with second as out:
+        out.write_text("a.txt", "a")
+    assert (folder / "a.txt").read_text() == "a"
 
 
 KILLED_RERUN = textwrap.dedent("""

@@ -35,6 +35,7 @@ import tempfile
 __all__ = ["FolderInUse", "MANIFEST_NAME", "OutputFolder", "read_manifest", "run_complete"]
 
 _LOCK_NAME = ".ascent_jax.lock"
+_LOCK_TRIES = 100
 MANIFEST_NAME = ".ascent_jax-run.json"
 """The manifest of a complete run: which files it wrote, its result file, when and who."""
 _TMP_MARKER = ".ascent_jax-tmp-"
@@ -64,6 +65,16 @@ def _missing_dirs(path: str) -> list[str]:
             break
         current = parent
     return missing
+
+
+def _same_file(fd: int, path: str) -> bool:
+    """Whether the open file fd is the file now at path."""
+    try:
+        at_path = os.stat(path)
+    except FileNotFoundError:
+        return False
+    held = os.fstat(fd)
+    return (held.st_dev, held.st_ino) == (at_path.st_dev, at_path.st_ino)
 
 
 def _make_folder(path) -> tuple[str, list[str]]:
@@ -126,18 +137,7 @@ class OutputFolder:
     # ---- holding the folder --------------------------------------------------------------
 
     def __enter__(self) -> "OutputFolder":
-        lock_path = os.path.join(self.path, _LOCK_NAME)
-        try:
-            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
-        except OSError as err:
-            raise ValueError(f"--out = {self.path!r} is not writable: {err.strerror}") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            owner = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
-            os.close(fd)
-            raise FolderInUse(f"--out = {self.path!r} is in use by another run (pid {owner}); "
-                              "wait for it or choose another folder") from None
+        fd = self._acquire()
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         self._lock = fd
@@ -177,6 +177,40 @@ class OutputFolder:
                 self._remove_created()
             self._release()
         return False
+
+    def _acquire(self) -> int:
+        """The lock file's descriptor, locked. A holder that made the folder and wrote nothing
+        removes the folder and its lock file on leaving; a run that opened that file before
+        it went would hold a lock nobody else sees, so the lock counts only if the file is
+        still the one at the path, and otherwise the run starts again on a new folder."""
+        lock_path = os.path.join(self.path, _LOCK_NAME)
+        for _ in range(_LOCK_TRIES):
+            try:
+                fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+            except FileNotFoundError:  # the folder went meanwhile: make it again
+                self._remake()
+                continue
+            except OSError as err:
+                raise ValueError(f"--out = {self.path!r} is not writable: {err.strerror}") \
+                    from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                owner = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                raise FolderInUse(f"--out = {self.path!r} is in use by another run (pid "
+                                  f"{owner}); wait for it or choose another folder") from None
+            if _same_file(fd, lock_path):
+                return fd
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+            self._remake()
+        raise FolderInUse(f"--out = {self.path!r} is made and removed by other runs again and "
+                          "again; wait for them or choose another folder")
+
+    def _remake(self):
+        _, created = _make_folder(self.path)
+        self._created = created or self._created
 
     def _release(self):
         if self._lock is not None:
