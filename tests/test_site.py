@@ -275,3 +275,23 @@ def test_azimuth_design_meets_a_target_inclination_and_matches_a_scan():
     crossing = np.interp(10.0, incs[::-1], scan[::-1]) if incs[0] > incs[-1] else \
         np.interp(10.0, incs, scan)
     assert abs(crossing - az) < 0.05
+
+
+def test_great_circle_follows_spherical_trigonometry():
+    # The destination point and the bearing there, by the spherical laws of cosines and sines
+    # (independent of the vector form in model/_frames.py), on random starts, headings and arcs.
+    rng = np.random.default_rng(7)
+    lat0, lon0 = rng.uniform(-1.4, 1.4, 200), rng.uniform(-np.pi, np.pi, 200)
+    psi0, arc = rng.uniform(-np.pi, np.pi, 200), rng.uniform(0.0, 3.0, 200)
+    lat, lon, psi = (np.asarray(a) for a in aj.model.great_circle(lat0, lon0, psi0, arc))
+    lat_t = np.arcsin(np.sin(lat0) * np.cos(arc) + np.cos(lat0) * np.sin(arc) * np.cos(psi0))
+    lon_t = lon0 + np.arctan2(np.sin(psi0) * np.sin(arc) * np.cos(lat0),
+                              np.cos(arc) - np.sin(lat0) * np.sin(lat_t))
+    # The bearing on arrival: the reverse bearing from the destination back to the start, + π.
+    back = np.arctan2(np.sin(lon0 - lon_t) * np.cos(lat0),
+                      np.cos(lat_t) * np.sin(lat0)
+                      - np.sin(lat_t) * np.cos(lat0) * np.cos(lon0 - lon_t))
+    wrap = lambda a: np.angle(np.exp(1j * a))  # noqa: E731
+    np.testing.assert_allclose(lat, lat_t, atol=1e-12)
+    np.testing.assert_allclose(wrap(lon - lon_t), 0.0, atol=1e-12)
+    np.testing.assert_allclose(wrap(psi - (back + np.pi)), 0.0, atol=1e-11)

@@ -305,24 +305,29 @@ def slicer(members):
 
 
 def member_states(ends, ends_t, scenario):
-    """(final State (n,), phase-end State (n, 6)) of flight-form phase ends (n, 6, size) at
-    times (n, 6), NumPy, for a scenario whose array fields have a leading axis n (or none)."""
-    form = form_of(scenario)
-    site = tuple(np.broadcast_to(np.asarray(a, dtype=float), ends_t.shape[:1])
+    """(final State (n,), phase-end State (n, 6), final OrbitalElements (n,)) of flight-form
+    phase ends (n, 6, size) at times (n, 6), NumPy, for a scenario whose array fields have a
+    leading axis n (or none)."""
+    out = _end_states(jnp.asarray(ends), jnp.asarray(ends_t), scenario)
+    return jax.tree_util.tree_map(np.asarray, jax.device_get(out))
+
+
+@eqx.filter_jit
+def _end_states(ends, ends_t, scenario):
+    # One compiled pass: eagerly, the globe positions and elements of every phase end of a
+    # 96,320-flight sweep were ~60 separate array operations, a third of the sweep's time.
+    n = ends_t.shape[0]
+    site = tuple(jnp.broadcast_to(jnp.asarray(a, dtype=float), (n,))[:, None]
                  for a in scenario.site_rad())
-    ends, ends_t = jnp.asarray(ends), jnp.asarray(ends_t)
-    phase_end = form.to_state(ends, ends_t, scenario, site=tuple(a[:, None] for a in site))
+    phase_end = form_of(scenario).to_state(ends, ends_t, scenario, site=site)
     final = jax.tree_util.tree_map(lambda a: a[:, -1], phase_end)
-    return (jax.tree_util.tree_map(np.asarray, final),
-            jax.tree_util.tree_map(np.asarray, phase_end))
+    return final, phase_end, orbit_of(final, scenario.mu_km3_s2)
 
 
 def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFlight:
     """Assemble the kernel's member outputs (NumPy) into a BatchFlight; `scenario` has the
     members' fields (leading axis n, or shared)."""
-    final, phase_end = member_states(out["ends"], out["ends_t"], scenario)
-    orbit = jax.tree_util.tree_map(np.asarray, orbit_of(
-        jax.tree_util.tree_map(jnp.asarray, final), jnp.asarray(scenario.mu_km3_s2)))
+    final, phase_end, orbit = member_states(out["ends"], out["ends_t"], scenario)
     return BatchFlight(
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
         orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,

@@ -27,7 +27,7 @@ import optimistix as optx
 from jaxtyping import Float
 
 from .._util import numeric_repr
-from ..flight import BURN_PHASES, N_PHASES, Loads, drop_structure, form_of
+from ..flight import BURN_PHASES, COAST_PHASES, N_PHASES, Loads, drop_structure, form_of
 from ..flight._limits import phase_samples
 from ..io._memo import memo
 from ..model import (
@@ -41,7 +41,6 @@ from ..model import (
     Status,
     Vehicle,
     load_catalogue,
-    orbit_of,
 )
 from ..model._scenario import static_atmosphere
 from . import _engine, _kernel
@@ -49,7 +48,8 @@ from . import _engine, _kernel
 __all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]
 
 # The prefix ends where burn 2 starts: its phases are burn 1 and coast 1.
-_BURN2 = BURN_PHASES[1]
+_BURN1, _BURN2 = BURN_PHASES[:2]
+_COAST1 = COAST_PHASES[0]
 # Burn 1 is saved at this many points for the peak altitude of the flights that end in it.
 _N_BURN_SAVE = 129
 
@@ -339,10 +339,10 @@ def _prefix_rows(out, rows, pre, c1, idx_c1, s_save, form):
     after = ~valid[idx_c1]
     out.start_y[rows] = ys_f[idx_c1]
     out.start_t[rows] = tb_i + c1
-    out.ends[rows, 0] = pre["y_burnout"]
-    out.ends_t[rows, 0] = tb_i
-    out.ends[rows, 1] = ys_f[idx_c1]
-    out.ends_t[rows, 1] = tb_i + np.where(after, t_imp, c1)
+    out.ends[rows, _BURN1] = pre["y_burnout"]
+    out.ends_t[rows, _BURN1] = tb_i
+    out.ends[rows, _COAST1] = ys_f[idx_c1]
+    out.ends_t[rows, _COAST1] = tb_i + np.where(after, t_imp, c1)
     out.peak_r[rows] = coast_peak[idx_c1]
     out.loads[rows] = _prefix_loads(pre, tb_i, valid, s_save, idx_c1)
     st = Status.IMPACT if pre["impact2"] else Status.SOLVER_FAILED
@@ -496,10 +496,10 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
         return np.repeat(a, n_child, axis=0)
 
     status = per_child(pre.status)
-    ends = np.repeat(pre.final_y[:, None, :], 6, axis=1).repeat(n_child, axis=0)
-    ends[:, :2] = per_child(pre.ends)
-    ends_t = np.repeat(pre.final_t[:, None], 6, axis=1).repeat(n_child, axis=0)
-    ends_t[:, :2] = per_child(pre.ends_t)
+    ends = np.repeat(pre.final_y[:, None, :], N_PHASES, axis=1).repeat(n_child, axis=0)
+    ends[:, :_BURN2] = per_child(pre.ends)
+    ends_t = np.repeat(pre.final_t[:, None], N_PHASES, axis=1).repeat(n_child, axis=0)
+    ends_t[:, :_BURN2] = per_child(pre.ends_t)
     peak_r = per_child(pre.peak_r)
     loads = per_child(pre.loads)
     iterations = np.zeros(N, dtype=np.int32)
@@ -525,9 +525,7 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
                                        np.arange(len(m3s)), np.arange(nc1), np.arange(nc2),
                                        indexing="ij")
     ends_t = reorder(ends_t)
-    final, phase_end = _engine.member_states(reorder(ends), ends_t, scenario)
-    orbit = jax.tree_util.tree_map(np.asarray, orbit_of(
-        jax.tree_util.tree_map(jnp.asarray, final), scenario.mu_km3_s2))
+    final, phase_end, orbit = _engine.member_states(reorder(ends), ends_t, scenario)
     codes = [np.array([m.code for m in ms]) for ms in (m1s, m2s, m3s)]
     return SweepResult(
         stage1=codes[0][g1.ravel()], stage2=codes[1][g2.ravel()], stage3=codes[2][g3.ravel()],

@@ -37,11 +37,17 @@ def latitude_longitude(r_vec):
     return jnp.arctan2(z, jnp.hypot(x, y)), jnp.arctan2(y, x)
 
 
-def heading_of(v_vec, latitude_rad, longitude_rad):
+def heading_of(r_vec, v_vec):
     """Heading ψ (rad, clockwise from north) of the horizontal part of v_vec (..., 3) at the
-    point of that latitude and longitude."""
-    _, east, north = basis(latitude_rad, longitude_rad)
-    return jnp.arctan2(jnp.sum(v_vec * east, axis=-1), jnp.sum(v_vec * north, axis=-1))
+    position r_vec (..., 3); 0 on the polar axis, where north is undefined.
+
+    With ρ = √(x² + y²): v·ê = (x v_y − y v_x)/ρ and v·n̂ = (ρ² v_z − z (x v_x + y v_y))/(ρ|r|),
+    so ψ is the atan2 of the two numerators scaled by ρ|r| > 0: no sin or cos of the latitude
+    and longitude (four transcendentals per point on a sweep's half-million phase ends)."""
+    x, y, z = r_vec[..., 0], r_vec[..., 1], r_vec[..., 2]
+    vx, vy, vz = v_vec[..., 0], v_vec[..., 1], v_vec[..., 2]
+    norm = jnp.sqrt(x * x + y * y + z * z)
+    return jnp.arctan2(norm * (x * vy - y * vx), (x * x + y * y) * vz - z * (x * vx + y * vy))
 
 
 def great_circle(latitude0_rad, longitude0_rad, heading0_rad, angle_rad):
@@ -55,7 +61,7 @@ def great_circle(latitude0_rad, longitude0_rad, heading0_rad, angle_rad):
     up = c * up0 + s * along0
     along = -s * up0 + c * along0
     lat, lon = latitude_longitude(up)
-    return lat, lon, heading_of(along, lat, lon)
+    return lat, lon, heading_of(up, along)
 
 
 def inclination_rad(latitude_rad, heading_rad):

@@ -60,7 +60,7 @@ class State(eqx.Module):
         lat, lon_inertial = latitude_longitude(r_vec)
         v_r = jnp.sum(r_vec * v_vec, axis=-1) / r
         v_h = jnp.sqrt(jnp.maximum(v * v - v_r * v_r, 0.0))
-        head = heading_of(v_vec, lat, lon_inertial)
+        head = heading_of(r_vec, v_vec)
         lon = _wrap(lon_inertial - omega_rad_s * jnp.asarray(t_s, dtype=float))
         return cls(y[..., 0], r, v, jnp.arctan2(v_r, v_h), y[..., 7], lat, lon, head)
 
