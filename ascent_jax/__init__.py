@@ -62,6 +62,7 @@ from .model import relative_velocity as relative_velocity
 
 # One flight.
 from .flight import BURN_PHASES as BURN_PHASES
+from .flight import COAST_PHASES as COAST_PHASES
 from .flight import PHASES as PHASES
 from .flight import Flight as Flight
 from .flight import Loads as Loads

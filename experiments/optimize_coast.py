@@ -129,7 +129,7 @@ def study_record(res, budget, target, extra=None):
         final_residual_km=float(res.distance_history[-1]),
         stop=res.stop,
         method=res.method,
-        last_burnout_s=float(res.flight.phase_end_t_s[4]),
+        last_burnout_s=float(res.flight.phase_end_t_s[aj.BURN_PHASES[-1]]),
         delta_v_budget=budget,
     )
     rec.update(extra or {})

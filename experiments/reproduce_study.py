@@ -402,9 +402,10 @@ def _stage1_arc(res):
     """Our stage-1 ballistic arc, read from the states at stage-2 ignition along the sweep:
     the coast where γ turns negative (the arc's apoapsis) and the altitude there."""
     c = np.asarray(res.coast1_s)
-    g = np.rad2deg(np.asarray(res.phase_end.gamma_rad)[:, 1])
-    h = np.asarray(res.phase_end.r_km)[:, 1] - aj.R_EARTH_KM
-    t_bo = float(np.asarray(res.phase_end_t_s)[0, 0])
+    burn1, coast1 = aj.BURN_PHASES[0], aj.COAST_PHASES[0]
+    g = np.rad2deg(np.asarray(res.phase_end.gamma_rad)[:, coast1])
+    h = np.asarray(res.phase_end.r_km)[:, coast1] - aj.R_EARTH_KM
+    t_bo = float(np.asarray(res.phase_end_t_s)[0, burn1])
     k = int(np.argmax(g < 0.0)) if (g < 0.0).any() else None
     if k is None or k == 0:
         return {"t_bo1": t_bo, "apogee_coast": None, "gamma": g, "h": h, "coast": c}
@@ -470,7 +471,7 @@ def _fall_section(res, arc, best_c):
         s = _study_row(c)
         i = res.index(STUDY_PICKS, c)
         o = row_of(res, i)
-        t_ign = float(np.asarray(res.phase_end_t_s)[i, 1])
+        t_ign = float(np.asarray(res.phase_end_t_s)[i, aj.COAST_PHASES[0]])
         lines.append(f"| {c:g} | {s[1] - aj.R_EARTH_KM:.1f} | {s[2]:g} | {s[3]:g} | "
                      f"{o[0] - aj.R_EARTH_KM:.1f} | {o[1]:.3f} | {o[2]:.1f} | {t_ign:.1f} | "
                      f"{arc['h'][i]:.1f} | {arc['gamma'][i]:+.1f} |")
@@ -533,7 +534,7 @@ def _distance_section(sel, ref):
         "its last downrange.", ""]
     f, tr = dense(pick)
     cx, ch = np.asarray(tr.state.x_km), np.asarray(tr.state.altitude_km)
-    x_bo = float(f.phase_end.x_km[0])
+    x_bo = float(f.phase_end.x_km[aj.BURN_PHASES[0]])
     keep = ref["x"] >= x_bo
     diff = np.interp(ref["x"][keep], np.maximum.accumulate(cx), ch) - ref["h"][keep]
     lines.append(
@@ -558,7 +559,7 @@ def _distance_section(sel, ref):
             f"The cause is the thrust history. The reference flight burns its stages out at "
             f"t = {bo} s on a smoothly falling thrust (`fig9_reference_thrust.png`), while "
             f"{'+'.join(pick)} burns out at t = "
-            + ", ".join(f"{float(f.phase_end_t_s[k]):.1f}" for k in (0, 2, 4))
+            + ", ".join(f"{float(f.phase_end_t_s[k]):.1f}" for k in aj.BURN_PHASES)
             + f" s at constant thrusts of {thrusts} kN (Figs 14–16): the vehicle is thrown onto "
             "a ballistic arc within the first half minute and cannot bend its path to the "
             "reference's.")]

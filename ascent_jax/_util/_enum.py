@@ -1,5 +1,6 @@
-"""Names of status codes: every status family is an enum.IntEnum (codes live in arrays) whose
-member names are the lower-case words that records and tables print."""
+"""Names of status codes. The families whose codes live in arrays (`Status`, `BVPStatus`) are
+enum.IntEnum, and records and tables print their members' names in lower case; the host-side
+families (`OptimizeStop`, `PayloadStop`, `FitStatus`) are enum.StrEnum and print as their values."""
 
 import enum
 

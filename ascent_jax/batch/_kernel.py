@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
-from ..model import G0_KMS2, Status
+from ..model import G0_KMS2, Status, dynamic_pressure_of_density_kPa
 from ._forms import KernelForm
 
 # Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
@@ -165,12 +165,14 @@ class Member(eqx.Module):
     """The loop state of one flight in the batched kernel (a vmapped batch of them is the carry
     of the kernel's while-loops).
 
-    y: the state (x, r, v_r, v_t, m) in polar form, a tuple of five scalars (km, km, km/s,
-        km/s, kg). s: position in the current phase, normalised to [0, 1]. h: the next step
-        size, normalised. first: the next step is the first of its phase (Hairer's guess caps
-        it). phase: the current phase index (N_PHASES once finished).
-    t_start: time at the start of the current phase, s. ends, ends_t: the state (6, 5), polar,
-        and time (6,) at the end of each phase so far. peak_r: the peak radius so far, km.
+    y: the state in the kernel form's coordinates (`KernelForm`), a tuple of scalars: polar
+        (x, r, v_r, v_t, m, θ) or Cartesian (x, r⃗, v⃗, m) (km, km/s, kg, rad).
+    s: position in the current phase, normalised to [0, 1]. h: the next step size,
+        normalised. first: the next step is the first of its phase (Hairer's guess caps it).
+        phase: the current phase index (N_PHASES once finished).
+    t_start: time at the start of the current phase, s. ends, ends_t: the state (6, size), in
+        the same coordinates, and time (6,) at the end of each phase so far. peak_r: the peak
+        radius so far, km.
     iterations: step attempts so far. steps: accepted steps per phase (6,). status: a Status
         code, RUNNING while integrated.
     locating: an impact is being located; bracket_h, bracket_r, bracket_vr: the step, radius
@@ -256,7 +258,7 @@ def _loads_at(form: KernelForm, c: Member, air, m, t):
     (`KernelForm.air`), mass m (kg), time t (s)."""
     rho, rho_dot, v, g_along = air
     area, cd = c.vehicle.reference_area_m2, c.vehicle.drag_coefficient
-    q = 0.5e3 * rho * v * v
+    q = dynamic_pressure_of_density_kPa(rho, v)
     drag = q * area * cd
     if c.scenario.steering is None:
         push, turn = c.thrust, 0.0

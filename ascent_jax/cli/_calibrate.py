@@ -5,7 +5,7 @@ Writes fit.json last (its presence means the run is complete), after the figures
 
 import json
 
-from ..calibration import OBSERVABLES
+from ..calibration import OBSERVABLES, FitStatus
 from ..io._records import json_safe
 from ._common import (
     ALL_CORES_HELP,
@@ -59,7 +59,7 @@ def _cmd_calibrate(args) -> int:
               + f"; chi2 {res.chi2:.4g} for {res.dof} degrees of freedom"
               f" (chi2/dof {res.chi2_per_dof:.3g}), {res.iterations} of at most "
               f"{res.max_steps} steps")
-        if res.status == "not_converged":
+        if res.status == FitStatus.NOT_CONVERGED:
             print(f"  the fit did not converge: raise --max-steps (now {res.max_steps}) or "
                   "check the observations; the values below are where it stopped")
         for name in free:

@@ -3,13 +3,14 @@
 import json
 import math
 
-from ..reference import REFERENCE_KEYS
+from ..model import INJECTION
+from ..reference import REFERENCE_KEYS, BVPStatus
 from ._common import CLIError, add_config_option, load_config_option
 
 APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf); the 2PBVP "
            "has no vehicle, atmosphere or catalogue, leaves the launch angle free, and injects "
-           "at the fixed r = 6578.14 km, v = 7.75439 km/s, gamma = 0 (docs/model.md, "
-           "\"Reference trajectory\"), so "
+           f"at the fixed r = {INJECTION.r_km:.2f} km, v = {INJECTION.V_kms:g} km/s, "
+           f"gamma = {INJECTION.gamma_rad:g} (docs/model.md, \"Reference trajectory\"), so "
            "[vehicle], [catalogue], gamma0_deg, the atmosphere and [target] do not apply.")
 
 
@@ -67,7 +68,7 @@ def _cmd_reference(args) -> int:
             print(f"  the tf bracket 300–800 s reaches gamma(0) = {span[0]:.4f} .. "
                   f"{span[1]:.4f} deg")
     # Exit status 1: a result without a solution (not bad input, which is 2).
-    return 0 if record["status"] == "success" else 1
+    return 0 if record["status"] == BVPStatus.success.name else 1
 
 
 def register(sub) -> None:

@@ -143,7 +143,7 @@ def design_objective(
     flight = fly(design, vehicle, scenario, rtol=rtol, atol=atol, n_peak=n_peak,
                  adjoint=_ADJOINT)
     plan = phase_plan(design, vehicle, scenario)
-    last_burnout = jnp.sum(plan.duration_s[:5])
+    last_burnout = jnp.sum(plan.duration_s[:BURN_PHASES[-1] + 1])
     t_end = jnp.maximum(scenario.t_final_s, last_burnout)
 
     s = flight.final

@@ -26,6 +26,7 @@ from ._dynamics import cartesian_phase_vector_field as cartesian_phase_vector_fi
 from ._dynamics import density_kgm3 as density_kgm3
 from ._dynamics import drag_kN as drag_kN
 from ._dynamics import dynamic_pressure_kPa as dynamic_pressure_kPa
+from ._dynamics import dynamic_pressure_of_density_kPa as dynamic_pressure_of_density_kPa
 from ._dynamics import equations_of_motion as equations_of_motion
 from ._dynamics import phase_thrust as phase_thrust
 from ._dynamics import phase_vector_field as phase_vector_field

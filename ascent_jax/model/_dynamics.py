@@ -34,6 +34,7 @@ __all__ = [
     "density_kgm3",
     "drag_kN",
     "dynamic_pressure_kPa",
+    "dynamic_pressure_of_density_kPa",
     "equations_of_motion",
     "phase_thrust",
     "phase_vector_field",
@@ -68,8 +69,14 @@ def drag_kN(
 
 
 def dynamic_pressure_kPa(h_km, V_kms, scenario):
-    """q = ½ ρ(h) V², kPa, with V (km/s) relative to the air; ρ in kg/m³ and V in m/s give Pa."""
-    return 0.5e3 * density_kgm3(h_km, scenario) * V_kms**2
+    """q = ½ ρ(h) V², kPa, with V (km/s) relative to the air."""
+    return dynamic_pressure_of_density_kPa(density_kgm3(h_km, scenario), V_kms)
+
+
+def dynamic_pressure_of_density_kPa(rho_kgm3, V_kms):
+    """q = ½ ρ V², kPa, of a density (kg/m³) and a speed relative to the air (km/s): ρ in kg/m³
+    and V in m/s give Pa."""
+    return 0.5e3 * rho_kgm3 * V_kms**2
 
 
 def specific_forces(r_km, V_kms, m_kg, thrust_kN, vehicle, scenario):

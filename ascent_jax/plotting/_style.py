@@ -9,10 +9,10 @@ matplotlib.use("Agg")  # files, not windows: the users run sweeps headless
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ..model import R_EARTH_KM  # noqa: E402
+from ..model import R_EARTH_KM, TARGET  # noqa: E402
 
-TARGET_PERIGEE_ALT_KM = 100.0
-TARGET_APOGEE_ALT_KM = 200.0
+TARGET_PERIGEE_ALT_KM = float(TARGET.rp_km) - R_EARTH_KM
+TARGET_APOGEE_ALT_KM = float(TARGET.ra_km) - R_EARTH_KM
 LEGEND = dict(fontsize=8, framealpha=0.85)
 """Keyword arguments of every legend: small, on a nearly opaque box."""
 
