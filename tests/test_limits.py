@@ -150,8 +150,8 @@ def test_gradient_of_a_limited_objective_matches_central_differences():
 def test_limited_optimum_honours_its_limits_when_re_flown():
     # The orbit problem of the main job's study (b) from its 50 kg design, which reaches the
     # target, under a q limit 2 % below its own peak: the optimum must reach the target again,
-    # with the limit binding and met within 1e-4 when re-flown at rtol 1e-12. (At 10 % below,
-    # this problem has no feasible point with γ0 fixed: the solve stops at max_iter, 3.8 % over.)
+    # with the limit binding and met within 1e-4 when re-flown at rtol 1e-12. At 10 % below,
+    # this problem has no feasible point with γ0 fixed (it ends 3.8 % over): the stop says so.
     start = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
                       [220.30767975317565, 625.6046081598739, 119.95316425361928],
                       [138.63762859837982, 130.64503510344122])
@@ -161,3 +161,7 @@ def test_limited_optimum_honours_its_limits_when_re_flown():
     assert res.converged and res.reached
     g = float(res.flight.loads.max_q_kPa) / (0.98 * q_free) - 1.0
     assert -1e-3 < g <= 1e-4
+    short = aj.optimize_design(start, limits=aj.Limits(max_q_kPa=0.9 * q_free), progress=False,
+                               max_iter=20, max_outer=2)
+    assert short.stop == "limits_violated" and not short.converged
+    assert float(short.flight.loads.max_q_kPa) > 0.9 * q_free * (1.0 + 1e-4)

@@ -84,6 +84,10 @@ class OptimizeStop(enum.StrEnum):
     """A chunk of 25 steps lowered the objective by less than a relative 1e-10."""
     MAX_ITER = "max_iter"
     """The step limit was reached first."""
+    LIMITS_VIOLATED = "limits_violated"
+    """With `limits`: the last outer iteration ended with a limit still exceeded (by more than
+    1e-4): no design in reach of the free variables honours it, or more outer iterations
+    (`max_outer`) are needed."""
 
 
 class Problem(eqx.Module):
@@ -467,9 +471,10 @@ def _limited(problem: Problem, max_outer: int, *, method, max_iter, learning_rat
         if over > LIMIT_TOL and over > 0.25 * prev:
             mu *= 10.0
         prev = over
+    stop = OptimizeStop.LIMITS_VIOLATED if over > LIMIT_TOL else OptimizeStop.MAX_ITER
     return dataclasses.replace(res, value_history=np.asarray(values),
                                distance_history=np.asarray(distances), iterations=total,
-                               stop=OptimizeStop.MAX_ITER)
+                               stop=stop)
 
 
 def evaluate(problem: Problem, u, method: str = "lbfgs", *, limits: bool = False):
