@@ -60,3 +60,26 @@ def test_jax_warm_flight(benchmark, jitted):
 def test_scipy_dop853_flight(benchmark):
     y = benchmark(scipy_fly)
     assert np.isfinite(y).all()
+
+
+@pytest.mark.benchmark(group="eager fly")
+def test_eager_fly_as_a_user_calls_it(benchmark):
+    """`fly` called as the README's tour calls it, without the user's own `jax.jit`, each call
+    with a new payload (a scan or a loop does this): the first call compiles, the later ones
+    must not. Baseline: before `fly` compiled its own flight, every such call compiled again
+    (benchmarks/README.md, "Eager fly")."""
+    import time
+
+    design = Design(ISP, MDOT, COASTS)
+    payloads = iter(50.0 + 0.01 * np.arange(1, 100))
+
+    def one():
+        v = Vehicle(VEHICLE.propellant_kg, VEHICLE.structure_kg, payload_kg=float(next(payloads)))
+        return jax.block_until_ready(fly(design, v, rtol=RTOL, atol=RTOL).final.r_km)
+
+    t = time.perf_counter()
+    one()
+    first = time.perf_counter() - t
+    benchmark.extra_info["first_call_s"] = first
+    out = benchmark.pedantic(one, rounds=5, iterations=1)
+    assert np.isfinite(float(out))

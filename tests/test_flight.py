@@ -309,3 +309,29 @@ def test_gradient_of_a_flight_with_a_burn_of_millions_of_seconds_is_finite():
     jitted = jax.jit(out)
     fd = (jitted(isp + step) - jitted(isp - step)) / 0.2
     np.testing.assert_allclose(np.asarray(jac[:3, 0]), np.asarray(fd[:3]), rtol=1e-2)
+
+
+def test_eager_fly_compiles_once_for_new_values(monkeypatch):
+    """Called without the user's own jit, `fly` traces (and so compiles) its flight once per
+    static configuration: later calls with new values of the design, the vehicle and the
+    scenario reuse it. Counted by the calls of the phase body, which run only while tracing."""
+    import ascent_jax.flight._fly as fly_module
+
+    traces = []
+    phase = fly_module._phase
+    monkeypatch.setattr(fly_module, "_phase", lambda *a: traces.append(1) or phase(*a))
+    first = fly(study_design(100.0), VEHICLE, Scenario(gamma0_deg=71.0), rtol=1e-9, atol=1e-9,
+                max_steps=4095)  # keywords no other test uses: this call must trace
+    assert traces  # the first call with these keywords traces
+    traces.clear()
+    heavier = Vehicle(VEHICLE.propellant_kg, VEHICLE.structure_kg, payload_kg=60.0)
+    second = fly(study_design(120.0, 5.0), heavier, Scenario(gamma0_deg=72.5), rtol=1e-9,
+                 atol=1e-9, max_steps=4095)
+    assert not traces
+    assert float(second.final.r_km) != float(first.final.r_km)
+    # The same values give the same flight as under the user's own jit, to rounding (XLA then
+    # compiles the enclosing program as one, and may round differently: 5e-14 seen).
+    again = jax.jit(lambda d: fly(d, heavier, Scenario(gamma0_deg=72.5), rtol=1e-9,
+                                  atol=1e-9, max_steps=4095))(study_design(120.0, 5.0))
+    np.testing.assert_allclose(np.asarray(again.final.to_array()),
+                               np.asarray(second.final.to_array()), rtol=1e-12, atol=0)

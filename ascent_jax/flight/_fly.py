@@ -428,8 +428,10 @@ def fly(
     """Fly one design through the six phases of docs/model.md, "Phases and end of flight".
 
     Pure and jit/vmap/grad compatible: vmap over `design` (or any array field of `vehicle` /
-    `scenario`) to fly a batch. Never raises on a numerical failure: the result's `status` says
-    what happened (Status), and the state is frozen at the failure.
+    `scenario`) to fly a batch. Called eagerly it compiles once per static configuration (the
+    keywords below, the scenario's equations, the shapes) and not again for new values. Never
+    raises on a numerical failure: the result's `status` says what happened (Status), and the
+    state is frozen at the failure.
 
     rtol, atol: step-size controller tolerances (per phase, in normalised time).
     max_steps: step limit per phase (static).
@@ -449,6 +451,30 @@ def fly(
     _check_inputs(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                   n_peak=n_peak, n_save=n_save)
     _check_samples(t_samples_s)
+    design, vehicle, scenario = (_numbers_as_arrays(a) for a in (design, vehicle, scenario))
+    if t_samples_s is not None:
+        t_samples_s = jnp.asarray(t_samples_s, dtype=float)
+    return _fly(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
+                n_save=n_save, n_peak=n_peak, t_samples_s=t_samples_s, solver=solver,
+                adjoint=adjoint)
+
+
+def _numbers_as_arrays(tree):
+    """The Python numbers among a module's leaves as float64 arrays: `eqx.filter_jit` would
+    take a plain number as static and compile once per value (a γ0 scan would compile at every
+    point). Static fields are not leaves, so they stay as they are."""
+    return jax.tree_util.tree_map(
+        lambda x: jnp.asarray(x, dtype=float)
+        if isinstance(x, int | float) and not isinstance(x, bool) else x, tree)
+
+
+@eqx.filter_jit
+def _fly(design, vehicle, scenario, *, rtol, atol, max_steps, n_save, n_peak, t_samples_s,
+         solver, adjoint) -> Flight:
+    """`fly` after its input checks, compiled once per static configuration. Why jit here:
+    called eagerly, the `lax.scan` over the phases is traced with a fresh body each time, so
+    every call would compile the flight again (seconds on a laptop); under a caller's jit,
+    vmap or grad this is an ordinary nested call."""
     # A stage that burns a motor table carries that motor's propellant.
     vehicle = flown_vehicle(design, vehicle)
     cfg = _make_solver(vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
