@@ -131,6 +131,72 @@ def test_reduced_problem_agrees_with_a_brute_force_scan(p1):
     assert abs(P[k] - p_star) <= step_p and abs(C[k] - c_star) <= step_c
 
 
+def _on_target(p1, coast1_s, x0):
+    """(payload kg, γ0 deg) that put the P1 flight with coast 1 = coast1_s into the target,
+    everything else at the P1 optimum: Newton's method on the two apsis residuals, with a
+    central-difference Jacobian of `fly` at rtol 1e-12 (independent of the optimiser)."""
+    def residual(x):
+        d = aj.Design(p1.design.isp_s, p1.design.mdot_kgs, [coast1_s, float(p1.design.coast_s[1])])
+        v = aj.Vehicle(p1.vehicle.propellant_kg, p1.vehicle.structure_kg, payload_kg=x[0])
+        f = aj.fly(d, v, aj.Scenario(gamma0_deg=x[1]), rtol=1e-12, atol=1e-12)
+        rho = aj.apsis_residual_km(f.final.r_km, f.final.V_kms, f.final.gamma_rad, aj.TARGET)
+        return np.asarray(rho), f
+
+    x = np.asarray(x0, dtype=float)
+    for _ in range(10):
+        rho, f = residual(x)
+        if np.max(np.abs(rho)) < 1e-7:
+            return x, f
+        jac = np.stack([(residual(x + e)[0] - residual(x - e)[0]) / 2e-4
+                        for e in 1e-4 * np.eye(2)], axis=-1)
+        x = x - np.linalg.solve(jac, rho)
+    raise AssertionError(f"no root at coast1_s = {coast1_s}")
+
+
+@pytest.mark.slow
+def test_limited_optimum_agrees_with_a_brute_force_scan(p1):
+    """The largest payload under a q limit 8 % below P1's peak, with payload, coast 1 and γ0
+    free (everything else at the P1 optimum). Once the orbit is met one degree of freedom is
+    left; along it, parameterised by coast 1 (γ0 is not a good parameter: at a given γ0 the
+    two residuals have a second root), the payload and the peak q both fall as coast 1 grows
+    from P1's. A scan of coast 1 in 1 s steps, each point put on the target by Newton's
+    method, must find no feasible point with more payload than the optimiser, and the
+    boundary q = limit (located by bisection in the scan's bracket) must be its answer."""
+    from scipy.optimize import brentq
+
+    limit = 0.92 * float(p1.flight.loads.max_q_kPa)
+    res = maximize_payload(p1.design, free=("payload", "coast1_s", "gamma0"),
+                           vehicle=p1.vehicle, scenario=p1.scenario,
+                           limits=aj.Limits(max_q_kPa=limit))
+    assert res.stop == "converged" and res.reached
+    assert float(res.flight.loads.max_q_kPa) <= limit * (1.0 + 1e-4)
+
+    x = np.array([p1.payload_kg, float(p1.scenario.gamma0_deg)])
+    scan = []
+    for c1 in float(p1.design.coast_s[0]) + np.arange(31.0):
+        x, f = _on_target(p1, c1, x)
+        scan.append((c1, x[0], x[1], float(f.loads.max_q_kPa)))
+    c_s, pay_s, g_s, q_s = (np.array(c) for c in zip(*scan, strict=True))
+    assert np.all(np.diff(pay_s) < 0) and np.all(np.diff(q_s) < 0)
+    feasible = q_s <= limit
+    assert feasible.any() and not feasible.all()
+    assert res.payload_kg >= pay_s[feasible].max() - 1e-3
+
+    k = int(np.argmax(feasible))  # the first feasible point; the one before is not
+    found = {}
+
+    def excess(c1):
+        guess = [np.interp(c1, c_s, pay_s), np.interp(c1, c_s, g_s)]
+        found[c1] = _on_target(p1, c1, guess)
+        return float(found[c1][1].loads.max_q_kPa) - limit
+
+    edge = brentq(excess, c_s[k - 1], c_s[k], xtol=1e-6)
+    pay_edge, g_edge = found[min(found, key=lambda c: abs(c - edge))][0]
+    assert res.payload_kg == pytest.approx(pay_edge, abs=2e-3)
+    assert float(res.design.coast_s[0]) == pytest.approx(edge, abs=0.05)
+    assert float(res.scenario.gamma0_deg) == pytest.approx(g_edge, abs=2e-3)
+
+
 def test_screen_candidates_rank_by_the_largest_payload_within_reach():
     screen = CatalogueScreen(
         codes=np.array([["1D", "2B", "3C"], ["1E", "2H", "3H"], ["1A", "2A", "3A"]]),
