@@ -1,6 +1,6 @@
 """Support shared by every layer: input checks that name the field, value and valid range;
 results that print with their numbers; names of status codes; progress bars closed at their
-real end."""
+real end; module leaves as jit arguments."""
 
 from ._checks import SOLVER_TOLERANCE_RANGE as SOLVER_TOLERANCE_RANGE
 from ._checks import as_float_array as as_float_array
@@ -15,6 +15,7 @@ from ._checks import check_tolerance as check_tolerance
 from ._checks import is_concrete as is_concrete
 from ._checks import short_number as short_number
 from ._enum import enum_name as enum_name
+from ._leaves import leaves_as_arrays as leaves_as_arrays
 from ._progress import close_at_end as close_at_end
 from ._repr import json_number as json_number
 from ._repr import numeric_repr as numeric_repr

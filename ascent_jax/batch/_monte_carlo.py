@@ -190,12 +190,8 @@ def monte_carlo(
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     spec = DEFAULT_DISPERSIONS if dispersions is None else (
         dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
-    check_count("n", n, 1, MAX_SAMPLES)
-    check_count("seed", seed, 0, SEED_MAX)
-    if max_half_width is not None:
-        check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
-    _engine._check_options(rtol=rtol, atol=atol, max_steps=4096, chunk_size=chunk_size,
-                           first_cap=first_cap, straggler_div=straggler_div)
+    _check_run(n, seed, max_half_width, rtol=rtol, atol=atol, chunk_size=chunk_size,
+               first_cap=first_cap, straggler_div=straggler_div)
     noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
     spec.check_domain(noms)
     mesh = _engine.mesh_of(devices)
@@ -224,21 +220,37 @@ def monte_carlo(
     merged, compile_s, run_s = _engine.run_chunks(
         make_chunk, n, mesh=mesh, chunk_size=size, progress=progress, desc="samples",
         after_chunk=None if max_half_width is None else enough, **options)
+    return _result(merged, drawn, spec, noms, design, vehicle, scenario, target, seed=seed,
+                   n_requested=n, compile_s=compile_s + sampler.get("compile_s", 0.0),
+                   run_s=run_s, t_start=t_start)
+
+
+def _check_run(n, seed, max_half_width, **options):
+    """ValueError naming the argument, its value and the valid range."""
+    check_count("n", n, 1, MAX_SAMPLES)
+    check_count("seed", seed, 0, SEED_MAX)
+    if max_half_width is not None:
+        check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
+    _engine._check_options(max_steps=4096, **options)
+
+
+def _result(merged, drawn, spec, noms, design, vehicle, scenario, target, *, seed, n_requested,
+            compile_s, run_s, t_start) -> MonteCarloResult:
+    """The MonteCarloResult of the flown members `merged` (NumPy outputs of the engine) and
+    their draws, chunk by chunk (`drawn`)."""
     done = int(merged["status"].shape[0])
-    compile_s += sampler.get("compile_s", 0.0)
     values = {name: np.concatenate([dv[name] for dv in drawn])[:done] for name in spec}
     flight = _engine.flight_from_outputs(
         merged, _members(values, design, vehicle, scenario, done), None)
-    samples = {name: np.full(done, noms[name]) for name in DESIGN_COLUMNS}
-    for name in spec:
-        samples[name] = np.concatenate([dv[name] for dv in drawn])[:done]
+    samples = {name: np.full(done, noms[name]) for name in DESIGN_COLUMNS} | values
     samples = {name: samples[name] for name in PARAMETERS if name in samples}
     return MonteCarloResult(
         n=done, seed=int(seed), dispersions=spec, samples=samples, flight=flight,
         inserted=reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
                          inclination_rad=flight.orbit.inclination_rad),
         target=target, compile_s=compile_s, run_s=run_s,
-        wall_s=time.perf_counter() - t_start, stopped_early=done < n, n_requested=int(n))
+        wall_s=time.perf_counter() - t_start, stopped_early=done < n_requested,
+        n_requested=int(n_requested))
 
 
 def _members(values, design, vehicle, scenario, n):

@@ -26,7 +26,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Float
 
-from .._util import numeric_repr
+from .._util import leaves_as_arrays, numeric_repr
 from ..flight import BURN_PHASES, COAST_PHASES, N_PHASES, Loads, drop_structure, form_of
 from ..flight._limits import phase_samples
 from ..io._memo import memo
@@ -254,20 +254,15 @@ class _Prefix:
     loads: np.ndarray  # (P, 4): max q kPa, its time, max axial g0, its time
 
 
-def _as_arrays(tree):
-    """Vehicle/Scenario with every numeric leaf an array, so that they are jit arguments (one
-    executable serves every value) rather than baked-in constants."""
-    return jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype=float), tree)
-
-
 def _run_prefix(m1s, c1, vehicle, scenario):
     """Fly the prefix of every stage-1 motor; returns (_Prefix, compile seconds)."""
     coast_max = float(c1.max())
     fine = np.arange(0.0, coast_max, 0.5)
     s_save = np.unique(np.concatenate([c1, fine, [coast_max]]))
     s_norm = s_save / coast_max if coast_max > 0 else np.zeros_like(s_save)
-    args = (_as_arrays(vehicle), _as_arrays(scenario), jnp.array([m.isp_s for m in m1s]),
-            jnp.array([m.mdot_kgs for m in m1s]), jnp.asarray(coast_max), jnp.asarray(s_norm))
+    args = (leaves_as_arrays(vehicle), leaves_as_arrays(scenario),
+            jnp.array([m.isp_s for m in m1s]), jnp.array([m.mdot_kgs for m in m1s]),
+            jnp.asarray(coast_max), jnp.asarray(s_norm))
     exe, compile_s = _engine.compiled(_prefix_function(), args, "sweep_prefix")
     pre = jax.tree_util.tree_map(np.asarray, exe(*args))
     idx_c1 = np.searchsorted(s_save, c1)

@@ -266,36 +266,18 @@ def maximize_payload(
     Never raises on a numerical failure; `stop` and `reached` say how it ended.
     """
     require_constant_thrust(start, "maximize_payload")
-    _check_common(method, rtol, atol, target)
-    check_tolerance("tol_km", tol_km)
-    check_tolerance("inner_tol", inner_tol)
-    check_tolerance("penalty", penalty)
-    check_count("max_outer", max_outer)
-    check_count("max_inner", max_inner)
-    if confirm_tol is not None:
-        check_solver_tolerance("confirm_tol", confirm_tol)
-    if multiplier is not None:
-        multiplier = as_float_numpy("multiplier", multiplier)
+    _check_payload_options(method=method, rtol=rtol, atol=atol, target=target, tol_km=tol_km,
+                           inner_tol=inner_tol, penalty=penalty, max_outer=max_outer,
+                           max_inner=max_inner, confirm_tol=confirm_tol, limits=limits)
+    lam0 = _starting_multiplier(multiplier, target)
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     if payload_kg is not None:
         check_range("payload_kg", payload_kg, 0.0, lo_open=True)
         vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(payload_kg, float))
-    if limits is not None and not isinstance(limits, Limits):
-        raise ValueError(f"limits = {limits!r} is not a Limits (max_q_kPa, max_axial_g)")
-    if space is None:
-        n_knots = 0 if scenario.steering is None else int(np.shape(scenario.steering.t_s)[-1])
-        names = _expand(free, n_knots)
-        space = payload_space(vehicle=vehicle, scenario=scenario,
-                              azimuth="azimuth_deg" in names,
-                              steering=any(n.startswith("steer") for n in names))
+    space = _space_for(free, vehicle, scenario) if space is None else space
     t0 = time.perf_counter()
     u = _box(space.to_unit(start, vehicle, scenario))
-    lam0 = np.zeros(target.n_residuals) if multiplier is None else multiplier
-    if lam0.shape != (target.n_residuals,):
-        raise ValueError(f"multiplier has shape {lam0.shape}; expected ({target.n_residuals},):"
-                         " one λ per residual of the target (ra, rp[, inclination]), kg/km")
-    check_range("multiplier", lam0)  # finite numbers
     loop = _augmented_lagrangian(
         space, u, free_mask(free, space.names), target, lam0,
         float(penalty), tol_km=tol_km, max_outer=max_outer, max_inner=max_inner,
@@ -316,6 +298,42 @@ def maximize_payload(
         iterations=loop.iterations, outer=loop.outer,
         wall_s=time.perf_counter() - t0, stop=loop.stop, history=loop.history, space=space, u=u,
         limits=limits)
+
+
+def _check_payload_options(*, method, rtol, atol, target, tol_km, inner_tol, penalty,
+                           max_outer, max_inner, confirm_tol, limits):
+    """ValueError naming the option, its value and the valid range, for any bad option of
+    `maximize_payload`."""
+    _check_common(method, rtol, atol, target)
+    for name, value in (("tol_km", tol_km), ("inner_tol", inner_tol), ("penalty", penalty)):
+        check_tolerance(name, value)
+    check_count("max_outer", max_outer)
+    check_count("max_inner", max_inner)
+    if confirm_tol is not None:
+        check_solver_tolerance("confirm_tol", confirm_tol)
+    if limits is not None and not isinstance(limits, Limits):
+        raise ValueError(f"limits = {limits!r} is not a Limits (max_q_kPa, max_axial_g)")
+
+
+def _starting_multiplier(multiplier, target: OrbitTarget) -> np.ndarray:
+    """λ to start from, kg/km: one finite number per residual of the target (default 0)."""
+    if multiplier is None:
+        return np.zeros(target.n_residuals)
+    lam0 = as_float_numpy("multiplier", multiplier)
+    if lam0.shape != (target.n_residuals,):
+        raise ValueError(f"multiplier has shape {lam0.shape}; expected ({target.n_residuals},):"
+                         " one λ per residual of the target (ra, rp[, inclination]), kg/km")
+    check_range("multiplier", lam0)  # finite numbers
+    return lam0
+
+
+def _space_for(free, vehicle: Vehicle, scenario: Scenario) -> DesignSpace:
+    """The payload space that holds the `free` variables: with the launch heading and the
+    steering knots when they are among them."""
+    n_knots = 0 if scenario.steering is None else int(np.shape(scenario.steering.t_s)[-1])
+    names = _expand(free, n_knots)
+    return payload_space(vehicle=vehicle, scenario=scenario, azimuth="azimuth_deg" in names,
+                         steering=any(n.startswith("steer") for n in names))
 
 
 @dataclasses.dataclass

@@ -30,6 +30,7 @@ from .._util import (
     check_solver_tolerance,
     is_concrete,
     json_number,
+    leaves_as_arrays,
     numeric_repr,
 )
 from ..model import (
@@ -451,21 +452,13 @@ def fly(
     _check_inputs(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                   n_peak=n_peak, n_save=n_save)
     _check_samples(t_samples_s)
-    design, vehicle, scenario = (_numbers_as_arrays(a) for a in (design, vehicle, scenario))
+    design, vehicle, scenario = (leaves_as_arrays(a, numbers_only=True)
+                                  for a in (design, vehicle, scenario))
     if t_samples_s is not None:
         t_samples_s = jnp.asarray(t_samples_s, dtype=float)
     return _fly(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                 n_save=n_save, n_peak=n_peak, t_samples_s=t_samples_s, solver=solver,
                 adjoint=adjoint)
-
-
-def _numbers_as_arrays(tree):
-    """The Python numbers among a module's leaves as float64 arrays: `eqx.filter_jit` would
-    take a plain number as static and compile once per value (a γ0 scan would compile at every
-    point). Static fields are not leaves, so they stay as they are."""
-    return jax.tree_util.tree_map(
-        lambda x: jnp.asarray(x, dtype=float)
-        if isinstance(x, int | float) and not isinstance(x, bool) else x, tree)
 
 
 @eqx.filter_jit

@@ -20,9 +20,18 @@ def _cores() -> int:
 
 
 def _backend_started() -> bool:
-    from jax._src import xla_bridge
-
-    return bool(xla_bridge._backends)
+    """Whether JAX's backends are up. JAX has no public test of this, so its private one is
+    asked, guarded: a JAX without it counts as not started, and then the flag set here takes
+    effect only if the backend indeed starts later (results are the same either way; only the
+    device count differs)."""
+    try:
+        from jax._src import xla_bridge
+    except ImportError:
+        return False
+    started = getattr(xla_bridge, "backends_are_initialized", None)
+    if callable(started):
+        return bool(started())
+    return bool(getattr(xla_bridge, "_backends", None))
 
 
 def use_all_cores() -> int | None:
