@@ -119,6 +119,8 @@ from .design import CatalogueScreen as CatalogueScreen
 from .design import DesignBounds as DesignBounds
 from .design import LIMIT_NAMES as LIMIT_NAMES
 from .design import DesignSpace as DesignSpace
+from .design import GrainFit as GrainFit
+from .design import GrainFitStatus as GrainFitStatus
 from .design import Limits as Limits
 from .design import ObjectiveTerms as ObjectiveTerms
 from .design import OptimizeResult as OptimizeResult
@@ -126,12 +128,15 @@ from .design import OptimizeStop as OptimizeStop
 from .design import PayloadResult as PayloadResult
 from .design import PayloadStop as PayloadStop
 from .design import apsis_residual_km as apsis_residual_km
+from .design import bates_stack as bates_stack
 from .design import catalogue_screen as catalogue_screen
 from .design import delta_v_budget as delta_v_budget
 from .design import design_bounds as design_bounds
 from .design import design_objective as design_objective
 from .design import design_space as design_space
+from .design import fit_grain as fit_grain
 from .design import free_mask as free_mask
+from .design import kn_at_pressure as kn_at_pressure
 from .design import maximize_payload as maximize_payload
 from .design import objective_and_gradient as objective_and_gradient
 from .design import optimize_design as optimize_design

@@ -1,6 +1,12 @@
 """Design by gradients through the simulator: the objective, the design space and its bounds,
-the projected optax optimiser, and the largest-payload problem."""
+the projected optax optimiser, the largest-payload problem, and grains designed to a thrust
+profile."""
 
+from ._grain import GrainFit as GrainFit
+from ._grain import GrainFitStatus as GrainFitStatus
+from ._grain import bates_stack as bates_stack
+from ._grain import fit_grain as fit_grain
+from ._grain import kn_at_pressure as kn_at_pressure
 from ._limits import LIMIT_NAMES as LIMIT_NAMES
 from ._limits import Limits as Limits
 from ._objective import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE

@@ -1,0 +1,287 @@
+"""A BATES grain designed to a thrust profile (docs/model.md, "Grain design").
+
+The motor is a stack of `segments` identical BATES grains of outer diameter D (given; the
+vehicle's diameter bounds it) in one chamber, one single-law propellant, and a nozzle of given
+area ratio. Two numbers are free, each mapped from an unconstrained variable so that every
+point the solver tries is a motor that can be built:
+
+- the core fraction f = d/D ∈ (0.05, 0.95);
+- the throat: with a chamber-pressure limit P_max, the throat area is the burning area's peak
+  over Kn_max times (1 + e^z), with Kn_max the Kn at which the chamber reaches P_max; the peak
+  pressure is then below P_max by construction (the area of a BATES grain is quadratic in the
+  regression depth, so its peak is exact). Without a limit, the throat diameter is e^z.
+
+Why the area ratio is not free: with the exit free too, core, throat and exit trade against
+each other along a valley, and the fit stopped 0.1–2 % off profiles that a known geometry
+meets to 1e-13.
+
+The segment length follows from the propellant mass, which is therefore met exactly:
+L = m_p / (segments ρ π/4 (D² − d²)).
+
+The fit is least squares of the thrust at the sample times against the profile, scaled by the
+profile's peak, by optimistix's Levenberg–Marquardt with a forward-mode Jacobian through
+`simulate` (the knots' times, and so the burn time, move smoothly with the geometry).
+"""
+
+import enum
+import math
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from .._util import check_count, check_range, numeric_repr
+from ..model.motors import (
+    BatesGrain,
+    GrainMotor,
+    Nozzle,
+    Propellant,
+    characteristic_velocity,
+    simulate,
+    thrust_at,
+)
+
+__all__ = ["GrainFit", "GrainFitStatus", "bates_stack", "fit_grain", "kn_at_pressure"]
+
+CORE_FRACTION_RANGE = (0.05, 0.95)
+"""Core diameter over outer diameter of a designed grain."""
+
+
+class GrainFitStatus(enum.StrEnum):
+    """How a grain fit ended (a string: it prints and compares as its value)."""
+
+    CONVERGED = "converged"
+    """Levenberg–Marquardt met its tolerance."""
+    MAX_STEPS = "max_steps"
+    """The step limit came first: the geometry is the last iterate."""
+    FAILED = "failed"
+    """The solver failed or the simulation of the last iterate did not succeed."""
+
+
+class GrainFit(eqx.Module):
+    """A designed grain motor and how closely it follows the profile.
+
+    motor: the GrainMotor. core_fraction: d/D. length_m: each segment's length, m.
+    throat_m, exit_m: nozzle diameters, m. burn_time_s: ignition to the last burnout, s.
+    peak_pressure_Pa: the largest chamber pressure at the simulation's knots, Pa.
+    thrust_rms_N: RMS of (thrust − profile) over the samples, N; relative_rms: that over the
+    profile's largest |thrust|. propellant_kg: the motor's propellant, kg. steps: solver steps.
+    status: a GrainFitStatus.
+    """
+
+    motor: GrainMotor
+    core_fraction: float
+    length_m: float
+    throat_m: float
+    exit_m: float
+    burn_time_s: float
+    peak_pressure_Pa: float
+    thrust_rms_N: float
+    relative_rms: float
+    propellant_kg: float
+    steps: int
+    status: GrainFitStatus = eqx.field(static=True)
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
+
+def kn_at_pressure(propellant: Propellant, pressure_Pa):
+    """The Kn (burning area / throat area) at which a single-law propellant's chamber reaches
+    `pressure_Pa` (Pa): the inverse of P = (Kn ρ a c*)^(1/(1−n))."""
+    a, n = propellant.a[0], propellant.n[0]
+    cstar = characteristic_velocity(propellant)[0]
+    return jnp.asarray(pressure_Pa, dtype=float) ** (1.0 - n) / (propellant.density_kgm3 * a
+                                                                  * cstar)
+
+
+def _segment_length(propellant, propellant_kg, diameter_m, segments, core_m):
+    area = 0.25 * math.pi * (diameter_m * diameter_m - core_m * core_m)
+    return propellant_kg / (segments * propellant.density_kgm3 * area)
+
+
+def bates_stack(propellant: Propellant, propellant_kg, *, diameter_m, segments: int,
+                core_fraction, throat_m, exit_m, ambient_Pa=101325.0) -> GrainMotor:
+    """`segments` identical BATES grains (ends uncovered) of outer diameter `diameter_m` (m)
+    and core `core_fraction` × that, long enough to hold `propellant_kg` (kg), behind a nozzle
+    of throat and exit diameters `throat_m`, `exit_m` (m). Differentiable in every number."""
+    core = core_fraction * diameter_m
+    length = _segment_length(propellant, propellant_kg, diameter_m, segments, core)
+    return GrainMotor((BatesGrain(diameter_m, length, core),), propellant,
+                      Nozzle(throat_m, exit_m), counts=(float(segments),), ambient_Pa=ambient_Pa)
+
+
+def _peak_area(grain: BatesGrain, threshold):
+    """The largest burning area of a BATES grain over its burn, m²: A(w) is quadratic in w,
+    stationary at w* = (L − e d)/(3e) for e uncovered ends."""
+    w_end = grain.burnout_depth(threshold)
+    e = 2.0  # bates_stack leaves both ends uncovered
+    w_star = jnp.clip((grain.length_m - e * grain.core_diameter_m) / (3.0 * e), 0.0, w_end)
+    return jnp.maximum(jnp.maximum(grain.burn_area(0.0), grain.burn_area(w_end)),
+                       grain.burn_area(w_star))
+
+
+class _Setup(eqx.Module):
+    """What the unconstrained variables z = (core, throat, exit) are mapped with."""
+
+    propellant: Propellant
+    propellant_kg: jax.Array
+    diameter_m: jax.Array
+    kn_max: jax.Array | None
+    ambient_Pa: jax.Array
+    expansion: jax.Array
+    segments: int = eqx.field(static=True)
+
+    def motor(self, z) -> GrainMotor:
+        lo, hi = CORE_FRACTION_RANGE
+        f = lo + (hi - lo) * jax.nn.sigmoid(z[0])
+        if self.kn_max is None:
+            throat = jnp.exp(z[1])
+        else:
+            probe = bates_stack(self.propellant, self.propellant_kg, diameter_m=self.diameter_m,
+                                segments=self.segments, core_fraction=f, throat_m=1.0,
+                                exit_m=1.0)
+            area = self.segments * _peak_area(probe.grains[0], probe.web_threshold_m)
+            throat_area = area / self.kn_max * (1.0 + jnp.exp(z[1]))
+            throat = jnp.sqrt(throat_area / (0.25 * math.pi))
+        exit_m = throat * jnp.sqrt(self.expansion)
+        return bates_stack(self.propellant, self.propellant_kg, diameter_m=self.diameter_m,
+                           segments=self.segments, core_fraction=f, throat_m=throat,
+                           exit_m=exit_m, ambient_Pa=self.ambient_Pa)
+
+
+def _start(setup: _Setup, core_fraction, throat_m):
+    """z of a starting geometry (throat_m None: at the pressure limit's Kn / 2, or D/10)."""
+    lo, hi = CORE_FRACTION_RANGE
+    x = (core_fraction - lo) / (hi - lo)
+    z0 = math.log(x / (1.0 - x))
+    if setup.kn_max is None:
+        return jnp.array([z0, math.log(0.1 * float(setup.diameter_m) if throat_m is None
+                                       else throat_m)])
+    if throat_m is None:
+        return jnp.array([z0, 0.0])
+    # At z1 = 0 the throat's area is twice the limit's; it scales as 1 + e^z1.
+    half = float(setup.motor(jnp.array([z0, 0.0])).nozzle.throat_m)
+    ratio = 2.0 * (throat_m / half) ** 2 - 1.0
+    if ratio <= 0:
+        raise ValueError(f"throat_m = {throat_m} is outside the valid range "
+                         f"({half / math.sqrt(2.0):.6g}, inf) m: a narrower throat puts the "
+                         "chamber above max_pressure_Pa")
+    return jnp.array([z0, math.log(ratio)])
+
+
+def _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_pressure_Pa,
+           core_fraction):
+    t = np.asarray(t_s, dtype=float)
+    f = np.asarray(thrust_N, dtype=float)
+    if t.ndim != 1 or t.size < 4 or f.shape != t.shape:
+        raise ValueError(f"t_s and thrust_N have shapes {t.shape} and {f.shape}; valid: one "
+                         "dimension, the same length, at least 4 samples")
+    check_range("t_s", t, 0.0)
+    if np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise ValueError(f"t_s[{i}] = {t[i]:g} is not after t_s[{i - 1}] = {t[i - 1]:g}; "
+                         "valid: increasing times")
+    check_range("thrust_N", f, 0.0)
+    if not np.any(f > 0):
+        raise ValueError("thrust_N is zero everywhere; valid: a profile with some thrust")
+    if propellant.tabs != 1:
+        raise ValueError(f"propellant has {propellant.tabs} burn-rate tabs; valid: 1 (the "
+                         "pressure limit inverts a single law)")
+    check_range("propellant_kg", propellant_kg, 0.0, lo_open=True)
+    check_range("diameter_m", diameter_m, 0.0, lo_open=True)
+    check_count("segments", segments)
+    if max_pressure_Pa is not None:
+        check_range("max_pressure_Pa", max_pressure_Pa, 0.0, lo_open=True)
+    check_range("core_fraction", np.asarray(core_fraction, dtype=float), *CORE_FRACTION_RANGE,
+                lo_open=True, hi_open=True)
+
+
+def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_m,
+              segments: int = 1, max_pressure_Pa=None, ambient_Pa=0.0,
+              core_fraction=(0.25, 0.45, 0.65), restarts: int = 1,
+              throat_m=None, expansion=8.0, knots: int = 33, max_steps: int = 200,
+              tol: float = 1e-10) -> GrainFit:
+    """The BATES stack (module docstring) whose thrust best follows `thrust_N` (N) at `t_s`
+    (s from ignition) in least squares.
+
+    propellant: a single-law Propellant. propellant_kg: the mass to hold, kg (met exactly).
+    diameter_m: the grains' outer diameter, m. segments: grains in the stack.
+    max_pressure_Pa: the chamber-pressure limit, Pa (None: none). ambient_Pa: the ambient
+        pressure of the thrust, Pa (a number, or one per sample; 0: vacuum).
+    expansion: the nozzle's exit-to-throat area ratio (given, not fitted: with it free, core,
+        throat and exit trade against each other along a valley the fit cannot resolve).
+    core_fraction, throat_m: the starting geometry: one or several core fractions (a fit from
+        each, the best kept: a BATES thrust curve has more than one basin) and the throat
+        (default: at half the limit's Kn, or D/10 without a limit).
+    restarts: Levenberg–Marquardt runs again from where it stopped this many times.
+    knots: simulation knots per grain segment. max_steps, tol: Levenberg–Marquardt's limit and
+        its relative and absolute tolerance.
+
+    Raises ValueError naming the argument, its value and the valid range. A fit that does not
+    converge is a status, not an error.
+    """
+    _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_pressure_Pa,
+           core_fraction)
+    check_range("expansion", expansion, 1.0)
+    check_count("knots", knots, 2)
+    check_count("max_steps", max_steps)
+    setup = _Setup(propellant=propellant, propellant_kg=jnp.asarray(propellant_kg, float),
+                   diameter_m=jnp.asarray(diameter_m, float),
+                   kn_max=None if max_pressure_Pa is None else kn_at_pressure(propellant,
+                                                                             max_pressure_Pa),
+                   ambient_Pa=jnp.asarray(np.max(ambient_Pa), float),
+                   expansion=jnp.asarray(expansion, float), segments=int(segments))
+    t = jnp.asarray(t_s, dtype=float)
+    target = jnp.asarray(thrust_N, dtype=float)
+    ambient = jnp.broadcast_to(jnp.asarray(ambient_Pa, dtype=float), t.shape)
+    best, steps = None, 0
+    for f0 in np.atleast_1d(core_fraction):
+        z = _start(setup, float(f0), throat_m)
+        for _ in range(restarts + 1):
+            sol, cost = _solve(setup, z, t, target, ambient, knots, max_steps, tol)
+            steps += int(sol.stats["num_steps"])
+            z = sol.value
+            cost = float(cost)
+            if best is None or (np.isfinite(cost) and not cost >= best[0]):
+                best = (cost, sol)
+    return _fit_result(setup, best[1], t, target, ambient, knots, steps)
+
+
+@eqx.filter_jit
+def _solve(setup, z0, t, target, ambient, knots, max_steps, tol):
+    scale = jnp.max(jnp.abs(target))
+
+    def residuals(z, _):
+        result = simulate(setup.motor(z), knots=knots, adjoint=diffrax.ForwardMode())
+        return (thrust_at(result.table, t, ambient) - target) / scale
+
+    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol)
+    sol = optx.least_squares(residuals, solver, z0, max_steps=max_steps, throw=False,
+                             options={"jac": "fwd"})
+    return sol, jnp.sum(residuals(sol.value, None) ** 2)
+
+
+def _fit_result(setup, sol, t, target, ambient, knots, steps) -> GrainFit:
+    motor = setup.motor(sol.value)
+    result = simulate(motor, knots=knots)
+    error = thrust_at(result.table, t, ambient) - target
+    rms = float(jnp.sqrt(jnp.mean(error * error)))
+    if sol.result == optx.RESULTS.successful and bool(result.ok):
+        status = GrainFitStatus.CONVERGED
+    elif sol.result == optx.RESULTS.max_steps_reached and bool(result.ok):
+        status = GrainFitStatus.MAX_STEPS
+    else:
+        status = GrainFitStatus.FAILED
+    grain = motor.grains[0]
+    return GrainFit(
+        motor=motor, core_fraction=float(grain.core_diameter_m / grain.diameter_m),
+        length_m=float(grain.length_m), throat_m=float(motor.nozzle.throat_m),
+        exit_m=float(motor.nozzle.exit_m), burn_time_s=float(result.burn_time_s),
+        peak_pressure_Pa=float(jnp.max(result.pressure_Pa)), thrust_rms_N=rms,
+        relative_rms=rms / float(jnp.max(jnp.abs(target))),
+        propellant_kg=float(motor.propellant_kg), steps=steps,
+        status=status)

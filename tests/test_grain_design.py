@@ -1,0 +1,99 @@
+"""Grains designed to a thrust profile: a known grain is recovered from its own thrust curve,
+the propellant mass is met exactly, the pressure limit holds and a brute-force scan finds no
+better geometry under it, and bad input is one line naming the argument."""
+
+import math
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ascent_jax as aj
+from ascent_jax.model import motors
+
+DATA = Path(__file__).parent / "data" / "motors" / "openmotor"
+BASE = motors.load_ric(DATA / "simple.ric")  # openMotor's test motor: its propellant and D
+PROP = BASE.propellant
+D = float(BASE.grains[0].diameter_m)
+MP = float(BASE.propellant_kg)
+AMBIENT = 101325.0
+
+
+def _profile(core_fraction, throat_m, expansion=8.0, n=60):
+    """(t, thrust) of a known two-segment stack at 1 atm, sampled past its burnout."""
+    truth = aj.bates_stack(PROP, MP, diameter_m=D, segments=2, core_fraction=core_fraction,
+                           throat_m=throat_m, exit_m=throat_m * math.sqrt(expansion))
+    sim = motors.simulate(truth, knots=33)
+    t = np.linspace(0.0, 1.1 * float(sim.burn_time_s), n)
+    return t, np.asarray(motors.thrust_at(sim.table, t, AMBIENT)), sim
+
+
+@pytest.mark.parametrize("core_fraction, throat_m", [(0.35, 0.012), (0.55, 0.016),
+                                                     (0.2, 0.009)])
+def test_recovers_a_known_grain_from_its_thrust(core_fraction, throat_m):
+    t, thrust, _ = _profile(core_fraction, throat_m)
+    fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT)
+    assert fit.status == aj.GrainFitStatus.CONVERGED
+    # From the default starts, whatever the truth: 1e-9 relative (1e-12 seen).
+    assert fit.core_fraction == pytest.approx(core_fraction, rel=1e-9)
+    assert fit.throat_m == pytest.approx(throat_m, rel=1e-9)
+    assert fit.relative_rms < 1e-10
+    # The mass is met by construction, through the segment length.
+    assert fit.propellant_kg == pytest.approx(MP, rel=1e-12)
+
+
+def test_kn_at_pressure_inverts_the_chamber_pressure():
+    for p in (0.5e6, 3e6, 6e6):
+        kn = aj.kn_at_pressure(PROP, p)
+        assert float(motors.chamber_pressure(PROP, kn)) == pytest.approx(p, rel=1e-12)
+
+
+def _cost(setup, z, t, thrust):
+    sim = motors.simulate(setup.motor(z), knots=33)
+    r = (motors.thrust_at(sim.table, t, AMBIENT) - thrust) / np.max(thrust)
+    return jnp.sum(r * r)
+
+
+@pytest.mark.slow
+def test_pressure_limit_holds_and_a_scan_finds_nothing_better_under_it():
+    from ascent_jax.design._grain import _Setup
+
+    t, thrust, sim = _profile(0.35, 0.012)
+    limit = 0.7 * float(np.max(sim.pressure_Pa))  # the truth breaks it: the limit binds
+    fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT,
+                       max_pressure_Pa=limit)
+    assert fit.status == aj.GrainFitStatus.CONVERGED
+    assert fit.peak_pressure_Pa <= limit
+    assert fit.relative_rms > 1e-3  # it cannot follow the profile any more
+    # Brute force: a grid over every geometry the limit allows (core fraction × throat wider
+    # than the limit's), each simulated; none fits better than the optimiser's answer.
+    setup = _Setup(propellant=PROP, propellant_kg=jnp.asarray(MP), diameter_m=jnp.asarray(D),
+                   kn_max=aj.kn_at_pressure(PROP, limit), ambient_Pa=jnp.asarray(AMBIENT),
+                   expansion=jnp.asarray(8.0), segments=2)
+    z0 = np.linspace(-3.0, 3.0, 25)       # core fraction 0.09 .. 0.91
+    z1 = np.linspace(-6.0, 2.0, 25)       # throat area 1.0025 .. 8.4 × the limit's
+    grid = jnp.asarray(np.stack(np.meshgrid(z0, z1), -1).reshape(-1, 2))
+    costs = np.asarray(jax.jit(jax.vmap(lambda z: _cost(setup, z, t, thrust)))(grid))
+    best = float(fit.relative_rms) ** 2 * t.size
+    assert best <= np.min(costs[np.isfinite(costs)]) * (1.0 + 1e-6)
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(t_s=[0.0, 1.0, 1.0, 2.0]), r"t_s\[2\] = 1 is not after"),
+    (dict(thrust_N=[1.0, -1.0, 1.0, 1.0]), "thrust_N"),
+    (dict(propellant_kg=-1.0), "propellant_kg"),
+    (dict(segments=0), "segments"),
+    (dict(core_fraction=0.99), "core_fraction"),
+    (dict(max_pressure_Pa=0.0), "max_pressure_Pa"),
+    (dict(expansion=0.5), "expansion"),
+])
+def test_bad_input_is_one_line_naming_the_argument(change, match):
+    args = dict(t_s=[0.0, 1.0, 2.0, 3.0], thrust_N=[1.0, 2.0, 2.0, 1.0], propellant_kg=MP,
+                segments=2, core_fraction=0.4, max_pressure_Pa=None, expansion=8.0)
+    args.update(change)
+    with pytest.raises(ValueError, match=match) as err:
+        aj.fit_grain(args.pop("t_s"), args.pop("thrust_N"), PROP, args.pop("propellant_kg"),
+                     diameter_m=D, **args)
+    assert "\n" not in str(err.value)
