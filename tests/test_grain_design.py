@@ -71,13 +71,26 @@ def test_pressure_limit_holds_and_a_scan_finds_nothing_better_under_it():
     # than the limit's), each simulated; none fits better than the optimiser's answer.
     setup = _Setup(propellant=PROP, propellant_kg=jnp.asarray(MP), diameter_m=jnp.asarray(D),
                    kn_max=aj.kn_at_pressure(PROP, limit), ambient_Pa=jnp.asarray(AMBIENT),
-                   expansion=jnp.asarray(8.0), segments=2)
+                   expansion=jnp.asarray(8.0), min_port_ratio=jnp.asarray(2.0), segments=2)
     z0 = np.linspace(-3.0, 3.0, 25)       # core fraction 0.09 .. 0.91
     z1 = np.linspace(-6.0, 2.0, 25)       # throat area 1.0025 .. 8.4 × the limit's
     grid = jnp.asarray(np.stack(np.meshgrid(z0, z1), -1).reshape(-1, 2))
     costs = np.asarray(jax.jit(jax.vmap(lambda z: _cost(setup, z, t, thrust)))(grid))
     best = float(fit.relative_rms) ** 2 * t.size
     assert best <= np.min(costs[np.isfinite(costs)]) * (1.0 + 1e-6)
+
+
+def test_a_burn_longer_than_the_web_allows_is_flagged_not_followed():
+    # Ten times the burn of the known stack at a tenth of its thrust: the web is too thin, and
+    # the least-squares fit widens the throat until the chamber nears ambient pressure. That is
+    # no motor to build: the status says so.
+    t, thrust, _ = _profile(0.35, 0.012)
+    fit = aj.fit_grain(10.0 * t, 0.1 * thrust, PROP, MP, diameter_m=D, segments=2,
+                       ambient_Pa=AMBIENT)
+    assert fit.status == aj.GrainFitStatus.PORT_RATIO_LOW
+    assert fit.port_ratio < 2.0
+    assert fit.port_ratio == pytest.approx((fit.core_fraction * D / fit.throat_m) ** 2,
+                                           rel=1e-12)
 
 
 @pytest.mark.parametrize("change, match", [
@@ -88,10 +101,12 @@ def test_pressure_limit_holds_and_a_scan_finds_nothing_better_under_it():
     (dict(core_fraction=0.99), "core_fraction"),
     (dict(max_pressure_Pa=0.0), "max_pressure_Pa"),
     (dict(expansion=0.5), "expansion"),
+    (dict(min_port_ratio=0.5), "min_port_ratio"),
 ])
 def test_bad_input_is_one_line_naming_the_argument(change, match):
     args = dict(t_s=[0.0, 1.0, 2.0, 3.0], thrust_N=[1.0, 2.0, 2.0, 1.0], propellant_kg=MP,
-                segments=2, core_fraction=0.4, max_pressure_Pa=None, expansion=8.0)
+                segments=2, core_fraction=0.4, max_pressure_Pa=None, expansion=8.0,
+                min_port_ratio=2.0)
     args.update(change)
     with pytest.raises(ValueError, match=match) as err:
         aj.fit_grain(args.pop("t_s"), args.pop("thrust_N"), PROP, args.pop("propellant_kg"),

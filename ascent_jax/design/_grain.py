@@ -57,6 +57,10 @@ class GrainFitStatus(enum.StrEnum):
     """Levenberg–Marquardt met its tolerance."""
     MAX_STEPS = "max_steps"
     """The step limit came first: the geometry is the last iterate."""
+    PORT_RATIO_LOW = "port_ratio_low"
+    """The fit ended on a throat too wide for the port (port-to-throat area ratio below
+    `min_port_ratio`): typically a profile that burns longer than the web allows, which the
+    fit "follows" by lowering the chamber pressure toward ambient. Not a motor to build."""
     FAILED = "failed"
     """The solver failed or the simulation of the last iterate did not succeed."""
 
@@ -68,7 +72,8 @@ class GrainFit(eqx.Module):
     throat_m, exit_m: nozzle diameters, m. burn_time_s: ignition to the last burnout, s.
     peak_pressure_Pa: the largest chamber pressure at the simulation's knots, Pa.
     thrust_rms_N: RMS of (thrust − profile) over the samples, N; relative_rms: that over the
-    profile's largest |thrust|. propellant_kg: the motor's propellant, kg. steps: solver steps.
+    profile's largest |thrust|. port_ratio: the core's area over the throat's at ignition.
+    propellant_kg: the motor's propellant, kg. steps: solver steps.
     status: a GrainFitStatus.
     """
 
@@ -81,6 +86,7 @@ class GrainFit(eqx.Module):
     peak_pressure_Pa: float
     thrust_rms_N: float
     relative_rms: float
+    port_ratio: float
     propellant_kg: float
     steps: int
     status: GrainFitStatus = eqx.field(static=True)
@@ -133,6 +139,7 @@ class _Setup(eqx.Module):
     kn_max: jax.Array | None
     ambient_Pa: jax.Array
     expansion: jax.Array
+    min_port_ratio: jax.Array
     segments: int = eqx.field(static=True)
 
     def motor(self, z) -> GrainMotor:
@@ -203,7 +210,8 @@ def _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_p
 def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_m,
               segments: int = 1, max_pressure_Pa=None, ambient_Pa=0.0,
               core_fraction=(0.25, 0.45, 0.65), restarts: int = 1,
-              throat_m=None, expansion=8.0, knots: int = 33, max_steps: int = 200,
+              throat_m=None, expansion=8.0, min_port_ratio=2.0, knots: int = 33,
+              max_steps: int = 200,
               tol: float = 1e-10) -> GrainFit:
     """The BATES stack (module docstring) whose thrust best follows `thrust_N` (N) at `t_s`
     (s from ignition) in least squares.
@@ -216,7 +224,11 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
         throat and exit trade against each other along a valley the fit cannot resolve).
     core_fraction, throat_m: the starting geometry: one or several core fractions (a fit from
         each, the best kept: a BATES thrust curve has more than one basin) and the throat
-        (default: at half the limit's Kn, or D/10 without a limit).
+        (default: the middle of its range in area).
+    min_port_ratio: the smallest port-to-throat area ratio at ignition (the core's area over
+        the throat's) a result may have; below it the status is `port_ratio_low`. Reported,
+        not enforced: bounding the throat by the port in the fit's variables made the fit
+        lose known geometries.
     restarts: Levenberg–Marquardt runs again from where it stopped this many times.
     knots: simulation knots per grain segment. max_steps, tol: Levenberg–Marquardt's limit and
         its relative and absolute tolerance.
@@ -227,6 +239,7 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
     _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_pressure_Pa,
            core_fraction)
     check_range("expansion", expansion, 1.0)
+    check_range("min_port_ratio", min_port_ratio, 1.0)
     check_count("knots", knots, 2)
     check_count("max_steps", max_steps)
     setup = _Setup(propellant=propellant, propellant_kg=jnp.asarray(propellant_kg, float),
@@ -234,7 +247,8 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
                    kn_max=None if max_pressure_Pa is None else kn_at_pressure(propellant,
                                                                              max_pressure_Pa),
                    ambient_Pa=jnp.asarray(np.max(ambient_Pa), float),
-                   expansion=jnp.asarray(expansion, float), segments=int(segments))
+                   expansion=jnp.asarray(expansion, float),
+                   min_port_ratio=jnp.asarray(min_port_ratio, float), segments=int(segments))
     t = jnp.asarray(t_s, dtype=float)
     target = jnp.asarray(thrust_N, dtype=float)
     ambient = jnp.broadcast_to(jnp.asarray(ambient_Pa, dtype=float), t.shape)
@@ -270,18 +284,23 @@ def _fit_result(setup, sol, t, target, ambient, knots, steps) -> GrainFit:
     result = simulate(motor, knots=knots)
     error = thrust_at(result.table, t, ambient) - target
     rms = float(jnp.sqrt(jnp.mean(error * error)))
-    if sol.result == optx.RESULTS.successful and bool(result.ok):
-        status = GrainFitStatus.CONVERGED
-    elif sol.result == optx.RESULTS.max_steps_reached and bool(result.ok):
-        status = GrainFitStatus.MAX_STEPS
-    else:
-        status = GrainFitStatus.FAILED
     grain = motor.grains[0]
+    port_ratio = float((grain.core_diameter_m / motor.nozzle.throat_m) ** 2)
+    converged = bool(sol.result == optx.RESULTS.successful)
+    stopped = bool(sol.result == optx.RESULTS.max_steps_reached)
+    if not bool(result.ok) or not (converged or stopped):
+        status = GrainFitStatus.FAILED
+    elif port_ratio < float(setup.min_port_ratio) * (1.0 - 1e-9):
+        status = GrainFitStatus.PORT_RATIO_LOW
+    elif converged:
+        status = GrainFitStatus.CONVERGED
+    else:
+        status = GrainFitStatus.MAX_STEPS
     return GrainFit(
         motor=motor, core_fraction=float(grain.core_diameter_m / grain.diameter_m),
         length_m=float(grain.length_m), throat_m=float(motor.nozzle.throat_m),
         exit_m=float(motor.nozzle.exit_m), burn_time_s=float(result.burn_time_s),
         peak_pressure_Pa=float(jnp.max(result.pressure_Pa)), thrust_rms_N=rms,
-        relative_rms=rms / float(jnp.max(jnp.abs(target))),
+        relative_rms=rms / float(jnp.max(jnp.abs(target))), port_ratio=port_ratio,
         propellant_kg=float(motor.propellant_kg), steps=steps,
         status=status)
