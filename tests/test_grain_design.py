@@ -102,11 +102,13 @@ def test_a_burn_longer_than_the_web_allows_is_flagged_not_followed():
     (dict(max_pressure_Pa=0.0), "max_pressure_Pa"),
     (dict(expansion=0.5), "expansion"),
     (dict(min_port_ratio=0.5), "min_port_ratio"),
+    (dict(restarts=-1), "restarts"),
+    (dict(core_fraction=()), "core_fraction"),
 ])
 def test_bad_input_is_one_line_naming_the_argument(change, match):
     args = dict(t_s=[0.0, 1.0, 2.0, 3.0], thrust_N=[1.0, 2.0, 2.0, 1.0], propellant_kg=MP,
                 segments=2, core_fraction=0.4, max_pressure_Pa=None, expansion=8.0,
-                min_port_ratio=2.0)
+                min_port_ratio=2.0, restarts=1)
     args.update(change)
     with pytest.raises(ValueError, match=match) as err:
         aj.fit_grain(args.pop("t_s"), args.pop("thrust_N"), PROP, args.pop("propellant_kg"),

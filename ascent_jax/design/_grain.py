@@ -131,7 +131,7 @@ def _peak_area(grain: BatesGrain, threshold):
 
 
 class _Setup(eqx.Module):
-    """What the unconstrained variables z = (core, throat, exit) are mapped with."""
+    """What the unconstrained variables z = (core, throat) are mapped with."""
 
     propellant: Propellant
     propellant_kg: jax.Array
@@ -203,6 +203,9 @@ def _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_p
     check_count("segments", segments)
     if max_pressure_Pa is not None:
         check_range("max_pressure_Pa", max_pressure_Pa, 0.0, lo_open=True)
+    if np.size(core_fraction) == 0:
+        raise ValueError("core_fraction = () is empty; valid: one or more starting core "
+                         f"fractions in {CORE_FRACTION_RANGE}")
     check_range("core_fraction", np.asarray(core_fraction, dtype=float), *CORE_FRACTION_RANGE,
                 lo_open=True, hi_open=True)
 
@@ -224,7 +227,7 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
         throat and exit trade against each other along a valley the fit cannot resolve).
     core_fraction, throat_m: the starting geometry: one or several core fractions (a fit from
         each, the best kept: a BATES thrust curve has more than one basin) and the throat
-        (default: the middle of its range in area).
+        (default: twice the limit's throat area with a pressure limit, D/10 without one).
     min_port_ratio: the smallest port-to-throat area ratio at ignition (the core's area over
         the throat's) a result may have; below it the status is `port_ratio_low`. Reported,
         not enforced: bounding the throat by the port in the fit's variables made the fit
@@ -240,6 +243,7 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
            core_fraction)
     check_range("expansion", expansion, 1.0)
     check_range("min_port_ratio", min_port_ratio, 1.0)
+    check_count("restarts", restarts, 0)
     check_count("knots", knots, 2)
     check_count("max_steps", max_steps)
     setup = _Setup(propellant=propellant, propellant_kg=jnp.asarray(propellant_kg, float),
