@@ -53,7 +53,7 @@ def test_reproduction_without_reference_json_quotes_no_burnouts(tmp_path, monkey
 
 
 @pytest.mark.parametrize("name", ["calibrate_study", "reproduce_study", "optimize_coast",
-                                  "max_payload", "reference_trajectory"])
+                                  "max_payload", "reference_trajectory", "design_grains"])
 def test_experiments_import(name, monkeypatch):
     """Each experiment's imports resolve against the package's layers (calibrate_study once
     imported fitted_flights from the design layer, where it does not live)."""

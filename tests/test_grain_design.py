@@ -30,11 +30,14 @@ def _profile(core_fraction, throat_m, expansion=8.0, n=60):
     return t, np.asarray(motors.thrust_at(sim.table, t, AMBIENT)), sim
 
 
+@pytest.mark.parametrize("enforce", [False, True])
 @pytest.mark.parametrize("core_fraction, throat_m", [(0.35, 0.012), (0.55, 0.016),
                                                      (0.2, 0.009)])
-def test_recovers_a_known_grain_from_its_thrust(core_fraction, throat_m):
+def test_recovers_a_known_grain_from_its_thrust(core_fraction, throat_m, enforce):
+    # The truths' port ratios are 5.9, 8.2 and 3.4: an enforced bound of 2 leaves them alone.
     t, thrust, _ = _profile(core_fraction, throat_m)
-    fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT)
+    fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT,
+                       enforce_port_ratio=enforce)
     assert fit.status == aj.GrainFitStatus.CONVERGED
     # From the default starts, whatever the truth: 1e-9 relative (1e-12 seen).
     assert fit.core_fraction == pytest.approx(core_fraction, rel=1e-9)
@@ -114,3 +117,46 @@ def test_bad_input_is_one_line_naming_the_argument(change, match):
         aj.fit_grain(args.pop("t_s"), args.pop("thrust_N"), PROP, args.pop("propellant_kg"),
                      diameter_m=D, **args)
     assert "\n" not in str(err.value)
+
+
+def test_a_fit_out_of_steps_is_max_steps_with_its_last_iterate():
+    # (It was reported as failed: optimistix names a least-squares step limit as the
+    # nonlinear solver's.)
+    t, thrust, _ = _profile(0.35, 0.012)
+    fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT,
+                       core_fraction=0.6, restarts=0, max_steps=2)
+    assert fit.status == aj.GrainFitStatus.MAX_STEPS
+    assert fit.steps == 2 and fit.relative_rms > 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("p_max", [None, 5e6])
+def test_an_enforced_port_ratio_holds_and_a_scan_finds_nothing_better_inside_it(p_max):
+    import dataclasses
+
+    from ascent_jax.design._grain import _Setup, feasible_cores
+
+    # The profile ten times longer than the web allows (previous test): with the port ratio
+    # enforced, the fit is the best motor that can be built, not port_ratio_low.
+    t, thrust, sim = _profile(0.35, 0.012)
+    t, thrust = 10.0 * t, 0.1 * thrust
+    # (With a limit, both bounds shape the throat's variable; the port binds, not the limit.)
+    fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT,
+                       max_pressure_Pa=p_max, enforce_port_ratio=True, max_steps=400)
+    assert fit.status in (aj.GrainFitStatus.CONVERGED, aj.GrainFitStatus.MAX_STEPS)
+    assert fit.port_ratio >= 2.0 * (1.0 - 1e-9)
+    if p_max is not None:
+        assert fit.peak_pressure_Pa <= p_max
+    # Brute force over the geometries both bounds allow (core fraction × throat between them).
+    setup = _Setup(propellant=PROP, propellant_kg=jnp.asarray(MP), diameter_m=jnp.asarray(D),
+                   kn_max=None if p_max is None else aj.kn_at_pressure(PROP, p_max),
+                   ambient_Pa=jnp.asarray(AMBIENT), expansion=jnp.asarray(8.0),
+                   min_port_ratio=jnp.asarray(2.0), segments=2, enforce_port_ratio=True)
+    setup = dataclasses.replace(setup, core_range=feasible_cores(setup))
+    assert fit.core_fraction >= setup.core_range[0] and fit.core_fraction <= setup.core_range[1]
+    z0 = np.linspace(-4.0, 4.0, 25)        # core fraction across the range where both hold
+    z1 = np.linspace(-8.0, 12.0, 25)       # throat area from its lower bound to its upper
+    grid = jnp.asarray(np.stack(np.meshgrid(z0, z1), -1).reshape(-1, 2))
+    costs = np.asarray(jax.jit(jax.vmap(lambda z: _cost(setup, z, t, thrust)))(grid))
+    best = float(fit.relative_rms) ** 2 * t.size
+    assert best <= np.min(costs[np.isfinite(costs)]) * (1.0 + 1e-6)

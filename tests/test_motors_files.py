@@ -206,6 +206,21 @@ def test_cli_prints_units_and_writes_figure_and_eng(capsys, tmp_path):
     assert float(exported.burn_time_s) == pytest.approx(float(res.burn_time_s), abs=5e-6)
     assert float(exported.total_impulse_Ns) == pytest.approx(float(res.vacuum_impulse_Ns),
                                                             rel=1e-4)
+    # A grain motor is also written as an openMotor file, the same motor read back.
+    ric = M.load_ric(tmp_path / "simple.ric")
+    assert eqx.tree_equal(ric.grains, M.load_ric(SIMPLE_RIC).grains)
+    assert "simple.ric" in out
+
+
+def test_cli_toml_motor_gets_a_ric_and_an_unwritable_one_says_why(capsys, tmp_path):
+    rc, out, _ = run_cli(capsys, DATA / "simple.toml", "--out", tmp_path / "a")
+    assert rc == 0 and (tmp_path / "a" / "simple.ric").is_file()
+    long = (DATA / "simple.toml").read_text().replace("length_m = 0.13970027940055882",
+                                                      "length_m = 3.2")
+    (tmp_path / "long.toml").write_text(long)
+    rc, out, _ = run_cli(capsys, tmp_path / "long.toml", "--out", tmp_path / "b")
+    assert rc == 0 and not (tmp_path / "b" / "long.ric").exists()
+    assert "no long.ric: grain.length = 3.2 is outside openMotor's valid range [0, 3]" in out
 
 
 def test_cli_bad_file_is_exit_status_2_and_one_line(tmp_path):
@@ -235,3 +250,81 @@ def test_cli_missing_file_and_unknown_kind(capsys, tmp_path):
     other.write_text("x")
     rc, _, err = run_cli(capsys, other)
     assert rc == 2 and "'.txt' is not a motor file kind" in err
+
+
+OPENMOTOR_FILES = sorted((DATA / "openmotor").glob("*.ric"))
+
+
+@pytest.mark.parametrize("path", OPENMOTOR_FILES, ids=lambda p: p.name)
+def test_ric_written_reads_back_to_the_same_motor(path):
+    motor = M.load_ric(path)
+    text = M.to_ric_text(motor, "a comment\non two lines")
+    assert text.startswith("# a comment\n# on two lines\n")
+    again = M.parse_ric(text, "again.ric", name=motor.name)
+    # Every number is written exactly (the open last tab as openMotor's 70 MPa, outside any
+    # chamber here), so the motor is the same one.
+    assert eqx.tree_equal(motor.nozzle, again.nozzle)
+    assert eqx.tree_equal(motor.grains, again.grains) and motor.counts == again.counts
+    for f in ("ambient_Pa", "web_threshold_m", "thrust_threshold_pct", "timestep_s"):
+        assert float(getattr(motor, f)) == float(getattr(again, f))
+    a, b = M.simulate(motor), M.simulate(again)
+    assert float(b.burn_time_s) == float(a.burn_time_s)
+    assert float(M.total_impulse(b.table)) == float(M.total_impulse(a.table))
+
+
+def test_ric_written_is_what_openmotors_loader_reads(monkeypatch):
+    # openMotor loads with yaml.Loader, which builds its tags as Python objects: its file-type
+    # enum (uilib/fileIO.py, reproduced here) and a version tuple it can migrate from.
+    import enum
+    import types
+
+    import yaml
+
+    class fileTypes(enum.Enum):  # noqa: N801 (openMotor's name)
+        PREFERENCES = 1
+        PROPELLANTS = 2
+        MOTOR = 3
+
+    uilib = types.ModuleType("uilib")
+    file_io = types.ModuleType("uilib.fileIO")
+    file_io.fileTypes = fileTypes
+    uilib.fileIO = file_io
+    monkeypatch.setitem(sys.modules, "uilib", uilib)
+    monkeypatch.setitem(sys.modules, "uilib.fileIO", file_io)
+    stack = M.GrainMotor((M.BatesGrain(0.5, 0.8, 0.2),), M.load_ric(SIMPLE_RIC).propellant,
+                         M.Nozzle(0.06, 0.17), counts=(3.0,))
+    loaded = yaml.load(M.to_ric_text(stack), Loader=yaml.Loader)  # noqa: S506 (openMotor's)
+    assert loaded["type"] is fileTypes.MOTOR and loaded["version"] == (0, 5, 0)
+    data = loaded["data"]
+    assert [g["type"] for g in data["grains"]] == ["BATES"] * 3  # one entry per segment
+    assert data["grains"][0]["properties"] == {"diameter": 0.5, "length": 0.8,
+                                               "coreDiameter": 0.2, "inhibitedEnds": "Neither"}
+    assert data["nozzle"]["throat"] == 0.06 and data["nozzle"]["exit"] == 0.17
+    assert {"ambPressure", "burnoutWebThres", "burnoutThrustThres", "timestep", "maxPressure",
+            "maxMassFlux", "minPortThroat", "mapDim"} <= set(data["config"])
+
+
+@pytest.mark.parametrize("change, needle", [
+    (dict(length_m=3.5), "grain.length = 3.5 is outside openMotor's valid range [0, 3]"),
+    (dict(throat_m=0.6), "nozzle.throat = 0.6 is outside openMotor's valid range [0, 0.5]"),
+    (dict(ambient_Pa=0.0), "config.ambPressure = 0 is outside openMotor's valid range"),
+])
+def test_ric_writer_refuses_what_openmotor_would_drop(change, needle):
+    # openMotor silently keeps its default for a value outside a property's range: the file
+    # would load as another motor, so the writer refuses it, in one line.
+    grain = M.BatesGrain(0.5, change.get("length_m", 0.8), 0.2)
+    motor = M.GrainMotor((grain,), M.load_ric(SIMPLE_RIC).propellant,
+                         M.Nozzle(change.get("throat_m", 0.06), 0.9),
+                         ambient_Pa=change.get("ambient_Pa", 101325.0))
+    with pytest.raises(ValueError) as err:
+        M.to_ric_text(motor)
+    assert needle in str(err.value) and "\n" not in str(err.value)
+
+
+def test_write_ric_writes_the_file_atomically(tmp_path):
+    motor = M.load_ric(SIMPLE_RIC)
+    path = M.write_ric(tmp_path / "out.ric", motor)
+    assert path == str(tmp_path / "out.ric")
+    assert [p.name for p in tmp_path.iterdir()] == ["out.ric"]  # no temporary left behind
+    again = M.load_ric(path)
+    assert eqx.tree_equal(again.nozzle, motor.nozzle) and again.counts == motor.counts

@@ -161,13 +161,39 @@ def test_fly_cli_bad_motor_entries_are_one_line_errors(capsys, stage2, needle):
     assert len(err) == 1 and needle in err[0]
 
 
-def test_batched_engine_and_optimisers_refuse_motor_tables_by_name():
+def test_batched_engine_refuses_motor_tables_by_name():
     d = aj.Design.from_motors(["1D", CURVE, "3C"])
     for run, name in ((lambda: aj.fly_batch(d), "fly_batch"),
-                      (lambda: aj.monte_carlo(d, n=8), "monte_carlo"),
-                      (lambda: aj.optimize_design(d), "optimize_design")):
+                      (lambda: aj.monte_carlo(d, n=8), "monte_carlo")):
         with pytest.raises(ValueError, match=f"design.motors: {name} flies constant-thrust"):
             run()
+
+
+def test_optimize_design_refuses_to_free_a_table_stages_isp_or_mdot():
+    d = aj.Design.from_motors(["1D", CURVE, "3C"])
+    with pytest.raises(ValueError, match="free = 'isp2_s': stage 2 burns a motor table") as e:
+        aj.optimize_design(d, progress=False)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.slow
+def test_optimize_design_flies_motor_tables_and_a_scan_finds_no_better_coast():
+    from ascent_jax.design import design_objective
+
+    # Coasts and launch angle free, stage 2 a thrust curve: the optimiser's best design
+    # against a brute-force scan of the first coast (the others at the optimum).
+    d = aj.Design.from_motors(["1D", CURVE, "3C"], 200.0)
+    res = aj.optimize_design(d, free=("coast1_s", "gamma0_deg"), progress=False, max_iter=60)
+    assert res.design.motors is not None and res.flight is not None
+    # The table stage keeps its averages; the scenario carries the optimum's launch angle.
+    assert float(res.design.isp_s[1]) == float(d.isp_s[1])
+    assert float(res.scenario.gamma0_deg) != float(aj.Scenario().gamma0_deg)
+    best = float(design_objective(res.design, scenario=res.scenario).value)
+    coasts = np.linspace(0.0, 600.0, 61)
+    scan = jax.jit(jax.vmap(lambda c: design_objective(
+        eqx.tree_at(lambda x: x.coast_s, res.design, jnp.stack([c, res.design.coast_s[1]])),
+        scenario=res.scenario).value))(jnp.asarray(coasts))
+    assert best <= float(np.min(np.asarray(scan))) * (1.0 + 1e-9)
 
 
 def test_config_motors_section_flies_files_relative_to_it(tmp_path, capsys):

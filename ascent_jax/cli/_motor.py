@@ -62,7 +62,7 @@ def motor_record(motor, ambient_Pa=None, fixed_step: bool = False) -> dict:
 
 def _write_out(folder, motor, record, name: str, ambient_Pa) -> None:
     from ..io._output import OutputFolder
-    from ..model.motors import GrainMotor, ThrustCurve, to_eng_text
+    from ..model.motors import GrainMotor, ThrustCurve, to_eng_text, to_ric_text
     from ..plotting import plot_motor
 
     if isinstance(motor, GrainMotor):
@@ -79,13 +79,25 @@ def _write_out(folder, motor, record, name: str, ambient_Pa) -> None:
     else:
         curve, note = motor, f"{name}: thrust curve re-written by ascent_jax"
     title = f"{name}: {record['total_impulse_Ns']:.5g} N s in {record['burn_time_s']:.4g} s"
+    ric, why_not = None, None
+    if isinstance(motor, GrainMotor):
+        try:
+            ric = to_ric_text(motor, f"{name}: written by ascent_jax for openMotor")
+        except ValueError as err:
+            why_not = str(err)
     # The .eng is written last: it is the result file that marks the run complete.
     with OutputFolder(folder, result=f"{name}.eng") as out:
+        written = ["thrust_pressure.png"]
         with out.open("thrust_pressure.png") as fh:
             plot_motor(record, title, fh)
+        if ric is not None:
+            out.write_text(f"{name}.ric", ric)
+            written.append(f"{name}.ric")
         out.write_text(f"{name}.eng", to_eng_text(curve, note))
-        print(f"wrote {os.path.join(out.path, 'thrust_pressure.png')} and "
-              f"{os.path.join(out.path, name + '.eng')}")
+        written.append(f"{name}.eng")
+        print("wrote " + ", ".join(os.path.join(out.path, w) for w in written))
+    if why_not is not None:
+        print(f"no {name}.ric: {why_not}")
 
 
 def _print(record, motor, path, ambient_Pa) -> None:
@@ -144,8 +156,9 @@ def register(sub) -> None:
                         "isp_s, average_thrust_N, peak_pressure_Pa (null where not "
                         "applicable), then the traces t_s, thrust_N, pressure_Pa, mdot_kgs")
     p.add_argument("--out", metavar="DIR", default=None,
-                   help="write the thrust and chamber-pressure figure (thrust_pressure.png) "
-                        "and an .eng export of the thrust into DIR")
+                   help="write the thrust and chamber-pressure figure (thrust_pressure.png), "
+                        "an .eng export of the thrust and, for a grain motor, an openMotor "
+                        ".ric of it into DIR")
     p.set_defaults(func=_cmd_motor)
 
 

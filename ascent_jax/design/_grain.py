@@ -23,6 +23,7 @@ profile's peak, by optimistix's Levenberg–Marquardt with a forward-mode Jacobi
 `simulate` (the knots' times, and so the burn time, move smoothly with the geometry).
 """
 
+import dataclasses
 import enum
 import math
 
@@ -116,8 +117,9 @@ def bates_stack(propellant: Propellant, propellant_kg, *, diameter_m, segments: 
     of throat and exit diameters `throat_m`, `exit_m` (m). Differentiable in every number."""
     core = core_fraction * diameter_m
     length = _segment_length(propellant, propellant_kg, diameter_m, segments, core)
+    counts = jnp.reshape(jnp.asarray(segments, dtype=float), (1,))
     return GrainMotor((BatesGrain(diameter_m, length, core),), propellant,
-                      Nozzle(throat_m, exit_m), counts=(float(segments),), ambient_Pa=ambient_Pa)
+                      Nozzle(throat_m, exit_m), counts=counts, ambient_Pa=ambient_Pa)
 
 
 def _peak_area(grain: BatesGrain, threshold):
@@ -140,31 +142,82 @@ class _Setup(eqx.Module):
     ambient_Pa: jax.Array
     expansion: jax.Array
     min_port_ratio: jax.Array
-    segments: int = eqx.field(static=True)
+    segments: jax.Array  # a number, not static: stacks of any count share one compilation
+    enforce_port_ratio: bool = eqx.field(static=True, default=False)
+    core_range: tuple[float, float] = eqx.field(static=True, default=CORE_FRACTION_RANGE)
+    on_port_bound: bool = eqx.field(static=True, default=False)
 
-    def motor(self, z) -> GrainMotor:
-        lo, hi = CORE_FRACTION_RANGE
-        f = lo + (hi - lo) * jax.nn.sigmoid(z[0])
-        if self.kn_max is None:
-            throat = jnp.exp(z[1])
-        else:
+    def throat_area_bounds(self, f):
+        """(lowest, highest) throat area at core fraction f, m²: the pressure limit's (0
+        without one) and, when the port ratio is enforced, the port's (None otherwise)."""
+        lo = jnp.zeros(())
+        if self.kn_max is not None:
             probe = bates_stack(self.propellant, self.propellant_kg, diameter_m=self.diameter_m,
                                 segments=self.segments, core_fraction=f, throat_m=1.0,
                                 exit_m=1.0)
-            area = self.segments * _peak_area(probe.grains[0], probe.web_threshold_m)
-            throat_area = area / self.kn_max * (1.0 + jnp.exp(z[1]))
+            lo = self.segments * _peak_area(probe.grains[0], probe.web_threshold_m) / self.kn_max
+        if not self.enforce_port_ratio:
+            return lo, None
+        core = f * self.diameter_m
+        return lo, 0.25 * math.pi * core * core / self.min_port_ratio
+
+    def motor(self, z) -> GrainMotor:
+        lo, hi = self.core_range
+        f = lo + (hi - lo) * jax.nn.sigmoid(z[0])
+        a_lo, a_hi = self.throat_area_bounds(f)
+        if a_hi is not None and self.on_port_bound:
+            throat = jnp.sqrt(jnp.maximum(a_hi, a_lo) / (0.25 * math.pi))  # z[1] unused
+        elif a_hi is not None:
+            # Between the two bounds; where they cross, the pressure limit wins (the port ratio
+            # is then below its bound, and the status says so).
+            throat_area = a_lo + jnp.maximum(a_hi - a_lo, 0.0) * jax.nn.sigmoid(z[1])
             throat = jnp.sqrt(throat_area / (0.25 * math.pi))
+        elif self.kn_max is None:
+            throat = jnp.exp(z[1])
+        else:
+            throat = jnp.sqrt(a_lo * (1.0 + jnp.exp(z[1])) / (0.25 * math.pi))
         exit_m = throat * jnp.sqrt(self.expansion)
         return bates_stack(self.propellant, self.propellant_kg, diameter_m=self.diameter_m,
                            segments=self.segments, core_fraction=f, throat_m=throat,
                            exit_m=exit_m, ambient_Pa=self.ambient_Pa)
 
 
-def _start(setup: _Setup, core_fraction, throat_m):
-    """z of a starting geometry (throat_m None: at the pressure limit's Kn / 2, or D/10)."""
+_PORT_START = math.log(0.95 / 0.05)
+
+
+def feasible_cores(setup: _Setup, n: int = 2001):
+    """The interval of core fractions at which some throat meets both the pressure limit and
+    the port ratio (the one around the best ratio of the two bounds, scanned on `n` points and
+    kept 1 % inside its ends), or None where no core fraction has one."""
     lo, hi = CORE_FRACTION_RANGE
-    x = (core_fraction - lo) / (hi - lo)
+    f = np.linspace(lo, hi, n)
+    a_lo, a_hi = jax.vmap(setup.throat_area_bounds)(jnp.asarray(f))
+    ratio = np.asarray(a_hi) / np.maximum(np.asarray(a_lo), 1e-300)
+    ok = ratio > 1.0
+    if not ok.any():
+        return None
+    k = int(np.argmax(ratio))
+    i, j = k, k
+    while i > 0 and ok[i - 1]:
+        i -= 1
+    while j < n - 1 and ok[j + 1]:
+        j += 1
+    f_lo, f_hi = float(f[i]), float(f[j])
+    pad = 0.01 * (f_hi - f_lo)
+    return (f_lo + pad, f_hi - pad) if f_hi > f_lo else None
+
+
+def _start(setup: _Setup, core_fraction, throat_m):
+    """z of a starting geometry (throat_m None: at the pressure limit's Kn / 2, or D/10; with
+    the port ratio enforced, near the port's bound)."""
+    lo, hi = setup.core_range
+    # (Clipped: a start may be a relaxed fit's core fraction outside the range.)
+    x = min(max((core_fraction - lo) / (hi - lo), 1e-9), 1.0 - 1e-9)
     z0 = math.log(x / (1.0 - x))
+    if setup.enforce_port_ratio:
+        # Fitted only after the relaxed optimum widened the throat past the port: start near
+        # the port's bound, 95 % of the way from the lowest throat to the widest.
+        return jnp.array([z0, _PORT_START])
     if setup.kn_max is None:
         return jnp.array([z0, math.log(0.1 * float(setup.diameter_m) if throat_m is None
                                        else throat_m)])
@@ -213,7 +266,8 @@ def _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_p
 def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_m,
               segments: int = 1, max_pressure_Pa=None, ambient_Pa=0.0,
               core_fraction=(0.25, 0.45, 0.65), restarts: int = 1,
-              throat_m=None, expansion=8.0, min_port_ratio=2.0, knots: int = 33,
+              throat_m=None, expansion=8.0, min_port_ratio=2.0,
+              enforce_port_ratio: bool = False, knots: int = 33,
               max_steps: int = 200,
               tol: float = 1e-10) -> GrainFit:
     """The BATES stack (module docstring) whose thrust best follows `thrust_N` (N) at `t_s`
@@ -230,8 +284,12 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
         (default: twice the limit's throat area with a pressure limit, D/10 without one).
     min_port_ratio: the smallest port-to-throat area ratio at ignition (the core's area over
         the throat's) a result may have; below it the status is `port_ratio_low`. Reported,
-        not enforced: bounding the throat by the port in the fit's variables made the fit
-        lose known geometries.
+        not enforced by default: bounding the throat by the port in the fit's variables made
+        the fit lose known geometries.
+    enforce_port_ratio: bound the throat by the port as well (its area at most the core's over
+        `min_port_ratio`), so that a profile the grain cannot follow gets the best motor that
+        can be built instead of `port_ratio_low`. Where the pressure limit and the port cross
+        (no throat meets both), the pressure limit wins and the status says so.
     restarts: Levenberg–Marquardt runs again from where it stopped this many times.
     knots: simulation knots per grain segment. max_steps, tol: Levenberg–Marquardt's limit and
         its relative and absolute tolerance.
@@ -252,10 +310,43 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
                                                                              max_pressure_Pa),
                    ambient_Pa=jnp.asarray(np.max(ambient_Pa), float),
                    expansion=jnp.asarray(expansion, float),
-                   min_port_ratio=jnp.asarray(min_port_ratio, float), segments=int(segments))
+                   min_port_ratio=jnp.asarray(min_port_ratio, float),
+                   segments=jnp.asarray(float(segments)),
+                   enforce_port_ratio=bool(enforce_port_ratio))
     t = jnp.asarray(t_s, dtype=float)
     target = jnp.asarray(thrust_N, dtype=float)
     ambient = jnp.broadcast_to(jnp.asarray(ambient_Pa, dtype=float), t.shape)
+    relaxed = dataclasses.replace(setup, enforce_port_ratio=False)
+    sol, steps = _best_solve(relaxed, core_fraction, throat_m, restarts, t, target, ambient,
+                             knots, max_steps, tol)
+    fit = _fit_result(relaxed, sol, t, target, ambient, knots, steps)
+    if setup.enforce_port_ratio and fit.status == GrainFitStatus.PORT_RATIO_LOW:
+        # The relaxed optimum is below the port bound: fit again inside it. (Where the relaxed
+        # optimum meets the bound it is the bounded optimum too, and a known geometry is
+        # recovered as without the bound.)
+        cores = feasible_cores(setup)
+        if cores is None:
+            return fit  # no core has a throat that meets both bounds: port_ratio_low
+        starts = np.append(np.clip(np.atleast_1d(core_fraction), *cores), fit.core_fraction)
+        # The bounded optimum is typically on the port's bound (the relaxed one is past it):
+        # fit on the bound (the core alone free) and between the bounds, and keep the better.
+        fits = []
+        for on_bound in (True, False):
+            bounded = dataclasses.replace(setup, core_range=cores, on_port_bound=on_bound)
+            sol, more = _best_solve(bounded, starts, None, restarts, t, target, ambient, knots,
+                                    max_steps, tol)
+            steps += more
+            fits.append((bounded, sol))
+        costs = [_cost_of(b, sol.value, t, target, ambient, knots) for b, sol in fits]
+        bounded, sol = fits[int(np.nanargmin(costs))]
+        fit = _fit_result(bounded, sol, t, target, ambient, knots, steps)
+    return fit
+
+
+def _best_solve(setup, core_fraction, throat_m, restarts, t, target, ambient, knots,
+                max_steps, tol):
+    """The best Levenberg–Marquardt solution over the starting core fractions, and the steps
+    taken in all."""
     best, steps = None, 0
     for f0 in np.atleast_1d(core_fraction):
         z = _start(setup, float(f0), throat_m)
@@ -266,7 +357,15 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
             cost = float(cost)
             if best is None or (np.isfinite(cost) and not cost >= best[0]):
                 best = (cost, sol)
-    return _fit_result(setup, best[1], t, target, ambient, knots, steps)
+    return best[1], steps
+
+
+@eqx.filter_jit
+def _cost_of(setup, z, t, target, ambient, knots):
+    scale = jnp.max(jnp.abs(target))
+    result = simulate(setup.motor(z), knots=knots)
+    r = (thrust_at(result.table, t, ambient) - target) / scale
+    return jnp.sum(r * r)
 
 
 @eqx.filter_jit
@@ -291,7 +390,10 @@ def _fit_result(setup, sol, t, target, ambient, knots, steps) -> GrainFit:
     grain = motor.grains[0]
     port_ratio = float((grain.core_diameter_m / motor.nozzle.throat_m) ** 2)
     converged = bool(sol.result == optx.RESULTS.successful)
-    stopped = bool(sol.result == optx.RESULTS.max_steps_reached)
+    # A least-squares solve that runs out of steps says so as the *nonlinear* solver's limit
+    # (optimistix's max_steps_reached is its linear solvers').
+    stopped = bool((sol.result == optx.RESULTS.nonlinear_max_steps_reached)
+                   | (sol.result == optx.RESULTS.max_steps_reached))
     if not bool(result.ok) or not (converged or stopped):
         status = GrainFitStatus.FAILED
     elif port_ratio < float(setup.min_port_ratio) * (1.0 - 1e-9):

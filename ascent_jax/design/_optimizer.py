@@ -48,7 +48,6 @@ from ..model import (
     Status,
     Vehicle,
     reached_target,
-    require_constant_thrust,
 )
 from ._limits import Limits, augmented_term
 from ._objective import design_objective
@@ -321,6 +320,9 @@ class OptimizeResult:
     wall_s: wall time of the whole call, compile, steps and the confirming re-flight (with its
         own compilation) included, s.
     stop: why the loop ended (`OptimizeStop`: "tolerance", "stalled" or "max_iter").
+    vehicle, scenario: those `design` flies: the inputs, with the extras `free` named (the
+        launch angle, azimuth or steering angles of the scenario; the payload or stage split
+        of the vehicle) at the optimum.
     """
 
     design: Design
@@ -335,6 +337,8 @@ class OptimizeResult:
     method: str
     compile_s: float = float("nan")
     run_s: float = float("nan")
+    vehicle: Vehicle | None = None
+    scenario: Scenario | None = None
 
     def __repr__(self) -> str:
         return numeric_repr(self)
@@ -389,8 +393,11 @@ def optimize_design(
     limits: a `Limits` on the peak loads: inequality constraints by an augmented Lagrangian
         (`_limits`), up to `max_outer` multiplier updates, each an inner solve of `max_iter`
         steps; met at g ≤ 1e-4.
+
+    A `start` with motor tables (thrust curves, grains: `Design.from_motors`) flies them in
+    every iterate; `free` may then move the coasts, the launch angle and the constant-thrust
+    stages, not a table stage's Isp or ṁ (ValueError).
     """
-    require_constant_thrust(start, "optimize_design")
     _check_common(method, rtol, atol, target)
     check_count("max_iter", max_iter, 0)
     check_range("learning_rate", learning_rate, 0.0, lo_open=True)
@@ -400,9 +407,11 @@ def optimize_design(
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
-    space = design_space(bounds=bounds, vehicle=vehicle, scenario=scenario)
+    space = design_space(free=free, bounds=bounds, vehicle=vehicle, scenario=scenario,
+                         motors_from=start)
     t0 = time.perf_counter()
     problem = orbit_problem(space, start, free, target, rtol, atol, limits=limits)
+    _check_table_stages_frozen(space, problem.mask)
     # The compiled chunk made ready on its own (no step taken), so that compile and run time
     # are reported apart; the loop below reuses it.
     evaluate(problem, problem.base_u, method)
@@ -416,7 +425,7 @@ def optimize_design(
         res = minimize(problem, method=method, max_iter=max_iter, learning_rate=learning_rate,
                        tol=tol_km, progress=progress, desc=desc)
     run_s = time.perf_counter() - t1
-    design, _, _ = space.from_unit(res.u)
+    design, vehicle, scenario = space.from_unit(res.u)
     flight = None
     if confirm_tol is not None:
         flight = confirm(design, vehicle, scenario, confirm_tol)
@@ -426,7 +435,20 @@ def optimize_design(
         reached=flight is not None and reached_target(flight, target),
         value_history=res.value_history, distance_history=res.distance_history,
         iterations=res.iterations, wall_s=time.perf_counter() - t0, stop=res.stop,
+        vehicle=vehicle, scenario=scenario,
         method=method, compile_s=compile_s, run_s=run_s)
+
+
+def _check_table_stages_frozen(space, mask) -> None:
+    """ValueError where `free` moves the Isp or ṁ of a stage that burns a motor table: its
+    table sets the thrust, and those are only its averages."""
+    chosen = {n for n, m in zip(space.names, np.asarray(mask), strict=True) if m}
+    for stage in space.table_stages:
+        for name in (f"isp{stage}_s", f"mdot{stage}_kgs"):
+            if name in chosen:
+                raise ValueError(f"free = {name!r}: stage {stage} burns a motor table (its "
+                                 "thrust curve or grain sets Isp and mass flow); free the "
+                                 "coasts, gamma0 and the constant-thrust stages only")
 
 
 def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario=None,

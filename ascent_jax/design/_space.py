@@ -173,6 +173,18 @@ class DesignSpace(eqx.Module):
     scenario: Scenario
     stage_total_kg: Float[Array, ""]
     extras: tuple[str, ...] = eqx.field(static=True)
+    motors: tuple | None = None
+    """The motor tables every design of the space flies (`Design.motors`; None: constant
+    thrust). A table stage's Isp and ṁ are frozen at `table_isp_s`, `table_mdot_kgs` (its
+    averages, for reports): the tables, not they, set its thrust."""
+    table_isp_s: Float[Array, "3"] | None = None
+    table_mdot_kgs: Float[Array, "3"] | None = None
+
+    @property
+    def table_stages(self) -> tuple[int, ...]:
+        """The stages (1, 2, 3) that burn a motor table."""
+        return () if self.motors is None else tuple(
+            i + 1 for i, m in enumerate(self.motors) if m is not None)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -189,6 +201,11 @@ class DesignSpace(eqx.Module):
     def from_unit(self, u: Float[Array, " n"]):
         """(Design, Vehicle, Scenario) at unit coordinates u (not clipped)."""
         design = self.bounds.from_unit(u[:8])
+        if self.motors is not None:
+            table = jnp.asarray([m is not None for m in self.motors])
+            design = Design(isp_s=jnp.where(table, self.table_isp_s, design.isp_s),
+                            mdot_kgs=jnp.where(table, self.table_mdot_kgs, design.mdot_kgs),
+                            coast_s=design.coast_s, motors=self.motors)
         vehicle, scenario = self.vehicle, self.scenario
         if "gamma0_deg" in self.extras:
             scenario = eqx.tree_at(lambda s: s.gamma0_deg, scenario,
@@ -262,12 +279,14 @@ def design_space(
     payload_kg: tuple[float, float] = PAYLOAD_BOUNDS_KG,
     azimuth_deg: tuple[float, float] = AZIMUTH_BOUNDS_DEG,
     steering_deg: tuple[float, float] = STEERING_BOUNDS_DEG,
+    motors_from: Design | None = None,
 ) -> DesignSpace:
     """The space of the variables named by `free` (see `free_mask`), with every extra
     (gamma0, payload, split, azimuth, steering) that `free` names; the eight motor and coast
     variables are always part of it (frozen unless freed). The extras' bounds default to the
     parameter registry's (`ascent_jax.PARAMETERS`); a steering program's knot angles (its
-    times stay fixed) to `steering_deg`."""
+    times stay fixed) to `steering_deg`. motors_from: a design with motor tables
+    (`Design.motors`) that every design of the space flies (None: constant thrust)."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
@@ -295,9 +314,14 @@ def design_space(
         lo.append(float(pair[0]))
         hi.append(float(pair[1]))
     total = float(np.sum(np.asarray(vehicle.propellant_kg) + np.asarray(vehicle.structure_kg)))
+    tables = {}
+    if motors_from is not None and motors_from.motors is not None:
+        tables = dict(motors=motors_from.motors, table_isp_s=jnp.asarray(motors_from.isp_s),
+                      table_mdot_kgs=jnp.asarray(motors_from.mdot_kgs))
     return DesignSpace(bounds=bounds, extra_lower=jnp.asarray(lo, dtype=float).reshape(-1),
                        extra_upper=jnp.asarray(hi, dtype=float).reshape(-1), vehicle=vehicle,
-                       scenario=scenario, stage_total_kg=jnp.asarray(total), extras=extras)
+                       scenario=scenario, stage_total_kg=jnp.asarray(total), extras=extras,
+                       **tables)
 
 
 def steering_names(n_knots: int) -> tuple[str, ...]:

@@ -14,6 +14,9 @@ from ._design import plot_thrust_time as plot_thrust_time
 from ._dispersion import plot_apsides as plot_apsides
 from ._dispersion import plot_apsis_histograms as plot_apsis_histograms
 from ._dispersion import plot_fan as plot_fan
+from ._grain import plot_grain_sections as plot_grain_sections
+from ._grain import plot_grain_thrust as plot_grain_thrust
+from ._grain import plot_trajectory_against_reference as plot_trajectory_against_reference
 from ._ground import plot_ground_track as plot_ground_track
 from ._loads import plot_loads as plot_loads
 from ._loads import plot_steering as plot_steering

@@ -13,7 +13,8 @@ Kinds:
 - `GrainMotor`: grains (`BatesGrain`, `Tube`, `EndBurner`), a `Propellant` and a `Nozzle`,
   simulated by internal ballistics as openMotor does it (`simulate`: an ODE in web distance,
   differentiable; `simulate_fixed_step`: openMotor's own time-stepping). `load_ric` reads an
-  openMotor `.ric`, `load_grain_toml` the TOML format of `_toml`; `load_motor` reads any of
+  openMotor `.ric` (`to_ric_text` / `write_ric` write one that openMotor loads),
+  `load_grain_toml` the TOML format of `_toml`; `load_motor` reads any of
   the four file kinds.
 
 Out of scope: openMotor's fast-marching grains (Finocyl, star, C, D, X, moon burner, custom)
@@ -34,17 +35,17 @@ from ._load import MOTOR_FILE_KINDS, is_motor_file, load_motor, load_thrust_curv
 from ._motor import GrainMotor
 from ._nozzle import Nozzle, exit_pressure_ratio
 from ._propellant import Propellant, burn_rate, chamber_pressure, characteristic_velocity
-from ._ric import load_ric, parse_ric
+from ._ric import OPENMOTOR_RANGES, load_ric, parse_ric, ric_data, to_ric_text, write_ric
 from ._table import MotorTable, expended_mass, mdot_at, thrust_at, total_impulse
 from ._toml import load_grain_toml, parse_grain_toml, to_toml_text
 
 __all__ = [
-    "G0_MS2", "MOTOR_FILE_KINDS", "P_STANDARD_PA", "R_UNIVERSAL", "BallisticsResult",
-    "BatesGrain", "ConstantMotor", "EndBurner", "FieldError", "GrainMotor", "MotorFileError",
-    "MotorTable", "Nozzle", "Propellant", "ThrustCurve", "Tube", "burn_rate",
+    "G0_MS2", "MOTOR_FILE_KINDS", "OPENMOTOR_RANGES", "P_STANDARD_PA", "R_UNIVERSAL",
+    "BallisticsResult", "BatesGrain", "ConstantMotor", "EndBurner", "FieldError", "GrainMotor",
+    "MotorFileError", "MotorTable", "Nozzle", "Propellant", "ThrustCurve", "Tube", "burn_rate",
     "chamber_pressure", "characteristic_velocity", "exit_pressure_ratio", "expended_mass",
     "is_motor_file", "load_grain_toml", "load_motor", "load_ric", "load_thrust_curve",
-    "mdot_at", "parse_csv", "parse_eng", "parse_grain_toml", "parse_ric", "simulate",
-    "simulate_fixed_step", "thrust_at", "to_eng_text", "to_toml_text", "total_impulse",
-    "write_eng",
+    "mdot_at", "parse_csv", "parse_eng", "parse_grain_toml", "parse_ric", "ric_data", "simulate",
+    "simulate_fixed_step", "thrust_at", "to_eng_text", "to_ric_text", "to_toml_text",
+    "total_impulse", "write_eng", "write_ric",
 ]

@@ -24,6 +24,7 @@ Consecutive identical grains are merged into one entry of GrainMotor.counts.
 
 import os
 
+import numpy as np
 import yaml
 
 from ._checks import MotorFileError
@@ -39,7 +40,7 @@ from ._nozzle import Nozzle
 from ._propellant import Propellant
 from ._source import Source
 
-__all__ = ["load_ric", "parse_ric"]
+__all__ = ["OPENMOTOR_RANGES", "load_ric", "parse_ric", "ric_data", "to_ric_text", "write_ric"]
 
 SUPPORTED_GRAINS = ("BATES", "End Burner")
 _TAB_KEYS = {"a": "a", "n": "n", "k": "k", "T_K": "t", "M_gmol": "m",
@@ -190,3 +191,115 @@ def load_ric(path) -> GrainMotor:
     with open(path, encoding="utf-8") as fh:
         return parse_ric(fh.read(), os.fspath(path))
 
+
+
+# What openMotor 0.5 and 0.6 accept (motorlib's FloatProperty ranges): a value outside is
+# silently dropped on loading and the property keeps its default, so a file that breaks them
+# would load as another motor. The writer refuses it instead.
+OPENMOTOR_RANGES = {
+    "grain diameter": (0.0, 1.0), "grain length": (0.0, 3.0), "grain coreDiameter": (0.0, 1.0),
+    "nozzle throat": (0.0, 0.5), "nozzle exit": (0.0, 1.0), "nozzle efficiency": (0.0, 2.0),
+    "nozzle divAngle": (0.0, 90.0), "nozzle throatLength": (0.0, 0.5),
+    "nozzle slagCoeff": (0.0, 1e6), "nozzle erosionCoeff": (0.0, 1e6),
+    "propellant density": (1.0, 1e4), "propellant a": (1e-8, 2.0),
+    "propellant n": (-0.99, 0.99), "propellant k": (1.0 + 1e-6, 10.0),
+    "propellant t": (1.0, 1e4), "propellant m": (1e-6, 100.0),
+    "propellant minPressure": (0.0, 7e7), "propellant maxPressure": (0.0, 7e7),
+    "config ambPressure": (1e-4, 102000.0), "config burnoutWebThres": (2.54e-5, 3.175e-3),
+    "config burnoutThrustThres": (0.01, 10.0), "config timestep": (1e-4, 0.1),
+    "config maxPressure": (0.0, 7e7),
+}
+# The file version written: openMotor 0.5 reads it as is, 0.6 migrates it (adding its
+# flow-separation settings); 0.4's migration would need the deprecated igniterPressure.
+RIC_VERSION = (0, 5, 0)
+# openMotor's defaults for the settings that only drive its warnings (uilib/defaults.py).
+_WARNING_DEFAULTS = {"maxMassFlux": 2 / 0.001422, "minPortThroat": 2.0, "mapDim": 750,
+                     "sepPressureRatio": 0.4, "flowSeparationWarnPercent": 0.05}
+
+
+def _checked(key: str, value) -> float:
+    x = float(np.asarray(value))
+    lo, hi = OPENMOTOR_RANGES[key]
+    if not lo <= x <= hi:
+        raise ValueError(f"{key.replace(' ', '.')} = {x:g} is outside openMotor's valid range "
+                         f"[{lo:g}, {hi:g}]: openMotor would drop it and load another motor")
+    return x
+
+
+def _ric_grain(grain) -> dict:
+    if isinstance(grain, EndBurner):
+        return {"type": "End Burner", "properties": {
+            "diameter": _checked("grain diameter", grain.diameter_m),
+            "length": _checked("grain length", grain.length_m)}}
+    return {"type": "BATES", "properties": {
+        "diameter": _checked("grain diameter", grain.diameter_m),
+        "length": _checked("grain length", grain.length_m),
+        "coreDiameter": _checked("grain coreDiameter", grain.core_diameter_m),
+        "inhibitedEnds": grain.inhibited_ends}}
+
+
+def _ric_propellant(prop: Propellant) -> dict:
+    tabs = []
+    for i in range(prop.tabs):
+        top = float(np.asarray(prop.max_pressure_Pa[i]))
+        # openMotor's pressure range ends at 70 MPa and it falls back to the nearest tab
+        # outside every range, so an open last tab is written as ending there.
+        tab = {"minPressure": _checked("propellant minPressure", prop.min_pressure_Pa[i]),
+               "maxPressure": _checked("propellant maxPressure", min(top, 7e7))}
+        for f, k in _TAB_KEYS.items():
+            if "pressure" not in f:
+                tab[k] = _checked(f"propellant {k}", getattr(prop, f)[i])
+        tabs.append(tab)
+    return {"name": prop.name, "density": _checked("propellant density", prop.density_kgm3),
+            "tabs": tabs}
+
+
+def _ric_nozzle(nozzle: Nozzle) -> dict:
+    keys = {"throat": "throat_m", "exit": "exit_m", "efficiency": "efficiency",
+            "divAngle": "divergence_deg", "throatLength": "throat_length_m",
+            "slagCoeff": "slag_coeff", "erosionCoeff": "erosion_coeff"}
+    out = {k: _checked(f"nozzle {k}", getattr(nozzle, f)) for k, f in keys.items()}
+    out["convAngle"] = 35.0  # not used by openMotor's simulation; its default
+    return out
+
+
+def ric_data(motor: GrainMotor, max_pressure_Pa: float = 1500 * 6895) -> dict:
+    """The `data` mapping of an openMotor motor file for `motor`: one grain entry per segment
+    (forward end first), every number checked against the range openMotor accepts.
+    max_pressure_Pa: the pressure above which openMotor warns, Pa (its default 1,500 psi)."""
+    grains = []
+    for grain, count in zip(motor.grains, motor.counts, strict=True):
+        grains += [_ric_grain(grain) for _ in range(int(round(float(count))))]
+    config = {"ambPressure": _checked("config ambPressure", motor.ambient_Pa),
+              "burnoutWebThres": _checked("config burnoutWebThres", motor.web_threshold_m),
+              "burnoutThrustThres": _checked("config burnoutThrustThres",
+                                             motor.thrust_threshold_pct),
+              "timestep": _checked("config timestep", motor.timestep_s),
+              "maxPressure": _checked("config maxPressure", max_pressure_Pa)}
+    config.update(_WARNING_DEFAULTS)
+    return {"grains": grains, "nozzle": _ric_nozzle(motor.nozzle),
+            "propellant": _ric_propellant(motor.propellant), "config": config}
+
+
+def to_ric_text(motor: GrainMotor, comment: str = "", **options) -> str:
+    """The text of an openMotor `.ric` file for `motor` (`ric_data`; openMotor's file tags, so
+    that its loader accepts it). Raises ValueError naming the first value openMotor would not
+    accept. `comment` lines are written first, as YAML comments."""
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    body = yaml.safe_dump({"data": ric_data(motor, **options)}, sort_keys=True)
+    version = ", ".join(str(v) for v in RIC_VERSION)
+    return (head + body + "type: !!python/object/apply:uilib.fileIO.fileTypes [3]\n"
+            f"version: !!python/tuple [{version}]\n")
+
+
+def write_ric(path, motor: GrainMotor, comment: str = "written by ascent_jax",
+              **options) -> str:
+    """Write `to_ric_text(motor, comment)` to `path` (atomically: a reader sees the old file
+    or the new one); returns the path."""
+    text = to_ric_text(motor, comment, **options)
+    path = os.fspath(path)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+    return path
