@@ -15,6 +15,10 @@ Why the area ratio is not free: with the exit free too, core, throat and exit tr
 each other along a valley, and the fit stopped 0.1–2 % off profiles that a known geometry
 meets to 1e-13.
 
+With `enforce_port_ratio`, a fit whose throat ends wider than the port allows is fitted again
+with the throat's area between the pressure limit's and the port's (docs/model.md, "Grain
+design").
+
 The segment length follows from the propellant mass, which is therefore met exactly:
 L = m_p / (segments ρ π/4 (D² − d²)).
 
@@ -288,8 +292,9 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
         the fit lose known geometries.
     enforce_port_ratio: bound the throat by the port as well (its area at most the core's over
         `min_port_ratio`), so that a profile the grain cannot follow gets the best motor that
-        can be built instead of `port_ratio_low`. Where the pressure limit and the port cross
-        (no throat meets both), the pressure limit wins and the status says so.
+        can be built instead of `port_ratio_low` (`_bounded_fit`). Where no core fraction has a
+        throat that meets both the port and the pressure limit, the result is the unbounded
+        fit with the status `port_ratio_low`.
     restarts: Levenberg–Marquardt runs again from where it stopped this many times.
     knots: simulation knots per grain segment. max_steps, tol: Levenberg–Marquardt's limit and
         its relative and absolute tolerance.
@@ -321,26 +326,32 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
                              knots, max_steps, tol)
     fit = _fit_result(relaxed, sol, t, target, ambient, knots, steps)
     if setup.enforce_port_ratio and fit.status == GrainFitStatus.PORT_RATIO_LOW:
-        # The relaxed optimum is below the port bound: fit again inside it. (Where the relaxed
-        # optimum meets the bound it is the bounded optimum too, and a known geometry is
-        # recovered as without the bound.)
-        cores = feasible_cores(setup)
-        if cores is None:
-            return fit  # no core has a throat that meets both bounds: port_ratio_low
-        starts = np.append(np.clip(np.atleast_1d(core_fraction), *cores), fit.core_fraction)
-        # The bounded optimum is typically on the port's bound (the relaxed one is past it):
-        # fit on the bound (the core alone free) and between the bounds, and keep the better.
-        fits = []
-        for on_bound in (True, False):
-            bounded = dataclasses.replace(setup, core_range=cores, on_port_bound=on_bound)
-            sol, more = _best_solve(bounded, starts, None, restarts, t, target, ambient, knots,
-                                    max_steps, tol)
-            steps += more
-            fits.append((bounded, sol))
-        costs = [_cost_of(b, sol.value, t, target, ambient, knots) for b, sol in fits]
-        bounded, sol = fits[int(np.nanargmin(costs))]
-        fit = _fit_result(bounded, sol, t, target, ambient, knots, steps)
+        fit = _bounded_fit(setup, fit, core_fraction, restarts, t, target, ambient, knots,
+                           max_steps, tol)
     return fit
+
+
+def _bounded_fit(setup, relaxed_fit, core_fraction, restarts, t, target, ambient, knots,
+                 max_steps, tol) -> GrainFit:
+    """The fit again inside the port's bound, the relaxed optimum being past it. (Where the
+    relaxed optimum meets the bound it is the bounded optimum too, and a known geometry is
+    recovered as without the bound.)"""
+    cores = feasible_cores(setup)
+    if cores is None:
+        return relaxed_fit  # no core has a throat that meets both bounds: port_ratio_low
+    starts = np.append(np.clip(np.atleast_1d(core_fraction), *cores), relaxed_fit.core_fraction)
+    # The bounded optimum is typically on the port's bound (the relaxed one is past it): fit on
+    # the bound (the core alone free) and between the bounds, and keep the better.
+    fits, steps = [], relaxed_fit.steps
+    for on_bound in (True, False):
+        bounded = dataclasses.replace(setup, core_range=cores, on_port_bound=on_bound)
+        sol, more = _best_solve(bounded, starts, None, restarts, t, target, ambient, knots,
+                                max_steps, tol)
+        steps += more
+        fits.append((bounded, sol))
+    costs = [float(_cost_of(b, sol.value, t, target, ambient, knots)) for b, sol in fits]
+    bounded, sol = fits[int(np.nanargmin(costs))]
+    return _fit_result(bounded, sol, t, target, ambient, knots, steps)
 
 
 def _best_solve(setup, core_fraction, throat_m, restarts, t, target, ambient, knots,
