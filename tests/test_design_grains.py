@@ -49,9 +49,10 @@ def test_a_run_writes_grains_that_give_its_answer(monkeypatch, tmp_path):
     module = _experiment(monkeypatch)
     out = tmp_path / "grains"
     # Fewer samples, segment counts and steps than the defaults: the files must give the
-    # answer whatever it is.
+    # answer whatever it is. Without the compilation cache: turning it on inside a test worker
+    # would leave it on for the worker's later tests (a worker's tests share one process).
     assert module.main(["--out", str(out), "--samples", "20", "--counts", "1",
-                        "--max-iter", "60", "--no-progress"]) == 0
+                        "--max-iter", "60", "--no-progress", "--no-cache"]) == 0
     result = json.loads((out / "result.json").read_text())
     for key in ("reached", "coast1_s", "coast2_s", "gamma0_deg", "payload_kg"):
         assert key in result
