@@ -318,9 +318,9 @@ def test_an_interrupt_dropped_in_a_gc_callback_is_raised_again():
     hook, sys.unraisablehook = sys.unraisablehook, unraisable.append
     try:
         with sticky_interrupt():
-            gc.collect()
             t0 = time.time()
-            while time.time() - t0 < 5.0:
+            gc.collect()
+            while time.time() - t0 < 2.0:
                 sum(range(1000))
     except KeyboardInterrupt:
         caught = True
@@ -328,6 +328,5 @@ def test_an_interrupt_dropped_in_a_gc_callback_is_raised_again():
         gc.callbacks.remove(callback)
         signal.signal(signal.SIGINT, old)
         sys.unraisablehook = hook
-    # Raised again within 50 ms; 4 s leaves room for a loaded machine.
-    assert fired and caught and time.time() - t0 < 4.0
+    assert fired and caught and time.time() - t0 < 1.0
     assert not unraisable  # and no "Exception ignored" report on stderr
