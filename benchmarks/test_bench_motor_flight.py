@@ -4,13 +4,16 @@ curve (examples/motors/stage2_curve.eng, 5 knots) and the example grain
 (examples/motors/stage3_bates.toml, one BATES grain simulated to its 129-knot table, which the
 flight steps onto), against 1D + 2B + 3C; coast 1 of 214 s, `fly` jitted, default tolerances.
 Also the flight with the grain's table computed inside the same jitted call (the ballistics
-and the flight together, as a grain design's objective needs them). Numbers in
+and the flight together, as a grain design's objective needs them). Then the same stages in
+`fly_batch` and `monte_carlo` against constant thrust (target: ≤ 2× and ≤ 3×). Numbers in
 benchmarks/README.md.
 """
 
+import time
 from pathlib import Path
 
 import jax
+import numpy as np
 import pytest
 from timing import timed
 
@@ -48,3 +51,61 @@ def test_bench_grain_and_flight_in_one_call(benchmark):
     best, mean = timed(benchmark, lambda: jax.block_until_ready(flight(GRAIN)), 20)
     benchmark.extra_info.update(wall_min_s=best, wall_mean_s=mean)
     print(f"\nballistics + fly: warm min {best * 1e3:.2f} ms, mean {mean * 1e3:.2f} ms")
+
+
+# --------------------------------------------------------------------------------------------
+# The batched engine and Monte Carlo with motor tables, against constant thrust, interleaved
+# in one test so that the ratio is of one machine state (this machine's speed drifts).
+
+
+def _interleaved(runs, rounds):
+    """name → min wall time over `rounds` interleaved calls of each (after one warm-up each)."""
+    for fn in runs.values():
+        fn()
+    best = {name: float("inf") for name in runs}
+    for _ in range(rounds):
+        for name, fn in runs.items():
+            t = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t)
+    return best
+
+
+def _report(benchmark, what, n, best):
+    base = best["constant"]
+    benchmark.extra_info.update(flights=n, devices=len(jax.devices()),
+                                **{f"{k}_s": v for k, v in best.items()},
+                                **{f"{k}_ratio": v / base for k, v in best.items()})
+    print(f"\n{what}, {n} flights, {len(jax.devices())} devices, warm min: " + ", ".join(
+        f"{k} {v:.3f} s ({v / base:.2f}x)" for k, v in best.items()))
+
+
+def test_bench_fly_batch_motor_tables(benchmark, request):
+    """fly_batch of n flights (launch angle 85-89 deg): constant thrust, the curve and grain
+    of the `fly` benchmark above (shared tables), and the same grain simulated with 33 knots
+    instead of 129 (the table's resolution sets the burn's step count)."""
+    n = 64 if request.config.getoption("benchmark_disable") else 16384
+    scenario = aj.Scenario(gamma0_deg=np.linspace(85.0, 89.0, n))
+    designs = {"constant": _designs()["constant"], "tables": _designs()["tables"],
+               "tables_33_knots": aj.Design.from_motors(
+                   ["1D", CURVE, GRAIN.table(knots=33)], coast1_s=214.0)}
+    runs = {k: (lambda d=d: aj.fly_batch(d, VEHICLE, scenario)) for k, d in designs.items()}
+    best = benchmark.pedantic(lambda: _interleaved(runs, 1 if n == 64 else 3), rounds=1,
+                              iterations=1)
+    _report(benchmark, "fly_batch", n, best)
+
+
+def test_bench_monte_carlo_motor_tables(benchmark, request):
+    """monte_carlo of n samples (launch angle σ 0.1 deg): constant thrust, the tables above,
+    and the grain's burn rate dispersed too (σ 3 %), each sample's grain simulated again."""
+    n = 64 if request.config.getoption("benchmark_disable") else 16384
+    spec = {"gamma0_deg": aj.Normal(0.1)}
+    grain_spec = {**spec, "burn_rate_scale3": aj.Normal(0.03, relative=True)}
+    d = _designs()
+    runs = {"constant": lambda: aj.monte_carlo(d["constant"], spec, n=n),
+            "tables": lambda: aj.monte_carlo(d["tables"], spec, n=n),
+            "grain_dispersed": lambda: aj.monte_carlo(d["tables"], grain_spec, n=n,
+                                                      grains=(None, None, GRAIN))}
+    best = benchmark.pedantic(lambda: _interleaved(runs, 1 if n == 64 else 3), rounds=1,
+                              iterations=1)
+    _report(benchmark, "monte_carlo", n, best)

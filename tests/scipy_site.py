@@ -62,7 +62,8 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
         return np.concatenate([v, acc, [-mdot]])
 
     def record(sol, t0, t1, thrust):
-        ts = np.linspace(t0, t1, 20001)
+        # A table's knot interval is short: 401 points resolve it as finely as 20,001 a burn.
+        ts = np.linspace(t0, t1, 401 if callable(thrust) else 20001)
         for t, y in zip(ts, sol.sol(ts).T, strict=True):
             r, v, m = y[0:3], y[3:6], y[6]
             u = v - np.cross(w, r)
@@ -70,7 +71,8 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
             rho = 1.225 * np.exp(-(np.linalg.norm(r) - RE) / 7.2)
             q = 0.5e3 * rho * un * un
             _, c = thrust_dir(r, u, t)
-            loads.append((t, q, (thrust * c - q * area_m2 * cd) / m / G0))
+            push = thrust(t, np.linalg.norm(r) - RE)[0] if callable(thrust) else thrust
+            loads.append((t, q, (push * c - q * area_m2 * cd) / m / G0))
 
     def hit(t, y, *a):
         return np.linalg.norm(y[0:3]) - RE + 1e-6

@@ -295,3 +295,39 @@ def test_sigint_is_one_line_and_exit_130(tmp_path):
     assert err.strip().splitlines() == ["error: interrupted (SIGINT)"]
     assert not out.exists()
     assert json.dumps(err)  # plain text
+
+
+def test_an_interrupt_dropped_in_a_gc_callback_is_raised_again():
+    """Python drops an exception raised in a garbage-collector callback (as JAX's is): a
+    SIGINT that lands there must still stop the command (it ended with status 0 and its
+    results written, one run in three on a loaded machine)."""
+    import gc
+
+    from ascent_jax.cli._script import sticky_interrupt
+
+    fired = []
+
+    def callback(phase, info):
+        if phase == "start" and not fired:
+            fired.append(True)
+            os.kill(os.getpid(), signal.SIGINT)  # its KeyboardInterrupt is raised in here
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    gc.callbacks.append(callback)
+    caught, unraisable = False, []
+    hook, sys.unraisablehook = sys.unraisablehook, unraisable.append
+    try:
+        with sticky_interrupt():
+            gc.collect()
+            t0 = time.time()
+            while time.time() - t0 < 5.0:
+                sum(range(1000))
+    except KeyboardInterrupt:
+        caught = True
+    finally:
+        gc.callbacks.remove(callback)
+        signal.signal(signal.SIGINT, old)
+        sys.unraisablehook = hook
+    # Raised again within 50 ms; 4 s leaves room for a loaded machine.
+    assert fired and caught and time.time() - t0 < 4.0
+    assert not unraisable  # and no "Exception ignored" report on stderr

@@ -161,14 +161,6 @@ def test_fly_cli_bad_motor_entries_are_one_line_errors(capsys, stage2, needle):
     assert len(err) == 1 and needle in err[0]
 
 
-def test_batched_engine_refuses_motor_tables_by_name():
-    d = aj.Design.from_motors(["1D", CURVE, "3C"])
-    for run, name in ((lambda: aj.fly_batch(d), "fly_batch"),
-                      (lambda: aj.monte_carlo(d, n=8), "monte_carlo")):
-        with pytest.raises(ValueError, match=f"design.motors: {name} flies constant-thrust"):
-            run()
-
-
 def test_optimize_design_refuses_to_free_a_table_stages_isp_or_mdot():
     d = aj.Design.from_motors(["1D", CURVE, "3C"])
     with pytest.raises(ValueError, match="free = 'isp2_s': stage 2 burns a motor table") as e:

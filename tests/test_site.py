@@ -233,7 +233,10 @@ def _write(path, text):
 # ---- dispersions and design from a site ---------------------------------------------------------
 
 def test_site_parameters_disperse_and_set():
-    assert aj.PARAMETER_NAMES[-2:] == ("azimuth_deg", "latitude_deg")
+    # The site's parameters keep their places; later ones (the grain factors) come after.
+    names = aj.PARAMETER_NAMES
+    assert names[names.index("azimuth_deg"):][:2] == ("azimuth_deg", "latitude_deg")
+    assert names[-9:] == aj.model.GRAIN_PARAMETERS
     spec = aj.Dispersions({"azimuth_deg": aj.Normal(0.5), "latitude_deg": aj.Normal(0.01)})
     s = aj.Scenario(**BIAK, earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
     mc = aj.monte_carlo(STUDY, spec, n=16, seed=1, scenario=s)

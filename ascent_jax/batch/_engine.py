@@ -22,13 +22,14 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._util import close_at_end
-from ..flight import N_PHASES, Flight, Loads, form_of, inputs_finite, phase_plan
+from ..flight import N_PHASES, Flight, Loads, flown_vehicle, form_of, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
-from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of, require_constant_thrust
+from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
 from ..model._scenario import static_atmosphere
 from . import _kernel
 from ._forms import kernel_form
+from ._window import KernelMotors, kernel_tables, table_stages
 
 __all__ = ["BatchFlight", "BatchTiming", "fly_batch"]
 
@@ -65,7 +66,9 @@ class BatchFlight(Flight):
 # Fields whose one-member value is a vector (one entry per stage, coast or steering knot), by
 # attribute path; every other array field of a Design, Vehicle or Scenario is a scalar per
 # member.
-_VECTOR_FIELDS = {Design: {("isp_s",), ("mdot_kgs",), ("coast_s",)},
+_VECTOR_FIELDS = {Design: {("isp_s",), ("mdot_kgs",), ("coast_s",),
+                          *(("motors", None, f) for f in ("t_s", "thrust_N", "mdot_kgs",
+                                                          "pressure_factor"))},
                   Vehicle: {("propellant_kg",), ("structure_kg",)},
                   Scenario: {("steering", "t_s"), ("steering", "angle_deg")}}
 
@@ -189,8 +192,11 @@ def _liftoff_start(design, vehicle, scenario):
                 loads0=(none, jnp.zeros(()), none, jnp.zeros(()))), plan
 
 
-def _member_init(design, vehicle, scenario, start):
-    """The kernel state of one member: from liftoff (start None) or from a given phase."""
+def _member_init(design, vehicle, scenario, start, motors=None):
+    """The kernel state of one member: from liftoff (start None) or from a given phase.
+    `motors`: its KernelMotors (not batched), or None for constant-thrust stages."""
+    # A stage that burns a motor table carries that motor's propellant, as in `fly`.
+    vehicle = flown_vehicle(design, vehicle)
     if start is None:
         start, plan = _liftoff_start(design, vehicle, scenario)
     else:
@@ -198,13 +204,54 @@ def _member_init(design, vehicle, scenario, start):
     return _kernel.init_member(
         kernel_form(scenario), start["y0"], start["t0"], start["p0"], start["ends"],
         start["ends_t"], start["peak_r"], plan, vehicle, scenario, start["status0"],
-        start["loads0"])
+        start["loads0"], motors)
+
+
+def with_motors(design: Design, motors) -> Design:
+    """`design` flying `motors` (three MotorTable | None), without Design's input checks (for
+    traced values)."""
+    return eqx.tree_at(lambda d: d.motors, design, motors, is_leaf=lambda x: x is None)
+
+
+def split_shared_motors(design: Design):
+    """(design without motors, its motors) where the design's motor tables are one member's,
+    shared by the whole batch; (design, None) otherwise. Shared tables travel once per chunk,
+    replicated, instead of once per member."""
+    if design.motors is None:
+        return design, None
+    tables = [m for m in design.motors if m is not None]
+    if any(np.ndim(m.t_s) != 1 or np.ndim(m.exit_area_m2) != 0 for m in tables):
+        return design, None
+    return with_motors(design, None), design.motors
+
+
+def _init_batch(design, vehicle, scenario, start, shared):
+    """(the chunk's member states, its KernelMotors or None): `shared` motors for every
+    member, or each member's own in design.motors, or none."""
+    motors = shared if shared is not None else design.motors
+    if motors is None:
+        return jax.vmap(_member_init)(design, vehicle, scenario, start), None
+    stages = table_stages(motors)
+    if shared is not None:
+        own = KernelMotors(kernel_tables(shared), stages, batched=False)
+        carry = jax.vmap(lambda d, v, s, st: _member_init(with_motors(d, shared), v, s, st, own))(
+            design, vehicle, scenario, start)
+        return carry, own
+
+    def init(d, v, s, st):
+        return _member_init(d, v, s, st, KernelMotors(kernel_tables(d.motors), stages, False))
+
+    tables = jax.vmap(kernel_tables)(design.motors)
+    return (jax.vmap(init)(design, vehicle, scenario, start),
+            KernelMotors(tables, stages, batched=True))
 
 
 def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
-    """The jitted, sharded function (live, design, vehicle, scenario, start) → member outputs
-    for one chunk. Every argument is a pytree of arrays with a leading member axis (start may be
-    None); `live` marks the real members, the others (padding) are never integrated.
+    """The jitted, sharded function (live, design, vehicle, scenario, start, shared) → member
+    outputs for one chunk. Every argument but `shared` is a pytree of arrays with a leading
+    member axis (start may be None); `live` marks the real members, the others (padding) are
+    never integrated. `shared`: None, or motor tables every member flies (`split_shared_motors`),
+    replicated on every device.
     """
     key = (rtol, atol, max_steps, first_cap, straggler_div, tuple(mesh.devices.flat))
     return memo("engine_chunk", key, lambda: _chunk_function(mesh, rtol=rtol, atol=atol,
@@ -216,27 +263,29 @@ def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_di
 def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
     spec = PartitionSpec("batch")
 
-    def local(live, design, vehicle, scenario, start):
-        carry = jax.vmap(_member_init)(design, vehicle, scenario, start)
+    def local(live, design, vehicle, scenario, start, shared):
+        carry, motors = _init_batch(design, vehicle, scenario, start, shared)
         # Padding starts finished: the straggler rounds only ever pick pending members,
         # so a chunk that is mostly padding costs about what its real members cost.
         carry = carry.replace(status=jnp.where(live, carry.status, Status.OK).astype(jnp.int32))
         return _kernel.run_batch(carry, kernel_form(scenario), first_cap=first_cap,
                                  max_steps=max_steps, straggler_div=straggler_div, rtol=rtol,
-                                 atol=atol)
+                                 atol=atol, motors=motors)
 
-    sharded = jax.shard_map(local, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+    sharded = jax.shard_map(local, mesh=mesh, in_specs=(spec,) * 5 + (PartitionSpec(),),
+                            out_specs=spec, check_vma=False)
     return jax.jit(sharded, out_shardings=NamedSharding(mesh, spec))
 
 
 def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="flights",
-               after_chunk=None, **kernel_options):
+               after_chunk=None, shared=None, **kernel_options):
     """Fly `n` members chunk by chunk; `make_chunk(lo, hi)` gives the members lo .. hi − 1 as
     a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo.
 
     Chunk k + 1 is built and dispatched before chunk k is fetched, so the host's work overlaps
     the devices'. `after_chunk(outputs so far, count)`, if given, is called after each fetched
-    chunk and may return True to stop there (then nothing is dispatched ahead).
+    chunk and may return True to stop there (then nothing is dispatched ahead). `shared`:
+    motor tables every member flies (`split_shared_motors`), placed once on every device.
 
     Returns (outputs as NumPy arrays with leading axis = members flown, compile seconds, run
     seconds).
@@ -245,12 +294,13 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
     name = "engine_chunk-" + "-".join(f"{k}={v}" for k, v in sorted(kernel_options.items()))
     size = chunk_size_for(n, chunk_size, mesh.devices.size)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
+    shared = jax.device_put(shared, NamedSharding(mesh, PartitionSpec()))
 
     def place(lo):
         hi = min(lo + size, n)
         live = np.arange(size) < hi - lo
         members = jax.tree_util.tree_map(lambda a: pad_rows(a, size), make_chunk(lo, hi))
-        return jax.device_put((live, *members), sharding), hi - lo
+        return (*jax.device_put((live, *members), sharding), shared), hi - lo
 
     def dispatch(lo):
         args, count = first if lo == 0 else place(lo)
@@ -371,16 +421,17 @@ def fly_batch(
     Returns a `BatchFlight`: `fly`'s `Flight` with a leading axis n (NumPy), the kernel's
     iteration counts and the run's timing. Never raises on a numerical failure.
     """
-    require_constant_thrust(design, "fly_batch")
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
                    first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1
+    design, shared = split_shared_motors(design)
     members = broadcast_members(n, design=design, vehicle=vehicle, scenario=scenario)
     mesh = mesh_of(devices)
     out, compile_s, run_s = run_chunks(
         slicer((*members, None)), n, mesh=mesh, chunk_size=chunk_size, progress=progress,
+        shared=shared,
         desc="flights", rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
         first_cap=int(first_cap), straggler_div=int(straggler_div))
     timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,

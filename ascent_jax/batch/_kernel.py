@@ -32,8 +32,15 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
-from ..model import G0_KMS2, Status, dynamic_pressure_of_density_kPa
+from ..model import (
+    G0_KMS2,
+    R_EARTH_KM,
+    Status,
+    ambient_pressure_Pa,
+    dynamic_pressure_of_density_kPa,
+)
 from ._forms import KernelForm
+from ._window import WINDOW, KernelMotors
 
 # Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
 _TAB = diffrax.Dopri8.tableau
@@ -69,7 +76,7 @@ def _combine(y, h, coeffs, ks):
 
 
 def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol,
-             t_at=None):
+             t_at=None, window=None, s=None, use_window=None):
     """One Dopri8 step of dy/ds = τ f(y) from y: (y_new, error, h).
 
     The step size is h (normalised time), except on the first step of a phase (`first`), where
@@ -79,11 +86,20 @@ def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first
     (V0/a ≈ 0.15 s) passes the test with an error 30× beyond the tolerance.
 
     t_at(c) is the time (s) at stage node c of the step, for a steering program (None: none).
+    window: the phase's motor-table `Window` (None: constant thrust and mdot), evaluated at
+    the stage's normalised time s + c h and the ambient pressure at its altitude, where
+    `use_window` (else the constants).
     """
 
     def f(z, c, h=h):
         delta = None if t_at is None else scenario.steering.angle_rad(t_at(c, h))
-        return tuple(tau * d for d in form.rhs(z, thrust, mdot, vehicle, scenario, delta))
+        push, flow = thrust, mdot
+        if window is not None:
+            p_amb = ambient_pressure_Pa(scenario.atmosphere, form.radius(z) - R_EARTH_KM)
+            f_table, m_table = window.values(s + c * h, p_amb)
+            push = jnp.where(use_window, f_table, thrust)
+            flow = jnp.where(use_window, m_table, mdot)
+        return tuple(tau * d for d in form.rhs(z, push, flow, vehicle, scenario, delta))
 
     ks = [f(y, 0.0)]
     y_va = form.speed_angle(y, scenario)
@@ -161,6 +177,12 @@ def _pick(values, p):
     return jnp.sum(jnp.where(ids == p, values, 0.0), axis=-1)
 
 
+def _pick_int(values, p):
+    """`_pick` of an integer array (0 past its end)."""
+    ids = jnp.arange(values.shape[-1], dtype=jnp.int32)
+    return jnp.sum(jnp.where(ids == p, values, 0), axis=-1).astype(jnp.int32)
+
+
 class Member(eqx.Module):
     """The loop state of one flight in the batched kernel (a vmapped batch of them is the carry
     of the kernel's while-loops).
@@ -177,8 +199,12 @@ class Member(eqx.Module):
         code, RUNNING while integrated.
     locating: an impact is being located; bracket_h, bracket_r, bracket_vr: the step, radius
         and radial speed of the trial step that crossed the impact level (relative to y).
-    plan: the flight's PhasePlan. tau, thrust, mdot: the current phase's duration s, thrust kN
-        and mass flow kg/s. vehicle, scenario: the member's own.
+    plan: the flight's PhasePlan (without motor tables: those are the batch's `KernelMotors`,
+        outside the loop state). tau, thrust, mdot: the current phase's duration s, thrust kN
+        and mass flow kg/s (a table phase's averages, unused in its steps). knot, knot0: the
+        current knot of a table phase, and each phase's first (6,) (None without tables).
+        table_phase: the current phase burns a table. stage: its stage index (0, 1, 2). row:
+        the member's row in the batch's tables. vehicle, scenario: the member's own.
     air: (ρ, dρ/dt, V_rel, thrust- and drag-free dV_rel/dt) at y (`KernelForm.air`), for the
         loads. max_q, max_q_t, max_axial, max_axial_t: the peak dynamic pressure (kPa) and
         axial acceleration (g0) so far, and their times (s).
@@ -204,6 +230,11 @@ class Member(eqx.Module):
     tau: Array
     thrust: Array
     mdot: Array
+    knot: Array
+    knot0: Array | None
+    table_phase: Array
+    stage: Array
+    row: Array
     vehicle: eqx.Module
     scenario: eqx.Module
     air: tuple
@@ -217,18 +248,22 @@ class Member(eqx.Module):
 
 
 def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle,
-                scenario, status0, loads0) -> Member:
+                scenario, status0, loads0, motors: KernelMotors | None = None) -> Member:
     """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0` (the
     flight form's array, any structure of earlier phases already dropped).
 
     ends, ends_t: the (6, size) phase-end states and (6,) times known before p0 (the rest are
     overwritten). plan: the flight's phase plan. status0: RUNNING, or a final status for a
     member that must not be integrated (its state is frozen at y0, t0). loads0: (max q kPa,
-    its time, max axial g0, its time) of the phases before p0 (−inf at liftoff).
+    its time, max axial g0, its time) of the phases before p0 (−inf at liftoff). motors: this
+    flight's motor tables (not batched), or None when every stage has constant thrust.
     """
     # The kernel keeps phase ends in its own form, like its state.
     ends = jnp.stack(form.to_kernel(jnp.asarray(ends, dtype=float)), axis=-1)
     zero = jnp.zeros(())
+    plan = dataclasses.replace(plan, tables=None)
+    knot0 = None if motors is None else motors.entry_knots()
+    no = jnp.array(False)
     c = Member(
         y=form.to_kernel(y0), s=zero, h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
         phase=jnp.asarray(p0, jnp.int32), t_start=jnp.asarray(t0, dtype=float), ends=ends,
@@ -236,15 +271,19 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
         iterations=jnp.array(0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
         status=jnp.asarray(status0, jnp.int32), locating=jnp.array(False), bracket_h=zero,
         bracket_r=zero, bracket_vr=zero, plan=plan, tau=zero, thrust=zero, mdot=zero,
-        vehicle=vehicle, scenario=scenario, air=form.air(form.to_kernel(y0), scenario),
+        knot=jnp.zeros((), jnp.int32), knot0=knot0, table_phase=no,
+        stage=jnp.zeros((), jnp.int32), row=jnp.zeros((), jnp.int32), vehicle=vehicle,
+        scenario=scenario, air=form.air(form.to_kernel(y0), scenario),
         max_q=jnp.asarray(loads0[0], float), max_q_t=jnp.asarray(loads0[1], float),
         max_axial=jnp.asarray(loads0[2], float), max_axial_t=jnp.asarray(loads0[3], float),
     )
     c = _freeze(c, c.status != Status.RUNNING, c.y, c.t_start)
     # Enter the first phase that has a length (phases of zero length end where they start).
-    c = _enter(c, c.phase - 1, c.y, c.t_start, member_active(c))
+    c = _enter(c, c.phase - 1, c.y, c.t_start, member_active(c), motors)
     # The loads at the start, with the thrust of the phase it enters (an ignition's jump).
-    q, _, ax, _ = _loads_at(form, c, c.air, c.y[form.mass_index], c.t_start)
+    win = _window(c, motors)
+    q, _, ax, _ = _loads_at(form, c, c.air, c.y[form.mass_index], c.t_start,
+                            _push(form, c, win, c.y, c.s))
     run = member_active(c)
     higher_q, higher_ax = run & (q > c.max_q), run & (ax > c.max_axial)
     return c.replace(max_q=jnp.where(higher_q, q, c.max_q),
@@ -253,23 +292,49 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
                      max_axial_t=jnp.where(higher_ax, c.t_start, c.max_axial_t))
 
 
-def _loads_at(form: KernelForm, c: Member, air, m, t):
+def _window(c: Member, motors: KernelMotors | None):
+    """The current stage's Window of the motor tables from the member's knot (None: every
+    stage has constant thrust; in a phase that burns none, a window that is not used)."""
+    if motors is None:
+        return None
+    return motors.window(c.row, c.stage, c.knot, c.tau, c.s)
+
+
+def _push(form: KernelForm, c: Member, win, y, s):
+    """(thrust kN, its rate kN/s, mass flow kg/s) at state y and normalised time s of the
+    current phase: its constants, or its table's values in the step's window."""
+    if win is None:
+        return c.thrust, 0.0, c.mdot
+    r, rdot = form.radius(y), form.radial_rate(y)
+    p, p_rate = jax.jvp(lambda h: ambient_pressure_Pa(c.scenario.atmosphere, h),
+                        (r - R_EARTH_KM,), (rdot,))
+    thrust, rate, mdot = win.rates(s, p, p_rate, c.tau)
+    use = c.table_phase
+    return (jnp.where(use, thrust, c.thrust), jnp.where(use, rate, 0.0),
+            jnp.where(use, mdot, c.mdot))
+
+
+def _loads_at(form: KernelForm, c: Member, air, m, t, push):
     """(q kPa, dq/dt, axial g0, d(axial)/dt) at a state of the current phase with `air`
-    (`KernelForm.air`), mass m (kg), time t (s)."""
+    (`KernelForm.air`), mass m (kg), time t (s) and `push` = (thrust kN, its rate kN/s, mass
+    flow kg/s) (`_push`)."""
     rho, rho_dot, v, g_along = air
+    thrust, thrust_rate, mdot = push
     area, cd = c.vehicle.reference_area_m2, c.vehicle.drag_coefficient
     q = dynamic_pressure_of_density_kPa(rho, v)
     drag = q * area * cd
     if c.scenario.steering is None:
-        push, turn = c.thrust, 0.0
+        along, turn = thrust, thrust_rate
     else:
         delta = c.scenario.steering.angle_rad(t)
-        push = c.thrust * jnp.cos(delta)
-        turn = -c.thrust * jnp.sin(delta) * c.scenario.steering.rate_rad_s(t)
-    a_along = (push - drag) / m
+        along = thrust * jnp.cos(delta)
+        turn = -thrust * jnp.sin(delta) * c.scenario.steering.rate_rad_s(t)
+        if not isinstance(thrust_rate, float):  # a table's thrust changes in time
+            turn = turn + thrust_rate * jnp.cos(delta)
+    a_along = (along - drag) / m
     q_dot = 0.5e3 * rho_dot * v * v + 1e3 * rho * v * (a_along + g_along)
     # The mass falls at ṁ: d(F/m)/dt = Ḟ/m + F ṁ/m².
-    axial_dot = (turn - q_dot * area * cd) / m + a_along * c.mdot / m
+    axial_dot = (turn - q_dot * area * cd) / m + a_along * mdot / m
     return q, q_dot, a_along / G0_KMS2, axial_dot / G0_KMS2
 
 
@@ -296,10 +361,10 @@ def _freeze(c: Member, stop, y, t) -> Member:
                      y=tuple(jnp.where(stop, a, b) for a, b in zip(y, c.y, strict=True)))
 
 
-def _enter(c: Member, p_done, y, t, go) -> Member:
+def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
     """Where `go`: the flight is at (y, t) after phase `p_done` (structure dropped). Enter the
     next phase with a length; the zero-length phases in between end at (y, t). After the last
-    phase the member is OK."""
+    phase the member is OK. A phase that burns a table starts at its entry knot."""
     ids = jnp.arange(N_PHASES, dtype=jnp.int32)
     ahead = (ids > p_done) & (c.plan.duration_s > 0.0)
     p_new = jnp.where(jnp.any(ahead), jnp.argmax(ahead).astype(jnp.int32), N_PHASES)
@@ -311,6 +376,11 @@ def _enter(c: Member, p_done, y, t, go) -> Member:
     def sel(new, old):
         return jnp.where(go, new, old)
 
+    if motors is not None:
+        c = c.replace(knot=sel(_pick_int(c.knot0, p_new), c.knot),
+                      table_phase=sel(jnp.any((ids == p_new) & motors.phase_mask()),
+                                      c.table_phase),
+                      stage=sel(jnp.minimum(p_new // 2, 2).astype(jnp.int32), c.stage))
     return c.replace(y=tuple(sel(a, b) for a, b in zip(y, c.y, strict=True)), ends=ends,
                      ends_t=ends_t, status=status, phase=sel(p_new, c.phase),
                      t_start=sel(t, c.t_start), s=sel(0.0, c.s), h=sel(_first_step(c, p_new), c.h),
@@ -336,7 +406,7 @@ def _error_norm(form: KernelForm, y, y_new, err, scenario, rtol, atol):
                        form.as_speed_angle(y_new, err, scenario), rtol, atol)
 
 
-def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
+def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None = None) -> Member:
     """One step attempt of one member (a no-op once the member is done)."""
     active = member_active(c)
     y, s, ta = c.y, c.s, c.tau
@@ -344,11 +414,14 @@ def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     r, vr = form.radius(y), form.radial_rate(y)
     h_loc = _hermite_crossing(r, c.bracket_r, c.bracket_h * ta * vr,
                               c.bracket_h * ta * c.bracket_vr, IMPACT_RADIUS_KM) * c.bracket_h
-    h = jnp.where(loc, h_loc, jnp.minimum(c.h, 1.0 - s))
+    win = _window(c, motors)
+    # A table phase's step ends at its window's end at the latest (`_window`).
+    reach = 1.0 if win is None else jnp.where(c.table_phase, jnp.minimum(win.end, 1.0), 1.0)
+    h = jnp.where(loc, h_loc, jnp.minimum(c.h, reach - s))
     t_at = None if c.scenario.steering is None else (
         lambda node, hh: c.t_start + ta * (s + node * hh))
     y_new, err, h = _rk_step(form, y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
-                             c.first & ~loc, rtol, atol, t_at)
+                             c.first & ~loc, rtol, atol, t_at, win, s, c.table_phase)
     r_new, vr_new = form.radius(y_new), form.radial_rate(y_new)
 
     err_norm = _error_norm(form, y, y_new, err, c.scenario, rtol, atol)
@@ -369,20 +442,28 @@ def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     seg_peak = hermite_max(r, r_new, h * ta * vr, h * ta * vr_new)
     moved = take | hit
     peak = jnp.where(moved, jnp.maximum(c.peak_r, seg_peak), c.peak_r)
-    c = _track_loads(c, form, y, y_new, s, h, moved)
+    c = _track_loads(c, form, win, y, y_new, s, h, moved)
     phase_ids = jnp.arange(N_PHASES, dtype=jnp.int32)
     steps = c.steps + ((phase_ids == c.phase) & moved).astype(jnp.int32)
     # The bracket of a crossing: its upper end is the crossing trial, relative to the base.
     new_hi = crossed & ~hit
     h_hi = jnp.where(new_hi, h, jnp.where(take & loc, c.bracket_h - h, c.bracket_h))
     y_acc = tuple(jnp.where(moved, a, b) for a, b in zip(y_new, y, strict=True))
-    s_acc = jnp.where(moved, s + h, s)
+    s_new = s + h
+    if win is not None:
+        # A step to the window's end lands on its knot exactly, so that the knot is passed.
+        s_new = jnp.where(~loc & (h >= reach - s), reach, s_new)
+    s_acc = jnp.where(moved, s_new, s)
     locating = (loc | crossed) & ~hit
     c = c.replace(y=y_acc, s=s_acc, h=jnp.where(take & ~loc, h_next, jnp.where(ok, c.h, h_next)),
                   peak_r=peak, steps=steps, locating=locating, bracket_h=h_hi,
                   first=c.first & ~ok, bracket_r=jnp.where(new_hi, r_new, c.bracket_r),
                   bracket_vr=jnp.where(new_hi, vr_new, c.bracket_vr),
                   iterations=c.iterations + active.astype(jnp.int32))
+    if win is not None:
+        last = motors.tables.t_s.shape[-1] - 1 - WINDOW
+        c = c.replace(knot=jnp.where(moved & c.table_phase,
+                                     jnp.minimum(win.advance(c.knot, s_acc), last), c.knot))
 
     # An impact, or trial steps that stay non-finite down to a vanishing step: stop here.
     bad = active & ~finite & (h_next < _H_MIN)
@@ -400,17 +481,18 @@ def _step(c: Member, form: KernelForm, rtol, atol) -> Member:
     k = form.mass_index
     y_drop = (y_acc[:k] + (drop_structure(y_acc[k], _pick(c.plan.drop_kg, c.phase), True),)
               + y_acc[k + 1:])
-    return _enter(c, c.phase, y_drop, t_end, done)
+    return _enter(c, c.phase, y_drop, t_end, done, motors)
 
 
-def _track_loads(c: Member, form: KernelForm, y, y_new, s, h, moved) -> Member:
+def _track_loads(c: Member, form: KernelForm, win, y, y_new, s, h, moved) -> Member:
     """The peaks of q and the axial load over the step y → y_new (where `moved`), from the cubic
-    Hermite of each through the values and rates at both ends."""
+    Hermite of each through the values and rates at both ends (`win`: the step's Window)."""
     air_new = form.air(y_new, c.scenario)
     k, dt = form.mass_index, c.tau * h
     t0 = c.t_start + c.tau * s
-    q0, qd0, a0, ad0 = _loads_at(form, c, c.air, y[k], t0)
-    q1, qd1, a1, ad1 = _loads_at(form, c, air_new, y_new[k], t0 + dt)
+    q0, qd0, a0, ad0 = _loads_at(form, c, c.air, y[k], t0, _push(form, c, win, y, s))
+    q1, qd1, a1, ad1 = _loads_at(form, c, air_new, y_new[k], t0 + dt,
+                                 _push(form, c, win, y_new, s + h))
     seg_q, th_q = hermite_argmax(q0, q1, dt * qd0, dt * qd1)
     seg_a, th_a = hermite_argmax(a0, a1, dt * ad0, dt * ad1)
     up_q = moved & (seg_q > c.max_q)
@@ -422,10 +504,12 @@ def _track_loads(c: Member, form: KernelForm, y, y_new, s, h, moved) -> Member:
         max_axial_t=jnp.where(up_a, t0 + th_a * dt, c.max_axial_t))
 
 
-def run_member(c: Member, form: KernelForm, cap, *, rtol, atol) -> Member:
-    """Step one member until it is done or has made `cap` step attempts in all."""
+def run_member(c: Member, form: KernelForm, cap, *, rtol, atol,
+               motors: KernelMotors | None = None) -> Member:
+    """Step one member until it is done or has made `cap` step attempts in all (`motors`: the
+    batch's motor tables)."""
     return jax.lax.while_loop(lambda c: member_active(c) & (c.iterations < cap),
-                              lambda c: _step(c, form, rtol, atol), c)
+                              lambda c: _step(c, form, rtol, atol, motors), c)
 
 
 def stop_at_cap(c: Member, max_steps) -> Member:
@@ -454,7 +538,12 @@ def _lanes(m, n):
     return min(n, max(LANES, -(-m // LANES) * LANES))
 
 
-def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, rtol, atol):
+_FIXED = ("plan", "vehicle", "scenario", "knot0", "row")
+"""Member fields that a step never changes."""
+
+
+def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, rtol, atol,
+              motors: KernelMotors | None = None):
     """Run a batch of member states to completion in rounds.
 
     A vmapped while-loop costs (iterations of the slowest member) × (batch). So the batch runs
@@ -465,17 +554,24 @@ def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, r
     not the result.
     """
     n = carry.s.shape[0]
+    if motors is not None and motors.batched:
+        carry = carry.replace(row=jnp.arange(n, dtype=jnp.int32))
     m_fresh = _lanes(n // straggler_div, n)
     m_late = _lanes(m_fresh // 4, n)
 
     def rounds(carry, m, cap, eligible):
-        run = jax.vmap(lambda c: run_member(c, form, cap, rtol=rtol, atol=atol))
+        run = jax.vmap(lambda c: run_member(c, form, cap, rtol=rtol, atol=atol, motors=motors))
 
         def body(carry):
             # The eligible members first (they are returned as is if fewer than m remain).
             idx = jnp.argsort(~eligible(carry), stable=True)[:m]
             sub = run(jax.tree_util.tree_map(lambda a: a[idx], carry))
-            return jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), carry, sub)
+            # What a step never changes (the plan with its motor tables, the vehicle, the
+            # scenario) is not written back: for a grain's tables that is most of the state.
+            blank = {name: None for name in _FIXED}
+            moving = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b),
+                                            carry.replace(**blank), sub.replace(**blank))
+            return moving.replace(**{name: getattr(carry, name) for name in _FIXED})
 
         return jax.lax.while_loop(lambda c: jnp.any(eligible(c)), body, carry)
 

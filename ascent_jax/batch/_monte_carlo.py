@@ -33,13 +33,13 @@ from ..model import (
     Vehicle,
     nominal,
     reached,
-    require_constant_thrust,
     set_values,
     status_name,
 )
 from ..model._scenario import static_atmosphere
 from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
+from ._grains import check_grains, dispersed_tables, grain_stages
 
 __all__ = ["DESIGN_COLUMNS", "MonteCarloResult", "monte_carlo", "wilson_interval"]
 
@@ -171,6 +171,7 @@ def monte_carlo(
     straggler_div: int = 4,
     devices=None,
     progress: bool = False,
+    grains=None,
 ) -> MonteCarloResult:
     """Fly n dispersed samples of `design` from liftoff and judge each by the reach criterion.
 
@@ -181,10 +182,14 @@ def monte_carlo(
     max_half_width: stop after the first chunk at which the Wilson 95 % interval's half-width
         is at most this (a probability, e.g. 0.005); None runs all n.
     rtol, atol, chunk_size, first_cap, straggler_div, devices: as for `fly_batch`.
+    grains: three entries (GrainMotor | None): the grain that a table stage of `design` was
+        simulated from, needed to disperse its burn_rate_scale{n}, propellant_density_scale{n}
+        or throat_scale{n}; each sample's grain is then simulated again (`_grains`).
 
-    A sample's numerical failure is its status; the run never raises on one.
+    A design's motor tables (thrust curves, grains) fly as in `fly_batch`; their stages' Isp,
+    mass flow and propellant come from the tables, so dispersing those is refused. A sample's
+    numerical failure is its status; the run never raises on one.
     """
-    require_constant_thrust(design, "monte_carlo")
     t_start = time.perf_counter()
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
@@ -192,21 +197,33 @@ def monte_carlo(
         dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
     _check_run(n, seed, max_half_width, rtol=rtol, atol=atol, chunk_size=chunk_size,
                first_cap=first_cap, straggler_div=straggler_div)
+    _check_table_stages(design, spec)
+    grains = check_grains(grains, design, spec)
     noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
     spec.check_domain(noms)
+    # Tables that no sample changes travel once per chunk (`fly_batch`); a dispersed grain's
+    # are each sample's own.
+    shared = None
+    if not grain_stages(spec):
+        design, shared = _engine.split_shared_motors(design)
     mesh = _engine.mesh_of(devices)
     size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
     options = dict(rtol=float(rtol), atol=float(atol), max_steps=4096,
                    first_cap=int(first_cap), straggler_div=int(straggler_div))
 
     drawn, sampler = [], {}
-    # The sampler's compilation counts as compile time, as the engine's does.
+    # The sampler's compilation counts as compile time, as the engine's does; so does that of
+    # a dispersed grain's simulation.
     sample_values(spec, noms, seed, 0, 1, sampler)
+    t_grains = time.perf_counter()
+    for stage in grain_stages(spec):
+        dispersed_tables(grains[stage], stage, {}, 1, size, mesh)
+    grains_compile_s = time.perf_counter() - t_grains
 
     def make_chunk(lo, hi):
         values = sample_values(spec, noms, seed, lo, hi)
         drawn.append(values)
-        d, v, s = set_values(values, design, vehicle, scenario)
+        d, v, s = _sampled(values, design, vehicle, scenario, grains, hi - lo, size, mesh)
         return (*_engine.broadcast_members(hi - lo, design=d, vehicle=v, scenario=s), None)
 
     def enough(outs, flown):
@@ -219,10 +236,45 @@ def monte_carlo(
 
     merged, compile_s, run_s = _engine.run_chunks(
         make_chunk, n, mesh=mesh, chunk_size=size, progress=progress, desc="samples",
-        after_chunk=None if max_half_width is None else enough, **options)
+        after_chunk=None if max_half_width is None else enough, shared=shared, **options)
     return _result(merged, drawn, spec, noms, design, vehicle, scenario, target, seed=seed,
-                   n_requested=n, compile_s=compile_s + sampler.get("compile_s", 0.0),
+                   n_requested=n,
+                   compile_s=compile_s + sampler.get("compile_s", 0.0) + grains_compile_s,
                    run_s=run_s, t_start=t_start)
+
+
+_TABLE_SET = ("isp{}_s", "mdot{}_kgs", "isp_scale{}", "mdot_scale{}", "propellant{}_kg")
+
+
+def _check_table_stages(design, spec) -> None:
+    """ValueError where the spec disperses what a table stage takes from its table (Isp, mass
+    flow, propellant): the dispersion would change nothing that flies."""
+    if design.motors is None:
+        return
+    for i, table in enumerate(design.motors):
+        if table is None:
+            continue
+        for name in (pattern.format(i + 1) for pattern in _TABLE_SET):
+            if name in spec:
+                raise ValueError(f"dispersions: {name!r}: stage {i + 1} burns a motor table "
+                                 "(its thrust curve or grain sets Isp, mass flow and "
+                                 "propellant); disperse a grain's burn_rate_scale, "
+                                 "propellant_density_scale or throat_scale instead")
+
+
+def _sampled(values, design, vehicle, scenario, grains, n, rows=None, mesh=None):
+    """(design, vehicle, scenario) of n samples with the drawn `values`: the named parameters
+    set, and each dispersed grain stage's tables simulated again (`rows`, `mesh`: as for
+    `dispersed_tables`)."""
+    stages = grain_stages(values)
+    plain = {k: v for k, v in values.items() if not any(k in p for p in stages.values())}
+    d, v, s = set_values(plain, design, vehicle, scenario)
+    if stages:
+        motors = list(d.motors)
+        for stage in stages:
+            motors[stage] = dispersed_tables(grains[stage], stage, values, n, rows, mesh)
+        d = _engine.with_motors(d, tuple(motors))
+    return d, v, s
 
 
 def _check_run(n, seed, max_half_width, **options):
@@ -255,7 +307,8 @@ def _result(merged, drawn, spec, noms, design, vehicle, scenario, target, *, see
 
 def _members(values, design, vehicle, scenario, n):
     """The scenario of n samples (leading axis n) with the drawn `values`."""
-    _, _, sampled = set_values(values, design, vehicle, scenario)
+    scenario_only = {k: v for k, v in values.items() if PARAMETERS[k].tree == "scenario"}
+    _, _, sampled = set_values(scenario_only, design, vehicle, scenario)
     return _engine.broadcast_members(n, scenario=sampled)[0]
 
 
@@ -266,12 +319,14 @@ def _inserted(out, target, scenario_members):
 
 
 def sample_members(result: MonteCarloResult, indices, design: Design,
-                   vehicle: Vehicle | None = None, scenario: Scenario | None = None):
+                   vehicle: Vehicle | None = None, scenario: Scenario | None = None,
+                   grains=None):
     """(design, vehicle, scenario) of the samples `indices`, batched, to re-fly them (e.g. with
-    `fly(..., n_save=...)` for their trajectories)."""
+    `fly(..., n_save=...)` for their trajectories); `grains` as given to `monte_carlo`."""
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     idx = np.asarray(indices)
     values = {name: result.samples[name][idx] for name in result.dispersions}
-    d, v, s = set_values(values, design, vehicle, scenario)
+    grains = check_grains(grains, design, values)
+    d, v, s = _sampled(values, design, vehicle, scenario, grains, idx.size)
     return _engine.broadcast_members(idx.size, design=d, vehicle=v, scenario=s)

@@ -9,7 +9,7 @@ import argparse
 import sys
 
 from ._common import ALL_CORES_HELP, CLIError
-from ._script import CACHE_HELP, INTERRUPTED, OneLineParser, start_cache
+from ._script import CACHE_HELP, INTERRUPTED, OneLineParser, start_cache, sticky_interrupt
 from ._script import ScriptParser as ScriptParser
 from ._script import run_script as run_script
 
@@ -39,8 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        start_cache(not args.no_cache)
-        return args.func(args)
+        with sticky_interrupt():
+            start_cache(not args.no_cache)
+            return args.func(args)
     except (CLIError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

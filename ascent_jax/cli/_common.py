@@ -213,6 +213,19 @@ def _design_with_files(values, catalogue):
     return design, dict(motors=labels)
 
 
+def grains_of(values) -> tuple | None:
+    """The GrainMotor of each --motors entry that is a grain file (.ric, .toml), None for the
+    others; None when there is none (for dispersions of a grain's burn rate, density and
+    throat). The files were already checked by `motors_or_flows`."""
+    from ..model.motors import GrainMotor, is_motor_file, load_motor
+
+    if not values:
+        return None
+    loaded = [load_motor(v) if is_motor_file(v) else None for v in values]
+    grains = tuple(m if isinstance(m, GrainMotor) else None for m in loaded)
+    return grains if any(g is not None for g in grains) else None
+
+
 def add_design_flags(parser, *, motors_required: bool = False, files: bool = False) -> None:
     """--motors, --isp, --mdot (`files`: a stage of --motors may be a motor file)."""
     what = ("three motors, stage 1 first: each a catalogue code (e.g. 1D 2B 3C) or a motor "

@@ -16,6 +16,7 @@ from ._common import (
     add_design_flags,
     add_site_options,
     apply_site_options,
+    grains_of,
     integer,
     load_config_option,
     motors_or_flows,
@@ -47,7 +48,7 @@ def _design_from_args(args, catalogue):
     base = np.asarray(d.coast_s, dtype=float)
     coast = [base[k] if c is None else nonnegative(f"--coast{k + 1}", c)
              for k, c in enumerate(coasts)]
-    return Design(d.isp_s, d.mdot_kgs, coast), source
+    return Design(d.isp_s, d.mdot_kgs, coast, motors=d.motors), source
 
 
 def _design_from_file(path, study):
@@ -114,13 +115,17 @@ def _cmd_dispersion(args) -> int:
                        "(0, 0.5]")
     config = load_config_option(args)
     scenario = apply_site_options(args, config.scenario)
+    if config.motors is not None and not (args.motors or args.isp or args.mdot or args.design):
+        args.motors = list(config.motors)  # the configuration's [motors]
     design, source = _design_from_args(args, config.catalogue)
+    grains = grains_of(args.motors)
     spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
     with OutputFolder(args.out, result="summary.json") as out:
         result = monte_carlo(design, spec, n=args.n, seed=args.seed, vehicle=config.vehicle,
                              scenario=scenario, target=config.target, rtol=args.rtol,
                              atol=args.rtol, chunk_size=args.chunk_size,
-                             max_half_width=args.max_half_width, progress=not args.quiet)
+                             max_half_width=args.max_half_width, progress=not args.quiet,
+                             grains=grains)
         print(f"batched call (without compile): {result.run_s:.3f} s for {result.n} flights")
         print(f"compile: {result.compile_s:.3f} s")
         low, high = result.interval
@@ -132,7 +137,8 @@ def _cmd_dispersion(args) -> int:
               "orbit)")
         print(site_text(scenario))
         k = min(FAN_SAMPLES, result.n)
-        fan = _fan(fly, sample_members(result, np.arange(k), design, config.vehicle, scenario))
+        fan = _fan(fly, sample_members(result, np.arange(k), design, config.vehicle, scenario,
+                                       grains=grains))
         with out.open("apsides.png") as fh:
             plot_apsides(result, fh)
         with out.open("apsis_histograms.png") as fh:
@@ -176,7 +182,7 @@ def register(sub) -> None:
     p.add_argument("--chunk-size", type=int, default=16384, help="samples per batched call")
     p.add_argument("--dispersions", metavar="FILE.toml", default=None,
                    help="dispersion spec (default: the README's default dispersions)")
-    add_design_flags(p)
+    add_design_flags(p, files=True)
     p.add_argument("--design", metavar="FILE", help="a result.json of the design experiment")
     p.add_argument("--study", metavar="NAME", help="the study of --design (e.g. b)")
     p.add_argument("--coast1", type=float, default=None,

@@ -2,7 +2,10 @@
 status 2 on bad input."""
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 import warnings
 
 from ..io._cache import use_compilation_cache
@@ -22,6 +25,50 @@ CACHE_HELP = ("do not use the persistent compilation cache (default: on, in "
 
 INTERRUPTED = "error: interrupted (SIGINT)"
 """The one line of an interrupted command or experiment (exit status 130)."""
+
+
+_REPEAT_S = 0.05  # how soon a swallowed interrupt is raised again, s
+
+
+@contextlib.contextmanager
+def sticky_interrupt():
+    """Within it, a SIGINT raises KeyboardInterrupt, and raises it again every 50 ms until it
+    leaves the block. Why: Python drops an exception raised inside a garbage-collector
+    callback (JAX registers one, `_xla_gc_callback`), and an interrupt that lands there would
+    let the command finish and write its results as if nothing had happened. Where SIGINT is
+    ignored (a background job) or not Python's default, or SIGALRM is missing (Windows), or
+    not on the main thread, it changes nothing."""
+    usable = (hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+              and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    if not usable:
+        yield
+        return
+    pending = []
+
+    def on_interrupt(signum, frame):
+        pending.append(signum)
+        signal.setitimer(signal.ITIMER_REAL, _REPEAT_S, _REPEAT_S)
+        raise KeyboardInterrupt
+
+    def again(signum, frame):
+        if pending:
+            raise KeyboardInterrupt
+
+    def unraisable(report, hook=sys.unraisablehook):
+        # The dropped interrupt is raised again: its "Exception ignored" report is noise.
+        if not isinstance(report.exc_value, KeyboardInterrupt):
+            hook(report)
+
+    old_alarm, old_hook = signal.signal(signal.SIGALRM, again), sys.unraisablehook
+    signal.signal(signal.SIGINT, on_interrupt)
+    sys.unraisablehook = unraisable
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGALRM, old_alarm)
+        sys.unraisablehook = old_hook
 
 
 def start_cache(enabled: bool) -> None:
@@ -74,7 +121,8 @@ def run_script(main, argv=None) -> int:
     line with exit status 130."""
     use_all_cores()
     try:
-        return main(argv) or 0
+        with sticky_interrupt():
+            return main(argv) or 0
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -17,6 +17,7 @@ from ._phases import N_PHASES as N_PHASES
 from ._phases import PHASES as PHASES
 from ._phases import PhasePlan as PhasePlan
 from ._phases import drop_structure as drop_structure
+from ._phases import flown_vehicle as flown_vehicle
 from ._phases import inputs_finite as inputs_finite
 from ._phases import liftoff_thrust_to_weight as liftoff_thrust_to_weight
 from ._phases import phase_plan as phase_plan

@@ -74,7 +74,7 @@ def flown_vehicle(design: Design, vehicle: Vehicle) -> Vehicle:
     return eqx.tree_at(lambda v: v.propellant_kg, vehicle, loaded)
 
 
-def _padded(table: MotorTable, k: int) -> MotorTable:
+def padded_table(table: MotorTable, k: int) -> MotorTable:
     """The same table with k knots: the last knot repeated (a zero-width tail)."""
     extra = k - table.t_s.shape[-1]
     if extra == 0:
@@ -104,7 +104,7 @@ def _table_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePl
     vehicle = flown_vehicle(design, vehicle)
     stages = _stage_tables(design, vehicle)
     k = max(t.t_s.shape[-1] for t in stages)
-    stages = [_padded(t, k) for t in stages]
+    stages = [padded_table(t, k) for t in stages]
     zeros = jnp.zeros(k)
     coast = MotorTable(t_s=zeros, thrust_N=zeros, mdot_kgs=zeros, pressure_factor=zeros,
                        exit_area_m2=0.0, propellant_kg=0.0)

@@ -121,6 +121,18 @@ def _replace_damaged_entries() -> bool:
         return False
 
 
+def _jax_cache_off() -> None:
+    """Stop JAX's persistent cache if an earlier call in this process started it: JAX keeps
+    writing a started cache until it is reset, so a later `--no-cache` run in the same
+    process (a test, a notebook calling `main`) would otherwise still write it."""
+    import jax
+    from jax.experimental.compilation_cache import compilation_cache
+
+    if jax.config.jax_compilation_cache_dir is not None:
+        jax.config.update("jax_compilation_cache_dir", None)
+        compilation_cache.reset_cache()
+
+
 def use_compilation_cache(enabled: bool = True) -> Path | None:
     """Turn on JAX's persistent compilation cache in `cache_dir()` (unless `enabled` is False)
     and equinox's NaN mode for runtime checks, so that the executables can be stored. Returns
@@ -134,11 +146,13 @@ def use_compilation_cache(enabled: bool = True) -> Path | None:
     _checks_as_nan()
     if not enabled:
         _export.enable(None)
+        _jax_cache_off()
         return None
     path = cache_dir()
     why = _writable(path)
     if why is not None:
         _export.enable(None)
+        _jax_cache_off()
         warnings.warn(f"compilation cache folder {str(path)!r} cannot be written ({why}); "
                       f"running without the cache (set {_ENV_DIR} to a writable folder, or "
                       "pass --no-cache)", RuntimeWarning, stacklevel=2)

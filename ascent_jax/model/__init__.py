@@ -41,6 +41,7 @@ from ._orbit import OrbitalElements as OrbitalElements
 from ._orbit import orbit_of as orbit_of
 from ._orbit import orbital_elements as orbital_elements
 from ._orbit import state_from_elements as state_from_elements
+from ._parameters import GRAIN_PARAMETERS as GRAIN_PARAMETERS
 from ._parameters import PARAMETER_NAMES as PARAMETER_NAMES
 from ._parameters import PARAMETERS as PARAMETERS
 from ._parameters import Parameter as Parameter

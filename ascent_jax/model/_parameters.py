@@ -9,9 +9,11 @@ the columns of a Monte Carlo sample table:
     drag_coefficient, reference_area_m2, scale_height_km, density_scale,
 
 then the factors isp_scale{n} and mdot_scale{n} (a factor on stage n's Isp and mass flow), the
-design's stage-split coordinates split1, split2, and the launch site's azimuth_deg and
-latitude_deg. The order is fixed: a Monte Carlo sample draws
-parameter j with `fold_in(key_i, j)`, j its position here, so new parameters go at the end.
+design's stage-split coordinates split1, split2, the launch site's azimuth_deg and
+latitude_deg, and the factors on a grain stage's motor burn_rate_scale{n},
+propellant_density_scale{n} and throat_scale{n} (`GRAIN_PARAMETERS`). The order is fixed: a
+Monte Carlo sample draws parameter j with `fold_in(key_i, j)`, j its position here, so new
+parameters go at the end.
 
 `bounds` are the default search box of a design or a calibration (docs/model.md, "Design" and
 "Calibration"); None where the box depends on the problem (a stage's mass flow: its catalogue
@@ -33,7 +35,8 @@ import numpy as np
 from ._atmosphere import ExponentialAtmosphere
 from ._catalogue import ISP_RANGE_S
 
-__all__ = ["PARAMETERS", "PARAMETER_NAMES", "Parameter", "nominal", "parameter", "set_values"]
+__all__ = ["GRAIN_PARAMETERS", "PARAMETERS", "PARAMETER_NAMES", "Parameter", "nominal",
+           "parameter", "set_values"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,7 +45,8 @@ class Parameter:
 
     name: its name (a sample-table column). unit: its unit, for tables and plots.
     tree: "design", "vehicle" or "scenario" (None: a design-space coordinate with no single
-        home, the stage split). path: attribute path inside that tree.
+        home, the stage split; "grain": a factor on a grain stage's GrainMotor). path:
+        attribute path inside that tree.
     index: the stage or coast index for a per-stage field, else None.
     lower, upper: the physical domain (a value outside it is refused).
     lower_open: whether `lower` itself is outside the domain.
@@ -118,6 +122,12 @@ _ALL = [
               ("azimuth_deg",), None, -math.inf, bounds=(0.0, 180.0)),
     Parameter("latitude_deg", "deg", "launch latitude (geocentric)", "scenario",
               ("latitude_deg",), None, -90.0, 90.0),
+    *_stage(("burn_rate_scale", ""), "", "factor on the grain's burn-rate coefficient a",
+            "grain", ("propellant", "a"), 0.0, True, bounds=(0.5, 2.0), factor=True),
+    *_stage(("propellant_density_scale", ""), "", "factor on the grain's propellant density",
+            "grain", ("propellant", "density_kgm3"), 0.0, True, bounds=(0.8, 1.2), factor=True),
+    *_stage(("throat_scale", ""), "", "factor on the grain motor's throat diameter", "grain",
+            ("nozzle", "throat_m"), 0.0, True, bounds=(0.5, 2.0), factor=True),
 ]
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in _ALL}
@@ -134,10 +144,19 @@ def parameter(name: str) -> Parameter:
                          f"{', '.join(PARAMETER_NAMES)}") from None
 
 
+GRAIN_PARAMETERS: tuple[str, ...] = tuple(p.name for p in _ALL if p.tree == "grain")
+"""The factors on a grain stage's motor (a GrainMotor's propellant and nozzle): only
+`monte_carlo`, given the stage's grain, disperses them (its table is simulated again)."""
+
+
 def _get_leaf(trees, p: Parameter):
     if p.tree is None:
         raise ValueError(f"parameter {p.name!r} is a design-space coordinate, not a field of "
                          "the design, vehicle or scenario")
+    if p.tree == "grain":
+        raise ValueError(f"parameter {p.name!r} is a factor on a grain motor, not a field of "
+                         "the design, vehicle or scenario: monte_carlo disperses it, given the "
+                         "stage's grain (grains=)")
     node = trees[p.tree]
     for attr in p.path:
         if p.path[-1] == "scale_height_km" and attr == "atmosphere" and not isinstance(
