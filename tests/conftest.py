@@ -1,4 +1,5 @@
 import atexit
+import gc
 import os
 import shutil
 import tempfile
@@ -18,14 +19,44 @@ os.environ["ASCENT_JAX_CACHE_DIR"] = _CACHE
 atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
 
+# Every executable XLA compiles for the CPU holds memory maps of its own (about 1,000 for a
+# batched flight, 1,500 for a flight's gradient), released only when the executable is. A test
+# process keeps every executable its tests compiled (JAX's caches, `memo`), and Linux allows a
+# process 65,530 maps (vm.max_map_count): a worker that has run half the suite passes that, and
+# the next mmap inside XLA's compiler or its serialiser fails, which kills the worker (SIGSEGV or
+# SIGABRT, not a Python error). So after a test that leaves the process above a quarter of the
+# limit, every compiled computation is released; the next test compiles what it needs again.
+_MAPS_LIMIT = 16_384
+
+
+def _map_count() -> int | None:
+    """This process's memory maps (Linux), else None."""
+    try:
+        with open("/proc/self/maps", "rb") as maps:
+            return sum(1 for _ in maps)
+    except OSError:
+        return None
+
+
+@pytest.fixture(autouse=True)
+def _release_executables_when_maps_pile_up():
+    yield
+    count = _map_count()
+    if count is not None and count > _MAPS_LIMIT:
+        from ascent_jax.io import clear_memo
+
+        clear_memo()
+        jax.clear_caches()
+        gc.collect()
+
+
 @pytest.fixture(autouse=True)
 def _cache_off_after_each_test():
     """A test that runs the CLI in-process turns the persistent cache on; it is turned off
-    again after it, so that only the tests that ask for the cache compile into it (JAX's
-    cache writer has crashed a worker while storing a later test's executable)."""
+    again after it, so that only the tests that ask for the cache compile into it."""
     yield
     from ascent_jax.io import _export
-    from ascent_jax.io._cache import _jax_cache_off
+    from ascent_jax.io._cache import _point_jax_cache
 
     _export.enable(None)
-    _jax_cache_off()
+    _point_jax_cache(None)

@@ -319,3 +319,31 @@ def test_an_unwritable_cache_folder_means_no_cache_and_one_warning(tmp_path, kin
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.startswith("# ascent_jax configuration")
     assert len([line for line in out.stderr.splitlines() if "cache" in line]) == 1
+
+
+_ON_THEN_OFF = """
+import pathlib, sys, jax, jax.numpy as jnp
+import ascent_jax as aj
+folder = pathlib.Path(aj.use_compilation_cache())
+jax.jit(lambda x: jnp.sin(x) * 3.0)(jnp.arange(5.0)).block_until_ready()
+cached = len(list(folder.glob("*-cache")))
+assert aj.use_compilation_cache(False) is None
+jax.jit(lambda x: jnp.cos(x) * 7.0 + x)(jnp.arange(6.0)).block_until_ready()
+after_off = len(list(folder.glob("*-cache")))
+assert aj.use_compilation_cache() == folder
+jax.jit(lambda x: jnp.tan(x) - 2.0)(jnp.arange(4.0)).block_until_ready()
+print(cached, after_off, len(list(folder.glob("*-cache"))))
+"""
+
+
+def test_turning_the_cache_off_stops_a_started_cache_in_the_same_process(tmp_path):
+    # JAX keeps using a started cache until it is reset, and decides that it is in use from
+    # its enable switch, not its folder: `--no-cache` after a cached call in one process
+    # (a notebook calling `main`, a test) must write nothing, and turning it on again writes.
+    env = dict(os.environ, ASCENT_JAX_CACHE_DIR=str(tmp_path), JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", _ON_THEN_OFF], env=env, capture_output=True,
+                         text=True, timeout=300, check=True)
+    cached, after_off, again = map(int, out.stdout.split()[-3:])
+    assert cached >= 1
+    assert after_off == cached
+    assert again > after_off

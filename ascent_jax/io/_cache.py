@@ -121,16 +121,25 @@ def _replace_damaged_entries() -> bool:
         return False
 
 
-def _jax_cache_off() -> None:
-    """Stop JAX's persistent cache if an earlier call in this process started it: JAX keeps
-    writing a started cache until it is reset, so a later `--no-cache` run in the same
-    process (a test, a notebook calling `main`) would otherwise still write it."""
+def _point_jax_cache(path: Path | None) -> None:
+    """Point JAX's persistent cache at `path`, or stop it (None).
+
+    JAX decides once per process whether its cache is in use, and that answer follows
+    `jax_enable_compilation_cache` (True by default), not the folder: with the folder unset it
+    still hashes every computation for a key. A change therefore sets both options and resets
+    JAX's cache, so that a `--no-cache` run after a cached one in the same process (a test, a
+    notebook calling `main`) neither writes the cache nor hashes for it."""
     import jax
     from jax.experimental.compilation_cache import compilation_cache
 
-    if jax.config.jax_compilation_cache_dir is not None:
-        jax.config.update("jax_compilation_cache_dir", None)
-        compilation_cache.reset_cache()
+    folder = None if path is None else str(path)
+    on = path is not None
+    now = (jax.config.jax_compilation_cache_dir, jax.config.jax_enable_compilation_cache)
+    if now == (folder, on):
+        return
+    jax.config.update("jax_enable_compilation_cache", on)
+    jax.config.update("jax_compilation_cache_dir", folder)
+    compilation_cache.reset_cache()
 
 
 def use_compilation_cache(enabled: bool = True) -> Path | None:
@@ -146,18 +155,18 @@ def use_compilation_cache(enabled: bool = True) -> Path | None:
     _checks_as_nan()
     if not enabled:
         _export.enable(None)
-        _jax_cache_off()
+        _point_jax_cache(None)
         return None
     path = cache_dir()
     why = _writable(path)
     if why is not None:
         _export.enable(None)
-        _jax_cache_off()
+        _point_jax_cache(None)
         warnings.warn(f"compilation cache folder {str(path)!r} cannot be written ({why}); "
                       f"running without the cache (set {_ENV_DIR} to a writable folder, or "
                       "pass --no-cache)", RuntimeWarning, stacklevel=2)
         return None
-    jax.config.update("jax_compilation_cache_dir", str(path))
+    _point_jax_cache(path)
     # Every compiled core is worth keeping: the small ones are the ones a user waits on in
     # `fly`, and their entries are a few hundred kB.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
