@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
-from ascent_jax.batch._window import WINDOW, kernel_tables, window_at
+from ascent_jax.batch._window import kernel_tables, window_at
 from ascent_jax.model import OMEGA_EARTH_RAD_S
 from ascent_jax.model import motors as M
 
@@ -20,6 +20,18 @@ from .test_motors_flight import CURVE, EXAMPLES, PROP, VEHICLE, grain
 
 SIMPLE = M.load_motor(EXAMPLES.parent.parent / "tests" / "data" / "motors" / "openmotor"
                       / "simple.ric")
+
+
+def _two_grains():
+    """Two BATES grains of different webs: the thinner burns out first, and the thrust jumps
+    (the table repeats that knot's time)."""
+    return M.GrainMotor((M.BatesGrain(0.5, 0.2, 0.2, "Neither"),
+                         M.BatesGrain(0.5, 0.2, 0.3, "Neither")), PROP,
+                        M.Nozzle(throat_m=0.05, exit_m=0.15, efficiency=0.95,
+                                 divergence_deg=12.0, throat_length_m=0.01))
+
+
+JUMP = _two_grains()
 
 
 def _design(core_m=0.2):
@@ -31,8 +43,9 @@ def _numpy(table):
             ("t_s", "thrust_N", "mdot_kgs", "pressure_factor", "exit_area_m2", "propellant_kg")}
 
 
-@pytest.mark.parametrize("motor", [SIMPLE.table(), grain().table(), CURVE.table()],
-                         ids=["two grains (a jump)", "one grain", "thrust curve"])
+@pytest.mark.parametrize("motor", [JUMP.table(), SIMPLE.table(), grain().table(), CURVE.table()],
+                         ids=["two grains burning out apart (a jump)", "two equal grains",
+                              "one grain", "thrust curve"])
 def test_the_window_gives_the_tables_own_values(motor):
     """Walking a table window by window, as the kernel steps, the window's thrust (at an
     ambient pressure) and mass flow equal `thrust_at` and `mdot_at` to 1e-12 of their peaks."""
@@ -60,8 +73,8 @@ def test_the_window_gives_the_tables_own_values(motor):
                         abs(float(m) - want_m) / float(jnp.max(motor.mdot_kgs)))
         knot, s, windows = int(w.advance(knot, end)), end, windows + 1
     assert worst < 1e-12
-    # One window per knot interval of positive width.
-    assert windows == int(np.sum(np.diff(np.asarray(motor.t_s)) > 0)) and WINDOW == 1
+    # One window per knot interval of positive width: a jump's repeated knot is passed.
+    assert windows == int(np.sum(np.diff(np.asarray(motor.t_s)) > 0))
 
 
 @pytest.mark.parametrize("omega", [0.0, OMEGA_EARTH_RAD_S], ids=["planar", "turning"])
@@ -96,6 +109,28 @@ def test_fly_batch_of_motor_stages_agrees_with_scipy_and_fly(omega):
                                atol=1e-9)
     np.testing.assert_array_equal(b.phase_end_t_s[0, [0, 2, 4]],
                                   np.asarray(f.phase_end_t_s)[[0, 2, 4]])
+
+
+def test_a_jump_in_the_thrust_flies_in_fly_batch_as_in_fly():
+    """A stage whose grains burn out apart (the thrust jumps mid-burn): `fly_batch` at rtol
+    1e-10 against `fly` at 1e-12 to 1e-9, and every kilogram of propellant burnt (the stage's
+    mass flow stops at its last knot, not at the jump)."""
+    table = JUMP.table()
+    assert np.any(np.diff(np.asarray(table.t_s)) == 0)
+    d = aj.Design.from_motors(["1D", "2B", JUMP], coast1_s=214.0)
+    b = aj.fly_batch(d, VEHICLE, rtol=1e-10, atol=1e-10)
+    f = aj.fly(d, VEHICLE, rtol=1e-12, atol=1e-12)
+    assert aj.status_name(int(b.status[0])) == aj.status_name(int(f.status)) == "ok"
+    np.testing.assert_allclose(b.final.to_array()[0], np.asarray(f.final.to_array()), rtol=1e-9,
+                               atol=1e-9)
+    np.testing.assert_allclose(b.phase_end_t_s[0], np.asarray(f.phase_end_t_s), rtol=1e-12)
+
+
+def test_a_time_repeated_three_times_inside_a_table_is_refused():
+    with pytest.raises(ValueError, match="t_s.*more than twice"):
+        M.MotorTable(t_s=[0.0, 1.0, 1.0, 1.0, 2.0], thrust_N=[1.0, 2.0, 1.0, 0.5, 0.0],
+                     mdot_kgs=[1.0] * 5, pressure_factor=[1.0] * 5, exit_area_m2=0.0,
+                     propellant_kg=1.0)
 
 
 def test_two_knot_tables_in_fly_batch_fly_as_the_constant_stages():

@@ -40,7 +40,7 @@ from ..model import (
     dynamic_pressure_of_density_kPa,
 )
 from ._forms import KernelForm
-from ._window import WINDOW, KernelMotors
+from ._window import KernelMotors, last_knot
 
 # Dormand–Prince 8(7), the tableau of `fly`'s default solver, taken from diffrax.
 _TAB = diffrax.Dopri8.tableau
@@ -461,7 +461,7 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
                   bracket_vr=jnp.where(new_hi, vr_new, c.bracket_vr),
                   iterations=c.iterations + active.astype(jnp.int32))
     if win is not None:
-        last = motors.tables.t_s.shape[-1] - 1 - WINDOW
+        last = last_knot(motors.tables)
         c = c.replace(knot=jnp.where(moved & c.table_phase,
                                      jnp.minimum(win.advance(c.knot, s_acc), last), c.knot))
 

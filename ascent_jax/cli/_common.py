@@ -153,9 +153,16 @@ def site_text(scenario) -> str:
             f"{turning}")
 
 
-def motors_or_flows(args, catalogue):
+def motors_or_flows(args, catalogue, *, with_grains: bool = False):
     """(Design with zero coasts, its source) from --motors CODES or --isp I1 I2 I3 with --mdot
-    M1 M2 M3; CLIError naming the flag on anything else. `args` may lack --design."""
+    M1 M2 M3; CLIError naming the flag on anything else. `args` may lack --design.
+    `with_grains`: a third item, `grains_of` the motors loaded (each file is read once)."""
+    design, source, specs = _design_of_flags(args, catalogue)
+    return (design, source, grains_of(specs)) if with_grains else (design, source)
+
+
+def _design_of_flags(args, catalogue):
+    """(Design, source, the stages' specs: codes or loaded motors, None without files)."""
     from ..model import Design
 
     given = [name for name, value in (("--motors", args.motors),
@@ -173,9 +180,9 @@ def motors_or_flows(args, catalogue):
         if getattr(args, "motor_files", False) and any(is_motor_file(v) for v in args.motors):
             return _design_with_files(args.motors, catalogue)
         codes = motor_codes("--motors", args.motors, catalogue)
-        return Design.from_catalogue(codes, catalogue=catalogue), dict(motors=codes)
+        return Design.from_catalogue(codes, catalogue=catalogue), dict(motors=codes), None
     if given == ["--design"]:
-        return None, None
+        return None, None, None
     if not (args.isp and args.mdot):
         raise CLIError("--isp and --mdot go together; give three values each")
     for field, values in (("--isp", args.isp), ("--mdot", args.mdot)):
@@ -183,12 +190,12 @@ def motors_or_flows(args, catalogue):
             raise CLIError(f"{field} has {len(values)} values; expected 3 (one per stage)")
         for v in values:
             positive(field, v)
-    return Design(args.isp, args.mdot), dict(given="--isp/--mdot")
+    return Design(args.isp, args.mdot), dict(given="--isp/--mdot"), None
 
 
 def _design_with_files(values, catalogue):
-    """(Design, source) of --motors where some stages are motor files (a thrust curve or a
-    grain, docs/model.md "Motors in flight")."""
+    """(Design, source, the stages' specs) of --motors where some stages are motor files (a
+    thrust curve or a grain, docs/model.md "Motors in flight")."""
     from ..model import Design
     from ..model.motors import FieldError, MotorFileError, is_motor_file, load_motor
 
@@ -210,19 +217,18 @@ def _design_with_files(values, catalogue):
         raise CLIError(f"--motors: {err}".splitlines()[0]) from None
     labels = [v if isinstance(s, str) else Path(v).name for v, s in zip(values, specs,
                                                                           strict=True)]
-    return design, dict(motors=labels)
+    return design, dict(motors=labels), specs
 
 
-def grains_of(values) -> tuple | None:
-    """The GrainMotor of each --motors entry that is a grain file (.ric, .toml), None for the
-    others; None when there is none (for dispersions of a grain's burn rate, density and
-    throat). The files were already checked by `motors_or_flows`."""
-    from ..model.motors import GrainMotor, is_motor_file, load_motor
+def grains_of(specs) -> tuple | None:
+    """The GrainMotor of each stage spec (a catalogue code or a loaded motor) that is a grain,
+    None for the others; None when there is none (for dispersions of a grain's burn rate,
+    density and throat)."""
+    from ..model.motors import GrainMotor
 
-    if not values:
+    if not specs:
         return None
-    loaded = [load_motor(v) if is_motor_file(v) else None for v in values]
-    grains = tuple(m if isinstance(m, GrainMotor) else None for m in loaded)
+    grains = tuple(m if isinstance(m, GrainMotor) else None for m in specs)
     return grains if any(g is not None for g in grains) else None
 
 

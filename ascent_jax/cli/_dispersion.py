@@ -16,7 +16,6 @@ from ._common import (
     add_design_flags,
     add_site_options,
     apply_site_options,
-    grains_of,
     integer,
     load_config_option,
     motors_or_flows,
@@ -32,7 +31,7 @@ FAN_SAMPLES = 200
 
 
 def _design_from_args(args, catalogue):
-    """The nominal Design and a description of where it came from."""
+    """The nominal Design, a description of where it came from, and its grains (`grains_of`)."""
     from ..model import Design
 
     if args.study is not None and not args.design:
@@ -42,13 +41,13 @@ def _design_from_args(args, catalogue):
                        f"{given}; drop --study, or give the design as --design FILE "
                        "--study NAME")
     coasts = [args.coast1, args.coast2]
-    d, source = motors_or_flows(args, catalogue)
+    d, source, grains = motors_or_flows(args, catalogue, with_grains=True)
     if d is None:
         d, source = _design_from_file(args.design, args.study)
     base = np.asarray(d.coast_s, dtype=float)
     coast = [base[k] if c is None else nonnegative(f"--coast{k + 1}", c)
              for k, c in enumerate(coasts)]
-    return Design(d.isp_s, d.mdot_kgs, coast, motors=d.motors), source
+    return Design(d.isp_s, d.mdot_kgs, coast, motors=d.motors), source, grains
 
 
 def _design_from_file(path, study):
@@ -117,8 +116,7 @@ def _cmd_dispersion(args) -> int:
     scenario = apply_site_options(args, config.scenario)
     if config.motors is not None and not (args.motors or args.isp or args.mdot or args.design):
         args.motors = list(config.motors)  # the configuration's [motors]
-    design, source = _design_from_args(args, config.catalogue)
-    grains = grains_of(args.motors)
+    design, source, grains = _design_from_args(args, config.catalogue)
     spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
     with OutputFolder(args.out, result="summary.json") as out:
         result = monte_carlo(design, spec, n=args.n, seed=args.seed, vehicle=config.vehicle,

@@ -14,8 +14,9 @@ motor.py calcForce clamps the thrust at 0). `thrust_N` is then the vacuum thrust
 no nozzle model (a thrust curve, a constant-thrust motor) have exit_area_m2 = 0: their thrust
 is used as given.
 
-Knot times may repeat (a grain that burns out before another makes the thrust jump); a
-zero-width interval contributes nothing to an integral and is never interpolated across.
+Knot times may repeat once (a grain that burns out before another makes the thrust jump; only
+the last time may repeat more, as padding); a zero-width interval contributes nothing to an
+integral and is never interpolated across.
 """
 
 import equinox as eqx
@@ -61,8 +62,15 @@ class MotorTable(eqx.Module):
                                  f"does not match t_s's shape {k}")
         if len(k) != 1 or k[0] < 2:
             raise FieldError("MotorTable", "t_s", f"shape {k}", "needs shape (K,), K >= 2")
-        if concrete(self.t_s) and not np.all(np.diff(np.asarray(self.t_s)) >= 0):
-            raise FieldError("MotorTable", "t_s", self.t_s, "is not non-decreasing")
+        if concrete(self.t_s):
+            t = np.asarray(self.t_s)
+            if not np.all(np.diff(t) >= 0):
+                raise FieldError("MotorTable", "t_s", self.t_s, "is not non-decreasing")
+            # A jump is two knots at one time; only the last time may repeat more (padding).
+            inner = t[t < t[-1]]
+            if inner.size > 2 and np.any(inner[2:] == inner[:-2]):
+                raise FieldError("MotorTable", "t_s", self.t_s, "repeats a time (other than "
+                                 "the last) more than twice")
         check("MotorTable", "thrust_N", self.thrust_N, 0.0)
         check("MotorTable", "mdot_kgs", self.mdot_kgs, 0.0)
         check("MotorTable", "exit_area_m2", self.exit_area_m2, 0.0)
