@@ -24,9 +24,11 @@ atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 # process keeps every executable its tests compiled (JAX's caches, `memo`), and Linux allows a
 # process 65,530 maps (vm.max_map_count): a worker that has run half the suite passes that, and
 # the next mmap inside XLA's compiler or its serialiser fails, which kills the worker (SIGSEGV or
-# SIGABRT, not a Python error). So after a test that leaves the process above a quarter of the
-# limit, every compiled computation is released; the next test compiles what it needs again.
-_MAPS_LIMIT = 16_384
+# SIGABRT, not a Python error). So every compiled computation is released after a test file
+# that leaves the process above a quarter of the limit (a file's tests share what they compile,
+# so within a file it is kept), and after any test that leaves it above 60 %.
+_MAPS_AFTER_FILE = 16_384
+_MAPS_AFTER_TEST = 40_000
 
 
 def _map_count() -> int | None:
@@ -38,16 +40,26 @@ def _map_count() -> int | None:
         return None
 
 
-@pytest.fixture(autouse=True)
-def _release_executables_when_maps_pile_up():
-    yield
+def _release_if_above(limit: int) -> None:
     count = _map_count()
-    if count is not None and count > _MAPS_LIMIT:
+    if count is not None and count > limit:
         from ascent_jax.io import clear_memo
 
         clear_memo()
         jax.clear_caches()
         gc.collect()
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_executables_after_a_crowded_file():
+    yield
+    _release_if_above(_MAPS_AFTER_FILE)
+
+
+@pytest.fixture(autouse=True)
+def _release_executables_after_a_crowded_test():
+    yield
+    _release_if_above(_MAPS_AFTER_TEST)
 
 
 @pytest.fixture(autouse=True)
