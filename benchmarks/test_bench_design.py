@@ -139,3 +139,71 @@ def test_max_payload_p1(benchmark):
                                 iterations=res.iterations)
     print(f"P1: first call {first_s:.1f} s, warm {times[0]:.1f} s, payload "
           f"{res.payload_kg:.2f} kg ({first.stop}, {res.outer} outer, {res.iterations} steps)")
+
+
+def _finish_against_alone(benchmark, solve):
+    """First call of solve("slsqp"), then its warm call and the warm call of solve(None) (the
+    augmented Lagrangian alone) in the benchmark's one round: (first s, (result, s) with the
+    finish, (result, s) alone)."""
+    t = time.perf_counter()
+    solve("slsqp")
+    first_s = time.perf_counter() - t
+    res = {}
+
+    def timed(finish):
+        t = time.perf_counter()
+        out = solve(finish)
+        return out, time.perf_counter() - t
+
+    def run():
+        res["slsqp"], res[None] = timed("slsqp"), timed(None)
+
+    benchmark.pedantic(run, rounds=1, iterations=1)
+    (sqp, sqp_s), (alm, alm_s) = res["slsqp"], res[None]
+    benchmark.extra_info.update(first_call_s=first_s, warm_s=sqp_s, alone_warm_s=alm_s,
+                                payload_kg=sqp.payload_kg, alone_payload_kg=alm.payload_kg)
+    return first_s, (sqp, sqp_s), (alm, alm_s)
+
+
+def _report(label, first_s, finished, alone):
+    (sqp, sqp_s), (alm, alm_s) = finished, alone
+    print(f"{label}: first call {first_s:.1f} s; warm {sqp_s:.1f} s, {sqp.payload_kg:.4f} kg "
+          f"({sqp.stop}, {sqp.outer} outer, {sqp.iterations} steps, within limits "
+          f"{sqp.within_limits}); augmented Lagrangian alone {alm_s:.1f} s, "
+          f"{alm.payload_kg:.4f} kg ({alm.stop}, {alm.outer} outer, {alm.iterations} steps, "
+          f"within limits {alm.within_limits}); ratio {alm_s / sqp_s:.1f}x")
+
+
+def test_max_payload_p4_gravity_turn(benchmark):
+    """P4 with δ = 0 (P1 under q ≤ 150 kPa and 15 g0, from the study-(b) design): first call,
+    then warm with the SLSQP finish and, as the baseline, warm with the augmented Lagrangian
+    alone (goal ≤ 60 s warm); recorded, not asserted."""
+    from ascent_jax.design import maximize_payload
+
+    kw = dict(max_outer=1, max_inner=2) if benchmark.disabled else {}
+    _report("P4 gravity turn", *_finish_against_alone(
+        benchmark, lambda finish: maximize_payload(STUDY_B, limits=LIMITS, finish=finish, **kw)))
+
+
+def test_max_payload_p4_steered(benchmark):
+    """P4 (8 steering knots at 0–340 s, their angles free, from the P4 gravity-turn optimum):
+    first call, then warm with the SLSQP finish and, as the baseline, with the augmented
+    Lagrangian alone (goal ≤ 60 s warm); recorded, not asserted."""
+    import dataclasses
+
+    import numpy as np
+
+    from ascent_jax import Steering
+    from ascent_jax.design import PAYLOAD_FREE, maximize_payload
+
+    kw = dict(max_outer=1, max_inner=2) if benchmark.disabled else {}
+    gt = maximize_payload(STUDY_B, limits=LIMITS, **kw)
+    knots = (0.0, 20.0, 40.0, 80.0, 140.0, 200.0, 260.0, 340.0)
+    scenario = dataclasses.replace(gt.scenario, steering=Steering(knots, np.zeros(len(knots))))
+
+    def solve(finish):
+        return maximize_payload(gt.design, free=PAYLOAD_FREE + ("steering",),
+                                vehicle=gt.vehicle, scenario=scenario, limits=LIMITS,
+                                multiplier=gt.multiplier_kg_per_km, finish=finish, **kw)
+
+    _report("P4 steered", *_finish_against_alone(benchmark, solve))

@@ -331,3 +331,10 @@ def test_an_interrupt_dropped_in_a_gc_callback_is_raised_again():
     # Raised again within 50 ms; 4 s leaves room for a loaded machine.
     assert fired and caught and time.time() - t0 < 4.0
     assert not unraisable  # and no "Exception ignored" report on stderr
+
+
+@pytest.mark.parametrize("options, field", [(dict(finish="newton"), "finish"),
+                                            (dict(max_finish=0), "max_finish")])
+def test_a_bad_finish_of_a_payload_solve_is_refused(options, field):
+    with pytest.raises(ValueError, match=field):
+        aj.maximize_payload(aj.Design.from_catalogue(["1D", "2B", "3C"]), **options)

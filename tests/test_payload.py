@@ -153,24 +153,25 @@ def _on_target(p1, coast1_s, x0):
     raise AssertionError(f"no root at coast1_s = {coast1_s}")
 
 
-@pytest.mark.slow
-def test_limited_optimum_agrees_with_a_brute_force_scan(p1):
-    """The largest payload under a q limit 8 % below P1's peak, with payload, coast 1 and γ0
-    free (everything else at the P1 optimum). Once the orbit is met one degree of freedom is
+def _q_limited(p1, **options) -> tuple:
+    """(limit, optimum) of P1 under a q limit 8 % below its peak, with payload, coast 1 and γ0
+    free (everything else at the P1 optimum)."""
+    limit = 0.92 * float(p1.flight.loads.max_q_kPa)
+    return limit, maximize_payload(p1.design, free=("payload", "coast1_s", "gamma0"),
+                                   vehicle=p1.vehicle, scenario=p1.scenario,
+                                   limits=aj.Limits(max_q_kPa=limit), **options)
+
+
+@pytest.fixture(scope="module")
+def q_scan(p1):
+    """The brute-force answer to `_q_limited`. Once the orbit is met one degree of freedom is
     left; along it, parameterised by coast 1 (γ0 is not a good parameter: at a given γ0 the
     two residuals have a second root), the payload and the peak q both fall as coast 1 grows
     from P1's. A scan of coast 1 in 1 s steps, each point put on the target by Newton's
-    method, must find no feasible point with more payload than the optimiser, and the
-    boundary q = limit (located by bisection in the scan's bracket) must be its answer."""
+    method, and the boundary q = limit located by bisection in the scan's bracket."""
     from scipy.optimize import brentq
 
     limit = 0.92 * float(p1.flight.loads.max_q_kPa)
-    res = maximize_payload(p1.design, free=("payload", "coast1_s", "gamma0"),
-                           vehicle=p1.vehicle, scenario=p1.scenario,
-                           limits=aj.Limits(max_q_kPa=limit))
-    assert res.stop == "converged" and res.reached
-    assert float(res.flight.loads.max_q_kPa) <= limit * (1.0 + 1e-4)
-
     x = np.array([p1.payload_kg, float(p1.scenario.gamma0_deg)])
     scan = []
     for c1 in float(p1.design.coast_s[0]) + np.arange(31.0):
@@ -180,7 +181,6 @@ def test_limited_optimum_agrees_with_a_brute_force_scan(p1):
     assert np.all(np.diff(pay_s) < 0) and np.all(np.diff(q_s) < 0)
     feasible = q_s <= limit
     assert feasible.any() and not feasible.all()
-    assert res.payload_kg >= pay_s[feasible].max() - 1e-3
 
     k = int(np.argmax(feasible))  # the first feasible point; the one before is not
     found = {}
@@ -192,9 +192,47 @@ def test_limited_optimum_agrees_with_a_brute_force_scan(p1):
 
     edge = brentq(excess, c_s[k - 1], c_s[k], xtol=1e-6)
     pay_edge, g_edge = found[min(found, key=lambda c: abs(c - edge))][0]
-    assert res.payload_kg == pytest.approx(pay_edge, abs=2e-3)
-    assert float(res.design.coast_s[0]) == pytest.approx(edge, abs=0.05)
-    assert float(res.scenario.gamma0_deg) == pytest.approx(g_edge, abs=2e-3)
+    return dict(best_feasible=pay_s[feasible].max(), edge=edge, payload=pay_edge, gamma0=g_edge)
+
+
+@pytest.fixture(scope="module")
+def q_limited_alone(p1):
+    """`_q_limited` by the augmented Lagrangian alone (no SLSQP finish)."""
+    return _q_limited(p1, finish=None)[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("finish", ["slsqp", None])
+def test_limited_optimum_agrees_with_a_brute_force_scan(p1, q_scan, q_limited_alone, finish):
+    """Both ways to finish a limited solve: no feasible point of the scan has more payload
+    than the optimiser, and the boundary q = limit is its answer."""
+    limit = 0.92 * float(p1.flight.loads.max_q_kPa)
+    res = _q_limited(p1)[1] if finish else q_limited_alone
+    finishes = [h for h in res.history if "finish" in h]
+    if finish:
+        # It did hand over, and SLSQP converged (the point is SLSQP's, not the loop's).
+        assert len(finishes) == 1 and finishes[0]["finish_ok"]
+    else:
+        assert not finishes
+    assert res.stop == "converged" and res.reached
+    assert float(res.flight.loads.max_q_kPa) <= limit * (1.0 + 1e-4)
+    assert res.payload_kg >= q_scan["best_feasible"] - 1e-3
+    assert res.payload_kg == pytest.approx(q_scan["payload"], abs=2e-3)
+    assert float(res.design.coast_s[0]) == pytest.approx(q_scan["edge"], abs=0.05)
+    assert float(res.scenario.gamma0_deg) == pytest.approx(q_scan["gamma0"], abs=2e-3)
+
+
+@pytest.mark.slow
+def test_a_finish_that_does_not_converge_hands_back_to_the_augmented_lagrangian(p1, q_scan):
+    # One SLSQP step cannot converge: the augmented Lagrangian goes on (from SLSQP's point or
+    # its own) and reaches the scan's answer all the same.
+    limit, back = _q_limited(p1, max_finish=1)
+    finishes = [h for h in back.history if "finish" in h]
+    assert len(finishes) == 1 and not finishes[0]["finish_ok"]
+    assert finishes[0]["finish_steps"] == 1
+    assert back.stop == "converged" and back.reached
+    assert float(back.flight.loads.max_q_kPa) <= limit * (1.0 + 1e-4)
+    assert back.payload_kg == pytest.approx(q_scan["payload"], abs=2e-3)
 
 
 def test_screen_candidates_rank_by_the_largest_payload_within_reach():

@@ -238,11 +238,13 @@ def _init_batch(design, vehicle, scenario, start, shared):
             design, vehicle, scenario, start)
         return carry, own
 
-    def init(d, v, s, st):
-        return _member_init(d, v, s, st, KernelMotors(kernel_tables(d.motors), stages, False))
-
+    # Each member's tables are built once: its init reads its own row of them.
     tables = jax.vmap(kernel_tables)(design.motors)
-    return (jax.vmap(init)(design, vehicle, scenario, start),
+
+    def init(d, v, s, st, row):
+        return _member_init(d, v, s, st, KernelMotors(row, stages, False))
+
+    return (jax.vmap(init)(design, vehicle, scenario, start, tables),
             KernelMotors(tables, stages, batched=True))
 
 

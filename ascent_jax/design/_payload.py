@@ -16,6 +16,12 @@ over the unit box with the design module's projected L-BFGS (`minimize`, problem
 "payload"); then λ ← λ + μ ρ, and μ grows tenfold whenever |ρ| has not fallen fourfold. The
 constraint is enforced, not traded: the loop ends only when |ρ|∞ ≤ tol_km at a stationary
 point of L, and the result is re-flown by `fly` at rtol 1e-12 and judged by the reach criterion.
+
+With load limits the loop hands over to SQP (`_sqp`, scipy's SLSQP) once it is near (|ρ|∞ ≤
+0.1 km, every limit within 1 %): SLSQP converges the active limits in tens of steps where the
+inner L-BFGS creeps. If SLSQP does not converge (its step limit, a failed line search, a point
+that misses a constraint), the augmented Lagrangian goes on: from SLSQP's last point where that
+is still near the constraints and carries more payload, else from where it handed over.
 """
 
 import dataclasses
@@ -30,6 +36,7 @@ import numpy as np
 
 from .._util import (
     as_float_numpy,
+    check_choice,
     check_count,
     check_range,
     check_solver_tolerance,
@@ -49,6 +56,7 @@ from ..model import (
     status_name,
 )
 from ._limits import Limits
+from ._objective import LIMIT_SAMPLES
 from ._optimizer import (
     LIMIT_TOL,
     OptimizeStop,
@@ -67,11 +75,15 @@ from ._space import (
     design_space,
     free_mask,
 )
+from ._sqp import HANDOFF_G, HANDOFF_KM, sqp_finish
 
 __all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "PayloadStop", "catalogue_screen",
            "maximize_payload", "payload_space"]
 
 PAYLOAD_FREE = ("isp", "mdot", "coast", "gamma0", "payload")
+FINISHES = ("slsqp", None)
+"""How a limited payload solve may finish: by SLSQP once near, or (None) by the augmented
+Lagrangian alone."""
 
 # The outer loop ends when |ρ| ≤ tol_km and the payload moved by less than this (relative)
 # since the last outer step: the inner solves are then as stationary as the simulator's
@@ -106,11 +118,13 @@ class PayloadResult:
         estimate at the optimum, ∇m_u = λᵀ∇ρ by least squares over the free variables that are
         inside their bounds (the augmented-Lagrangian iterate, noisier, is in `history`).
     stationarity: the relative residual |∇m_u − λᵀ∇ρ| / |∇m_u| of that fit.
-    iterations: inner optimiser steps in all; outer: augmented-Lagrangian updates.
+    iterations: inner optimiser steps in all (L-BFGS's and SLSQP's); outer: augmented-Lagrangian
+        rounds.
     stop: a `PayloadStop`: "converged" (|ρ| ≤ tol at a stationary point), "max_outer" or
         "infeasible" (|ρ|
         stays large with a large penalty: the target cannot be reached in the box).
-    history: one dict per outer iteration (payload, |ρ|, λ, μ, inner steps).
+    history: one dict per outer iteration (payload, |ρ|, λ, μ, inner steps), and one for the
+        SLSQP finish (`finish`, `finish_steps`, `finish_ok`, `finish_message`) where it ran.
     """
 
     payload_kg: float
@@ -244,6 +258,8 @@ def maximize_payload(
     atol: float = 1e-10,
     confirm_tol: float | None = 1e-12,
     method: str = "lbfgs",
+    finish: str | None = "slsqp",
+    max_finish: int = 300,
     progress: bool = False,
     desc: str | None = None,
 ) -> PayloadResult:
@@ -261,14 +277,19 @@ def maximize_payload(
         neighbouring solve.
     limits: a `Limits` on the peak dynamic pressure and axial load, inequality constraints
         of the same augmented Lagrangian (`_limits`); met at g ≤ 1e-4 (within 0.01 %).
-    rtol, atol: simulator tolerances in the loop; confirm_tol: those of the re-flight.
+    finish: with `limits`, "slsqp" hands the solve over to SLSQP once it is near (module
+        docstring), for at most `max_finish` SLSQP steps; None keeps the augmented Lagrangian
+        to the end.
+    rtol, atol: simulator tolerances in the loop; confirm_tol: those of the re-flight (with
+        `limits`, flown with the loop's peak sampling, so that the loads are judged alike).
 
     Never raises on a numerical failure; `stop` and `reached` say how it ended.
     """
     require_constant_thrust(start, "maximize_payload")
     _check_payload_options(method=method, rtol=rtol, atol=atol, target=target, tol_km=tol_km,
                            inner_tol=inner_tol, penalty=penalty, max_outer=max_outer,
-                           max_inner=max_inner, confirm_tol=confirm_tol, limits=limits)
+                           max_inner=max_inner, confirm_tol=confirm_tol, limits=limits,
+                           finish=finish, max_finish=max_finish)
     lam0 = _starting_multiplier(multiplier, target)
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
@@ -282,13 +303,14 @@ def maximize_payload(
         space, u, free_mask(free, space.names), target, lam0,
         float(penalty), tol_km=tol_km, max_outer=max_outer, max_inner=max_inner,
         inner_tol=inner_tol, rtol=rtol, atol=atol, method=method, progress=progress,
-        desc=desc, limits=limits)
+        desc=desc, limits=limits, finish=finish, max_finish=max_finish)
     problem, u, c = loop.problem, loop.u, loop.residual
     lam_fit, stationarity = kkt_multiplier(problem, u, method)
     design, vehicle_opt, scenario_opt = space.from_unit(u)
     flight = None
     if confirm_tol is not None:
-        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol)
+        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol,
+                         n_peak=LIMIT_SAMPLES if limits is not None and limits.count else None)
         jax.block_until_ready(flight)
     return PayloadResult(
         payload_kg=float(vehicle_opt.payload_kg), design=design, vehicle=vehicle_opt,
@@ -301,7 +323,8 @@ def maximize_payload(
 
 
 def _check_payload_options(*, method, rtol, atol, target, tol_km, inner_tol, penalty,
-                           max_outer, max_inner, confirm_tol, limits):
+                           max_outer, max_inner, confirm_tol, limits, finish,
+                           max_finish):
     """ValueError naming the option, its value and the valid range, for any bad option of
     `maximize_payload`."""
     _check_common(method, rtol, atol, target)
@@ -309,6 +332,8 @@ def _check_payload_options(*, method, rtol, atol, target, tol_km, inner_tol, pen
         check_tolerance(name, value)
     check_count("max_outer", max_outer)
     check_count("max_inner", max_inner)
+    check_choice("finish", finish, FINISHES)
+    check_count("max_finish", max_finish)
     if confirm_tol is not None:
         check_solver_tolerance("confirm_tol", confirm_tol)
     if limits is not None and not isinstance(limits, Limits):
@@ -353,12 +378,14 @@ class _Outer:
 
 def _augmented_lagrangian(space, u, mask, target, lam, mu, *, tol_km, max_outer, max_inner,
                           inner_tol, rtol, atol, method, progress, desc, limits=None,
-                          limit_penalty=_LIMIT_PENALTY) -> _Outer:
+                          limit_penalty=_LIMIT_PENALTY, finish=None, max_finish=1) -> _Outer:
     """Maximise the payload subject to ρ = 0 (and g ≤ 0 of the `limits`) from u: inner
     projected L-BFGS solves of L = −m_u + λ·ρ + μ f (+ ψ(g; ν, μ_g), `_limits`), then
     λ ← λ + μ ρ and ν ← max(0, ν + μ_g g), and μ (μ_g) × 10 when |ρ| (max g) does not fall
-    fourfold."""
+    fourfold; with `finish`, SLSQP from the first outer point near the constraints (module
+    docstring)."""
     n_lim = 0 if limits is None else limits.count
+    handed_over = finish is None or not n_lim
     nu, mu_g = np.zeros(n_lim), float(limit_penalty)
     history, total, stop = [], 0, PayloadStop.MAX_OUTER
     prev, prev_g, last_payload = np.inf, np.inf, np.inf
@@ -381,6 +408,24 @@ def _augmented_lagrangian(space, u, mask, target, lam, mu, *, tol_km, max_outer,
                             **({} if not n_lim else dict(limit_g=g.tolist(),
                                                          limit_multiplier=nu.tolist(),
                                                          limit_penalty=mu_g))))
+        if not handed_over and size <= HANDOFF_KM and over <= HANDOFF_G:
+            handed_over = True
+            sqp = sqp_finish(problem, u, tol_km=tol_km, max_steps=max_finish)
+            total += sqp.steps
+            history.append(dict(payload_kg=sqp.payload_kg,
+                                residual_km=float(np.max(np.abs(sqp.residual_km))),
+                                finish="slsqp", finish_steps=sqp.steps, finish_ok=sqp.ok,
+                                finish_message=sqp.message, limit_g=sqp.limit_g.tolist()))
+            if sqp.ok:
+                u, c, stop = jnp.asarray(sqp.u), sqp.residual_km, PayloadStop.CONVERGED
+                break
+            if sqp.near and sqp.payload_kg > payload:
+                # SLSQP stopped near the constraints with more payload: the augmented Lagrangian
+                # goes on from there (P4 steered: 150.34 kg, where from its own point it
+                # settles at 149.89 kg).
+                u, c, g, payload = jnp.asarray(sqp.u), sqp.residual_km, sqp.limit_g, \
+                    sqp.payload_kg
+                size, over = float(np.max(np.abs(c))), float(np.max(g))
         lam = lam + mu * c
         nu = np.maximum(nu + mu_g * g, 0.0)
         settled = abs(payload - last_payload) <= _SETTLED_RTOL * max(payload, 1.0)
