@@ -125,20 +125,20 @@ def _trade(p1, cfg, progress):
 
 
 def _p4(cfg, progress):
-    """P4 under the limits: the gravity turn from P1's start (the study-(b) design), then with
-    steering from that optimum. Not from P1's optimum: its 415 g0 burnout is so far outside
-    the limits that the penalty grows to its cap before the solve gets near them (measured:
-    stopped infeasible at 33.9 kg and 200 kPa)."""
+    """P4 under the limits, each solve with its wall time (s): the gravity turn from P1's start
+    (the study-(b) design), then with steering from that optimum. Not from P1's optimum: its
+    415 g0 burnout is so far outside the limits that the penalty grows to its cap before the
+    solve gets near them (measured: stopped infeasible at 33.9 kg and 200 kPa)."""
     limits = Limits(**LIMITS)
-    gt = maximize_payload(STUDY_B, scenario=cfg.scenario,
-                          target=cfg.target, limits=limits, desc="P4 gravity turn",
-                          progress=progress)
+    gt, w_gt = _timed(lambda: maximize_payload(STUDY_B, scenario=cfg.scenario,
+                                               target=cfg.target, limits=limits,
+                                               desc="P4 gravity turn", progress=progress))
     steering = aj.Steering(STEERING_KNOTS_S, np.zeros(len(STEERING_KNOTS_S)))
-    steered = maximize_payload(gt.design, free=PAYLOAD_FREE + ("steering",), vehicle=gt.vehicle,
-                               scenario=dataclasses.replace(gt.scenario, steering=steering),
-                               target=cfg.target, limits=limits,
-                               multiplier=gt.multiplier_kg_per_km, desc="P4", progress=progress)
-    return gt, steered
+    steered, w_st = _timed(lambda: maximize_payload(
+        gt.design, free=PAYLOAD_FREE + ("steering",), vehicle=gt.vehicle,
+        scenario=dataclasses.replace(gt.scenario, steering=steering), target=cfg.target,
+        limits=limits, multiplier=gt.multiplier_kg_per_km, desc="P4", progress=progress))
+    return (gt, w_gt), (steered, w_st)
 
 
 def _axial_trade(p4, cfg, progress):
@@ -245,14 +245,14 @@ def _run(args, out) -> int:
     trade, _ = _timed(lambda: _trade(p1, cfg, progress))
     print("P4: under the limits q <= 150 kPa and axial load <= 15 g0, gravity turn and "
           "steered, then the trade against the axial limit ...", flush=True)
-    (p4_gt, p4), w4 = _timed(lambda: _p4(cfg, progress))
+    (p4_gt, w4_gt), (p4, w4) = _p4(cfg, progress)
     axial_trade = _axial_trade(p4, cfg, progress)
     print("P3: screening all 320 catalogue combinations, then their best three ...", flush=True)
     (screen, best3, tried), w3 = _timed(lambda: _p3(cfg, progress))
     records = dict(
         P1=_study(p1, w1, "payload, Isp, mdot, coasts and gamma0 free; stages as built"),
         P2=_study(p2, w2, "P1 plus the stage split"),
-        P4_gravity_turn=_study(p4_gt, w4, "P1 under q <= 150 kPa and axial load <= 15 g0, "
+        P4_gravity_turn=_study(p4_gt, w4_gt, "P1 under q <= 150 kPa and axial load <= 15 g0, "
                                           "gravity turn"),
         P4=_study(p4, w4, "P4_gravity_turn with a steering program (knot angles free)"),
     )
