@@ -75,7 +75,7 @@ from ._space import (
     design_space,
     free_mask,
 )
-from ._sqp import HANDOFF_G, HANDOFF_KM, sqp_finish
+from ._sqp import near_constraints, sqp_finish
 
 __all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "PayloadStop", "catalogue_screen",
            "maximize_payload", "payload_space"]
@@ -408,7 +408,7 @@ def _augmented_lagrangian(space, u, mask, target, lam, mu, *, tol_km, max_outer,
                             **({} if not n_lim else dict(limit_g=g.tolist(),
                                                          limit_multiplier=nu.tolist(),
                                                          limit_penalty=mu_g))))
-        if not handed_over and size <= HANDOFF_KM and over <= HANDOFF_G:
+        if not handed_over and near_constraints(c, g):
             handed_over = True
             sqp = sqp_finish(problem, u, tol_km=tol_km, max_steps=max_finish)
             total += sqp.steps

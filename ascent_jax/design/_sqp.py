@@ -28,7 +28,7 @@ from ..io._export import persistent_jit
 from ._objective import design_objective
 from ._optimizer import LIMIT_TOL, Problem
 
-__all__ = ["HANDOFF_G", "HANDOFF_KM", "SQPResult", "sqp_finish"]
+__all__ = ["HANDOFF_G", "HANDOFF_KM", "SQPResult", "near_constraints", "sqp_finish"]
 
 HANDOFF_KM = 0.1
 """|ρ|∞ (km) below which the limited payload solve hands over to SQP."""
@@ -61,11 +61,17 @@ class SQPResult:
 
     @property
     def near(self) -> bool:
-        """Within the hand-over distance of the constraints (finite, |ρ|∞ ≤ HANDOFF_KM, every
-        g ≤ HANDOFF_G)."""
-        return bool(np.isfinite(self.payload_kg) and np.all(np.isfinite(self.residual_km))
-                    and np.max(np.abs(self.residual_km)) <= HANDOFF_KM
-                    and (self.limit_g.size == 0 or np.max(self.limit_g) <= HANDOFF_G))
+        """Within the hand-over distance of the constraints (`near_constraints`)."""
+        return bool(np.isfinite(self.payload_kg)) and near_constraints(self.residual_km,
+                                                                        self.limit_g)
+
+
+def near_constraints(residual_km, limit_g) -> bool:
+    """ρ (km) and the limit values g near enough for SQP: finite, |ρ|∞ ≤ HANDOFF_KM and every
+    g ≤ HANDOFF_G."""
+    rho, g = np.asarray(residual_km), np.asarray(limit_g)
+    return bool(np.all(np.isfinite(rho)) and np.all(np.isfinite(g))
+                and np.max(np.abs(rho)) <= HANDOFF_KM and (g.size == 0 or np.max(g) <= HANDOFF_G))
 
 
 @persistent_jit("payload_sqp")
