@@ -13,6 +13,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from ascent_jax import TARGET, Design, Limits, Scenario, Vehicle, fly
@@ -169,7 +170,8 @@ def _report(label, first_s, finished, alone):
     (sqp, sqp_s), (alm, alm_s) = finished, alone
     print(f"{label}: first call {first_s:.1f} s; warm {sqp_s:.1f} s, {sqp.payload_kg:.4f} kg "
           f"({sqp.stop}, {sqp.outer} outer, {sqp.iterations} steps, within limits "
-          f"{sqp.within_limits}); augmented Lagrangian alone {alm_s:.1f} s, "
+          f"{sqp.within_limits}, ν {np.round(sqp.limit_multiplier_kg, 2)} kg, stationarity "
+          f"{sqp.stationarity:.1e}); augmented Lagrangian alone {alm_s:.1f} s, "
           f"{alm.payload_kg:.4f} kg ({alm.stop}, {alm.outer} outer, {alm.iterations} steps, "
           f"within limits {alm.within_limits}); ratio {alm_s / sqp_s:.1f}x")
 
@@ -190,8 +192,6 @@ def test_max_payload_p4_steered(benchmark):
     first call, then warm with the SLSQP finish and, as the baseline, with the augmented
     Lagrangian alone (goal ≤ 60 s warm); recorded, not asserted."""
     import dataclasses
-
-    import numpy as np
 
     from ascent_jax import Steering
     from ascent_jax.design import PAYLOAD_FREE, maximize_payload

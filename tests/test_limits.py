@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj
+from ascent_jax.flight._peaks import sampled_peak
 
 from .scipy_site import describe, fly_site
 
@@ -61,12 +62,52 @@ def test_peak_loads_agree_with_a_dense_evaluation(truths, case):
     i_q, i_a = np.argmax(dense[:, 1]), np.argmax(dense[:, 2])
     f = aj.fly(STUDY, VEHICLE, scenario, rtol=1e-10, atol=1e-10)
     b = aj.fly_batch(STUDY, VEHICLE, scenario)
-    for loads in (f.loads, jax.tree_util.tree_map(lambda a: a[0], b.loads)):
-        assert float(loads.max_q_kPa) == pytest.approx(dense[i_q, 1], rel=1e-4)
-        assert float(loads.max_axial_g) == pytest.approx(dense[i_a, 2], rel=1e-4)
-        assert abs(float(loads.max_q_t_s) - dense[i_q, 0]) < 0.05
+    # fly's Hermite pieces between 33 samples per phase: within 2e-6 (measured 7.2e-7 for the
+    # gravity turn, whose q peaks 16 s into a 24 s burn); the batched kernel's between its
+    # own (longer) steps: within 1e-4.
+    for loads, rel, dt in ((f.loads, 2e-6, 5e-3),
+                           (jax.tree_util.tree_map(lambda a: a[0], b.loads), 1e-4, 0.05)):
+        assert float(loads.max_q_kPa) == pytest.approx(dense[i_q, 1], rel=rel)
+        assert float(loads.max_axial_g) == pytest.approx(dense[i_a, 2], rel=rel)
+        assert abs(float(loads.max_q_t_s) - dense[i_q, 0]) < dt
         # The axial peak is at a burnout: the same instant to 1e-6 s.
         assert abs(float(loads.max_axial_t_s) - dense[i_a, 0]) < 1e-6
+
+
+def _gaussian_samples(n, s0, width=0.3):
+    s = np.linspace(0.0, 1.0, n)
+    f = np.exp(-(((s - s0) / width) ** 2))
+    return jax.numpy.asarray(f), jax.numpy.asarray(f * -2.0 * (s - s0) / width**2 / (n - 1))
+
+
+def test_sampled_peak_converges_at_fourth_order():
+    """The largest Hermite piece of samples of exp(−((s − s0)/w)²), whose peak is 1 at s0: the
+    worst error over 101 peak positions falls by 2⁴ per halving of the spacing, never
+    overshoots, and places the peak to within the spacing's square."""
+    worst = []
+    for n in (17, 33, 65, 129):
+        errors = []
+        for s0 in np.linspace(0.3, 0.7, 101):
+            value, at = sampled_peak(*_gaussian_samples(n, s0))
+            errors.append(1.0 - float(value))
+            assert abs(float(at) / (n - 1) - s0) < (1.0 / (n - 1)) ** 2
+        assert min(errors) >= 0.0
+        worst.append(max(errors))
+    order = np.log2(np.asarray(worst[:-1]) / np.asarray(worst[1:]))
+    np.testing.assert_allclose(order, 4.0, atol=0.05)
+    assert worst[1] < 4e-6  # 33 samples
+
+
+def test_sampled_peak_skips_samples_that_were_not_saved():
+    """Past an impact the solver saves inf: those samples are no candidates, and the pieces
+    next to them fall back to their finite end; with none finite the peak is −inf."""
+    values, rates = _gaussian_samples(33, 0.8)
+    cut = values.at[20:].set(jax.numpy.inf), rates.at[20:].set(jax.numpy.inf)
+    value, at = sampled_peak(*cut)
+    assert float(value) == float(values[19]) and float(at) == 19.0
+    assert float(sampled_peak(values * jax.numpy.nan, rates)[0]) == -np.inf
+    grad = jax.grad(lambda v: sampled_peak(v, cut[1])[0])(cut[0])
+    assert np.all(np.isfinite(grad)) and float(grad[19]) == 1.0
 
 
 def test_no_program_is_the_gravity_turn_and_a_zero_program_agrees():

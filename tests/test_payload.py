@@ -192,7 +192,11 @@ def q_scan(p1):
 
     edge = brentq(excess, c_s[k - 1], c_s[k], xtol=1e-6)
     pay_edge, g_edge = found[min(found, key=lambda c: abs(c - edge))][0]
-    return dict(best_feasible=pay_s[feasible].max(), edge=edge, payload=pay_edge, gamma0=g_edge)
+    # The limit's price: the optimum is the scan's point at q = limit, so raising the limit by
+    # a fraction ε moves it along the scan by Δq = ε · limit; the bracket's secant slope.
+    price = limit * (pay_s[k - 1] - pay_s[k]) / (q_s[k - 1] - q_s[k])
+    return dict(best_feasible=pay_s[feasible].max(), edge=edge, payload=pay_edge, gamma0=g_edge,
+                price=price)
 
 
 @pytest.fixture(scope="module")
@@ -220,6 +224,10 @@ def test_limited_optimum_agrees_with_a_brute_force_scan(p1, q_scan, q_limited_al
     assert res.payload_kg == pytest.approx(q_scan["payload"], abs=2e-3)
     assert float(res.design.coast_s[0]) == pytest.approx(q_scan["edge"], abs=0.05)
     assert float(res.scenario.gamma0_deg) == pytest.approx(q_scan["gamma0"], abs=2e-3)
+    # First-order optimality with the limit's multiplier in the fit, and that multiplier the
+    # scan's price of the limit.
+    assert res.stationarity < 1e-3
+    assert float(res.limit_multiplier_kg[0]) == pytest.approx(q_scan["price"], rel=0.05)
 
 
 @pytest.mark.slow

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
+from ..flight._peaks import hermite, hermite_argmax, hermite_max
 from ..model import (
     G0_KMS2,
     R_EARTH_KM,
@@ -112,53 +113,13 @@ def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first
     return _combine(y, h, _B, ks), _combine(None, h, _BE, ks), h
 
 
-def hermite_max(r0, r1, d0, d1):
-    """Largest value on [0, 1] of the cubic Hermite with values r0, r1 and end slopes d0, d1
-    (slopes per unit of the interval). Works on NumPy or JAX arrays of any shape."""
-    return hermite_argmax(r0, r1, d0, d1)[0]
-
-
-def hermite_argmax(r0, r1, d0, d1):
-    """(largest value, its θ ∈ [0, 1]) of the cubic Hermite of `hermite_max`."""
-    import numpy as np
-
-    xp = jnp if isinstance(r0, jax.Array) else np
-    # p'(θ) = a θ² + b θ + c; an interior maximum needs p'(0) > 0 > p'(1).
-    a = 6.0 * (r0 - r1) + 3.0 * (d0 + d1)
-    b = 6.0 * (r1 - r0) - 4.0 * d0 - 2.0 * d1
-    c = d0
-    interior = (d0 > 0) & (d1 < 0)
-    disc = xp.maximum(b * b - 4.0 * a * c, 0.0)
-    q = -0.5 * (b + xp.where(b >= 0, 1.0, -1.0) * xp.sqrt(disc))
-    safe_q = xp.where(q == 0, 1.0, q)
-    safe_a = xp.where(a == 0, 1.0, a)
-    root1 = xp.where(a == 0, -c / xp.where(b == 0, 1.0, b), q / safe_a)
-    root2 = c / safe_q
-    theta = xp.where((root1 >= 0) & (root1 <= 1), root1, root2)
-    theta = xp.clip(xp.where(xp.isfinite(theta), theta, 0.0), 0.0, 1.0)
-    inner = _hermite(r0, r1, d0, d1, theta)
-    ends = xp.maximum(r0, r1)
-    end_theta = xp.where(r1 > r0, 1.0, 0.0)
-    use_inner = interior & (inner > ends)
-    return (xp.where(interior, xp.maximum(inner, ends), ends),
-            xp.where(use_inner, theta, end_theta))
-
-
-def _hermite(r0, r1, d0, d1, theta):
-    h00 = 2 * theta**3 - 3 * theta**2 + 1
-    h10 = theta**3 - 2 * theta**2 + theta
-    h01 = -2 * theta**3 + 3 * theta**2
-    h11 = theta**3 - theta**2
-    return h00 * r0 + h10 * d0 + h01 * r1 + h11 * d1
-
-
 def _hermite_crossing(r0, r1, d0, d1, level):
     """θ ∈ (0, 1) where the cubic Hermite (values r0 > level > r1, slopes d0, d1) meets
     `level`: regula falsi start, then Newton steps kept inside the bracket."""
     theta = jnp.clip((r0 - level) / jnp.where(r0 == r1, 1.0, r0 - r1), 0.0, 1.0)
     for _ in range(2):
         t2 = theta * theta
-        val = _hermite(r0, r1, d0, d1, theta) - level
+        val = hermite(r0, r1, d0, d1, theta) - level
         slope = ((6 * t2 - 6 * theta) * r0 + (3 * t2 - 4 * theta + 1) * d0
                  + (-6 * t2 + 6 * theta) * r1 + (3 * t2 - 2 * theta) * d1)
         step = val / jnp.where(slope == 0, -1.0, slope)

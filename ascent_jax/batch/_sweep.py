@@ -29,6 +29,7 @@ from jaxtyping import Float
 from .._util import leaves_as_arrays, numeric_repr
 from ..flight import BURN_PHASES, COAST_PHASES, N_PHASES, Loads, drop_structure, form_of
 from ..flight._limits import phase_samples
+from ..flight._peaks import hermite_max
 from ..io._memo import memo
 from ..model import (
     G0_KMS2,
@@ -43,7 +44,7 @@ from ..model import (
     load_catalogue,
 )
 from ..model._scenario import static_atmosphere
-from . import _engine, _kernel
+from . import _engine
 
 __all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]
 
@@ -221,7 +222,7 @@ def _running_peak(t, y, form):
     r = np.asarray(form.radius(y))
     rdot = np.asarray(form.radial_rate(y))
     dt = np.diff(t)
-    seg = _kernel.hermite_max(r[:-1], r[1:], dt * rdot[:-1], dt * rdot[1:])
+    seg = hermite_max(r[:-1], r[1:], dt * rdot[:-1], dt * rdot[1:])
     seg = np.where(np.isfinite(seg), seg, -np.inf)
     return np.maximum.accumulate(np.concatenate([[r[0]], np.maximum(seg, r[1:])]))
 

@@ -55,11 +55,6 @@ __all__ = ["NONFINITE_OBJECTIVE", "ObjectiveTerms", "apsis_residual_km", "delta_
 NONFINITE_OBJECTIVE = 1e16
 """Objective (km²) of a flight whose final state is not finite."""
 
-# Peak samples per phase of a limited objective: the parabola through the largest sample and its
-# neighbours jumps by O(spacing³) when the largest sample changes, and the optimiser needs those
-# jumps well below the limits' tolerance (1e-4).
-LIMIT_SAMPLES = 129
-
 # Weight of the lost-time and late-burnout penalties, km per unit fraction of the flight.
 _TIME_WEIGHT_KM = 1e4
 
@@ -138,10 +133,11 @@ def design_objective(
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     # No peak samples (n_peak=0) unless the loads are limited: the objective does not use the
-    # peak altitude, and the dense output costs the gradient a fifth more.
-    n_peak = LIMIT_SAMPLES if limits is not None and limits.count else 0
-    flight = fly(design, vehicle, scenario, rtol=rtol, atol=atol, n_peak=n_peak,
-                 adjoint=_ADJOINT)
+    # peak altitude, and the samples cost the gradient a fifth more. Limited, fly's own
+    # sampling: its Hermite peaks are continuous in the design and within 1e-6 of a dense
+    # evaluation, and a re-flight (`confirm`) judges the limits the same way.
+    peaks = {} if limits is not None and limits.count else dict(n_peak=0)
+    flight = fly(design, vehicle, scenario, rtol=rtol, atol=atol, adjoint=_ADJOINT, **peaks)
     plan = phase_plan(design, vehicle, scenario)
     last_burnout = jnp.sum(plan.duration_s[:BURN_PHASES[-1] + 1])
     t_end = jnp.maximum(scenario.t_final_s, last_burnout)

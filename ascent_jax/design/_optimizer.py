@@ -50,7 +50,7 @@ from ..model import (
     reached_target,
 )
 from ._limits import Limits, augmented_term
-from ._objective import LIMIT_SAMPLES, design_objective
+from ._objective import design_objective
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
 
 __all__ = ["METHODS", "OptimizeResult", "OptimizeStop", "Problem", "minimize",
@@ -428,8 +428,7 @@ def optimize_design(
     design, vehicle, scenario = space.from_unit(res.u)
     flight = None
     if confirm_tol is not None:
-        flight = confirm(design, vehicle, scenario, confirm_tol,
-                         n_peak=LIMIT_SAMPLES if problem.n_limits else None)
+        flight = confirm(design, vehicle, scenario, confirm_tol)
         jax.block_until_ready(flight)
     return OptimizeResult(
         design=design, start=space.from_unit(problem.base_u)[0], flight=flight,
@@ -539,10 +538,9 @@ def objective_and_gradient(
     return evaluate(problem, problem.base_u, method)
 
 
-def confirm(design, vehicle, scenario, tol, n_peak=None):
+def confirm(design, vehicle, scenario, tol):
     """`design` re-flown by the plain `fly` at rtol = atol = tol (compiled once per tol), with
-    `n_peak` peak samples per phase (None: fly's default)."""
-    extra = {} if n_peak is None else dict(n_peak=n_peak)
-    fn = memo("confirm_flight", (tol, n_peak),
-              lambda: eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=tol, atol=tol, **extra)))
+    its default peak samples: those a limited objective uses."""
+    fn = memo("confirm_flight", tol,
+              lambda: eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=tol, atol=tol)))
     return fn(design, vehicle, scenario)

@@ -56,7 +56,6 @@ from ..model import (
     status_name,
 )
 from ._limits import Limits
-from ._objective import LIMIT_SAMPLES
 from ._optimizer import (
     LIMIT_TOL,
     OptimizeStop,
@@ -75,7 +74,7 @@ from ._space import (
     design_space,
     free_mask,
 )
-from ._sqp import near_constraints, sqp_finish
+from ._sqp import near_constraints, sqp_finish, values_and_jacobian
 
 __all__ = ["PAYLOAD_FREE", "CatalogueScreen", "PayloadResult", "PayloadStop", "catalogue_screen",
            "maximize_payload", "payload_space"]
@@ -117,7 +116,11 @@ class PayloadResult:
     multiplier_kg_per_km: (λ_ra, λ_rp), dm_u*/d(ra*) and dm_u*/d(rp*), kg/km: the first-order
         estimate at the optimum, ∇m_u = λᵀ∇ρ by least squares over the free variables that are
         inside their bounds (the augmented-Lagrangian iterate, noisier, is in `history`).
-    stationarity: the relative residual |∇m_u − λᵀ∇ρ| / |∇m_u| of that fit.
+    limit_multiplier_kg: ν (one per set limit, kg per unit of g = peak/limit − 1): the payload
+        a limit costs, dm_u*/dε for the limit raised by a fraction ε (1 % more q allowed: about
+        0.01 ν kg more payload); 0 for a limit that is not active; None without limits. Fitted
+        with λ, ν ≥ 0.
+    stationarity: the relative residual |∇m_u − λᵀ∇ρ − νᵀ∇g| / |∇m_u| of that fit.
     iterations: inner optimiser steps in all (L-BFGS's and SLSQP's); outer: augmented-Lagrangian
         rounds.
     stop: a `PayloadStop`: "converged" (|ρ| ≤ tol at a stationary point), "max_outer" or
@@ -144,6 +147,7 @@ class PayloadResult:
     space: DesignSpace
     u: jax.Array
     limits: Limits | None = None
+    limit_multiplier_kg: np.ndarray | None = None
 
     @property
     def within_limits(self) -> bool | None:
@@ -185,6 +189,9 @@ class PayloadResult:
             max_axial_t_s=None if self.flight is None
             else float(self.flight.loads.max_axial_t_s),
             limits=None if self.limits is None else self.limits.record(),
+            limit_multiplier_kg=None if self.limit_multiplier_kg is None else dict(
+                zip(self.limits.names, np.asarray(self.limit_multiplier_kg).tolist(),
+                    strict=True)),
             within_limits=self.within_limits,
             inclination_deg=None if self.flight is None
             else float(np.rad2deg(self.flight.orbit.inclination_rad)),
@@ -228,14 +235,35 @@ def payload_gradients(problem: Problem, u, method: str = "lbfgs"):
     return -g0, np.stack([grad_at(np.eye(k)[i]) - g0 for i in range(k)])
 
 
+# A limit counts as active in the optimality fit within this much of its bound (g ≥ −_ACTIVE_G):
+# at a limited optimum an active limit sits at |g| ≤ LIMIT_TOL, an inactive one far below.
+_ACTIVE_G = 1e-3
+
+
 def kkt_multiplier(problem: Problem, u, method: str = "lbfgs"):
-    """λ (k,) with ∇m_u ≈ λᵀ∇ρ over the free variables strictly inside the box, by least
-    squares, and the relative residual of the fit (the first-order optimality check)."""
-    grad_p, grad_c = payload_gradients(problem, u, method)
+    """(λ (k,), ν (j,), relative residual): the first-order optimality fit ∇m_u ≈ λᵀ∇ρ + νᵀ∇g
+    over the free variables strictly inside the box, by least squares with ν ≥ 0, and ν = 0
+    for a limit that is not active (g < −_ACTIVE_G). Without limits ν is empty. Why ν in the
+    fit: with a limit active, ∇m_u − λᵀ∇ρ is not zero at the optimum, and λ fitted alone would
+    absorb the limit's share."""
+    from scipy.optimize import lsq_linear
+
+    k, j = problem.target.n_residuals, problem.n_limits
+    if j:
+        c, jac = (np.asarray(a) for a in values_and_jacobian(problem, jnp.asarray(u)))
+        grad_p, grad_c, grad_g, g = jac[0], jac[1:1 + k], jac[1 + k:1 + k + j], c[1 + k:1 + k + j]
+    else:
+        grad_p, grad_c = payload_gradients(problem, u, method)
+        grad_g, g = np.zeros((0, grad_p.size)), np.zeros(0)
     inside = np.asarray(problem.mask) & (np.asarray(u) > 1e-9) & (np.asarray(u) < 1 - 1e-9)
-    a, b = grad_c[:, inside].T, grad_p[inside]
-    lam, *_ = np.linalg.lstsq(a, b, rcond=None)
-    return lam, float(np.linalg.norm(a @ lam - b) / max(np.linalg.norm(b), 1e-300))
+    active = np.flatnonzero(g >= -_ACTIVE_G)
+    a = np.concatenate([grad_c, grad_g[active]])[:, inside].T
+    b = grad_p[inside]
+    lower = np.concatenate([np.full(k, -np.inf), np.zeros(active.size)])
+    x = lsq_linear(a, b, bounds=(lower, np.inf), method="bvls").x
+    nu = np.zeros(j)
+    nu[active] = x[k:]
+    return x[:k], nu, float(np.linalg.norm(a @ x - b) / max(np.linalg.norm(b), 1e-300))
 
 
 def maximize_payload(
@@ -305,12 +333,11 @@ def maximize_payload(
         inner_tol=inner_tol, rtol=rtol, atol=atol, method=method, progress=progress,
         desc=desc, limits=limits, finish=finish, max_finish=max_finish)
     problem, u, c = loop.problem, loop.u, loop.residual
-    lam_fit, stationarity = kkt_multiplier(problem, u, method)
+    lam_fit, nu_fit, stationarity = kkt_multiplier(problem, u, method)
     design, vehicle_opt, scenario_opt = space.from_unit(u)
     flight = None
     if confirm_tol is not None:
-        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol,
-                         n_peak=LIMIT_SAMPLES if limits is not None and limits.count else None)
+        flight = confirm(design, vehicle_opt, scenario_opt, confirm_tol)
         jax.block_until_ready(flight)
     return PayloadResult(
         payload_kg=float(vehicle_opt.payload_kg), design=design, vehicle=vehicle_opt,
@@ -319,7 +346,7 @@ def maximize_payload(
         residual_km=c, multiplier_kg_per_km=lam_fit, stationarity=stationarity,
         iterations=loop.iterations, outer=loop.outer,
         wall_s=time.perf_counter() - t0, stop=loop.stop, history=loop.history, space=space, u=u,
-        limits=limits)
+        limits=limits, limit_multiplier_kg=nu_fit if limits is not None else None)
 
 
 def _check_payload_options(*, method, rtol, atol, target, tol_km, inner_tol, penalty,

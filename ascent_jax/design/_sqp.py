@@ -14,7 +14,7 @@ Lagrangian is near: |ρ|∞ ≤ `HANDOFF_KM` and every limit within `HANDOFF_G`.
 
 by scipy's SLSQP (Kraft's active-set SQP with a BFGS Hessian of the Lagrangian), with the
 payload and all constraints and their Jacobian over u from one flight and one reverse-mode
-pass per constraint (`_values_and_jacobian`, jitted once per problem kind).
+pass per constraint (`values_and_jacobian`, jitted once per problem kind).
 """
 
 import dataclasses
@@ -28,7 +28,8 @@ from ..io._export import persistent_jit
 from ._objective import design_objective
 from ._optimizer import LIMIT_TOL, Problem
 
-__all__ = ["HANDOFF_G", "HANDOFF_KM", "SQPResult", "near_constraints", "sqp_finish"]
+__all__ = ["HANDOFF_G", "HANDOFF_KM", "SQPResult", "near_constraints", "sqp_finish",
+           "values_and_jacobian"]
 
 HANDOFF_KM = 0.1
 """|ρ|∞ (km) below which the limited payload solve hands over to SQP."""
@@ -40,8 +41,13 @@ HANDOFF_G = 0.01
 # per unit) it would leave the box in one step.
 _SCALE_KG = 1e4
 # SLSQP stops when the objective moves by less than _FTOL (1e-5 kg) and the constraints'
-# violations sum to less than it (km for ρ, dimensionless for g).
+# violations sum to less than the same _FTOL. So each constraint is scaled to make that its own
+# fine tolerance: 1 cm of ρ, 1e-6 of g (a hundredth of LIMIT_TOL), 1e-6 s of lost time. Unscaled,
+# ρ would have to fall below 1e-9 km, under the integrator's own noise (about 1e-6 km at
+# rtol 1e-10): whether SLSQP then stopped was luck (P4 with δ = 0 converged in 72 steps from
+# one hand-over point and ran out of its 300 from another).
 _FTOL = 1e-9
+_ROW_SCALE = dict(residual=_FTOL / 1e-5, limit=_FTOL / 1e-6, time=_FTOL / 1e-6)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +81,7 @@ def near_constraints(residual_km, limit_g) -> bool:
 
 
 @persistent_jit("payload_sqp")
-def _values_and_jacobian(problem: Problem, u):
+def values_and_jacobian(problem: Problem, u):
     """([m_u kg, ρ km, g, Δt_lost + Δt_late s], their Jacobian over u) at u."""
     def values(w):
         design, vehicle, scenario = problem.point(w)
@@ -97,33 +103,35 @@ def sqp_finish(problem: Problem, u, *, tol_km: float, max_steps: int) -> SQPResu
     k, j = problem.target.n_residuals, problem.n_limits
     memo = {}
 
+    def full(x):
+        out = base.copy()
+        out[free] = x
+        return out
+
     def at(x):
         # SLSQP asks for the objective and each constraint block apart, at the same x.
         key = x.tobytes()
         if key not in memo:
-            full = base.copy()
-            full[free] = x
-            c, jac = _values_and_jacobian(problem, jnp.asarray(full))
+            c, jac = values_and_jacobian(problem, jnp.asarray(full(x)))
             memo.clear()
             memo[key] = (np.asarray(c), np.asarray(jac)[:, free])
         return memo[key]
 
     rows_eq, rows_in = slice(1, 1 + k), slice(1 + k, None)
+    scale_in = np.concatenate([np.full(j, _ROW_SCALE["limit"]), [_ROW_SCALE["time"]]])
     res = scipy_minimize(
         lambda x: (-at(x)[0][0] / _SCALE_KG, -at(x)[1][0] / _SCALE_KG), base[free], jac=True,
         method="SLSQP", bounds=[(0.0, 1.0)] * free.size,
-        constraints=[dict(type="eq", fun=lambda x: at(x)[0][rows_eq],
-                          jac=lambda x: at(x)[1][rows_eq]),
-                     dict(type="ineq", fun=lambda x: -at(x)[0][rows_in],
-                          jac=lambda x: -at(x)[1][rows_in])],
+        constraints=[dict(type="eq", fun=lambda x: _ROW_SCALE["residual"] * at(x)[0][rows_eq],
+                          jac=lambda x: _ROW_SCALE["residual"] * at(x)[1][rows_eq]),
+                     dict(type="ineq", fun=lambda x: -scale_in * at(x)[0][rows_in],
+                          jac=lambda x: -scale_in[:, None] * at(x)[1][rows_in])],
         options=dict(maxiter=max_steps, ftol=_FTOL))
     x = np.clip(res.x, 0.0, 1.0)
     c = at(x)[0]
-    full = base.copy()
-    full[free] = x
     rho, g, lost = c[rows_eq], c[1 + k:1 + k + j], c[-1]
     ok = bool(res.status == 0 and np.all(np.isfinite(c)) and np.max(np.abs(rho)) <= tol_km
               and (j == 0 or np.max(g) <= LIMIT_TOL) and lost <= 0.0)
-    return SQPResult(u=full, payload_kg=float(c[0]), residual_km=rho, limit_g=g,
+    return SQPResult(u=full(x), payload_kg=float(c[0]), residual_km=rho, limit_g=g,
                      steps=int(res.nit), status=int(res.status), message=str(res.message),
                      ok=ok)

@@ -49,7 +49,8 @@ from ..model import (
 )
 from ..model.motors import MotorTable
 from ._forms import Form, form_of
-from ._limits import loads, peak_and_position, phase_samples
+from ._limits import loads, phase_samples_and_rates
+from ._peaks import sampled_peak
 from ._phases import drop_structure, flown_vehicle, inputs_finite, phase_plan
 
 FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
@@ -110,7 +111,8 @@ class Flight(eqx.Module):
     phase_end_t_s: time at the end of each phase, shape (6,), s.
     phase_end: state at the end of each phase, before the structure drop, shape (6,).
         Burnouts of stages 1, 2, 3 are indices 0, 2, 4.
-    max_alt_km: peak altitude, km, from `n_peak` samples per phase refined by a parabola.
+    max_alt_km: peak altitude, km, from `n_peak` samples per phase and their rates (the
+        largest of the cubic Hermite pieces between them).
     num_steps: accepted solver steps in each phase, shape (6,).
     trajectory: dense samples (None unless `n_save > 0`).
     loads: the peak dynamic pressure and axial acceleration, with their times (`Loads`).
@@ -166,19 +168,6 @@ def _dense_loads(cfg: "_Solver", y, s, thrust, tau, t0):
     q, axial = loads(cfg.form, cfg.form.tree(y), thrust, delta, cfg.vehicle, cfg.scenario)
     angle = jnp.zeros(()) if delta is None else jnp.where(thrust > 0, jnp.rad2deg(delta), 0.0)
     return jnp.stack([q, axial, angle])
-
-
-def _peak(r: Float[Array, " n"]) -> Float[Array, ""]:
-    """Largest value of equally spaced samples, refined by the parabola through its neighbours."""
-    i = jnp.argmax(r)
-    n = r.shape[0]
-    lo, mid, hi = r[jnp.clip(i - 1, 0, n - 1)], r[i], r[jnp.clip(i + 1, 0, n - 1)]
-    interior = (i > 0) & (i < n - 1)
-    curvature = lo - 2.0 * mid + hi
-    ok = interior & (curvature < 0.0)
-    safe_curv = jnp.where(ok, curvature, -1.0)
-    delta = jnp.clip((lo - hi) / (2.0 * safe_curv), -1.0, 1.0)
-    return jnp.where(ok, mid - 0.25 * (lo - hi) * delta, mid)
 
 
 class _Solver(eqx.Module):
@@ -260,8 +249,7 @@ def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_
     form = form_of(scenario)
     subs = [diffrax.SubSaveAt(t1=True)]
     if n_peak:
-        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak),
-                                      fn=lambda t, y, args: phase_samples(form, t, y, args)))
+        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak)))
     if n_save:
         subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
     t_samples = None if t_samples_s is None else jnp.atleast_1d(
@@ -340,7 +328,7 @@ def _phase(cfg: _Solver, carry, params):
         saveat=diffrax.SaveAt(subs=subs), stepsize_controller=_controller(cfg, thrust, tau_eff),
         adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
     )
-    saved = [form.flat(ys) if i != 1 or not cfg.n_peak else ys for i, ys in enumerate(sol.ys)]
+    saved = [form.flat(ys) for ys in sol.ys]
     # A stopped flight's state is its input, whatever the zero-length solve made of it (with a
     # non-finite input, 0 · NaN).
     y_end = jnp.where(stopped, y, saved[0][-1])
@@ -354,16 +342,17 @@ def _phase(cfg: _Solver, carry, params):
     nan = jnp.full((), jnp.nan)
     peak, max_q, max_q_t, max_ax, max_ax_t = nan, nan, nan, nan, nan
     if cfg.n_peak:
-        samples = saved[1]
-        peak = _peak(jnp.where(jnp.isfinite(samples[:, 0]), samples[:, 0], form.radius(y_end)))
-        # Past an impact the solver saved nothing: those samples cannot be the peak.
+        # (n, 3, 2): radius, q and axial load with their rates per sample spacing. Past an
+        # impact the solver saved nothing: those samples are no candidates.
+        samples = _peak_samples(cfg, saved[1], y_end,
+                                (tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario, t))
         step = tau_eff / (cfg.n_peak - 1)
-        lost = -jnp.inf
-        max_q, at = peak_and_position(jnp.where(jnp.isfinite(samples[:, 1]), samples[:, 1], lost))
+        peak, _ = sampled_peak(samples[:, 0, 0], samples[:, 0, 1])
+        max_q, at = sampled_peak(samples[:, 1, 0], samples[:, 1, 1])
         max_q_t = t + step * at
-        max_ax, at = peak_and_position(jnp.where(jnp.isfinite(samples[:, 2]), samples[:, 2],
-                                                 lost))
+        max_ax, at = sampled_peak(samples[:, 2, 0], samples[:, 2, 1])
         max_ax_t = t + step * at
+        lost = -jnp.inf
         # A stopped flight's (zero-length) phase adds no load.
         max_q, max_ax = jnp.where(stopped, lost, max_q), jnp.where(stopped, lost, max_ax)
     out = _PhaseEnd(y_end=y_end, t_end=t_end, peak=peak, max_q=max_q, max_q_t=max_q_t,
@@ -388,6 +377,22 @@ def _phase(cfg: _Solver, carry, params):
             jax.vmap(lambda y, s, f: _dense_loads(cfg, y, s, f, tau_eff, t))(
                 dense, s_at, dense_thrust)), is_leaf=lambda x: x is None)
     return (dropped, t_end, stopped_now, new_status), out
+
+
+def _peak_samples(cfg: _Solver, ys, y_end, args):
+    """(n, 3, 2): radius, q and axial load at the peak-sampling points, with their rates per
+    sample spacing, from the flat states `ys` (n, size) saved there. Evaluated after the solve,
+    vectorised, rather than inside diffrax's per-step save loop: a reverse pass through that
+    loop pays for its body at every step. Past an impact the solver saved nothing (inf): those
+    samples are NaN, no candidates."""
+    grid = jnp.linspace(0.0, 1.0, cfg.n_peak)
+    finite = jnp.all(jnp.isfinite(ys), axis=-1)
+    # Finite stand-ins where nothing was saved: the masked branch's cotangent must be finite.
+    safe = jnp.where(finite[:, None], ys, y_end)
+    out = jax.vmap(lambda s, y: phase_samples_and_rates(cfg.form, s, cfg.form.tree(y), args))(
+        grid, safe)
+    out = out * jnp.array([1.0, 1.0 / (cfg.n_peak - 1)])
+    return jnp.where(finite[:, None, None], out, jnp.nan)
 
 
 def _thrust_at_samples(cfg: _Solver, dense, s_at, thrust, mdot, tau):
@@ -437,8 +442,9 @@ def fly(
     rtol, atol: step-size controller tolerances (per phase, in normalised time).
     max_steps: step limit per phase (static).
     n_save: dense samples per phase for plots (0: none).
-    n_peak: samples per phase for the peak altitude (≥ 3); 0 skips it (max_alt_km is then
-        NaN), which the design objective does: it saves the dense output in every phase.
+    n_peak: samples per phase, with their rates, for the peak altitude and loads (≥ 3); 0 skips
+        them (max_alt_km and the loads are then NaN), which the unlimited design objective
+        does: the samples cost its gradient a fifth more.
     t_samples_s: times (s, shape (K,), non-decreasing) at which to return the state
         (`Flight.samples`), from the flight's own solution (the solver's dense output in the
         phase that holds each time), wherever they fall: mid-burn, mid-coast or after the end

@@ -1,16 +1,18 @@
 """The loads of a flight: dynamic pressure q = ½ ρ V_rel² and the axial (sensed) acceleration
 (T cos δ − D)/m, and their peaks (docs/model.md, "Steering and limits").
 
-`fly` samples both at its peak-sampling points of each phase (the burn's thrust at its own
-end, so a burnout's load is sampled exactly) and refines the largest sample by the parabola
-through its neighbours; the batched kernel follows them step by step (`batch/_kernel`).
+`fly` samples both, with their rates, at its peak-sampling points of each phase (the burn's
+thrust at its own end, so a burnout's load is sampled exactly) and takes the largest of the
+cubic Hermite pieces between them (`_peaks`); the batched kernel does the same step by step
+(`batch/_kernel`).
 """
 
+import jax
 import jax.numpy as jnp
 
 from ..model import G0_KMS2, drag_kN, dynamic_pressure_kPa, phase_thrust, steering_angle
 
-__all__ = ["loads", "peak_and_position", "phase_samples"]
+__all__ = ["loads", "phase_samples", "phase_samples_and_rates"]
 
 
 def loads(form, y, thrust_kN, delta_rad, vehicle, scenario):
@@ -31,17 +33,11 @@ def phase_samples(form, s, y, args):
     return jnp.stack([form.tree_radius(y), q, axial])
 
 
-def peak_and_position(values):
-    """(largest value, its fractional index) of equally spaced samples (n,), the largest
-    refined by the parabola through its neighbours (as the peak altitude is)."""
-    i = jnp.argmax(values)
-    n = values.shape[0]
-    lo, mid, hi = (values[jnp.clip(i - 1, 0, n - 1)], values[i],
-                   values[jnp.clip(i + 1, 0, n - 1)])
-    interior = (i > 0) & (i < n - 1)
-    curvature = lo - 2.0 * mid + hi
-    ok = interior & (curvature < 0.0)
-    safe = jnp.where(ok, curvature, -1.0)
-    delta = jnp.clip((lo - hi) / (2.0 * safe), -1.0, 1.0)
-    value = jnp.where(ok, mid - 0.25 * (lo - hi) * delta, mid)
-    return value, i.astype(values.dtype) + jnp.where(ok, delta, 0.0)
+def phase_samples_and_rates(form, s, y, args):
+    """(3, 2): `phase_samples` and their rates d/ds (per unit of the phase's normalised time),
+    the total derivative along the solution: the steering angle and a motor table's thrust
+    move with s as well as the state."""
+    dy = form.vector_field(s, y, args)
+    values, rates = jax.jvp(lambda s_, y_: phase_samples(form, s_, y_, args), (s, y),
+                            (jnp.ones_like(s), dy))
+    return jnp.stack([values, rates], axis=-1)
