@@ -3,7 +3,7 @@ warm (compiled; target ≤ 20 ms) and cold (first call: tracing and compilation 
 cleared), with openMotor's fixed-step scheme (`simulate_fixed_step`, jitted loop) for scale.
 
 Motor: openMotor's regression motor "simple" (two BATES grains, Cherry Limeade, 4.57 s burn),
-tests/data/motors/openmotor/simple.ric, 129 knots, rtol = atol = 1e-10.
+tests/data/motors/openmotor/simple.ric, the default 33 knots (a cubic table), rtol = atol = 1e-10.
 
 Run: python -m pytest benchmarks/test_bench_motor.py --benchmark-group-by=group
 (CI: --benchmark-disable, which times each once and only checks that it runs.)

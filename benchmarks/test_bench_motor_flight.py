@@ -1,8 +1,8 @@
 """A flight whose stages burn motor tables against the same flight with constant-thrust stages,
 in one run (target: ≤ 2× warm). The flight: 1D from the catalogue, then the example thrust
 curve (examples/motors/stage2_curve.eng, 5 knots) and the example grain
-(examples/motors/stage3_bates.toml, one BATES grain simulated to its 129-knot table, which the
-flight steps onto), against 1D + 2B + 3C; coast 1 of 214 s, `fly` jitted, default tolerances.
+(examples/motors/stage3_bates.toml, one BATES grain simulated to its 33-knot cubic table, which
+the flight steps onto), against 1D + 2B + 3C; coast 1 of 214 s, `fly` jitted, default tolerances.
 Also the flight with the grain's table computed inside the same jitted call (the ballistics
 and the flight together, as a grain design's objective needs them). Then the same stages in
 `fly_batch` and `monte_carlo` against constant thrust (target: ≤ 2× and ≤ 3×). Numbers in
@@ -82,13 +82,13 @@ def _report(benchmark, what, n, best):
 
 def test_bench_fly_batch_motor_tables(benchmark, request):
     """fly_batch of n flights (launch angle 85-89 deg): constant thrust, the curve and grain
-    of the `fly` benchmark above (shared tables), and the same grain simulated with 33 knots
-    instead of 129 (the table's resolution sets the burn's step count)."""
+    of the `fly` benchmark above (shared tables), and the same grain simulated with 129 knots
+    instead of 33 (the table's resolution sets the burn's step count)."""
     n = 64 if request.config.getoption("benchmark_disable") else 16384
     scenario = aj.Scenario(gamma0_deg=np.linspace(85.0, 89.0, n))
     designs = {"constant": _designs()["constant"], "tables": _designs()["tables"],
-               "tables_33_knots": aj.Design.from_motors(
-                   ["1D", CURVE, GRAIN.table(knots=33)], coast1_s=214.0)}
+               "tables_129_knots": aj.Design.from_motors(
+                   ["1D", CURVE, GRAIN.table(knots=129)], coast1_s=214.0)}
     runs = {k: (lambda d=d: aj.fly_batch(d, VEHICLE, scenario)) for k, d in designs.items()}
     best = benchmark.pedantic(lambda: _interleaved(runs, 1 if n == 64 else 3), rounds=1,
                               iterations=1)

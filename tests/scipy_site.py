@@ -2,7 +2,8 @@
 equations in docs/model.md ("Launch site and the rotating Earth"), independent of the package's
 code: inertial Cartesian state, thrust and drag along v − ω×r, gravity μr/|r|³, the exponential
 atmosphere, the six phases with structure drops and a ground impact at 1 mm below R_E. A stage
-may burn a motor table instead of a constant thrust: thrust and mass flow linear between knots
+may burn a motor table instead of a constant thrust: thrust and mass flow linear between knots,
+or for a cubic table the Hermite cubic in its textbook basis through the knots' values and rates
 (each knot interval integrated on its own), less the pressure thrust p_a A_e × factor at the
 isothermal ambient pressure 101,325 Pa · exp(−h/7.2), clamped at zero."""
 
@@ -32,7 +33,8 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
     δ(t), the thrust turned from v_rel toward the local vertical in the plane of r and v_rel.
     loads: a list that receives (t, q kPa, axial g0) on a dense grid of every phase.
     tables: None, or per stage None or a dict of NumPy arrays t_s, thrust_N, mdot_kgs,
-    pressure_factor and numbers exit_area_m2, propellant_kg: that stage burns the table (its
+    pressure_factor (and for a cubic table thrust_rate, mdot_rate, factor_rate with cubic = 1)
+    and numbers exit_area_m2, propellant_kg: that stage burns the table (its
     propellant replaces propellant_kg[k]; what the table leaves unburnt goes with the
     structure)."""
     w = np.array([0.0, 0.0, omega])
@@ -90,8 +92,12 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
             phases.append((propellant_kg[k] / mdot_kgs[k], mdot_kgs[k] * G0 * isp_s[k],
                            mdot_kgs[k], structure_kg[k], None))
         else:
-            ts, md = tab["t_s"], tab["mdot_kgs"]
-            burnt = np.sum(0.5 * np.diff(ts) * (md[:-1] + md[1:]))
+            # Simpson's rule: exact for a line and for a cubic.
+            ts = tab["t_s"]
+            burnt = sum((ts[i + 1] - ts[i]) / 6.0 * (_piece(tab, "mdot_kgs", i, 0.0)
+                                                     + 4.0 * _piece(tab, "mdot_kgs", i, 0.5)
+                                                     + _piece(tab, "mdot_kgs", i, 1.0))
+                        for i in range(len(ts) - 1))
             phases.append((ts[-1], None, None, structure_kg[k] + propellant_kg[k] - burnt, tab))
         if k < 2:
             phases.append((coast_s[k], 0.0, 0.0, 0.0, None))
@@ -114,16 +120,31 @@ def fly_site(isp_s, mdot_kgs, coast_s, propellant_kg, structure_kg, payload_kg, 
     return t, y[0:3], y[3:6], y[6], "ok"
 
 
+_RATES = {"thrust_N": "thrust_rate", "mdot_kgs": "mdot_rate", "pressure_factor": "factor_rate"}
+
+
+def _piece(tab, key, i, frac):
+    """Field `key` of the table in knot interval i at fraction `frac` of it: the line between
+    the knots, or with tab["cubic"] the cubic Hermite through their values and rates."""
+    v0, v1 = tab[key][i], tab[key][i + 1]
+    if not tab.get("cubic", 0.0):
+        return v0 + frac * (v1 - v0)
+    h = tab["t_s"][i + 1] - tab["t_s"][i]
+    d0, d1 = h * tab[_RATES[key]][i], h * tab[_RATES[key]][i + 1]
+    x = frac
+    return ((2 * x**3 - 3 * x**2 + 1) * v0 + (x**3 - 2 * x**2 + x) * d0
+            + (-2 * x**3 + 3 * x**2) * v1 + (x**3 - x**2) * d1)
+
+
 def _table_pieces(tab, t0):
     """One (start, end, thrust(t, h), None) per knot interval of a table ignited at t0: the
-    thrust function returns (thrust kN, mass flow kg/s), linear inside its interval."""
+    thrust function returns (thrust kN, mass flow kg/s), `_piece` inside its interval."""
     ts = tab["t_s"]
     pieces = []
     for i in range(len(ts) - 1):
         def f(t, h, i=i):
             frac = (t - t0 - ts[i]) / (ts[i + 1] - ts[i])
-            lin = {k: tab[k][i] + frac * (tab[k][i + 1] - tab[k][i])
-                   for k in ("thrust_N", "mdot_kgs", "pressure_factor")}
+            lin = {k: _piece(tab, k, i, frac) for k in _RATES}
             p_amb = 101325.0 * np.exp(-max(h, -5.0) / 7.2)
             thrust = max(lin["thrust_N"] - p_amb * tab["exit_area_m2"] * lin["pressure_factor"],
                          0.0)

@@ -16,7 +16,7 @@ from ascent_jax.model import OMEGA_EARTH_RAD_S
 from ascent_jax.model import motors as M
 
 from .scipy_site import describe, fly_site
-from .test_motors_flight import CURVE, EXAMPLES, PROP, VEHICLE, grain
+from .test_motors_flight import CURVE, EXAMPLES, PROP, VEHICLE, _numpy, grain
 
 SIMPLE = M.load_motor(EXAMPLES.parent.parent / "tests" / "data" / "motors" / "openmotor"
                       / "simple.ric")
@@ -36,11 +36,6 @@ JUMP = _two_grains()
 
 def _design(core_m=0.2):
     return aj.Design.from_motors(["1D", CURVE, grain(core_m)], coast1_s=214.0)
-
-
-def _numpy(table):
-    return {k: np.asarray(getattr(table, k)) for k in
-            ("t_s", "thrust_N", "mdot_kgs", "pressure_factor", "exit_area_m2", "propellant_kg")}
 
 
 @pytest.mark.parametrize("motor", [JUMP.table(), SIMPLE.table(), grain().table(), CURVE.table()],

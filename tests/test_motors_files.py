@@ -181,7 +181,7 @@ def test_cli_json_of_a_grain_motor(capsys):
     assert record["peak_pressure_Pa"] == float(res.peak_pressure_Pa)
     assert record["isp_s"] == pytest.approx(record["total_impulse_Ns"] / (
         record["propellant_kg"] * 9.80665), rel=1e-15)
-    assert len(record["t_s"]) == len(record["pressure_Pa"]) == len(record["mdot_kgs"]) == 129
+    assert len(record["t_s"]) == len(record["pressure_Pa"]) == len(record["mdot_kgs"]) == 33
 
 
 def test_cli_json_of_a_thrust_curve_has_null_pressure(capsys):

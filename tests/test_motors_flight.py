@@ -40,7 +40,7 @@ def design(core_m=0.2):
 
 def _numpy(table):
     return {k: np.asarray(getattr(table, k)) for k in
-            ("t_s", "thrust_N", "mdot_kgs", "pressure_factor", "exit_area_m2", "propellant_kg")}
+            (*M.KNOT_FIELDS, "exit_area_m2", "propellant_kg", "cubic")}
 
 
 @pytest.mark.parametrize("omega", [0.0, OMEGA_EARTH_RAD_S], ids=["planar", "turning"])

@@ -8,6 +8,8 @@
 - Gradients of burn time and impulse (forward and reverse mode) against central finite
   differences.
 - A constant-thrust table flown through thrust_at / mdot_at against the ConstantMotor.
+- A grain's cubic table against the tube's closed form (fourth-order convergence, the knots'
+  rates) and its integrals against scipy's quad.
 """
 
 import math
@@ -88,8 +90,73 @@ def test_tube_matches_the_closed_form_to_1e_8():
     assert rel(res.total_impulse_Ns, alpha * p_dt - beta * pa * time[-1]) < 1e-8
     assert rel(res.expended_kg, rho * length * math.pi / 4 * ((d + 2 * wb) ** 2 - d ** 2)) < 1e-12
     assert rel(res.propellant_kg, rho * length * math.pi / 4 * (big_d ** 2 - d ** 2)) < 1e-12
-    # The table's own integral (trapezoid on 129 knots) is close to the quadrature.
-    assert rel(M.total_impulse(res.table, pa), res.total_impulse_Ns) < 1e-4
+    # The table's own integral (the cubic pieces on 33 knots, measured 2e-10) is close to the
+    # ODE's quadrature.
+    assert rel(M.total_impulse(res.table, pa), res.total_impulse_Ns) < 1e-9
+
+
+def _tube_in_closed_form(t, big_d=0.1, length=0.5, d=0.04, pa=101325.0):
+    """Thrust at `pa` (N), mass flow (kg/s) and vacuum thrust's rate (N/s) of the tube of
+    `test_tube_matches_the_closed_form_to_1e_8` at times t (s): the web w(t) by inverting the
+    closed-form time to depth, then P(w), r = a Pⁿ and dF/dt = α dP/dw · r."""
+    rho, a, n = PROP["density_kgm3"], PROP["a"], PROP["n"]
+    alpha, beta, at = thrust_constants(0.02, PROP["k"])
+    big_k = rho * a * cstar() / at
+    m = n / (1 - n)
+    x = d ** (1 - m) + 2 * (1 - m) * np.asarray(t) * a * (big_k * math.pi * length) ** m
+    w = (x ** (1 / (1 - m)) - d) / 2
+    area = math.pi * (d + 2 * w) * length
+    p = (big_k * area) ** (1 / (1 - n))
+    r = a * p ** n
+    return alpha * p - beta * pa, rho * area * r, alpha * p / (1 - n) * 2 / (d + 2 * w) * r
+
+
+def test_the_grain_table_converges_at_fourth_order_to_the_closed_form():
+    """The tube's table against its closed form at 5,001 times of the burn: the thrust and mass
+    flow between knots are fourth order in the knot spacing (error ratio per halving > 12;
+    measured 13-15.5, where straight lines between the same knots give 4), within 1e-9 of
+    their peaks at the default 33 knots (measured 4.5e-10), and the knots' rates are the
+    closed form's to 1e-9 (the ODE's tolerance; measured 3e-10)."""
+    motor = M.GrainMotor((M.Tube(0.1, 0.5, 0.04),), M.Propellant(**PROP), nozzle(),
+                         ambient_Pa=101325.0, web_threshold_m=1e-4)
+    errors = []
+    for knots in (5, 9, 17, 33):
+        table = motor.simulate(knots=knots).table
+        assert float(table.cubic) == 1.0
+        t = np.linspace(0.0, float(table.burn_time_s), 5001)
+        thrust, mdot, _ = _tube_in_closed_form(t)
+        errors.append(max(np.max(np.abs(np.asarray(M.thrust_at(table, t, 101325.0)) - thrust))
+                          / thrust.max(),
+                          np.max(np.abs(np.asarray(M.mdot_at(table, t)) - mdot)) / mdot.max()))
+    ratios = np.asarray(errors[:-1]) / np.asarray(errors[1:])
+    assert np.all(ratios > 12.0), ratios
+    assert errors[-1] < 1e-9
+    rate = _tube_in_closed_form(np.asarray(table.t_s))[2]
+    assert np.max(np.abs(np.asarray(table.thrust_rate) - rate)) < 1e-9 * np.max(np.abs(rate))
+    # The line through the same knots: second order only.
+    line = eqx.tree_at(lambda x: x.cubic, table, jnp.zeros(()))
+    assert np.max(np.abs(np.asarray(M.thrust_at(line, t, 101325.0)) - thrust)) > 1e4 * errors[-1]
+
+
+def test_a_cubic_tables_integrals_are_exact():
+    """`expended_mass` and `total_impulse` of a cubic table (a grain's, with a jump) against
+    scipy's quad of `mdot_at` and `thrust_at` on each knot interval: 1e-12 relative."""
+    from scipy.integrate import quad
+
+    grains = (M.BatesGrain(0.0831, 0.04, 0.0318), M.BatesGrain(0.0831, 0.14, 0.0318))
+    table = M.GrainMotor(grains, M.Propellant(**PROP), M.Nozzle(0.0165, 0.04, 0.9, 15.0),
+                         web_threshold_m=2.54e-4).table()
+    t = np.asarray(table.t_s)
+    assert np.any(np.diff(t) == 0)
+    mdot = jax.jit(M.mdot_at)
+    thrust = jax.jit(M.thrust_at)
+    pieces = [(a, b) for a, b in zip(t[:-1], t[1:], strict=True) if b > a]
+    mass = sum(quad(lambda x: float(mdot(table, x)), a, b, epsabs=0, epsrel=1e-13)[0]
+               for a, b in pieces)
+    impulse = sum(quad(lambda x: float(thrust(table, x, 50e3)), a, b, epsabs=0,
+                       epsrel=1e-13)[0] for a, b in pieces)
+    assert rel(M.expended_mass(table), mass) < 1e-12
+    assert rel(M.total_impulse(table, 50e3), impulse) < 1e-12
 
 
 def test_end_burner_has_constant_pressure_and_closed_form_burn_time():

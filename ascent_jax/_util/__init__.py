@@ -15,6 +15,8 @@ from ._checks import check_tolerance as check_tolerance
 from ._checks import is_concrete as is_concrete
 from ._checks import short_number as short_number
 from ._enum import enum_name as enum_name
+from ._hermite import hermite as hermite
+from ._hermite import hermite_slope as hermite_slope
 from ._leaves import leaves_as_arrays as leaves_as_arrays
 from ._progress import close_at_end as close_at_end
 from ._repr import json_number as json_number

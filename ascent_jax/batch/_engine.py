@@ -27,6 +27,7 @@ from ..io._export import compile_ahead
 from ..io._memo import memo
 from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
 from ..model._scenario import static_atmosphere
+from ..model.motors import KNOT_FIELDS
 from . import _kernel
 from ._forms import kernel_form
 from ._window import KernelMotors, kernel_tables, table_stages
@@ -67,8 +68,7 @@ class BatchFlight(Flight):
 # attribute path; every other array field of a Design, Vehicle or Scenario is a scalar per
 # member.
 _VECTOR_FIELDS = {Design: {("isp_s",), ("mdot_kgs",), ("coast_s",),
-                          *(("motors", None, f) for f in ("t_s", "thrust_N", "mdot_kgs",
-                                                          "pressure_factor"))},
+                          *(("motors", None, f) for f in KNOT_FIELDS)},
                   Vehicle: {("propellant_kg",), ("structure_kg",)},
                   Scenario: {("steering", "t_s"), ("steering", "angle_deg")}}
 

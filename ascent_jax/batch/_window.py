@@ -5,9 +5,10 @@ every evaluation. In the batched kernel a search per Runge–Kutta stage would c
 stage. So each member keeps its current knot, and each step of a table phase:
 
 - reads that knot's interval, one gather of three knots per field (the interval's two, and
-  the next, to see a jump coming);
-- ends no later than the interval's end, so that the thrust within a step is one line and a
-  jump (two knots at one time: a grain that burns out before another) falls on a step's end;
+  the next, to see a jump coming), and of the interval's two rates for a cubic table;
+- ends no later than the interval's end, so that the thrust within a step is one piece (a
+  line, or a grain's cubic) and a jump (two knots at one time: a grain that burns out before
+  another) falls on a step's end;
 - passes the knot when it lands on the interval's end, and the repeated knot of a jump with it,
   so that the member's knot always starts an interval of positive width (or the table's tail).
 
@@ -26,7 +27,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from ..model.motors import MotorTable
+from .._util._hermite import hermite, hermite_slope
+from ..model.motors import KNOT_FIELDS, MotorTable
 
 __all__ = ["PAD", "KernelMotors", "Window", "entry_knot", "kernel_tables", "last_knot",
            "pad_for_window", "table_stages", "window_at"]
@@ -43,9 +45,8 @@ def pad_for_window(tables: MotorTable) -> MotorTable:
     def pad(a):
         return jnp.concatenate([a, jnp.repeat(a[..., -1:], PAD, axis=-1)], axis=-1)
 
-    knots = ("t_s", "thrust_N", "mdot_kgs", "pressure_factor")
-    return eqx.tree_at(lambda t: [getattr(t, f) for f in knots], tables,
-                       [pad(getattr(tables, f)) for f in knots])
+    return eqx.tree_at(lambda t: [getattr(t, f) for f in KNOT_FIELDS], tables,
+                       [pad(getattr(tables, f)) for f in KNOT_FIELDS])
 
 
 def last_knot(tables: MotorTable) -> int:
@@ -109,37 +110,49 @@ def entry_knot(t_s) -> Array:
 class Window(eqx.Module):
     """One knot interval of a table, in a phase's normalised time.
 
-    s0, s1: the interval's start and end. thrust, mdot, factor: (value at s0, slope per unit
-    s) of the vacuum thrust N, the mass flow kg/s and the pressure factor. end: where a step
-    from inside the interval must end (inf: no limit, as in a coast, whose table has no
-    length, or past the table's last knot). jump: the interval ends on a jump (its end knot
-    is repeated). exit_area_m2: the nozzle's exit area, m².
+    s0, s1: the interval's start and end; inv_width: 1 / (s1 - s0) (0 for no width). thrust,
+    mdot, factor: the piece of the vacuum thrust N, the mass flow kg/s and the pressure factor
+    over the interval: (value at s0, value at s1, slope at s0, slope at s1), the slopes per
+    unit of the interval (`hermite`). cubic: the table's cubic flag (0: the line between the
+    values). end: where a step from inside the interval must end (inf: no limit, as in a
+    coast, whose table has no length, or past the table's last knot). jump: the interval ends
+    on a jump (its end knot is repeated). exit_area_m2: the nozzle's exit area, m².
     """
 
     s0: Array
     s1: Array
+    inv_width: Array
     thrust: tuple
     mdot: tuple
     factor: tuple
+    cubic: Array
     end: Array
     jump: Array
     exit_area_m2: Array
 
+    def _theta(self, s):
+        return (s - self.s0) * self.inv_width
+
     def values(self, s, p_amb_Pa):
         """(thrust kN, mass flow kg/s) at normalised time s in [s0, end] and ambient pressure
         p (Pa): the vacuum thrust less p A_e × factor, clamped at 0 (`thrust_at`)."""
-        f, m, pf = (v + (s - self.s0) * slope for v, slope in (self.thrust, self.mdot,
-                                                                self.factor))
+        theta = self._theta(s)
+        f, m, pf = (hermite(*piece, theta, self.cubic)
+                    for piece in (self.thrust, self.mdot, self.factor))
         return 1e-3 * jnp.maximum(f - p_amb_Pa * self.exit_area_m2 * pf, 0.0), m
 
     def rates(self, s, p_amb_Pa, p_rate_Pa, tau):
         """(thrust kN, its rate kN/s, mass flow kg/s) at s, with the ambient pressure changing
         at p_rate (Pa/s) in a phase of τ s (for the axial load's peak)."""
-        (f0, fs), (m0, ms), (p0, ps) = self.thrust, self.mdot, self.factor
-        f, m, pf = f0 + (s - self.s0) * fs, m0 + (s - self.s0) * ms, p0 + (s - self.s0) * ps
+        theta = self._theta(s)
+        f, m, pf = (hermite(*piece, theta, self.cubic)
+                    for piece in (self.thrust, self.mdot, self.factor))
+        # Per second: per unit of the interval × (1 / width) per unit of s × (1 / τ).
+        per_s = self.inv_width / jnp.where(tau > 0, tau, 1.0)
+        fs, ps = (hermite_slope(*piece, theta, self.cubic) * per_s
+                  for piece in (self.thrust, self.factor))
         net = f - p_amb_Pa * self.exit_area_m2 * pf
-        inv_tau = 1.0 / jnp.where(tau > 0, tau, 1.0)
-        rate = fs * inv_tau - self.exit_area_m2 * (p_rate_Pa * pf + p_amb_Pa * ps * inv_tau)
+        rate = fs - self.exit_area_m2 * (p_rate_Pa * pf + p_amb_Pa * ps)
         return 1e-3 * jnp.maximum(net, 0.0), jnp.where(net > 0, 1e-3 * rate, 0.0), m
 
     def advance(self, knot, s_new):
@@ -155,8 +168,11 @@ def window_at(tables: MotorTable, lead, knot, tau, s) -> Window:
     `pad_for_window`), for a step from normalised time s of a phase of τ s."""
     lead = tuple(lead)
 
-    def take(a):
-        return jax.lax.dynamic_slice(a, (*lead, knot), (1,) * len(lead) + (3,)).reshape(3)
+    def take(a, n=3):
+        return jax.lax.dynamic_slice(a, (*lead, knot), (1,) * len(lead) + (n,)).reshape(n)
+
+    def scalar(a):
+        return jax.lax.dynamic_slice(a, lead, (1,) * len(lead)).reshape(())
 
     t, f, m, pf = (take(a) for a in (tables.t_s, tables.thrust_N, tables.mdot_kgs,
                                      tables.pressure_factor))
@@ -164,13 +180,17 @@ def window_at(tables: MotorTable, lead, knot, tau, s) -> Window:
     kn = jnp.where(t == tau, 1.0, t / jnp.where(tau > 0, tau, 1.0))
     width = kn[1] - kn[0]
     wide = width > 0
-    safe = jnp.where(wide, width, 1.0)
+    inv_width = jnp.where(wide, 1.0 / jnp.where(wide, width, 1.0), 0.0)
+    # End slopes per unit of the interval: the knots' rates (per s) × its width in s.
+    seconds = t[1] - t[0]
 
-    def line(v):
-        return v[0], jnp.where(wide, (v[1] - v[0]) / safe, 0.0)
+    def piece(v, rate):
+        d = seconds * take(rate, 2)
+        return v[0], v[1], d[0], d[1]
 
     # A coast's table (all knots at 0) and the tail past the last knot put no limit on a step.
     end = jnp.where(wide & (kn[1] > s), kn[1], jnp.inf)
-    exit_area = jax.lax.dynamic_slice(tables.exit_area_m2, lead, (1,) * len(lead)).reshape(())
-    return Window(s0=kn[0], s1=kn[1], thrust=line(f), mdot=line(m), factor=line(pf), end=end,
-                  jump=kn[2] == kn[1], exit_area_m2=exit_area)
+    return Window(s0=kn[0], s1=kn[1], inv_width=inv_width, thrust=piece(f, tables.thrust_rate),
+                  mdot=piece(m, tables.mdot_rate), factor=piece(pf, tables.factor_rate),
+                  cubic=scalar(tables.cubic), end=end, jump=kn[2] == kn[1],
+                  exit_area_m2=scalar(tables.exit_area_m2))

@@ -32,9 +32,19 @@ def _trace(x) -> list | None:
     return None if x is None else [_number(v) for v in np.asarray(x, dtype=float)]
 
 
-def motor_record(motor, ambient_Pa=None, fixed_step: bool = False) -> dict:
+def _simulated(motor, ambient_Pa, fixed_step: bool):
+    """A GrainMotor's BallisticsResult at `ambient_Pa` (Pa; None: the file's own)."""
+    result = (motor.simulate_fixed_step(ambient_Pa=ambient_Pa) if fixed_step
+              else motor.simulate(ambient_Pa))
+    if not bool(result.ok):
+        raise CLIError(f"{motor.name}: the ballistics solve failed (no result); check the "
+                       "grain and nozzle geometry")
+    return result
+
+
+def motor_record(motor, ambient_Pa=None, fixed_step: bool = False, result=None) -> dict:
     """The JSON_KEYS record of one motor: a ThrustCurve's table as given, or a GrainMotor's
-    simulation at `ambient_Pa` (Pa; default the file's own)."""
+    simulation at `ambient_Pa` (Pa; default the file's own), or its `result` when given."""
     from ..model.motors import G0_MS2, GrainMotor, total_impulse
 
     if not isinstance(motor, GrainMotor):
@@ -47,11 +57,8 @@ def motor_record(motor, ambient_Pa=None, fixed_step: bool = False) -> dict:
         traces = dict(t_s=table.t_s, thrust_N=table.thrust_N, pressure_Pa=None,
                       mdot_kgs=table.mdot_kgs)
     else:
-        result = (motor.simulate_fixed_step(ambient_Pa=ambient_Pa) if fixed_step
-                  else motor.simulate(ambient_Pa))
-        if not bool(result.ok):
-            raise CLIError(f"{motor.name}: the ballistics solve failed (no result); check the "
-                           "grain and nozzle geometry")
+        if result is None:
+            result = _simulated(motor, ambient_Pa, fixed_step)
         summary = {key: getattr(result, key) for _, key, _ in _SUMMARY}
         traces = dict(t_s=result.table.t_s, thrust_N=result.thrust_N,
                       pressure_Pa=result.pressure_Pa, mdot_kgs=result.table.mdot_kgs)
@@ -60,20 +67,19 @@ def motor_record(motor, ambient_Pa=None, fixed_step: bool = False) -> dict:
     return {k: record[k] for k in JSON_KEYS}
 
 
-def _write_out(folder, motor, record, name: str, ambient_Pa) -> None:
+def _write_out(folder, motor, record, name: str, ambient_Pa, result) -> None:
     from ..io._output import OutputFolder
     from ..model.motors import GrainMotor, ThrustCurve, to_eng_text, to_ric_text
     from ..plotting import plot_motor
 
     if isinstance(motor, GrainMotor):
-        t, f = np.asarray(record["t_s"], float), np.asarray(record["thrust_N"], float)
-        keep = np.append(np.diff(t) > 0, True)  # a burnout's repeated knot keeps its last value
         length = sum(float(c) * float(g.length_m) for g, c in zip(motor.grains, motor.counts,
                                                                    strict=True))
-        curve = ThrustCurve(t_s=t[keep], thrust_N=f[keep], propellant_kg=record["propellant_kg"],
-                            name=name, total_kg=record["propellant_kg"], manufacturer="ascent_jax",
-                            diameter_mm=1e3 * max(float(g.diameter_m) for g in motor.grains),
-                            length_mm=1e3 * length)
+        # From the table, not the knots: a cubic table is sampled inside its knot intervals too.
+        curve = ThrustCurve.from_table(
+            result.table, ambient_Pa, name=name, total_kg=record["propellant_kg"],
+            manufacturer="ascent_jax", length_mm=1e3 * length,
+            diameter_mm=1e3 * max(float(g.diameter_m) for g in motor.grains))
         note = (f"{name}: internal ballistics by ascent_jax as openMotor computes it, thrust at "
                 f"ambient {ambient_Pa:g} Pa; total mass = propellant mass (no case)")
     else:
@@ -126,14 +132,16 @@ def _cmd_motor(args) -> int:
     ambient = args.ambient_pressure
     if isinstance(motor, GrainMotor) and ambient is None:
         ambient = float(motor.ambient_Pa)
-    record = motor_record(motor, ambient, fixed_step=args.fixed_step)
+    result = _simulated(motor, ambient, args.fixed_step) if isinstance(motor, GrainMotor) \
+        else None
+    record = motor_record(motor, ambient, fixed_step=args.fixed_step, result=result)
     if args.json:
         print(json.dumps(record))
     else:
         _print(record, motor, args.file, ambient if ambient is not None else 0.0)
     if args.out is not None:
         name = "_".join(os.path.splitext(os.path.basename(args.file))[0].split()) or "motor"
-        _write_out(args.out, motor, record, name, ambient)
+        _write_out(args.out, motor, record, name, ambient, result)
     return 0
 
 

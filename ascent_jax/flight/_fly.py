@@ -298,9 +298,10 @@ def _phase_status(sol, stopped, status, y_end):
 
 def _controller(cfg: _Solver, thrust, tau):
     """The phase's step controller: a motor table's phase steps onto each knot, where its
-    thrust and mass flow have kinks. Why: a step across a kink is accurate to its error
-    estimate, but the solution's derivative with respect to the knot's time (a grain's
-    geometry moves every knot) is then 0.2 % off, and the mass integral off by 1e-8."""
+    thrust and mass flow have kinks (a linear table) or second-derivative jumps (a cubic one).
+    Why: a step across a kink is accurate to its error estimate, but the solution's derivative
+    with respect to the knot's time (a grain's geometry moves every knot) is then 0.2 % off,
+    and the mass integral off by 1e-8."""
     if not isinstance(thrust, MotorTable):
         return cfg.controller
     knots = jnp.clip(thrust.t_s / jnp.where(tau > 0, tau, 1.0), 0.0, 1.0)

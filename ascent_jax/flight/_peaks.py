@@ -12,17 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._util._hermite import hermite
+
 __all__ = ["hermite", "hermite_argmax", "hermite_max", "sampled_peak"]
-
-
-def hermite(r0, r1, d0, d1, theta):
-    """The cubic Hermite with values r0, r1 and end slopes d0, d1 (per unit of the interval) at
-    θ ∈ [0, 1]."""
-    h00 = 2 * theta**3 - 3 * theta**2 + 1
-    h10 = theta**3 - 2 * theta**2 + theta
-    h01 = -2 * theta**3 + 3 * theta**2
-    h11 = theta**3 - theta**2
-    return h00 * r0 + h10 * d0 + h01 * r1 + h11 * d1
 
 
 def hermite_max(r0, r1, d0, d1):

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
-from ..model.motors import ConstantMotor, MotorTable, expended_mass, total_impulse
+from ..model.motors import KNOT_FIELDS, ConstantMotor, MotorTable, expended_mass, total_impulse
 from ._forms import IMPACT_MARGIN_KM
 
 __all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES", "PhasePlan",
@@ -83,9 +83,8 @@ def padded_table(table: MotorTable, k: int) -> MotorTable:
     def pad(a):
         return jnp.concatenate([a, jnp.repeat(a[-1:], extra)])
 
-    return MotorTable(t_s=pad(table.t_s), thrust_N=pad(table.thrust_N),
-                      mdot_kgs=pad(table.mdot_kgs), pressure_factor=pad(table.pressure_factor),
-                      exit_area_m2=table.exit_area_m2, propellant_kg=table.propellant_kg)
+    return eqx.tree_at(lambda t: [getattr(t, f) for f in KNOT_FIELDS], table,
+                       [pad(getattr(table, f)) for f in KNOT_FIELDS])
 
 
 def _stage_tables(design: Design, vehicle: Vehicle) -> list[MotorTable]:

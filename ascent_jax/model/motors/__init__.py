@@ -36,11 +36,11 @@ from ._motor import GrainMotor
 from ._nozzle import Nozzle, exit_pressure_ratio
 from ._propellant import Propellant, burn_rate, chamber_pressure, characteristic_velocity
 from ._ric import OPENMOTOR_RANGES, load_ric, parse_ric, ric_data, to_ric_text, write_ric
-from ._table import MotorTable, expended_mass, mdot_at, thrust_at, total_impulse
+from ._table import KNOT_FIELDS, MotorTable, expended_mass, mdot_at, thrust_at, total_impulse
 from ._toml import load_grain_toml, parse_grain_toml, to_toml_text
 
 __all__ = [
-    "G0_MS2", "MOTOR_FILE_KINDS", "OPENMOTOR_RANGES", "P_STANDARD_PA", "R_UNIVERSAL",
+    "G0_MS2", "KNOT_FIELDS", "MOTOR_FILE_KINDS", "OPENMOTOR_RANGES", "P_STANDARD_PA", "R_UNIVERSAL",
     "BallisticsResult", "BatesGrain", "ConstantMotor", "EndBurner", "FieldError", "GrainMotor",
     "MotorFileError", "MotorTable", "Nozzle", "Propellant", "ThrustCurve", "Tube", "burn_rate",
     "chamber_pressure", "characteristic_velocity", "exit_pressure_ratio", "expended_mass",

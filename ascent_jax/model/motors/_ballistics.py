@@ -142,6 +142,23 @@ def _throat_rate(nozzle, p):
     return 2.0 * nozzle.erosion_coeff * p - 2.0 * slag
 
 
+def _knot(motor, aux, w, d_throat, mask, ambient):
+    """What the table records at one knot (depth w, throat diameter d_throat, the grains of
+    `mask` burning): P, Kn, burn rate, vacuum and ambient thrust, mass flow, and the rates in
+    time of the vacuum thrust, the mass flow and the pressure factor along the burn (dw/dt = r,
+    d(d_t)/dt from erosion and slag), by forward-mode autodiff: a segment's first knot has the
+    rates after a burnout, its last the rates before it."""
+    def flight_values(w, d):
+        p, kn, r, f_vac, _ = _chamber(motor, aux, w, d, mask, ambient)
+        mdot = motor.propellant.density_kgm3 * (kn * throat_area(motor.nozzle, d)) * r
+        return f_vac, mdot, pressure_factor(motor.nozzle, d)
+
+    p, kn, r, f_vac, f_amb = _chamber(motor, aux, w, d_throat, mask, ambient)
+    (_, mdot, _), rates = jax.jvp(flight_values, (w, d_throat),
+                                  (r, _throat_rate(motor.nozzle, p)))
+    return p, kn, r, f_vac, f_amb, mdot, rates
+
+
 def _solve_segment(motor, aux, w0, w1, mask, y0, ambient, knots, rtol, atol, max_steps,
                    adjoint):
     def rhs(s, y, args):
@@ -179,18 +196,18 @@ def _simulate(motor, ambient, knots, rtol, atol, max_steps, adjoint):
     for j, mask in enumerate(masks):
         w, ys, good = _solve_segment(motor, aux, starts[j], ends[j], mask, y, ambient, knots,
                                      rtol, atol, max_steps, adjoint)
-        p, kn, r, f_vac, f_amb = jax.vmap(
-            lambda wi, di, mask=mask: _chamber(motor, aux, wi, di, mask, ambient))(w, ys[:, 1])
-        area = kn * throat_area(motor.nozzle, ys[:, 1])
-        parts.append((ys, w, p, kn, f_vac, f_amb, motor.propellant.density_kgm3 * area * r))
+        p, kn, r, f_vac, f_amb, mdot, rates = jax.vmap(
+            lambda wi, di, mask=mask: _knot(motor, aux, wi, di, mask, ambient))(w, ys[:, 1])
+        parts.append((ys, w, p, kn, f_vac, f_amb, mdot, *rates))
         ok = ok & good
         y = ys[-1]
-    ys, w, p, kn, f_vac, f_amb, mdot = (jnp.concatenate(x) for x in zip(*parts, strict=True))
+    ys, w, p, kn, f_vac, f_amb, mdot, *rates = (jnp.concatenate(x)
+                                                for x in zip(*parts, strict=True))
     nan = jnp.where(ok, 0.0, jnp.nan)  # a failed solve must not pass for a result
     table = MotorTable(t_s=ys[:, 0] + nan, thrust_N=f_vac + nan, mdot_kgs=mdot + nan,
                        pressure_factor=pressure_factor(motor.nozzle, ys[:, 1]),
                        exit_area_m2=motor.nozzle.exit_area_m2,
-                       propellant_kg=motor.propellant_kg)
+                       propellant_kg=motor.propellant_kg, rates=[r + nan for r in rates])
     expended = motor.propellant.density_kgm3 * (_remaining_volume(motor, 0.0)
                                                  - _remaining_volume(motor, w[-1]))
     return BallisticsResult(table=table, pressure_Pa=p + nan, kn=kn + nan, web_m=w,
@@ -202,7 +219,7 @@ def _simulate(motor, ambient, knots, rtol, atol, max_steps, adjoint):
 _simulate_jit = eqx.filter_jit(_simulate)
 
 
-def simulate(motor, ambient_Pa=None, *, knots: int = 129, rtol: float = 1e-10,
+def simulate(motor, ambient_Pa=None, *, knots: int = 33, rtol: float = 1e-10,
              atol: float = 1e-10, max_steps: int = 4096, adjoint=None) -> BallisticsResult:
     """Simulate a GrainMotor by the ODE in web distance (module docstring).
 
@@ -211,7 +228,10 @@ def simulate(motor, ambient_Pa=None, *, knots: int = 129, rtol: float = 1e-10,
         ambient_Pa: ambient pressure, Pa, for `thrust_N` and `total_impulse_Ns` (default: the
             motor's own, e.g. a `.ric`'s ambPressure). The table is the same at any ambient.
         knots: knots per grain segment (static, >= 2); the table has len(grains) × knots
-            knots, the segments' ends repeated (a burnout makes the thrust jump).
+            knots, the segments' ends repeated (a burnout makes the thrust jump), and is the
+            cubic Hermite through their values and rates. The default 33 puts the thrust
+            within about 3e-7 of its peak of the converged curve (the test motors; 17 knots:
+            5e-6, 65: 2e-8); a flight steps onto every knot, so fewer knots fly faster.
         rtol, atol: diffrax PID tolerances on (t, d_throat, impulses) (static).
         max_steps: diffrax step limit per segment (static).
         adjoint: the diffrax adjoint (static): default RecursiveCheckpointAdjoint (reverse

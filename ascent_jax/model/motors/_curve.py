@@ -84,10 +84,17 @@ class ThrustCurve(eqx.Module):
     def from_table(cls, table: MotorTable, ambient_Pa=0.0, **header) -> "ThrustCurve":
         """The thrust of any MotorTable at a constant ambient pressure (Pa) as a curve, e.g. to
         export a grain motor as `.eng`. Repeated knot times (a grain burning out) keep their
-        last value, so times strictly increase. Needs concrete values (not under jit)."""
+        last value, so times strictly increase. A cubic table (a grain's) is sampled at three
+        more points inside each knot interval, so that the curve's lines stay as close to it
+        as the knots of a linear table four times as dense. Needs concrete values (not under
+        jit)."""
         from ._table import thrust_at
 
         t = np.asarray(table.t_s)
+        if float(table.cubic):
+            width = np.diff(t)
+            start, wide = t[:-1][width > 0], width[width > 0]
+            t = np.sort(np.concatenate([t, *(start + frac * wide for frac in (0.25, 0.5, 0.75))]))
         keep = np.append(np.diff(t) > 0, True)
-        f = np.asarray(thrust_at(table, table.t_s, ambient_Pa))
+        f = np.asarray(thrust_at(table, jnp.asarray(t), ambient_Pa))
         return cls(t_s=t[keep], thrust_N=f[keep], propellant_kg=table.propellant_kg, **header)

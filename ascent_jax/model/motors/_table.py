@@ -2,8 +2,12 @@
 
 Units: s, N, kg/s, m², Pa, kg.
 
-Thrust, mass flow and the pressure-thrust factor are linear in time between knots and zero
-before the first knot and after the last. At ambient pressure p_a the thrust is
+Thrust, mass flow and the pressure-thrust factor are zero before the first knot and after the
+last. Between knots they are linear, or, for a table that carries their rates at the knots (a
+grain simulated by internal ballistics), the cubic Hermite through the knots' values and rates:
+fourth-order accurate in the knot spacing where the line is second-order, so that a grain needs
+fewer knots, and fewer steps in flight, for the same accuracy. At ambient pressure p_a the
+thrust is
 
     F(t, p_a) = max(thrust_N(t) - p_a * exit_area_m2 * pressure_factor(t), 0)
 
@@ -24,9 +28,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..._util._hermite import hermite
 from ._checks import FieldError, check, concrete
 
-__all__ = ["MotorTable", "expended_mass", "mdot_at", "thrust_at", "total_impulse"]
+__all__ = ["KNOT_FIELDS", "MotorTable", "expended_mass", "mdot_at", "thrust_at", "total_impulse"]
+
+KNOT_FIELDS = ("t_s", "thrust_N", "mdot_kgs", "pressure_factor", "thrust_rate", "mdot_rate",
+               "factor_rate")
+"""The MotorTable fields with one entry per knot (the others are scalars)."""
 
 
 def _f64(x):
@@ -45,6 +54,14 @@ class MotorTable(eqx.Module):
         exit_area_m2: nozzle exit area, m² (scalar); 0 for kinds with no pressure correction.
         propellant_kg: propellant loaded, kg (scalar). A grain motor leaves the sliver under
             openMotor's web threshold unburnt, so ∫ṁ dt (`expended_mass`) can be a little less.
+        thrust_rate, mdot_rate, factor_rate: d/dt of thrust_N (N/s), mdot_kgs (kg/s²) and
+            pressure_factor (1/s) at the knots, (K,): at a repeated knot, the first copy's is
+            the rate before it, the second's the rate after. Zeros where `cubic` is 0.
+        cubic: 1 where the table is the cubic Hermite through the knots' values and rates, 0
+            where it is linear between knots (scalar).
+
+    `MotorTable(t_s, thrust_N, mdot_kgs, pressure_factor, exit_area_m2, propellant_kg)` is a
+    linear table; `rates=(thrust_rate, mdot_rate, factor_rate)` makes it cubic.
     """
 
     t_s: Float[Array, " K"] = eqx.field(converter=_f64)
@@ -53,10 +70,26 @@ class MotorTable(eqx.Module):
     pressure_factor: Float[Array, " K"] = eqx.field(converter=_f64)
     exit_area_m2: Float[Array, ""] = eqx.field(converter=_f64)
     propellant_kg: Float[Array, ""] = eqx.field(converter=_f64)
+    thrust_rate: Float[Array, " K"] = eqx.field(converter=_f64)
+    mdot_rate: Float[Array, " K"] = eqx.field(converter=_f64)
+    factor_rate: Float[Array, " K"] = eqx.field(converter=_f64)
+    cubic: Float[Array, ""] = eqx.field(converter=_f64)
+
+    def __init__(self, t_s, thrust_N, mdot_kgs, pressure_factor, exit_area_m2, propellant_kg,
+                 rates=None):
+        self.t_s, self.thrust_N, self.mdot_kgs = _f64(t_s), _f64(thrust_N), _f64(mdot_kgs)
+        self.pressure_factor = _f64(pressure_factor)
+        self.exit_area_m2, self.propellant_kg = _f64(exit_area_m2), _f64(propellant_kg)
+        if rates is None:
+            zeros = jnp.zeros_like(self.t_s)
+            rates, self.cubic = (zeros, zeros, zeros), jnp.zeros(())
+        else:
+            self.cubic = jnp.ones(())
+        self.thrust_rate, self.mdot_rate, self.factor_rate = (_f64(r) for r in rates)
 
     def __check_init__(self):
         k = self.t_s.shape
-        for name in ("thrust_N", "mdot_kgs", "pressure_factor"):
+        for name in KNOT_FIELDS[1:]:
             if getattr(self, name).shape != k:
                 raise FieldError("MotorTable", name, f"shape {getattr(self, name).shape}",
                                  f"does not match t_s's shape {k}")
@@ -82,7 +115,7 @@ class MotorTable(eqx.Module):
         return self.t_s[-1]
 
 
-def _interp(table: MotorTable, t, values):
+def _interp(table: MotorTable, t, values, rates):
     # Own interpolation: differentiable in the knot times, in the values and in t, and safe
     # (no 0/0) on repeated knots. Right-continuous at a repeated knot.
     ts = table.t_s
@@ -92,7 +125,8 @@ def _interp(table: MotorTable, t, values):
     width = t1 - t0
     wide = width > 0
     frac = jnp.where(wide, (t - t0) / jnp.where(wide, width, 1.0), 1.0)
-    v = values[i] + frac * (values[i + 1] - values[i])
+    v = hermite(values[i], values[i + 1], width * rates[i], width * rates[i + 1], frac,
+                table.cubic)
     return jnp.where((t >= ts[0]) & (t <= ts[-1]), v, 0.0)
 
 
@@ -100,15 +134,15 @@ def thrust_at(table: MotorTable, t_s, ambient_Pa=0.0):
     """Thrust, N, at time `t_s` (s, any shape) and ambient pressure `ambient_Pa` (Pa,
     broadcastable): the vacuum thrust less p_a A_e × pressure factor, clamped at 0 as openMotor
     does, and 0 outside [t_s[0], t_s[-1]]. Pure: usable inside jit, vmap and grad."""
-    f = _interp(table, t_s, table.thrust_N)
-    factor = _interp(table, t_s, table.pressure_factor)
+    f = _interp(table, t_s, table.thrust_N, table.thrust_rate)
+    factor = _interp(table, t_s, table.pressure_factor, table.factor_rate)
     return jnp.maximum(f - jnp.asarray(ambient_Pa, dtype=jnp.float64) * table.exit_area_m2 * factor,
                        0.0)
 
 
 def mdot_at(table: MotorTable, t_s):
     """Propellant mass flow, kg/s, at time `t_s` (s, any shape); 0 outside the knots. Pure."""
-    return _interp(table, t_s, table.mdot_kgs)
+    return _interp(table, t_s, table.mdot_kgs, table.mdot_rate)
 
 
 def _positive_part_integral(f0, f1, width):
@@ -121,14 +155,28 @@ def _positive_part_integral(f0, f1, width):
     return jnp.where(both, 0.5 * width * (f0 + f1), jnp.where(none, 0.0, crossing))
 
 
+def _bend_integral(table: MotorTable, rates):
+    # What a cubic piece adds to the trapezoid: ∫ of the bend over an interval of width h is
+    # h² (d0 - d1) / 12 for end rates d0, d1 (per s).
+    h = jnp.diff(table.t_s)
+    return table.cubic * h * h * (rates[:-1] - rates[1:]) / 12.0
+
+
 def total_impulse(table: MotorTable, ambient_Pa=0.0):
-    """Total impulse, N s, of the table at a constant ambient pressure (Pa): the exact integral
-    of `thrust_at` (piecewise linear, clamped at 0) over the burn."""
-    f = table.thrust_N - jnp.asarray(ambient_Pa, dtype=jnp.float64) * table.exit_area_m2 * \
-        table.pressure_factor
-    return jnp.sum(_positive_part_integral(f[:-1], f[1:], jnp.diff(table.t_s)))
+    """Total impulse, N s, of the table at a constant ambient pressure (Pa): the integral of
+    `thrust_at` (clamped at 0) over the burn, exact for a linear table, and for a cubic one
+    wherever the thrust stays positive over an interval (where it crosses 0, the clamped line
+    through the interval's ends)."""
+    amb = jnp.asarray(ambient_Pa, dtype=jnp.float64) * table.exit_area_m2
+    f = table.thrust_N - amb * table.pressure_factor
+    rate = table.thrust_rate - amb * table.factor_rate
+    positive = (f[:-1] >= 0) & (f[1:] >= 0)
+    return jnp.sum(_positive_part_integral(f[:-1], f[1:], jnp.diff(table.t_s))
+                   + jnp.where(positive, _bend_integral(table, rate), 0.0))
 
 
 def expended_mass(table: MotorTable):
-    """Propellant mass the table burns, kg: the exact integral of `mdot_at` (trapezoid)."""
-    return jnp.sum(0.5 * jnp.diff(table.t_s) * (table.mdot_kgs[:-1] + table.mdot_kgs[1:]))
+    """Propellant mass the table burns, kg: the exact integral of `mdot_at` (the trapezoid, and
+    a cubic table's bends)."""
+    return jnp.sum(0.5 * jnp.diff(table.t_s) * (table.mdot_kgs[:-1] + table.mdot_kgs[1:])
+                   + _bend_integral(table, table.mdot_rate))
