@@ -31,8 +31,9 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
+from .._util import hermite
 from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
-from ..flight._peaks import hermite, hermite_argmax, hermite_max
+from ..flight._peaks import hermite_argmax, hermite_max
 from ..model import (
     G0_KMS2,
     R_EARTH_KM,

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from .._util._hermite import hermite, hermite_slope
+from .._util import hermite, hermite_slope
 from ..model.motors import KNOT_FIELDS, MotorTable
 
 __all__ = ["PAD", "KernelMotors", "Window", "entry_knot", "kernel_tables", "last_knot",

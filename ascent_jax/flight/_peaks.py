@@ -12,9 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._util._hermite import hermite
+from .._util import hermite
 
-__all__ = ["hermite", "hermite_argmax", "hermite_max", "sampled_peak"]
+__all__ = ["hermite_argmax", "hermite_max", "sampled_peak"]
 
 
 def hermite_max(r0, r1, d0, d1):

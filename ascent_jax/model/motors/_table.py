@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ..._util._hermite import hermite
+from ..._util import hermite
 from ._checks import FieldError, check, concrete
 
 __all__ = ["KNOT_FIELDS", "MotorTable", "expended_mass", "mdot_at", "thrust_at", "total_impulse"]
