@@ -192,6 +192,22 @@ def test_burn_rate_factor_scales_the_table_by_the_burn_law():
                                    rtol=1e-9)
 
 
+def test_a_run_compiles_the_dispersed_grains_once_and_reuses_them():
+    """`compile_dispersed` (what `monte_carlo` calls before its first chunk) builds the
+    simulation of a chunk of rows; the chunk's `dispersed_tables` then compiles nothing more,
+    and neither does a second grain of the same structure with other numbers."""
+    from ascent_jax.batch._grains import compile_dispersed, dispersed_tables
+    from ascent_jax.io._memo import memo_kinds
+
+    first = compile_dispersed(grain(0.21), 2, 5)
+    assert first > 0.0
+    kinds = memo_kinds()
+    assert compile_dispersed(grain(0.21), 2, 5) == 0.0
+    tabs = dispersed_tables(grain(0.22), 2, {"burn_rate_scale3": np.full(4, 1.0)}, 4, rows=5)
+    assert memo_kinds() == kinds
+    np.testing.assert_allclose(tabs.t_s[0], np.asarray(grain(0.22).table().t_s), rtol=1e-12)
+
+
 def _own_grain(values, i):
     """Sample i's grain built from its factors with the public constructors."""
     g = grain()

@@ -16,10 +16,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec
 
+from ..io import memo
 from ..model import GRAIN_PARAMETERS, PARAMETERS
 from ..model.motors import GrainMotor
+from ._engine import compiled
 
-__all__ = ["check_grains", "dispersed_tables", "grain_stages"]
+__all__ = ["check_grains", "compile_dispersed", "dispersed_tables", "grain_stages"]
 
 
 def grain_stages(names) -> dict[int, list[str]]:
@@ -63,9 +65,43 @@ def _scaled(grain: GrainMotor, factors):
          grain.nozzle.throat_m * throat))
 
 
-@eqx.filter_jit
-def _tables(grain, factors):
-    return jax.vmap(lambda f: _scaled(grain, f).simulate().table)(factors)
+def _tables_function(static):
+    """The jitted simulation of a chunk's grains: the grain's arrays and the (rows, 3) factors
+    → the stacked MotorTable. One per grain structure (`static`, from `eqx.partition`)."""
+    def tables(dynamic, factors):
+        grain = eqx.combine(dynamic, static)
+        return jax.vmap(lambda f: _scaled(grain, f).simulate().table)(factors)
+
+    return memo("grain_tables", static, lambda: jax.jit(tables))
+
+
+def _factors(values, stage, n, rows, mesh):
+    """(rows, 3) burn-rate, density and throat factors of stage `stage` (0, 1, 2), 1 where not
+    dispersed; the padding repeats the last sample; sharded over `mesh` when it divides."""
+    def factor(prefix):
+        v = values.get(f"{prefix}{stage + 1}")
+        v = np.ones(n) if v is None else np.asarray(v, dtype=float)
+        return np.concatenate([v, np.repeat(v[-1:], rows - n)])
+
+    factors = jnp.stack([jnp.asarray(factor(p)) for p in
+                         ("burn_rate_scale", "propellant_density_scale", "throat_scale")], axis=-1)
+    if mesh is not None and rows % mesh.devices.size == 0:
+        factors = jax.device_put(factors, NamedSharding(mesh, PartitionSpec("batch")))
+    return factors
+
+
+def _executable(grain: GrainMotor, factors):
+    """(the compiled simulation for these factors' shape and sharding, seconds compiling it:
+    0 when it was compiled before)."""
+    dynamic, static = eqx.partition(grain.anonymous(), eqx.is_array)
+    return (*compiled(_tables_function(static), (dynamic, factors)), dynamic)
+
+
+def compile_dispersed(grain: GrainMotor, stage: int, rows: int, mesh=None) -> float:
+    """Compile `dispersed_tables` for chunks of `rows` samples, without simulating any; the
+    seconds it took (0 if already compiled)."""
+    _, seconds, _ = _executable(grain, _factors({}, stage, 1, rows, mesh))
+    return seconds
 
 
 def dispersed_tables(grain: GrainMotor, stage: int, values: dict, n: int, rows: int | None = None,
@@ -76,16 +112,8 @@ def dispersed_tables(grain: GrainMotor, stage: int, values: dict, n: int, rows: 
     run, the last one too, uses one compiled simulation. `mesh`: a ("batch",) mesh to share
     the samples over (rows a multiple of its size), so that every core simulates."""
     rows = n if rows is None else max(rows, n)
-
-    def factor(prefix):
-        v = values.get(f"{prefix}{stage + 1}")
-        v = np.ones(n) if v is None else np.asarray(v, dtype=float)
-        return np.concatenate([v, np.repeat(v[-1:], rows - n)])
-
-    factors = jnp.stack([jnp.asarray(factor(p)) for p in
-                         ("burn_rate_scale", "propellant_density_scale", "throat_scale")], axis=-1)
-    if mesh is not None and rows % mesh.devices.size == 0:
-        factors = jax.device_put(factors, NamedSharding(mesh, PartitionSpec("batch")))
-    table = _tables(grain.anonymous(), factors)
+    factors = _factors(values, stage, n, rows, mesh)
+    exe, _, dynamic = _executable(grain, factors)
+    table = exe(dynamic, factors)
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n] if np.ndim(a) else np.asarray(a),
                                   table)

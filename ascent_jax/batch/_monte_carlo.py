@@ -39,7 +39,7 @@ from ..model import (
 from ..model._scenario import static_atmosphere
 from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
-from ._grains import check_grains, dispersed_tables, grain_stages
+from ._grains import check_grains, compile_dispersed, dispersed_tables, grain_stages
 
 __all__ = ["DESIGN_COLUMNS", "MonteCarloResult", "monte_carlo", "wilson_interval"]
 
@@ -215,10 +215,8 @@ def monte_carlo(
     # The sampler's compilation counts as compile time, as the engine's does; so does that of
     # a dispersed grain's simulation.
     sample_values(spec, noms, seed, 0, 1, sampler)
-    t_grains = time.perf_counter()
-    for stage in grain_stages(spec):
-        dispersed_tables(grains[stage], stage, {}, 1, size, mesh)
-    grains_compile_s = time.perf_counter() - t_grains
+    grains_compile_s = sum(compile_dispersed(grains[stage], stage, size, mesh)
+                           for stage in grain_stages(spec))
 
     def make_chunk(lo, hi):
         values = sample_values(spec, noms, seed, lo, hi)

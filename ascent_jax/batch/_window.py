@@ -4,8 +4,8 @@
 every evaluation. In the batched kernel a search per Runge–Kutta stage would cost more than the
 stage. So each member keeps its current knot, and each step of a table phase:
 
-- reads that knot's interval, one gather of three knots per field (the interval's two, and
-  the next, to see a jump coming), and of the interval's two rates for a cubic table;
+- reads that knot's interval: one gather of three knots (the interval's two, and the next, to
+  see a jump coming), each knot's values and rates side by side (`KnotTables`);
 - ends no later than the interval's end, so that the thrust within a step is one piece (a
   line, or a grain's cubic) and a jump (two knots at one time: a grain that burns out before
   another) falls on a step's end;
@@ -30,39 +30,56 @@ from jaxtyping import Array
 from .._util import hermite, hermite_slope
 from ..model.motors import KNOT_FIELDS, MotorTable
 
-__all__ = ["PAD", "KernelMotors", "Window", "entry_knot", "kernel_tables", "last_knot",
-           "pad_for_window", "table_stages", "window_at"]
+__all__ = ["PAD", "KernelMotors", "KnotTables", "Window", "entry_knot", "kernel_tables",
+           "last_knot", "table_stages", "window_at"]
 
 PAD = 2
 """Copies of each table's last knot added at its end, so that the three knots read from any
-knot up to the last fit inside (`pad_for_window`)."""
+knot up to the last fit inside (`kernel_tables`)."""
 
 
-def pad_for_window(tables: MotorTable) -> MotorTable:
-    """The tables (knot fields (..., K), as a PhasePlan stacks them) with PAD more copies of
-    each last knot."""
+class KnotTables(eqx.Module):
+    """Motor tables as the kernel reads them, one per stage.
 
-    def pad(a):
-        return jnp.concatenate([a, jnp.repeat(a[..., -1:], PAD, axis=-1)], axis=-1)
+    knots: (..., 3, K + PAD, 7): each knot's KNOT_FIELDS side by side (t s, vacuum thrust N,
+        mass flow kg/s, pressure factor, and their rates per s), so that a step's window is
+        one gather of 3 × 7 neighbouring numbers rather than one gather per field.
+    scalars: (..., 3, 2): each stage's cubic flag and exit area, m².
+    """
 
-    return eqx.tree_at(lambda t: [getattr(t, f) for f in KNOT_FIELDS], tables,
-                       [pad(getattr(tables, f)) for f in KNOT_FIELDS])
+    knots: Array
+    scalars: Array
+
+    @property
+    def t_s(self) -> Array:
+        """(..., 3, K + PAD) the knot times, s."""
+        return self.knots[..., 0]
 
 
-def last_knot(tables: MotorTable) -> int:
-    """The highest knot a member may hold in padded `tables`: the table's own last."""
-    return tables.t_s.shape[-1] - 1 - PAD
+def _packed(tables: MotorTable) -> KnotTables:
+    """KnotTables of stacked MotorTables (knot fields (..., K)), with PAD more copies of each
+    last knot."""
+    knots = jnp.stack([getattr(tables, f) for f in KNOT_FIELDS], axis=-1)
+    knots = jnp.concatenate([knots, jnp.repeat(knots[..., -1:, :], PAD, axis=-2)], axis=-2)
+    scalars = jnp.stack(jnp.broadcast_arrays(jnp.asarray(tables.cubic, float),
+                                             jnp.asarray(tables.exit_area_m2, float)), axis=-1)
+    return KnotTables(knots=knots, scalars=scalars)
+
+
+def last_knot(tables: KnotTables) -> int:
+    """The highest knot a member may hold in `tables`: the table's own last."""
+    return tables.knots.shape[-2] - 1 - PAD
 
 
 class KernelMotors(eqx.Module):
     """The motor tables a batch of flights burns, as the kernel reads them.
 
-    tables: the stage tables (`kernel_tables`), fields (3, K) shared by every member, or
-        (n, 3, K), one row per member (`batched`).
+    tables: the stage tables (`kernel_tables`), knots (3, K, 7) shared by every member, or
+        (n, 3, K, 7), one row per member (`batched`).
     stages: which stages burn a table (static); the others burn at constant thrust.
     """
 
-    tables: MotorTable
+    tables: KnotTables
     stages: tuple = eqx.field(static=True)
     batched: bool = eqx.field(static=True)
 
@@ -82,8 +99,8 @@ class KernelMotors(eqx.Module):
         return jnp.stack([k[0], zero, k[1], zero, k[2], zero])
 
 
-def kernel_tables(motors) -> MotorTable:
-    """The stage tables the kernel reads, fields (3, K + PAD): a design's `motors` (three
+def kernel_tables(motors) -> KnotTables:
+    """The stage tables the kernel reads, knots (3, K + PAD, 7): a design's `motors` (three
     MotorTable | None, one flight's), padded to one K, with a table of zeros where a stage burns
     at constant thrust (its slot is never read: `table_stages`)."""
     from ..flight._phases import padded_table
@@ -93,7 +110,7 @@ def kernel_tables(motors) -> MotorTable:
     blank = MotorTable(t_s=zeros, thrust_N=zeros, mdot_kgs=zeros, pressure_factor=zeros,
                        exit_area_m2=0.0, propellant_kg=0.0)
     stages = [blank if m is None else padded_table(m, k) for m in motors]
-    return pad_for_window(jax.tree_util.tree_map(lambda *a: jnp.stack(a), *stages))
+    return _packed(jax.tree_util.tree_map(lambda *a: jnp.stack(a), *stages))
 
 
 def table_stages(motors) -> tuple[bool, bool, bool]:
@@ -162,20 +179,16 @@ class Window(eqx.Module):
         return knot + jnp.where(passed, jnp.where(self.jump, 2, 1), 0).astype(jnp.int32)
 
 
-def window_at(tables: MotorTable, lead, knot, tau, s) -> Window:
-    """The Window of knot `knot`'s interval of the table at index `lead` (a tuple: (phase,)
-    of one flight's tables, fields (6, K), or (member, phase) of a batch's, (n, 6, K); padded by
-    `pad_for_window`), for a step from normalised time s of a phase of τ s."""
-    lead = tuple(lead)
-
-    def take(a, n=3):
-        return jax.lax.dynamic_slice(a, (*lead, knot), (1,) * len(lead) + (n,)).reshape(n)
-
-    def scalar(a):
-        return jax.lax.dynamic_slice(a, lead, (1,) * len(lead)).reshape(())
-
-    t, f, m, pf = (take(a) for a in (tables.t_s, tables.thrust_N, tables.mdot_kgs,
-                                     tables.pressure_factor))
+def window_at(tables: KnotTables, lead, knot, tau, s) -> Window:
+    """The Window of knot `knot`'s interval of the table at index `lead` (a tuple: (stage,)
+    of one flight's tables, knots (3, K, 7), or (member, stage) of a batch's, (n, 3, K, 7);
+    `kernel_tables`), for a step from normalised time s of a phase of τ s."""
+    lead = tuple(jnp.asarray(i, jnp.int32) for i in lead)
+    ones, zero = (1,) * len(lead), jnp.zeros((), jnp.int32)
+    block = jax.lax.dynamic_slice(tables.knots, (*lead, jnp.asarray(knot, jnp.int32), zero),
+                                  (*ones, 3, len(KNOT_FIELDS)))
+    t, f, m, pf, f_rate, m_rate, pf_rate = block.reshape(3, len(KNOT_FIELDS)).T
+    cubic, exit_area = jax.lax.dynamic_slice(tables.scalars, (*lead, zero), (*ones, 2)).reshape(2)
     # The burnout knot is the phase's end, exactly (XLA may divide by multiplying with 1/τ).
     kn = jnp.where(t == tau, 1.0, t / jnp.where(tau > 0, tau, 1.0))
     width = kn[1] - kn[0]
@@ -185,12 +198,10 @@ def window_at(tables: MotorTable, lead, knot, tau, s) -> Window:
     seconds = t[1] - t[0]
 
     def piece(v, rate):
-        d = seconds * take(rate, 2)
-        return v[0], v[1], d[0], d[1]
+        return v[0], v[1], seconds * rate[0], seconds * rate[1]
 
     # A coast's table (all knots at 0) and the tail past the last knot put no limit on a step.
     end = jnp.where(wide & (kn[1] > s), kn[1], jnp.inf)
-    return Window(s0=kn[0], s1=kn[1], inv_width=inv_width, thrust=piece(f, tables.thrust_rate),
-                  mdot=piece(m, tables.mdot_rate), factor=piece(pf, tables.factor_rate),
-                  cubic=scalar(tables.cubic), end=end, jump=kn[2] == kn[1],
-                  exit_area_m2=scalar(tables.exit_area_m2))
+    return Window(s0=kn[0], s1=kn[1], inv_width=inv_width, thrust=piece(f, f_rate),
+                  mdot=piece(m, m_rate), factor=piece(pf, pf_rate), cubic=cubic, end=end,
+                  jump=kn[2] == kn[1], exit_area_m2=exit_area)

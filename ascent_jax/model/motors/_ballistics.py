@@ -38,7 +38,13 @@ import numpy as np
 
 from ._checks import check
 from ._constants import G0_MS2
-from ._nozzle import exit_pressure_ratio, nozzle_thrust, pressure_factor, throat_area
+from ._nozzle import (
+    exit_pressure_ratio,
+    momentum_coefficient,
+    nozzle_thrust,
+    pressure_factor,
+    throat_area,
+)
 from ._propellant import burn_rate, chamber_pressure, characteristic_velocity, combustion_tab
 from ._table import MotorTable
 
@@ -105,12 +111,13 @@ class _Aux(eqx.Module):
     # Per-tab constants, computed once per simulation rather than at every step.
     cstar: jnp.ndarray
     pe_ratio: jnp.ndarray
+    momentum: jnp.ndarray
 
 
 def _aux(motor) -> _Aux:
     prop = motor.propellant
-    return _Aux(characteristic_velocity(prop),
-                exit_pressure_ratio(prop.k, motor.nozzle.expansion_ratio))
+    pe_ratio = exit_pressure_ratio(prop.k, motor.nozzle.expansion_ratio)
+    return _Aux(characteristic_velocity(prop), pe_ratio, momentum_coefficient(prop.k, pe_ratio))
 
 
 def _burning_area(motor, w, mask):
@@ -130,10 +137,10 @@ def _chamber(motor, aux, w, d_throat, mask, ambient):
     kn = _burning_area(motor, w, mask) / throat_area(motor.nozzle, d_throat)
     p = chamber_pressure(motor.propellant, kn, aux.cstar)
     i = combustion_tab(motor.propellant, p)
-    k, pe = motor.propellant.k[i], aux.pe_ratio[i]
-    f_vac = nozzle_thrust(motor.nozzle, p, k, pe, 0.0, d_throat)
-    f_amb = nozzle_thrust(motor.nozzle, p, k, pe, ambient, d_throat)
-    return p, kn, burn_rate(motor.propellant, p), f_vac, f_amb
+    k, pe, cf = motor.propellant.k[i], aux.pe_ratio[i], aux.momentum[i]
+    f_vac = nozzle_thrust(motor.nozzle, p, k, pe, 0.0, d_throat, momentum=cf)
+    f_amb = nozzle_thrust(motor.nozzle, p, k, pe, ambient, d_throat, momentum=cf)
+    return p, kn, burn_rate(motor.propellant, p, i), f_vac, f_amb
 
 
 def _throat_rate(nozzle, p):

@@ -27,8 +27,8 @@ import jax.numpy as jnp
 
 from ._checks import check
 
-__all__ = ["SKIN_FACTOR", "Nozzle", "exit_pressure_ratio", "nozzle_thrust", "pressure_factor",
-           "throat_area", "throat_factor"]
+__all__ = ["SKIN_FACTOR", "Nozzle", "exit_pressure_ratio", "momentum_coefficient", "nozzle_thrust",
+           "pressure_factor", "throat_area", "throat_factor"]
 
 SKIN_FACTOR = 0.99
 """openMotor's skin-friction factor (nozzle.py getSkinLosses), a constant."""
@@ -130,12 +130,21 @@ def pressure_factor(nozzle: Nozzle, d_throat=0.0):
     return divergence * throat_factor(nozzle, d_throat) * nozzle.efficiency * SKIN_FACTOR
 
 
-def nozzle_thrust(nozzle: Nozzle, p_c, k, pe_ratio, ambient_Pa=0.0, d_throat=0.0):
+def momentum_coefficient(k, pe_ratio):
+    """The momentum part of the ideal thrust coefficient, sqrt(2k²/(k-1) (2/(k+1))^((k+1)/(k-1))
+    (1 - (p_e/p_c)^((k-1)/k))), for k and p_e / p_c (`exit_pressure_ratio`)."""
+    return jnp.sqrt(2.0 * k * k / (k - 1.0) * (2.0 / (k + 1.0)) ** ((k + 1.0) / (k - 1.0))
+                    * (1.0 - pe_ratio ** ((k - 1.0) / k)))
+
+
+def nozzle_thrust(nozzle: Nozzle, p_c, k, pe_ratio, ambient_Pa=0.0, d_throat=0.0, *,
+                  momentum=None):
     """Thrust, N, at chamber pressure `p_c` (Pa) and ambient `ambient_Pa` (Pa), with openMotor's
-    losses (module docstring) and its clamp at 0. `pe_ratio` is p_e / p_c for this k."""
+    losses (module docstring) and its clamp at 0. `pe_ratio` is p_e / p_c for this k;
+    `momentum`: `momentum_coefficient(k, pe_ratio)` if already computed (a simulation computes
+    it once per tab, not at every step)."""
     a_t = throat_area(nozzle, d_throat)
-    momentum = jnp.sqrt(2.0 * k * k / (k - 1.0) * (2.0 / (k + 1.0)) ** ((k + 1.0) / (k - 1.0))
-                        * (1.0 - pe_ratio ** ((k - 1.0) / k)))
+    momentum = momentum_coefficient(k, pe_ratio) if momentum is None else momentum
     factor = pressure_factor(nozzle, d_throat)
     # λ throat η (0.99 C_F + 0.01) A_t p_c, with C_F's pressure term multiplied out.
     ideal = momentum * a_t * p_c + (pe_ratio * p_c - ambient_Pa) * nozzle.exit_area_m2

@@ -142,7 +142,8 @@ def combustion_tab(prop: Propellant, p):
     return jnp.where(jnp.any(inside, axis=-1), jnp.argmax(inside, axis=-1), nearest)
 
 
-def burn_rate(prop: Propellant, p):
-    """Burn rate r = a Pⁿ, m/s, at pressure `p` (Pa), with the tab openMotor uses; 0 at p = 0."""
-    i = combustion_tab(prop, p)
+def burn_rate(prop: Propellant, p, tab=None):
+    """Burn rate r = a Pⁿ, m/s, at pressure `p` (Pa), with the tab openMotor uses; 0 at p = 0.
+    `tab`: `combustion_tab(prop, p)` if already computed."""
+    i = combustion_tab(prop, p) if tab is None else tab
     return prop.a[i] * _pow(jnp.asarray(p, dtype=jnp.float64), prop.n[i])
