@@ -57,10 +57,8 @@ class KnotTables(eqx.Module):
 
 
 def _packed(tables: MotorTable) -> KnotTables:
-    """KnotTables of stacked MotorTables (knot fields (..., K)), with PAD more copies of each
-    last knot."""
+    """KnotTables of stacked MotorTables (knot fields (..., K))."""
     knots = jnp.stack([getattr(tables, f) for f in KNOT_FIELDS], axis=-1)
-    knots = jnp.concatenate([knots, jnp.repeat(knots[..., -1:, :], PAD, axis=-2)], axis=-2)
     scalars = jnp.stack(jnp.broadcast_arrays(jnp.asarray(tables.cubic, float),
                                              jnp.asarray(tables.exit_area_m2, float)), axis=-1)
     return KnotTables(knots=knots, scalars=scalars)
@@ -101,11 +99,12 @@ class KernelMotors(eqx.Module):
 
 def kernel_tables(motors) -> KnotTables:
     """The stage tables the kernel reads, knots (3, K + PAD, 7): a design's `motors` (three
-    MotorTable | None, one flight's), padded to one K, with a table of zeros where a stage burns
-    at constant thrust (its slot is never read: `table_stages`)."""
+    MotorTable | None, one flight's), each padded to the longest's K and PAD more copies of its
+    last knot, with a table of zeros where a stage burns at constant thrust (its slot is never
+    read: `table_stages`)."""
     from ..flight._phases import padded_table
 
-    k = max(m.t_s.shape[-1] for m in motors if m is not None)
+    k = max(m.t_s.shape[-1] for m in motors if m is not None) + PAD
     zeros = jnp.zeros(k)
     blank = MotorTable(t_s=zeros, thrust_N=zeros, mdot_kgs=zeros, pressure_factor=zeros,
                        exit_area_m2=0.0, propellant_kg=0.0)
