@@ -24,7 +24,10 @@ BIAK = dict(latitude_deg=-1.0, longitude_deg=136.0, azimuth_deg=90.0)
 
 def test_default_flights_equal_the_study_model_before_the_site():
     # fly's values for 1D+2B+3C before the launch site existed (the planar model of the study,
-    # commit c9146e0, its CLI's JSON): the default scenario must still give them.
+    # commit c9146e0, its CLI's JSON): the default scenario must still give them. To 1e-11:
+    # since then gravity is μ·(1/r)² and the atmosphere exp(−h·(1/H)) (reciprocals a compiled
+    # step shares), which moves these by rounding alone, 1.1e-12 at most; a change of model (a
+    # turning Earth, another gravity or atmosphere) moves them by orders of magnitude more.
     before = {0.0: (8175.387289262371, 3.635719217585166, 32.0297218632442, 878.020583790919),
               214.0: (7105.281024940207, 6.064479001371616, 7.881767888734475,
                       3341.7999815679777)}
@@ -32,7 +35,7 @@ def test_default_flights_equal_the_study_model_before_the_site():
         f = jax.jit(aj.fly)(aj.Design.from_catalogue(["1D", "2B", "3C"], coast), VEHICLE)
         got = (float(f.final.r_km), float(f.final.V_kms),
                float(np.rad2deg(f.final.gamma_rad)), float(f.orbit.rp_km))
-        np.testing.assert_allclose(got, (r, v, gamma, rp), rtol=1e-13, atol=0)
+        np.testing.assert_allclose(got, (r, v, gamma, rp), rtol=1e-11, atol=0)
 
 
 @pytest.mark.parametrize("site", [dict(), dict(latitude_deg=-1.0, longitude_deg=136.0,

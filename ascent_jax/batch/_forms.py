@@ -22,6 +22,7 @@ from ..model import (
     V_FLOOR_KMS,
     cartesian_equations_of_motion,
     density_kgm3,
+    gravity,
     polar_equations_of_motion,
 )
 
@@ -68,7 +69,7 @@ class KernelForm:
         """dy/dt as a tuple (δ: the steering angle, rad, or None for the gravity turn)."""
         if self.name == "polar":
             d = polar_equations_of_motion(y[:5], thrust, mdot, vehicle, scenario, delta)
-            return (*d, y[3] / y[1])
+            return (*d, y[3] * (1.0 / y[1]))  # 1/r shared with the dynamics' own
         return cartesian_equations_of_motion(y, thrust, mdot, vehicle, scenario, delta)
 
     def air(self, y, scenario):
@@ -77,7 +78,7 @@ class KernelForm:
         r = self.radius(y)
         rdot = self.radial_rate(y)
         rho, rho_dot = jax.jvp(lambda h: density_kgm3(h, scenario), (r - R_EARTH_KM,), (rdot,))
-        g = scenario.mu_km3_s2 / (r * r)
+        g = gravity(r, scenario)
         if self.name == "polar":
             v = jnp.sqrt(y[2] * y[2] + y[3] * y[3])
             return rho, rho_dot, v, -g * y[2] / jnp.maximum(v, V_FLOOR_KMS)
@@ -119,9 +120,9 @@ class KernelForm:
         angle)."""
         if self.name == "polar":
             _, _, vr, vt, _, _ = y
-            v = jnp.maximum(jnp.sqrt(vr * vr + vt * vt), 1e-30)
-            return (dy[0], dy[1], (vr * dy[2] + vt * dy[3]) / v,
-                    (vt * dy[2] - vr * dy[3]) / (v * v), dy[4])
+            inv_v = 1.0 / jnp.maximum(jnp.sqrt(vr * vr + vt * vt), 1e-30)
+            return (dy[0], dy[1], (vr * dy[2] + vt * dy[3]) * inv_v,
+                    (vt * dy[2] - vr * dy[3]) * (inv_v * inv_v), dy[4])
         omega = scenario.earth_rotation_rad_s
         ux, uy, uz = self._relative(y, scenario)
         v = jnp.maximum(jnp.sqrt(ux * ux + uy * uy + uz * uz), 1e-30)

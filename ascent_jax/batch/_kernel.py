@@ -293,10 +293,11 @@ def _loads_at(form: KernelForm, c: Member, air, m, t, push):
         turn = -thrust * jnp.sin(delta) * c.scenario.steering.rate_rad_s(t)
         if not isinstance(thrust_rate, float):  # a table's thrust changes in time
             turn = turn + thrust_rate * jnp.cos(delta)
-    a_along = (along - drag) / m
+    inv_m = 1.0 / m
+    a_along = (along - drag) * inv_m
     q_dot = 0.5e3 * rho_dot * v * v + 1e3 * rho * v * (a_along + g_along)
     # The mass falls at ṁ: d(F/m)/dt = Ḟ/m + F ṁ/m².
-    axial_dot = (turn - q_dot * area * cd) / m + a_along * mdot / m
+    axial_dot = (turn - q_dot * area * cd + a_along * mdot) * inv_m
     return q, q_dot, a_along / G0_KMS2, axial_dot / G0_KMS2
 
 
@@ -353,7 +354,8 @@ def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
 
 def _scaled_rms(y, y_new, d, rtol, atol):
     """RMS of d (in (x, r, V, γ, m)) over atol + rtol·max(|y|, |y_new|), as `fly`'s step-size
-    controller scales its error; y, y_new are (x, r, V, γ, m) tuples."""
+    controller scales its error; y, y_new are (x, r, V, γ, m) tuples. (Divided, not multiplied
+    by reciprocals: XLA then rounded the norm differently on one device and on two.)"""
     sq = [(e / (atol + rtol * jnp.maximum(jnp.abs(a), jnp.abs(b)))) ** 2
           for e, a, b in zip(d, y, y_new, strict=True)]
     return jnp.sqrt((sq[0] + sq[1] + sq[2] + sq[3] + sq[4]) / 5.0)
@@ -500,8 +502,56 @@ def _lanes(m, n):
     return min(n, max(LANES, -(-m // LANES) * LANES))
 
 
+GROUP = 256
+"""Most members stepped together in the first rounds. Why a cap: every step of a group reads
+and writes each of its intermediate values once per member, so a group whose intermediates
+outgrow the CPU's caches runs from memory; 256 members is what measured best."""
+
 _FIXED = ("plan", "vehicle", "scenario", "knot0", "row")
 """Member fields that a step never changes."""
+
+
+def _moving(c: Member) -> Member:
+    """The member without what a step never changes (`_FIXED`): for a grain's tables that is
+    most of the state, and it need not be written back."""
+    return c.replace(**{name: None for name in _FIXED})
+
+
+def _with_fixed(moving: Member, carry: Member) -> Member:
+    return moving.replace(**{name: getattr(carry, name) for name in _FIXED})
+
+
+def _first_rounds(carry, run, m):
+    """Every member once, m at a time in order: blocks of the batch, no search for the members
+    still to fly (in the first rounds that is all of them). The last block ends at the batch's
+    end and may overlap the one before: a member it runs again has used its attempts or is
+    done, so it does not move."""
+    n = carry.s.shape[0]
+
+    def block(b, carry):
+        lo = jnp.minimum(b * m, n - m)
+        sub = run(jax.tree_util.tree_map(lambda a: jax.lax.dynamic_slice_in_dim(a, lo, m),
+                                         carry))
+        moving = jax.tree_util.tree_map(
+            lambda a, b: jax.lax.dynamic_update_slice_in_dim(a, b, lo, 0), _moving(carry),
+            _moving(sub))
+        return _with_fixed(moving, carry)
+
+    return jax.lax.fori_loop(0, -(-n // m), block, carry)
+
+
+def _late_rounds(carry, run, m, eligible):
+    """The members still `eligible`, m at a time, until none is."""
+
+    def body(carry):
+        # The eligible members first (they are returned as is if fewer than m remain).
+        idx = jnp.argsort(~eligible(carry), stable=True)[:m]
+        sub = run(jax.tree_util.tree_map(lambda a: a[idx], carry))
+        moving = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), _moving(carry),
+                                        _moving(sub))
+        return _with_fixed(moving, carry)
+
+    return jax.lax.while_loop(lambda c: jnp.any(eligible(c)), body, carry)
 
 
 def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, rtol, atol,
@@ -509,38 +559,25 @@ def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, r
     """Run a batch of member states to completion in rounds.
 
     A vmapped while-loop costs (iterations of the slowest member) × (batch). So the batch runs
-    in rounds: first every member, `batch // straggler_div` at a time, each allowed `first_cap`
-    step attempts (enough for most); then the few still flying, in rounds a quarter that size,
-    allowed up to `max_steps`. Stragglers so run together instead of holding up everyone. Each
-    member's arithmetic is the same whichever round it runs in: the rounds change the time,
-    not the result.
+    in rounds: first every member, in groups of `batch // straggler_div` (at most `GROUP`),
+    each allowed `first_cap` step attempts (enough for most); then the few still flying, in
+    rounds a quarter that size, allowed up to `max_steps`. Stragglers so run together instead
+    of holding up everyone. Each member's arithmetic is the same whichever round it runs in:
+    the rounds change the time, not the result.
     """
     n = carry.s.shape[0]
     if motors is not None and motors.batched:
         carry = carry.replace(row=jnp.arange(n, dtype=jnp.int32))
-    m_fresh = _lanes(n // straggler_div, n)
+    m_fresh = _lanes(min(n // straggler_div, GROUP), n)
     m_late = _lanes(m_fresh // 4, n)
 
-    def rounds(carry, m, cap, eligible):
-        run = jax.vmap(lambda c: run_member(c, form, cap, rtol=rtol, atol=atol, motors=motors))
-
-        def body(carry):
-            # The eligible members first (they are returned as is if fewer than m remain).
-            idx = jnp.argsort(~eligible(carry), stable=True)[:m]
-            sub = run(jax.tree_util.tree_map(lambda a: a[idx], carry))
-            # What a step never changes (the plan with its motor tables, the vehicle, the
-            # scenario) is not written back: for a grain's tables that is most of the state.
-            blank = {name: None for name in _FIXED}
-            moving = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b),
-                                            carry.replace(**blank), sub.replace(**blank))
-            return moving.replace(**{name: getattr(carry, name) for name in _FIXED})
-
-        return jax.lax.while_loop(lambda c: jnp.any(eligible(c)), body, carry)
+    def runner(cap):
+        return jax.vmap(lambda c: run_member(c, form, cap, rtol=rtol, atol=atol, motors=motors))
 
     def pending(c):
         return jax.vmap(member_active)(c) & (c.iterations < max_steps)
 
-    carry = rounds(carry, m_fresh, first_cap, lambda c: pending(c) & (c.iterations == 0))
-    carry = rounds(carry, m_late, max_steps, pending)
+    carry = _first_rounds(carry, runner(first_cap), m_fresh)
+    carry = _late_rounds(carry, runner(max_steps), m_late, pending)
     carry = jax.vmap(lambda c: stop_at_cap(c, max_steps))(carry)
     return jax.vmap(lambda c: member_outputs(c, form))(carry)

@@ -28,6 +28,7 @@ from ._dynamics import drag_kN as drag_kN
 from ._dynamics import dynamic_pressure_kPa as dynamic_pressure_kPa
 from ._dynamics import dynamic_pressure_of_density_kPa as dynamic_pressure_of_density_kPa
 from ._dynamics import equations_of_motion as equations_of_motion
+from ._dynamics import gravity as gravity
 from ._dynamics import phase_thrust as phase_thrust
 from ._dynamics import phase_vector_field as phase_vector_field
 from ._dynamics import polar_equations_of_motion as polar_equations_of_motion

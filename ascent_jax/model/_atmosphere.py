@@ -58,7 +58,9 @@ class ExponentialAtmosphere(eqx.Module):
     def __call__(self, h_km: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Density in kg/m³ at geometric altitude `h_km` (km); h is clamped at -5 km."""
         h = _at_least(jnp.asarray(h_km, dtype=jnp.float64), H_MIN_KM)
-        return self.rho0_kgm3 * jnp.exp(-h / self.scale_height_km)
+        # h · (1/H): one division per flight, not one per Runge–Kutta stage (compiled, the
+        # reciprocal of the flight's H is shared by every evaluation of a step).
+        return self.rho0_kgm3 * jnp.exp(-h * (1.0 / self.scale_height_km))
 
 
 # --------------------------------------------------------------------------------------

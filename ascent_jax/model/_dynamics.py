@@ -1,10 +1,11 @@
 """Equations of motion of the point-mass gravity turn (docs/model.md, "Equations of motion" and
 "Launch site and the rotating Earth").
 
-The physics is written once, in `specific_forces`: thrust and drag along the velocity relative
-to the air, and gravity, per unit mass. The one formulation is the Cartesian 3-D field,
-`cartesian_equations_of_motion`: inertial position and velocity over a spherical Earth that
-turns at ω, thrust and drag along v − ω×r, gravity μr/|r|³. It needs no sin or cos.
+The physics is written once, in `specific_forces` and its two parts `along_force_kN` (thrust
+less drag along the velocity relative to the air) and `gravity`. The one formulation is the
+Cartesian 3-D field, `cartesian_equations_of_motion`: inertial position and velocity over a
+spherical Earth that turns at ω, thrust and drag along v − ω×r, gravity μr/|r|³. It needs no
+sin or cos.
 
 On a non-rotating Earth a gravity turn stays in its launch plane, and two planar forms of the
 same ODE serve:
@@ -36,6 +37,7 @@ __all__ = [
     "dynamic_pressure_kPa",
     "dynamic_pressure_of_density_kPa",
     "equations_of_motion",
+    "gravity",
     "phase_thrust",
     "phase_vector_field",
     "polar_equations_of_motion",
@@ -82,14 +84,25 @@ def dynamic_pressure_of_density_kPa(rho_kgm3, V_kms):
 def specific_forces(r_km, V_kms, m_kg, thrust_kN, vehicle, scenario):
     """(a_T, g), km/s²: the along-velocity acceleration (T − D)/m of thrust and drag, and the
     gravitational acceleration μ/r², at radius r (km), speed V (km/s) and mass m (kg)."""
-    g = scenario.mu_km3_s2 / r_km**2
-    drag = drag_kN(r_km - R_EARTH_KM, V_kms, vehicle, scenario)
-    return (thrust_kN - drag) / m_kg, g
+    return along_force_kN(r_km, V_kms, thrust_kN, vehicle, scenario) / m_kg, gravity(r_km,
+                                                                                   scenario)
+
+
+def along_force_kN(r_km, V_kms, thrust_kN, vehicle, scenario):
+    """T − D, kN: thrust less drag along the velocity relative to the air."""
+    return thrust_kN - drag_kN(r_km - R_EARTH_KM, V_kms, vehicle, scenario)
+
+
+def gravity(r_km, scenario):
+    """μ/r², km/s². Written with 1/r, which the polar form also needs, so that a compiled
+    right-hand side divides once for both (a division costs a CPU as much as ten products)."""
+    inv_r = 1.0 / r_km
+    return scenario.mu_km3_s2 * (inv_r * inv_r)
 
 
 def _downrange_rate(v_t, r_km, scenario):
     if scenario.downrange == "round":
-        return v_t * R_EARTH_KM / r_km
+        return v_t * (R_EARTH_KM * (1.0 / r_km))
     return v_t
 
 
@@ -97,7 +110,7 @@ def steered_forces(r_km, V_kms, m_kg, thrust_kN, delta_rad, vehicle, scenario):
     """(a_along, a_normal, g), km/s²: with the thrust at angle δ from the velocity toward the
     local vertical, the along-velocity acceleration (T cos δ − D)/m, the normal one T sin δ / m,
     and gravity μ/r²."""
-    g = scenario.mu_km3_s2 / r_km**2
+    g = gravity(r_km, scenario)
     drag = drag_kN(r_km - R_EARTH_KM, V_kms, vehicle, scenario)
     return ((thrust_kN * jnp.cos(delta_rad) - drag) / m_kg,
             thrust_kN * jnp.sin(delta_rad) / m_kg, g)
@@ -151,8 +164,10 @@ def polar_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario, delta_r
     inv_r = 1.0 / r
     v = jnp.sqrt(vr * vr + vt * vt)
     if delta_rad is None:
-        a_t, g = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
-        a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
+        # (T − D)/(m V) in one division: this runs at every Runge–Kutta stage of the engine.
+        g = gravity(r, scenario)
+        a_over_v = (along_force_kN(r, v, thrust_kN, vehicle, scenario)
+                    / (m * jnp.maximum(v, V_FLOOR_KMS)))
         a_r, a_h = a_over_v * vr, a_over_v * vt
     else:
         a_t, a_n, g = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
@@ -227,8 +242,8 @@ def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario, del
     cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux
     ground = jnp.sqrt(cx * cx + cy * cy + cz * cz) / r
     if delta_rad is None:
-        a_t, _ = specific_forces(r, v, m, thrust_kN, vehicle, scenario)
-        a_over_v = a_t / jnp.maximum(v, V_FLOOR_KMS)
+        a_over_v = (along_force_kN(r, v, thrust_kN, vehicle, scenario)
+                    / (m * jnp.maximum(v, V_FLOOR_KMS)))
         ax, ay, az = a_over_v * ux, a_over_v * uy, a_over_v * uz
     else:
         a_t, a_n, _ = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
