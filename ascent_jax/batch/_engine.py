@@ -356,12 +356,28 @@ def slicer(members):
     return lambda lo, hi: jax.tree_util.tree_map(lambda a: a[lo:hi], members)
 
 
-def member_states(ends, ends_t, scenario):
+def member_states(ends, ends_t, scenario, mesh: Mesh | None = None):
     """(final State (n,), phase-end State (n, 6), final OrbitalElements (n,)) of flight-form
     phase ends (n, 6, size) at times (n, 6), NumPy, for a scenario whose array fields have a
-    leading axis n (or none)."""
-    out = _end_states(jnp.asarray(ends), jnp.asarray(ends_t), scenario)
-    return jax.tree_util.tree_map(np.asarray, jax.device_get(out))
+    leading axis n (or none). With a `mesh`, the members are split over its devices of this
+    process (every process computes the whole result, as it holds the whole batch)."""
+    n = np.shape(ends_t)[0]
+    if mesh is None:
+        local = jax.local_devices()[:1]
+    else:
+        local = [d for d in mesh.devices.flat if d.process_index == jax.process_index()]
+    local_mesh = Mesh(np.array(local), ("batch",))
+    size = -(-n // len(local)) * len(local)
+    split = NamedSharding(local_mesh, PartitionSpec("batch"))
+    # The shared fields stay as they are (a Python number is folded in at compile time, as on
+    # one device), the members' are split.
+    _, leaves, cores, treedef = _member_leaves("scenario", scenario)
+    scenario = jax.tree_util.tree_unflatten(treedef, [
+        jax.device_put(pad_rows(a, size), split) if np.ndim(a) == core + 1 else a
+        for a, core in zip(leaves, cores, strict=True)])
+    out = _end_states(jax.device_put(pad_rows(ends, size), split),
+                      jax.device_put(pad_rows(ends_t, size), split), scenario)
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], jax.device_get(out))
 
 
 @eqx.filter_jit
@@ -376,10 +392,11 @@ def _end_states(ends, ends_t, scenario):
     return final, phase_end, orbit_of(final, scenario.mu_km3_s2)
 
 
-def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFlight:
+def flight_from_outputs(out, scenario, timing: BatchTiming | None,
+                        mesh: Mesh | None = None) -> BatchFlight:
     """Assemble the kernel's member outputs (NumPy) into a BatchFlight; `scenario` has the
-    members' fields (leading axis n, or shared)."""
-    final, phase_end, orbit = member_states(out["ends"], out["ends_t"], scenario)
+    members' fields (leading axis n, or shared); `mesh`: the devices that may share the work."""
+    final, phase_end, orbit = member_states(out["ends"], out["ends_t"], scenario, mesh)
     return BatchFlight(
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
         orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,
@@ -438,7 +455,7 @@ def fly_batch(
         first_cap=int(first_cap), straggler_div=int(straggler_div))
     timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,
                          n_devices=int(mesh.devices.size))
-    return flight_from_outputs(out, members[2], timing)
+    return flight_from_outputs(out, members[2], timing, mesh)
 
 
 def _check_options(**options):

@@ -479,37 +479,22 @@ def sweep(
             first_cap=int(first_cap), straggler_div=int(straggler_div))
         compile_s += dt_compile
         run_s += dt_run
-    return _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, SweepTiming(
+    return _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, mesh, SweepTiming(
         compile_s=compile_s, run_s=run_s, n_flights=pre.status.size * n_child,
         n_integrated=n_live, n_devices=int(mesh.devices.size)))
 
 
-def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
-    """The SweepResult from the prefix and the engine's outputs, in grid order."""
-    N = pre.status.size * n_child
+def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, mesh, timing):
+    """The SweepResult from the prefix and the engine's outputs, in grid order.
 
-    def per_child(a):
-        return np.repeat(a, n_child, axis=0)
-
-    status = per_child(pre.status)
-    ends = np.repeat(pre.final_y[:, None, :], N_PHASES, axis=1).repeat(n_child, axis=0)
-    ends[:, :_BURN2] = per_child(pre.ends)
-    ends_t = np.repeat(pre.final_t[:, None], N_PHASES, axis=1).repeat(n_child, axis=0)
-    ends_t[:, :_BURN2] = per_child(pre.ends_t)
-    peak_r = per_child(pre.peak_r)
-    loads = per_child(pre.loads)
-    iterations = np.zeros(N, dtype=np.int32)
-    if loop is not None:
-        ends[live_flat] = loop["ends"]
-        ends_t[live_flat] = loop["ends_t"]
-        peak_r[live_flat] = loop["peak_r"]
-        loads[live_flat] = np.stack([loop[k] for k in ("max_q", "max_q_t", "max_axial",
-                                                        "max_axial_t")], -1)
-        status[live_flat] = loop["status"]
-        iterations[live_flat] = loop["iterations"]
-
-    # Computation order (stage1, coast1, stage2, coast2, stage3) → grid order.
+    A flight that ended in the prefix is a copy of its parent's prefix row, so the states, globe
+    positions and orbits are computed once per row (the engine's rows, then the prefix's) and
+    each flight gathers its row: for the default grid that is 40,033 rows for 96,320 flights.
+    """
+    P = pre.status.size
+    N = P * n_child
     (m1s, m2s, m3s), nc1, nc2 = motors, c1.size, c2.size
+    # Computation order (stage1, coast1, stage2, coast2, stage3) → grid order.
     shape_comp = (len(m1s), nc1, len(m2s), nc2, len(m3s))
     perm = (0, 2, 4, 1, 3)
 
@@ -517,17 +502,44 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
         a = np.asarray(a).reshape(shape_comp + a.shape[1:])
         return a.transpose(perm + tuple(range(5, a.ndim))).reshape((N,) + a.shape[5:])
 
+    n_live = 0 if loop is None else live_flat.size
+    row = n_live + np.repeat(np.arange(P), n_child)
+    row[live_flat] = np.arange(n_live)
+    row = reorder(row)
+    rows = _prefix_outputs(pre)
+    if loop is not None:
+        engine = dict(ends=loop["ends"], ends_t=loop["ends_t"], peak_r=loop["peak_r"],
+                      loads=np.stack([loop[k] for k in _LOAD_KEYS], -1),
+                      status=loop["status"], iterations=loop["iterations"])
+        rows = {k: np.concatenate([engine[k], v]) for k, v in rows.items()}
+    states = _engine.member_states(rows["ends"], rows["ends_t"], scenario, mesh)
+    # np.take gathers rows of a 2-D array several times faster than a[row].
+    final, phase_end, orbit = jax.tree_util.tree_map(lambda a: np.take(a, row, axis=0), states)
+    out = {k: np.take(v, row, axis=0) for k, v in rows.items() if k != "ends"}
+
     g1, g2, g3, gc1, gc2 = np.meshgrid(np.arange(len(m1s)), np.arange(len(m2s)),
                                        np.arange(len(m3s)), np.arange(nc1), np.arange(nc2),
                                        indexing="ij")
-    ends_t = reorder(ends_t)
-    final, phase_end, orbit = _engine.member_states(reorder(ends), ends_t, scenario)
     codes = [np.array([m.code for m in ms]) for ms in (m1s, m2s, m3s)]
     return SweepResult(
         stage1=codes[0][g1.ravel()], stage2=codes[1][g2.ravel()], stage3=codes[2][g3.ravel()],
         coast1_s=c1[gc1.ravel()], coast2_s=c2[gc2.ravel()],
-        status=reorder(status).astype(np.int32), t_s=ends_t[:, -1], final=final,
-        orbit=orbit, phase_end=phase_end, phase_end_t_s=ends_t,
-        max_alt_km=reorder(peak_r) - R_EARTH_KM, iterations=reorder(iterations),
-        loads=Loads(*(reorder(loads[:, j]) for j in range(4))),
+        status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
+        orbit=orbit, phase_end=phase_end, phase_end_t_s=out["ends_t"],
+        max_alt_km=out["peak_r"] - R_EARTH_KM, iterations=out["iterations"],
+        loads=Loads(*(out["loads"][:, j] for j in range(4))),
         grid_shape=(len(m1s), len(m2s), len(m3s), nc1, nc2), timing=timing)
+
+
+_LOAD_KEYS = ("max_q", "max_q_t", "max_axial", "max_axial_t")
+
+
+def _prefix_outputs(pre):
+    """What the engine outputs, for every prefix row as the flight it ends: its phase ends
+    after burn 2's start all repeat its final state."""
+    ends = np.repeat(pre.final_y[:, None, :], N_PHASES, axis=1)
+    ends[:, :_BURN2] = pre.ends
+    ends_t = np.repeat(pre.final_t[:, None], N_PHASES, axis=1)
+    ends_t[:, :_BURN2] = pre.ends_t
+    return dict(ends=ends, ends_t=ends_t, peak_r=pre.peak_r, loads=pre.loads, status=pre.status,
+                iterations=np.zeros(pre.status.size, dtype=np.int32))
