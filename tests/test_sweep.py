@@ -91,6 +91,43 @@ def test_chunked_equals_unchunked_exactly(result):
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.parametrize("max_steps, first_cap", [(4096, 32), (6, 4), (17, 8)])
+def test_shared_burn2_equals_one_run_per_flight(max_steps, first_cap):
+    """Burn 2 is flown once per (stage 1, coast 1, stage 2) and each member goes on from its
+    end: every output equals flying the member from burn 2 to the end in one kernel run, bit
+    for bit, also where members end at their step limit."""
+    from ascent_jax.batch import _engine
+    from ascent_jax.batch import _sweep as S
+
+    vehicle, scenario = aj.Vehicle.from_shares(warn=False), aj.Scenario()
+    cat = aj.load_catalogue()
+    motors = tuple(S._motors(cat, k, GRID[f"stage{k}"]) for k in (1, 2, 3))
+    c1, c2 = np.asarray(GRID["coast1_s"]), np.array([0.0, 40.0])
+    pre, _ = S._run_prefix(motors[0], c1, vehicle, scenario)
+    alive = np.flatnonzero(pre.status == int(aj.Status.OK))
+    members, _, n_child = S._live_members(pre, alive, motors, c1, c2, vehicle, scenario)
+    n = members[3]["t0"].shape[0]
+    mesh = _engine.mesh_of(None)
+    options = dict(rtol=1e-8, atol=1e-8, max_steps=max_steps, first_cap=first_cap,
+                   straggler_div=16)
+    shared, _, _ = S._fly_live(members, n_child // len(motors[1]), mesh=mesh, chunk_size=CHUNK,
+                               progress=False, **options)
+    one, _, _ = _engine.run_chunks(_engine.slicer(members), n, mesh=mesh, chunk_size=CHUNK,
+                                   **options)
+    assert n_child // len(motors[1]) == 4 and n == 64
+    assert set(shared) == set(one)
+    for k in one:
+        np.testing.assert_array_equal(shared[k], one[k], err_msg=k)
+    # The limits reach what they are meant to: none, all members within burn 2 (6 attempts;
+    # some end burn 2 on their last one, the edge a second start must not add a look at), and
+    # some members after it (17) while others finish.
+    capped = one["status"] == int(aj.Status.MAX_STEPS)
+    after = one["steps"][:, 3:].sum(1) > 0  # accepted steps after burn 2
+    counts = (int(capped.sum()), int((capped & after).sum()))
+    assert {4096: counts == (0, 0), 6: counts == (64, 0),
+            17: 0 < counts[0] == counts[1] < 64}[max_steps], counts
+
+
 @pytest.mark.slow
 def test_sharded_equals_single_device(result, tmp_path):
     out = tmp_path / "sharded.npz"

@@ -204,7 +204,12 @@ def _member_init(design, vehicle, scenario, start, motors=None):
     return _kernel.init_member(
         kernel_form(scenario), start["y0"], start["t0"], start["p0"], start["ends"],
         start["ends_t"], start["peak_r"], plan, vehicle, scenario, start["status0"],
-        start["loads0"], motors)
+        start["loads0"], motors, **{k: start[k] for k in _CONTINUE if k in start})
+
+
+# Optional fields of a start: where a member stops, and how one that stopped goes on
+# (`_kernel.init_member`).
+_CONTINUE = ("stop_phase", "h0", "tau0", "iterations0", "kernel_y0")
 
 
 def with_motors(design: Design, motors) -> Design:
@@ -280,7 +285,7 @@ def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
 
 
 def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="flights",
-               after_chunk=None, shared=None, **kernel_options):
+               after_chunk=None, shared=None, exact_size=False, **kernel_options):
     """Fly `n` members chunk by chunk; `make_chunk(lo, hi)` gives the members lo .. hi − 1 as
     a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo.
 
@@ -288,13 +293,15 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
     the devices'. `after_chunk(outputs so far, count)`, if given, is called after each fetched
     chunk and may return True to stop there (then nothing is dispatched ahead). `shared`:
     motor tables every member flies (`split_shared_motors`), placed once on every device.
+    `exact_size`: every chunk has `chunk_size` rows (a multiple of LANES × devices) even where n
+    needs fewer, so that a call with fewer members reuses the executable of a larger one.
 
     Returns (outputs as NumPy arrays with leading axis = members flown, compile seconds, run
     seconds).
     """
     fn = chunk_function(mesh, **kernel_options)
     name = "engine_chunk-" + "-".join(f"{k}={v}" for k, v in sorted(kernel_options.items()))
-    size = chunk_size_for(n, chunk_size, mesh.devices.size)
+    size = chunk_size if exact_size else chunk_size_for(n, chunk_size, mesh.devices.size)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
     shared = jax.device_put(shared, NamedSharding(mesh, PartitionSpec()))
 
@@ -356,28 +363,13 @@ def slicer(members):
     return lambda lo, hi: jax.tree_util.tree_map(lambda a: a[lo:hi], members)
 
 
-def member_states(ends, ends_t, scenario, mesh: Mesh | None = None):
+def member_states(ends, ends_t, scenario):
     """(final State (n,), phase-end State (n, 6), final OrbitalElements (n,)) of flight-form
     phase ends (n, 6, size) at times (n, 6), NumPy, for a scenario whose array fields have a
-    leading axis n (or none). With a `mesh`, the members are split over its devices of this
-    process (every process computes the whole result, as it holds the whole batch)."""
-    n = np.shape(ends_t)[0]
-    if mesh is None:
-        local = jax.local_devices()[:1]
-    else:
-        local = [d for d in mesh.devices.flat if d.process_index == jax.process_index()]
-    local_mesh = Mesh(np.array(local), ("batch",))
-    size = -(-n // len(local)) * len(local)
-    split = NamedSharding(local_mesh, PartitionSpec("batch"))
-    # The shared fields stay as they are (a Python number is folded in at compile time, as on
-    # one device), the members' are split.
-    _, leaves, cores, treedef = _member_leaves("scenario", scenario)
-    scenario = jax.tree_util.tree_unflatten(treedef, [
-        jax.device_put(pad_rows(a, size), split) if np.ndim(a) == core + 1 else a
-        for a, core in zip(leaves, cores, strict=True)])
-    out = _end_states(jax.device_put(pad_rows(ends, size), split),
-                      jax.device_put(pad_rows(ends_t, size), split), scenario)
-    return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], jax.device_get(out))
+    leading axis n (or none). On one device: split over two host devices, the 40,033 rows
+    of a sweep took 0.039 s against 0.033 s, and 120,099 rows 0.11-0.14 s against 0.11 s."""
+    out = _end_states(jnp.asarray(ends), jnp.asarray(ends_t), scenario)
+    return jax.tree_util.tree_map(np.asarray, jax.device_get(out))
 
 
 @eqx.filter_jit
@@ -392,11 +384,10 @@ def _end_states(ends, ends_t, scenario):
     return final, phase_end, orbit_of(final, scenario.mu_km3_s2)
 
 
-def flight_from_outputs(out, scenario, timing: BatchTiming | None,
-                        mesh: Mesh | None = None) -> BatchFlight:
+def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFlight:
     """Assemble the kernel's member outputs (NumPy) into a BatchFlight; `scenario` has the
-    members' fields (leading axis n, or shared); `mesh`: the devices that may share the work."""
-    final, phase_end, orbit = member_states(out["ends"], out["ends_t"], scenario, mesh)
+    members' fields (leading axis n, or shared)."""
+    final, phase_end, orbit = member_states(out["ends"], out["ends_t"], scenario)
     return BatchFlight(
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
         orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,
@@ -455,7 +446,7 @@ def fly_batch(
         first_cap=int(first_cap), straggler_div=int(straggler_div))
     timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,
                          n_devices=int(mesh.devices.size))
-    return flight_from_outputs(out, members[2], timing, mesh)
+    return flight_from_outputs(out, members[2], timing)
 
 
 def _check_options(**options):

@@ -56,7 +56,7 @@ _N_STAGES = 13  # b_sol and b_error vanish on the 14th (FSAL) stage, so it is ne
 _IMPACT_TOL_KM = 1e-9
 
 _GUESS = 0.01
-_H_MAX_FIRST = 0.1  # largest first step of a phase, in normalised phase time
+H_MAX_FIRST = 0.1  # largest first step of a phase, in normalised phase time
 _H_MIN = 1e-14  # below this a member whose trial steps stay non-finite is NONFINITE
 
 # Rounds run a multiple of this many members: a group smaller than a vector register, or with
@@ -153,7 +153,10 @@ class Member(eqx.Module):
         (x, r, v_r, v_t, m, θ) or Cartesian (x, r⃗, v⃗, m) (km, km/s, kg, rad).
     s: position in the current phase, normalised to [0, 1]. h: the next step size,
         normalised. first: the next step is the first of its phase (Hairer's guess caps it).
-        phase: the current phase index (N_PHASES once finished).
+        phase: the current phase index. stop_phase: the member ends (OK) where it would enter
+        this phase or a later one (N_PHASES: at the end of the flight); it then holds the
+        state, time (t_start), step h and duration tau of the phase it finished, from which
+        `init_member` continues it exactly.
     t_start: time at the start of the current phase, s. ends, ends_t: the state (6, size), in
         the same coordinates, and time (6,) at the end of each phase so far. peak_r: the peak
         radius so far, km.
@@ -177,6 +180,7 @@ class Member(eqx.Module):
     h: Array
     first: Array
     phase: Array
+    stop_phase: Array
     t_start: Array
     ends: Array
     ends_t: Array
@@ -210,7 +214,9 @@ class Member(eqx.Module):
 
 
 def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle,
-                scenario, status0, loads0, motors: KernelMotors | None = None) -> Member:
+                scenario, status0, loads0, motors: KernelMotors | None = None, *,
+                stop_phase=N_PHASES, h0=H_MAX_FIRST, tau0=0.0, iterations0=0,
+                kernel_y0=False) -> Member:
     """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0` (the
     flight form's array, any structure of earlier phases already dropped).
 
@@ -219,6 +225,11 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
     member that must not be integrated (its state is frozen at y0, t0). loads0: (max q kPa,
     its time, max axial g0, its time) of the phases before p0 (−inf at liftoff). motors: this
     flight's motor tables (not batched), or None when every stage has constant thrust.
+
+    To continue a member that stopped at `stop_phase` (`member_outputs`), give its kernel-form
+    state as y0 with kernel_y0 True (a round trip through the flight form would round it), its
+    step h0 and duration tau0 (the first step of p0 is carried over from them, as in one
+    run) and its iterations0; stop_phase: where this member is to stop.
     """
     # The kernel keeps phase ends in its own form, like its state.
     ends = jnp.stack(form.to_kernel(jnp.asarray(ends, dtype=float)), axis=-1)
@@ -226,16 +237,21 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
     plan = dataclasses.replace(plan, tables=None)
     knot0 = None if motors is None else motors.entry_knots()
     no = jnp.array(False)
+    y0 = jnp.asarray(y0, dtype=float)
+    y = tuple(jnp.where(kernel_y0, a, b) for a, b in
+              zip((y0[..., i] for i in range(form.size)), form.to_kernel(y0), strict=True))
     c = Member(
-        y=form.to_kernel(y0), s=zero, h=jnp.array(_H_MAX_FIRST), first=jnp.array(True),
-        phase=jnp.asarray(p0, jnp.int32), t_start=jnp.asarray(t0, dtype=float), ends=ends,
-        ends_t=ends_t, peak_r=jnp.asarray(peak_r, dtype=float),
-        iterations=jnp.array(0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
+        y=y, s=zero, h=jnp.asarray(h0, dtype=float), first=jnp.array(True),
+        phase=jnp.asarray(p0, jnp.int32), stop_phase=jnp.asarray(stop_phase, jnp.int32),
+        t_start=jnp.asarray(t0, dtype=float), ends=ends, ends_t=ends_t,
+        peak_r=jnp.asarray(peak_r, dtype=float),
+        iterations=jnp.asarray(iterations0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
         status=jnp.asarray(status0, jnp.int32), locating=jnp.array(False), bracket_h=zero,
-        bracket_r=zero, bracket_vr=zero, plan=plan, tau=zero, thrust=zero, mdot=zero,
+        bracket_r=zero, bracket_vr=zero, plan=plan, tau=jnp.asarray(tau0, dtype=float),
+        thrust=zero, mdot=zero,
         knot=jnp.zeros((), jnp.int32), knot0=knot0, table_phase=no,
         stage=jnp.zeros((), jnp.int32), row=jnp.zeros((), jnp.int32), vehicle=vehicle,
-        scenario=scenario, air=form.air(form.to_kernel(y0), scenario),
+        scenario=scenario, air=form.air(y, scenario),
         max_q=jnp.asarray(loads0[0], float), max_q_t=jnp.asarray(loads0[1], float),
         max_axial=jnp.asarray(loads0[2], float), max_axial_t=jnp.asarray(loads0[3], float),
     )
@@ -246,7 +262,9 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
     win = _window(c, motors)
     q, _, ax, _ = _loads_at(form, c, c.air, c.y[form.mass_index], c.t_start,
                             _push(form, c, win, c.y, c.s))
-    run = member_active(c)
+    # A member that goes on from a stop has not taken this look in one run: there the next
+    # accepted step's peak includes its start (a member held at its step limit never does).
+    run = member_active(c) & ~jnp.asarray(kernel_y0)
     higher_q, higher_ax = run & (q > c.max_q), run & (ax > c.max_axial)
     return c.replace(max_q=jnp.where(higher_q, q, c.max_q),
                      max_q_t=jnp.where(higher_q, c.t_start, c.max_q_t),
@@ -303,12 +321,12 @@ def _loads_at(form: KernelForm, c: Member, air, m, t, push):
 
 def _first_step(c: Member, p_new):
     """Upper bound of the first step of phase p_new, normalised: the last physical step carried
-    over (a short burn after a long coast is then one step), at most _H_MAX_FIRST of the phase.
+    over (a short burn after a long coast is then one step), at most H_MAX_FIRST of the phase.
     `_rk_step` lowers it further to Hairer's starting guess."""
     tau_new = _pick(c.plan.duration_s, p_new)
     carried = c.h * c.tau / jnp.where(tau_new > 0, tau_new, 1.0)
     # At liftoff there is no previous step (tau = 0): Hairer's guess alone.
-    return jnp.where(c.tau > 0, jnp.clip(carried, 1e-12, _H_MAX_FIRST), _H_MAX_FIRST)
+    return jnp.where(c.tau > 0, jnp.clip(carried, 1e-12, H_MAX_FIRST), H_MAX_FIRST)
 
 
 def member_active(c: Member):
@@ -327,14 +345,20 @@ def _freeze(c: Member, stop, y, t) -> Member:
 def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
     """Where `go`: the flight is at (y, t) after phase `p_done` (structure dropped). Enter the
     next phase with a length; the zero-length phases in between end at (y, t). After the last
-    phase the member is OK. A phase that burns a table starts at its entry knot."""
+    phase, or where the next is at or past `stop_phase`, the member is OK and keeps the step
+    and duration of the phase it finished. A phase that burns a table starts at its entry
+    knot."""
     ids = jnp.arange(N_PHASES, dtype=jnp.int32)
     ahead = (ids > p_done) & (c.plan.duration_s > 0.0)
     p_new = jnp.where(jnp.any(ahead), jnp.argmax(ahead).astype(jnp.int32), N_PHASES)
     skipped = ((ids > p_done) & (ids < p_new) & go)
     ends = jnp.where(skipped[:, None], jnp.stack(y)[None, :], c.ends)
     ends_t = jnp.where(skipped, t, c.ends_t)
-    status = jnp.where(go & (p_new >= N_PHASES), Status.OK, c.status).astype(jnp.int32)
+    stop = go & (p_new >= c.stop_phase)
+    status = jnp.where(stop, Status.OK, c.status).astype(jnp.int32)
+    c = c.replace(y=tuple(jnp.where(go, a, b) for a, b in zip(y, c.y, strict=True)),
+                  t_start=jnp.where(go, t, c.t_start))
+    go = go & ~stop
 
     def sel(new, old):
         return jnp.where(go, new, old)
@@ -344,9 +368,8 @@ def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
                       table_phase=sel(jnp.any((ids == p_new) & motors.phase_mask()),
                                       c.table_phase),
                       stage=sel(jnp.minimum(p_new // 2, 2).astype(jnp.int32), c.stage))
-    return c.replace(y=tuple(sel(a, b) for a, b in zip(y, c.y, strict=True)), ends=ends,
-                     ends_t=ends_t, status=status, phase=sel(p_new, c.phase),
-                     t_start=sel(t, c.t_start), s=sel(0.0, c.s), h=sel(_first_step(c, p_new), c.h),
+    return c.replace(ends=ends, ends_t=ends_t, status=status, phase=sel(p_new, c.phase),
+                     s=sel(0.0, c.s), h=sel(_first_step(c, p_new), c.h),
                      first=go | c.first, tau=sel(_pick(c.plan.duration_s, p_new), c.tau),
                      thrust=sel(_pick(c.plan.thrust_kN, p_new), c.thrust),
                      mdot=sel(_pick(c.plan.mdot_kgs, p_new), c.mdot))
@@ -486,11 +509,13 @@ def stop_at_cap(c: Member, max_steps) -> Member:
 def member_outputs(c: Member, form: KernelForm):
     """The flight of one finished member: ends (6, size) in the flight form's coordinates,
     their times (6,), the peak radius (km), the status, accepted steps per phase and step
-    attempts."""
+    attempts; and what `init_member` needs to continue a member that stopped at its
+    stop_phase: its kernel-form state y (size,), time t, step h and phase duration tau."""
     ends = form.from_kernel(tuple(c.ends[:, i] for i in range(form.size)))
     return dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
                 steps=c.steps, iterations=c.iterations, max_q=c.max_q, max_q_t=c.max_q_t,
-                max_axial=c.max_axial, max_axial_t=c.max_axial_t)
+                max_axial=c.max_axial, max_axial_t=c.max_axial_t, y=jnp.stack(c.y),
+                t=c.t_start, h=c.h, tau=c.tau)
 
 
 # --------------------------------------------------------------------------------------------
@@ -507,7 +532,7 @@ GROUP = 256
 and writes each of its intermediate values once per member, so a group whose intermediates
 outgrow the CPU's caches runs from memory; 256 members is what measured best."""
 
-_FIXED = ("plan", "vehicle", "scenario", "knot0", "row")
+_FIXED = ("plan", "vehicle", "scenario", "knot0", "row", "stop_phase")
 """Member fields that a step never changes."""
 
 

@@ -238,7 +238,7 @@ def monte_carlo(
     return _result(merged, drawn, spec, noms, design, vehicle, scenario, target, seed=seed,
                    n_requested=n,
                    compile_s=compile_s + sampler.get("compile_s", 0.0) + grains_compile_s,
-                   run_s=run_s, t_start=t_start, mesh=mesh)
+                   run_s=run_s, t_start=t_start)
 
 
 _TABLE_SET = ("isp{}_s", "mdot{}_kgs", "isp_scale{}", "mdot_scale{}", "propellant{}_kg")
@@ -285,13 +285,13 @@ def _check_run(n, seed, max_half_width, **options):
 
 
 def _result(merged, drawn, spec, noms, design, vehicle, scenario, target, *, seed, n_requested,
-            compile_s, run_s, t_start, mesh=None) -> MonteCarloResult:
+            compile_s, run_s, t_start) -> MonteCarloResult:
     """The MonteCarloResult of the flown members `merged` (NumPy outputs of the engine) and
     their draws, chunk by chunk (`drawn`)."""
     done = int(merged["status"].shape[0])
     values = {name: np.concatenate([dv[name] for dv in drawn])[:done] for name in spec}
     flight = _engine.flight_from_outputs(
-        merged, _members(values, design, vehicle, scenario, done), None, mesh)
+        merged, _members(values, design, vehicle, scenario, done), None)
     samples = {name: np.full(done, noms[name]) for name in DESIGN_COLUMNS} | values
     samples = {name: samples[name] for name in PARAMETERS if name in samples}
     return MonteCarloResult(

@@ -10,7 +10,10 @@ burn 2 for all of them. A stage-1 motor that cannot lift the vehicle (1A–1C) s
 in burn 1, and all of its flights are finished without integrating anything else.
 
 The flights still flying after coast 1 are then run by the engine's kernel (`fly_batch`'s), from
-burn 2 on, with `fly`'s semantics and one status each.
+burn 2 on, with `fly`'s semantics and one status each. Burn 2 is shared too: the flights with
+the same stage-1 and stage-2 motors and coast 1 fly the same burn 2 whatever their coast 2 and
+stage-3 motor, so the kernel flies it once per group, stops there, and goes on with each
+member from that state, step and step count, which gives the one-run result bit for bit.
 """
 
 import dataclasses
@@ -44,13 +47,13 @@ from ..model import (
     load_catalogue,
 )
 from ..model._scenario import static_atmosphere
-from . import _engine
+from . import _engine, _kernel
 
 __all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]
 
 # The prefix ends where burn 2 starts: its phases are burn 1 and coast 1.
 _BURN1, _BURN2 = BURN_PHASES[:2]
-_COAST1 = COAST_PHASES[0]
+_COAST1, _COAST2 = COAST_PHASES[:2]
 # Burn 1 is saved at this many points for the peak altitude of the flights that end in it.
 _N_BURN_SAVE = 129
 
@@ -409,9 +412,65 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     start = dict(y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, _BURN2, np.int32),
                  ends=ends, ends_t=ends_t, peak_r=pre.peak_r[par],
                  status0=np.full(n, int(Status.RUNNING), np.int32),
-                 loads0=tuple(pre.loads[par, j] for j in range(4)))
+                 loads0=tuple(pre.loads[par, j] for j in range(4)),
+                 stop_phase=np.full(n, N_PHASES, np.int32), h0=np.full(n, _kernel.H_MAX_FIRST),
+                 tau0=np.zeros(n), iterations0=np.zeros(n, np.int32),
+                 kernel_y0=np.zeros(n, bool))
     veh, scn = _engine.broadcast_members(n, vehicle=vehicle, scenario=scenario)
     return (design, veh, scn, start), par * n_child + np.arange(n) % n_child, n_child
+
+
+def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
+    """Fly the members alive after coast 1 (`_live_members`) from burn 2 on; returns the
+    engine's (outputs, compile s, run s).
+
+    Burn 2 depends only on the stage-1 and stage-2 motors and on coast 1, so each `group` of
+    consecutive members (their coast-2 and stage-3 choices) flies it once, its first member
+    for all: that member stops at the end of burn 2 (`stop_phase`), and every member of the
+    group goes on from there as the kernel would have gone on in one run, bit for bit (the
+    kernel-form state, the step carried into the next phase, the step count: tested).
+    """
+    n = members[3]["t0"].shape[0]
+    if group == 1:
+        return _engine.run_chunks(_engine.slicer(members), n, mesh=mesh, chunk_size=chunk_size,
+                                  progress=progress, desc="sweep chunks", **options)
+    # One chunk size for both calls (one executable): the heads' size; the group's members
+    # then fill at most `group` chunks of it.
+    size = _engine.chunk_size_for(-(-n // group), chunk_size, mesh.devices.size)
+
+    def rows(index):
+        return jax.tree_util.tree_map(lambda a: np.asarray(a)[index], members)
+
+    heads = rows(np.arange(0, n, group))
+    heads[3]["stop_phase"] = np.full(heads[3]["t0"].shape[0], _COAST2, np.int32)
+    burn2, compile_s, run_s = _engine.run_chunks(
+        _engine.slicer(heads), heads[3]["t0"].shape[0], mesh=mesh, chunk_size=size,
+        exact_size=True, progress=progress, desc="sweep burn 2", **options)
+    head = np.arange(n) // group
+    on = np.flatnonzero(burn2["status"][head] == int(Status.OK))
+    h = head[on]
+    rest = rows(on)
+    rest[3].update(
+        y0=burn2["y"][h], kernel_y0=np.ones(on.size, bool), t0=burn2["t"][h],
+        p0=np.full(on.size, _COAST2, np.int32), ends=burn2["ends"][h],
+        ends_t=burn2["ends_t"][h], peak_r=burn2["peak_r"][h],
+        loads0=tuple(burn2[k][h] for k in _LOAD_KEYS), h0=burn2["h"][h], tau0=burn2["tau"][h],
+        iterations0=burn2["iterations"][h])
+    out = {k: v[head] for k, v in burn2.items()}
+    if on.size:
+        after, dt_compile, dt_run = _engine.run_chunks(
+            _engine.slicer(rest), on.size, mesh=mesh, chunk_size=size, exact_size=True,
+            progress=progress, desc="sweep chunks", **options)
+        for k, v in after.items():
+            out[k][on] = v
+        # The phase ends up to burn 2 as the group's flight gave them (the kernel-form round
+        # trip of a second start would round them); its accepted steps, burn 2's.
+        out["ends"][on, :_COAST2] = burn2["ends"][h, :_COAST2]
+        out["ends_t"][on, :_COAST2] = burn2["ends_t"][h, :_COAST2]
+        out["steps"][on] += burn2["steps"][h]
+        compile_s += dt_compile
+        run_s += dt_run
+    return out, compile_s, run_s
 
 
 def sweep(
@@ -473,18 +532,18 @@ def sweep(
     loop = None
     run_s = prefix_s
     if n_live:
-        loop, dt_compile, dt_run = _engine.run_chunks(
-            _engine.slicer(members), n_live, mesh=mesh, chunk_size=chunk_size, progress=progress,
-            desc="sweep chunks", rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+        loop, dt_compile, dt_run = _fly_live(
+            members, n_child // len(motors[1]), mesh=mesh, chunk_size=chunk_size,
+            progress=progress, rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
             first_cap=int(first_cap), straggler_div=int(straggler_div))
         compile_s += dt_compile
         run_s += dt_run
-    return _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, mesh, SweepTiming(
+    return _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, SweepTiming(
         compile_s=compile_s, run_s=run_s, n_flights=pre.status.size * n_child,
         n_integrated=n_live, n_devices=int(mesh.devices.size)))
 
 
-def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, mesh, timing):
+def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
     """The SweepResult from the prefix and the engine's outputs, in grid order.
 
     A flight that ended in the prefix is a copy of its parent's prefix row, so the states, globe
@@ -512,7 +571,7 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, mesh, tim
                       loads=np.stack([loop[k] for k in _LOAD_KEYS], -1),
                       status=loop["status"], iterations=loop["iterations"])
         rows = {k: np.concatenate([engine[k], v]) for k, v in rows.items()}
-    states = _engine.member_states(rows["ends"], rows["ends_t"], scenario, mesh)
+    states = _engine.member_states(rows["ends"], rows["ends_t"], scenario)
     # np.take gathers rows of a 2-D array several times faster than a[row].
     final, phase_end, orbit = jax.tree_util.tree_map(lambda a: np.take(a, row, axis=0), states)
     out = {k: np.take(v, row, axis=0) for k, v in rows.items() if k != "ends"}
