@@ -447,29 +447,29 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
         _engine.slicer(heads), heads[3]["t0"].shape[0], mesh=mesh, chunk_size=size,
         exact_size=True, progress=progress, desc="sweep burn 2", **options)
     head = np.arange(n) // group
-    on = np.flatnonzero(burn2["status"][head] == int(Status.OK))
-    h = head[on]
-    rest = rows(on)
-    rest[3].update(
-        y0=burn2["y"][h], kernel_y0=np.ones(on.size, bool), t0=burn2["t"][h],
-        p0=np.full(on.size, _COAST2, np.int32), ends=burn2["ends"][h],
-        ends_t=burn2["ends_t"][h], peak_r=burn2["peak_r"][h],
-        loads0=tuple(burn2[k][h] for k in _LOAD_KEYS), h0=burn2["h"][h], tau0=burn2["tau"][h],
-        iterations0=burn2["iterations"][h])
-    out = {k: v[head] for k, v in burn2.items()}
-    if on.size:
-        after, dt_compile, dt_run = _engine.run_chunks(
-            _engine.slicer(rest), on.size, mesh=mesh, chunk_size=size, exact_size=True,
-            progress=progress, desc="sweep chunks", **options)
-        for k, v in after.items():
-            out[k][on] = v
-        # The phase ends up to burn 2 as the group's flight gave them (the kernel-form round
-        # trip of a second start would round them); its accepted steps, burn 2's.
-        out["ends"][on, :_COAST2] = burn2["ends"][h, :_COAST2]
-        out["ends_t"][on, :_COAST2] = burn2["ends_t"][h, :_COAST2]
-        out["steps"][on] += burn2["steps"][h]
-        compile_s += dt_compile
-        run_s += dt_run
+    go = burn2["status"][head] == int(Status.OK)
+    # Every member goes on from its head's burnout; those of a group that ended in burn 2 start
+    # with its final status (never integrated) and are given the head's flight below.
+    start = dict(
+        members[3], y0=burn2["y"][head], kernel_y0=np.ones(n, bool), t0=burn2["t"][head],
+        p0=np.full(n, _COAST2, np.int32), ends=burn2["ends"][head],
+        ends_t=burn2["ends_t"][head], peak_r=burn2["peak_r"][head],
+        status0=np.where(go, int(Status.RUNNING), burn2["status"][head]).astype(np.int32),
+        loads0=tuple(burn2[k][head] for k in _LOAD_KEYS), h0=burn2["h"][head],
+        tau0=burn2["tau"][head], iterations0=burn2["iterations"][head])
+    out, dt_compile, dt_run = _engine.run_chunks(
+        _engine.slicer((*members[:3], start)), n, mesh=mesh, chunk_size=size, exact_size=True,
+        progress=progress, desc="sweep chunks", **options)
+    # The phase ends up to burn 2 as the head's flight gave them (the kernel-form round trip of
+    # a second start would round them); its accepted steps, burn 2's.
+    out["ends"][:, :_COAST2] = burn2["ends"][head, :_COAST2]
+    out["ends_t"][:, :_COAST2] = burn2["ends_t"][head, :_COAST2]
+    out["steps"] += burn2["steps"][head]
+    dead = np.flatnonzero(~go)
+    for k, v in burn2.items():
+        out[k][dead] = v[head[dead]]
+    compile_s += dt_compile
+    run_s += dt_run
     return out, compile_s, run_s
 
 
