@@ -558,7 +558,7 @@ def _first_rounds(carry, run, m):
         sub = run(jax.tree_util.tree_map(lambda a: jax.lax.dynamic_slice_in_dim(a, lo, m),
                                          carry))
         moving = jax.tree_util.tree_map(
-            lambda a, b: jax.lax.dynamic_update_slice_in_dim(a, b, lo, 0), _moving(carry),
+            lambda a, part: jax.lax.dynamic_update_slice_in_dim(a, part, lo, 0), _moving(carry),
             _moving(sub))
         return _with_fixed(moving, carry)
 

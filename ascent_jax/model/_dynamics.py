@@ -88,6 +88,13 @@ def specific_forces(r_km, V_kms, m_kg, thrust_kN, vehicle, scenario):
                                                                                    scenario)
 
 
+def _along_over_speed(r_km, V_kms, m_kg, thrust_kN, vehicle, scenario):
+    """(T − D)/(m V) of the gravity turn, 1/s (the velocity's rate of change over itself),
+    in one division: both vector fields use it at every Runge–Kutta stage of the engine."""
+    return (along_force_kN(r_km, V_kms, thrust_kN, vehicle, scenario)
+            / (m_kg * jnp.maximum(V_kms, V_FLOOR_KMS)))
+
+
 def along_force_kN(r_km, V_kms, thrust_kN, vehicle, scenario):
     """T − D, kN: thrust less drag along the velocity relative to the air."""
     return thrust_kN - drag_kN(r_km - R_EARTH_KM, V_kms, vehicle, scenario)
@@ -164,10 +171,8 @@ def polar_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario, delta_r
     inv_r = 1.0 / r
     v = jnp.sqrt(vr * vr + vt * vt)
     if delta_rad is None:
-        # (T − D)/(m V) in one division: this runs at every Runge–Kutta stage of the engine.
         g = gravity(r, scenario)
-        a_over_v = (along_force_kN(r, v, thrust_kN, vehicle, scenario)
-                    / (m * jnp.maximum(v, V_FLOOR_KMS)))
+        a_over_v = _along_over_speed(r, v, m, thrust_kN, vehicle, scenario)
         a_r, a_h = a_over_v * vr, a_over_v * vt
     else:
         a_t, a_n, g = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
@@ -242,8 +247,7 @@ def cartesian_equations_of_motion(y, thrust_kN, mdot_kgs, vehicle, scenario, del
     cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux
     ground = jnp.sqrt(cx * cx + cy * cy + cz * cz) / r
     if delta_rad is None:
-        a_over_v = (along_force_kN(r, v, thrust_kN, vehicle, scenario)
-                    / (m * jnp.maximum(v, V_FLOOR_KMS)))
+        a_over_v = _along_over_speed(r, v, m, thrust_kN, vehicle, scenario)
         ax, ay, az = a_over_v * ux, a_over_v * uy, a_over_v * uz
     else:
         a_t, a_n, _ = steered_forces(r, v, m, thrust_kN, delta_rad, vehicle, scenario)
