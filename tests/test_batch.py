@@ -179,6 +179,33 @@ def test_results_do_not_depend_on_batch_or_chunk():
             np.testing.assert_array_equal(u, v)
 
 
+
+
+def test_a_shared_vehicle_and_scenario_fly_as_per_member_copies():
+    """A vehicle or scenario that no member changes travels once per chunk (`Shared`); the
+    flights are bit for bit those of the same values given to every member (from a site: the
+    sweep's tests cover the planar default)."""
+    from ascent_jax.batch._engine import shared_members
+
+    design = dispersed(40, seed=5)
+    scenario = aj.Scenario(latitude_deg=-1.0, longitude_deg=136.0,
+                           earth_rotation_rad_s=7.292115e-5)
+    own, shared = shared_members(40, design, VEHICLE, scenario)
+    assert own[1] is None and own[2] is None
+    assert shared.vehicle is not None and shared.scenario is not None
+    a = aj.fly_batch(design, VEHICLE, scenario, chunk_size=16)
+    # One field given per member makes the vehicle and the scenario each member's own.
+    vehicle = eqx.tree_at(lambda v: v.payload_kg, VEHICLE, np.full(40, VEHICLE.payload_kg))
+    scn = eqx.tree_at(lambda s: s.v0_kms, scenario, np.full(40, scenario.v0_kms))
+    own, shared = shared_members(40, design, vehicle, scn)
+    assert shared.vehicle is None and shared.scenario is None
+    b = aj.fly_batch(design, vehicle, scn, chunk_size=16)
+    leaves = jax.tree_util.tree_leaves_with_path(a)
+    assert len(leaves) == len(jax.tree_util.tree_leaves(b)) > 20
+    for (path, u), v in zip(leaves, jax.tree_util.tree_leaves(b), strict=True):
+        np.testing.assert_array_equal(u, v, err_msg=jax.tree_util.keystr(path))
+
+
 @pytest.mark.slow
 def test_two_devices_agree_with_one(tmp_path):
     design = dispersed(300, seed=4)

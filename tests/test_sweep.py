@@ -106,18 +106,18 @@ def test_shared_burn2_equals_one_run_per_flight(max_steps, first_cap):
     pre, _ = S._run_prefix(motors[0], c1, vehicle, scenario)
     alive = np.flatnonzero(pre.status == int(aj.Status.OK))
     members, _, n_child = S._live_members(pre, alive, motors, c1, c2, vehicle, scenario)
-    n = members[3]["t0"].shape[0]
+    n = members[0][3]["t0"].shape[0]
     mesh = _engine.mesh_of(None)
     options = dict(rtol=1e-8, atol=1e-8, max_steps=max_steps, first_cap=first_cap,
                    straggler_div=16)
-    shared, _, _ = S._fly_live(members, n_child // len(motors[1]), mesh=mesh, chunk_size=CHUNK,
-                               progress=False, **options)
-    one, _, _ = _engine.run_chunks(_engine.slicer(members), n, mesh=mesh, chunk_size=CHUNK,
-                                   **options)
+    grouped, _, _ = S._fly_live(members, n_child // len(motors[1]), mesh=mesh, chunk_size=CHUNK,
+                                progress=False, **options)
+    one, _, _ = _engine.run_chunks(_engine.slicer(members[0]), n, mesh=mesh, chunk_size=CHUNK,
+                                   shared=members[1], **options)
     assert n_child // len(motors[1]) == 4 and n == 64
-    assert set(shared) == set(one)
+    assert set(grouped) == set(one)
     for k in one:
-        np.testing.assert_array_equal(shared[k], one[k], err_msg=k)
+        np.testing.assert_array_equal(grouped[k], one[k], err_msg=k)
     # The limits reach what they are meant to: none, all members within burn 2 (6 attempts;
     # some end burn 2 on their last one, the edge a second start must not add a look at), and
     # some members after it (17) while others finish.

@@ -115,19 +115,48 @@ def batch_size(**trees) -> int | None:
     return n
 
 
-def broadcast_members(n: int, **trees):
-    """The pytrees with every array leaf broadcast to a leading axis of n members (NumPy)."""
+def broadcast_members(n: int | None, **trees):
+    """The pytrees with every array leaf broadcast to a leading axis of n members (NumPy);
+    with n None, one member's leaves as NumPy arrays, as the members would have them."""
     out = []
     for name, tree in trees.items():
         _, leaves, cores, treedef = _member_leaves(name, tree)
         new = []
         for leaf, core in zip(leaves, cores, strict=True):
             a = np.asarray(leaf, dtype=float)
-            if a.ndim == core:
+            if a.ndim == core and n is not None:
                 a = np.broadcast_to(a, (n,) + a.shape)
             new.append(a)
         out.append(jax.tree_util.tree_unflatten(treedef, new))
     return tuple(out)
+
+
+class Shared(eqx.Module):
+    """What every member of a batch flies alike, placed once on every device (replicated)
+    instead of once per member in every chunk; None where each member has its own.
+
+    motors: three motor tables (MotorTable | None) of one member (`split_shared_motors`).
+    vehicle, scenario: one member's (`broadcast_members(None, ...)`); a chunk then gives None
+    for them.
+    """
+
+    motors: tuple | None = None
+    vehicle: Vehicle | None = None
+    scenario: Scenario | None = None
+
+
+def shared_members(n: int, design, vehicle, scenario):
+    """(design, vehicle, scenario) of a batch of n with a leading axis where batched and None
+    where shared, and the `Shared` they fly: a vehicle or scenario with no batched field is
+    shared, and so are motor tables that are one member's."""
+    design, motors = split_shared_motors(design)
+    trees = {"vehicle": vehicle, "scenario": scenario}
+    alike = {k: batch_size(**{k: t}) is None for k, t in trees.items()}
+    arrays = {k: broadcast_members(None if alike[k] else n, **{k: t})[0]
+              for k, t in trees.items()}
+    shared = Shared(motors, **{k: a for k, a in arrays.items() if alike[k]})
+    return (broadcast_members(n, design=design)[0],
+            *(None if alike[k] else arrays[k] for k in trees)), shared
 
 
 # --------------------------------------------------------------------------------------------
@@ -230,16 +259,21 @@ def split_shared_motors(design: Design):
     return with_motors(design, None), design.motors
 
 
-def _init_batch(design, vehicle, scenario, start, shared):
+def _init_batch(design, vehicle, scenario, start, shared: Shared):
     """(the chunk's member states, its KernelMotors or None): `shared` motors for every
-    member, or each member's own in design.motors, or none."""
-    motors = shared if shared is not None else design.motors
+    member, or each member's own in design.motors, or none; the vehicle and scenario are each
+    member's, or (None) the shared one."""
+    axes = (0, None if vehicle is None else 0, None if scenario is None else 0, 0)
+    vehicle = shared.vehicle if vehicle is None else vehicle
+    scenario = shared.scenario if scenario is None else scenario
+    motors = shared.motors if shared.motors is not None else design.motors
     if motors is None:
-        return jax.vmap(_member_init)(design, vehicle, scenario, start), None
+        return jax.vmap(_member_init, in_axes=axes)(design, vehicle, scenario, start), None
     stages = table_stages(motors)
-    if shared is not None:
-        own = KernelMotors(kernel_tables(shared), stages, batched=False)
-        carry = jax.vmap(lambda d, v, s, st: _member_init(with_motors(d, shared), v, s, st, own))(
+    if shared.motors is not None:
+        own = KernelMotors(kernel_tables(shared.motors), stages, batched=False)
+        carry = jax.vmap(lambda d, v, s, st: _member_init(with_motors(d, shared.motors), v, s,
+                                                          st, own), in_axes=axes)(
             design, vehicle, scenario, start)
         return carry, own
 
@@ -249,16 +283,16 @@ def _init_batch(design, vehicle, scenario, start, shared):
     def init(d, v, s, st, row):
         return _member_init(d, v, s, st, KernelMotors(row, stages, False))
 
-    return (jax.vmap(init)(design, vehicle, scenario, start, tables),
+    return (jax.vmap(init, in_axes=(*axes, 0))(design, vehicle, scenario, start, tables),
             KernelMotors(tables, stages, batched=True))
 
 
 def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
     """The jitted, sharded function (live, design, vehicle, scenario, start, shared) → member
     outputs for one chunk. Every argument but `shared` is a pytree of arrays with a leading
-    member axis (start may be None); `live` marks the real members, the others (padding) are
-    never integrated. `shared`: None, or motor tables every member flies (`split_shared_motors`),
-    replicated on every device.
+    member axis (start may be None, and so may the vehicle and scenario where `shared` has
+    them); `live` marks the real members, the others (padding) are never integrated. `shared`:
+    the `Shared` inputs every member flies, replicated on every device.
     """
     key = (rtol, atol, max_steps, first_cap, straggler_div, tuple(mesh.devices.flat))
     return memo("engine_chunk", key, lambda: _chunk_function(mesh, rtol=rtol, atol=atol,
@@ -275,7 +309,8 @@ def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
         # Padding starts finished: the straggler rounds only ever pick pending members,
         # so a chunk that is mostly padding costs about what its real members cost.
         carry = carry.replace(status=jnp.where(live, carry.status, Status.OK).astype(jnp.int32))
-        return _kernel.run_batch(carry, kernel_form(scenario), first_cap=first_cap,
+        form = kernel_form(shared.scenario if scenario is None else scenario)
+        return _kernel.run_batch(carry, form, first_cap=first_cap,
                                  max_steps=max_steps, straggler_div=straggler_div, rtol=rtol,
                                  atol=atol, motors=motors)
 
@@ -287,12 +322,13 @@ def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
 def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="flights",
                after_chunk=None, shared=None, exact_size=False, **kernel_options):
     """Fly `n` members chunk by chunk; `make_chunk(lo, hi)` gives the members lo .. hi − 1 as
-    a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo.
+    a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo
+    (None for a vehicle or scenario that `shared` has, and for no start).
 
     Chunk k + 1 is built and dispatched before chunk k is fetched, so the host's work overlaps
     the devices'. `after_chunk(outputs so far, count)`, if given, is called after each fetched
-    chunk and may return True to stop there (then nothing is dispatched ahead). `shared`:
-    motor tables every member flies (`split_shared_motors`), placed once on every device.
+    chunk and may return True to stop there (then nothing is dispatched ahead). `shared`: the
+    `Shared` inputs every member flies (None: none), placed once on every device.
     `exact_size`: every chunk has `chunk_size` rows (a multiple of LANES × devices) even where n
     needs fewer, so that a call with fewer members reuses the executable of a larger one.
 
@@ -303,7 +339,8 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
     name = "engine_chunk-" + "-".join(f"{k}={v}" for k, v in sorted(kernel_options.items()))
     size = chunk_size if exact_size else chunk_size_for(n, chunk_size, mesh.devices.size)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
-    shared = jax.device_put(shared, NamedSharding(mesh, PartitionSpec()))
+    shared = jax.device_put(Shared() if shared is None else shared,
+                            NamedSharding(mesh, PartitionSpec()))
 
     def place(lo):
         hi = min(lo + size, n)
@@ -436,8 +473,7 @@ def fly_batch(
     _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
                    first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1
-    design, shared = split_shared_motors(design)
-    members = broadcast_members(n, design=design, vehicle=vehicle, scenario=scenario)
+    members, shared = shared_members(n, design, vehicle, scenario)
     mesh = mesh_of(devices)
     out, compile_s, run_s = run_chunks(
         slicer((*members, None)), n, mesh=mesh, chunk_size=chunk_size, progress=progress,
@@ -446,7 +482,7 @@ def fly_batch(
         first_cap=int(first_cap), straggler_div=int(straggler_div))
     timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,
                          n_devices=int(mesh.devices.size))
-    return flight_from_outputs(out, members[2], timing)
+    return flight_from_outputs(out, broadcast_members(n, scenario=scenario)[0], timing)
 
 
 def _check_options(**options):

@@ -205,7 +205,8 @@ def monte_carlo(
     # are each sample's own.
     shared = None
     if not grain_stages(spec):
-        design, shared = _engine.split_shared_motors(design)
+        design, motors = _engine.split_shared_motors(design)
+        shared = _engine.Shared(motors=motors)
     mesh = _engine.mesh_of(devices)
     size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
     options = dict(rtol=float(rtol), atol=float(atol), max_steps=4096,

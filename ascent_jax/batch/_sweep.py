@@ -388,7 +388,9 @@ def _grid(name, values, default):
 
 def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     """Engine inputs of the flights alive after coast 1, in the order (parent, stage2, coast2,
-    stage3); a parent is a (stage-1 motor, coast-1 value) pair."""
+    stage3), a parent being a (stage-1 motor, coast-1 value) pair: (members, the `Shared`
+    vehicle and scenario they all fly), the members' flat grid positions, and the children per
+    parent."""
     m1s, m2s, m3s = motors
     nc1 = c1.size
     child = [a.ravel() for a in np.meshgrid(np.arange(len(m2s)), np.arange(c2.size),
@@ -416,13 +418,14 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
                  stop_phase=np.full(n, N_PHASES, np.int32), h0=np.full(n, _kernel.H_MAX_FIRST),
                  tau0=np.zeros(n), iterations0=np.zeros(n, np.int32),
                  kernel_y0=np.zeros(n, bool))
-    veh, scn = _engine.broadcast_members(n, vehicle=vehicle, scenario=scenario)
-    return (design, veh, scn, start), par * n_child + np.arange(n) % n_child, n_child
+    veh, scn = _engine.broadcast_members(None, vehicle=vehicle, scenario=scenario)
+    members = ((design, None, None, start), _engine.Shared(vehicle=veh, scenario=scn))
+    return members, par * n_child + np.arange(n) % n_child, n_child
 
 
 def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
-    """Fly the members alive after coast 1 (`_live_members`) from burn 2 on; returns the
-    engine's (outputs, compile s, run s).
+    """Fly the members alive after coast 1 (`_live_members`: the members and their `Shared`
+    inputs) from burn 2 on; returns the engine's (outputs, compile s, run s).
 
     Burn 2 depends only on the stage-1 and stage-2 motors and on coast 1, so each `group` of
     consecutive members (their coast-2 and stage-3 choices) flies it once, its first member
@@ -430,44 +433,43 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
     group goes on from there as the kernel would have gone on in one run, bit for bit (the
     kernel-form state, the step carried into the next phase, the step count: tested).
     """
+    members, shared = members
     n = members[3]["t0"].shape[0]
     if group == 1:
         return _engine.run_chunks(_engine.slicer(members), n, mesh=mesh, chunk_size=chunk_size,
-                                  progress=progress, desc="sweep chunks", **options)
+                                  progress=progress, desc="sweep chunks", shared=shared,
+                                  **options)
     # One chunk size for both calls (one executable): the heads' size; the group's members
     # then fill at most `group` chunks of it.
     size = _engine.chunk_size_for(-(-n // group), chunk_size, mesh.devices.size)
-
-    def rows(index):
-        return jax.tree_util.tree_map(lambda a: np.asarray(a)[index], members)
-
-    heads = rows(np.arange(0, n, group))
+    heads = jax.tree_util.tree_map(lambda a: np.asarray(a)[::group], members)
     heads[3]["stop_phase"] = np.full(heads[3]["t0"].shape[0], _COAST2, np.int32)
     burn2, compile_s, run_s = _engine.run_chunks(
         _engine.slicer(heads), heads[3]["t0"].shape[0], mesh=mesh, chunk_size=size,
-        exact_size=True, progress=progress, desc="sweep burn 2", **options)
-    head = np.arange(n) // group
-    go = burn2["status"][head] == int(Status.OK)
+        exact_size=True, progress=progress, desc="sweep burn 2", shared=shared, **options)
+    # Member i's head is i // group (np.repeat gathers those rows several times faster).
+    burn2_rows = {k: np.repeat(v, group, axis=0)[:n] for k, v in burn2.items()}
+    go = burn2_rows["status"] == int(Status.OK)
     # Every member goes on from its head's burnout; those of a group that ended in burn 2 start
     # with its final status (never integrated) and are given the head's flight below.
     start = dict(
-        members[3], y0=burn2["y"][head], kernel_y0=np.ones(n, bool), t0=burn2["t"][head],
-        p0=np.full(n, _COAST2, np.int32), ends=burn2["ends"][head],
-        ends_t=burn2["ends_t"][head], peak_r=burn2["peak_r"][head],
-        status0=np.where(go, int(Status.RUNNING), burn2["status"][head]).astype(np.int32),
-        loads0=tuple(burn2[k][head] for k in _LOAD_KEYS), h0=burn2["h"][head],
-        tau0=burn2["tau"][head], iterations0=burn2["iterations"][head])
+        members[3], y0=burn2_rows["y"], kernel_y0=np.ones(n, bool), t0=burn2_rows["t"],
+        p0=np.full(n, _COAST2, np.int32), ends=burn2_rows["ends"],
+        ends_t=burn2_rows["ends_t"], peak_r=burn2_rows["peak_r"],
+        status0=np.where(go, int(Status.RUNNING), burn2_rows["status"]).astype(np.int32),
+        loads0=tuple(burn2_rows[k] for k in _LOAD_KEYS), h0=burn2_rows["h"],
+        tau0=burn2_rows["tau"], iterations0=burn2_rows["iterations"])
     out, dt_compile, dt_run = _engine.run_chunks(
         _engine.slicer((*members[:3], start)), n, mesh=mesh, chunk_size=size, exact_size=True,
-        progress=progress, desc="sweep chunks", **options)
+        progress=progress, desc="sweep chunks", shared=shared, **options)
     # The phase ends up to burn 2 as the head's flight gave them (the kernel-form round trip of
     # a second start would round them); its accepted steps, burn 2's.
-    out["ends"][:, :_COAST2] = burn2["ends"][head, :_COAST2]
-    out["ends_t"][:, :_COAST2] = burn2["ends_t"][head, :_COAST2]
-    out["steps"] += burn2["steps"][head]
+    out["ends"][:, :_COAST2] = burn2_rows["ends"][:, :_COAST2]
+    out["ends_t"][:, :_COAST2] = burn2_rows["ends_t"][:, :_COAST2]
+    out["steps"] += burn2_rows["steps"]
     dead = np.flatnonzero(~go)
-    for k, v in burn2.items():
-        out[k][dead] = v[head[dead]]
+    for k, v in burn2_rows.items():
+        out[k][dead] = v[dead]
     compile_s += dt_compile
     run_s += dt_run
     return out, compile_s, run_s
