@@ -106,7 +106,7 @@ def test_shared_burn2_equals_one_run_per_flight(max_steps, first_cap):
     pre, _ = S._run_prefix(motors[0], c1, vehicle, scenario)
     alive = np.flatnonzero(pre.status == int(aj.Status.OK))
     members, _, n_child = S._live_members(pre, alive, motors, c1, c2, vehicle, scenario)
-    n = members[0][3]["t0"].shape[0]
+    n = members[0][3].t0.shape[0]
     mesh = _engine.mesh_of(None)
     options = dict(rtol=1e-8, atol=1e-8, max_steps=max_steps, first_cap=first_cap,
                    straggler_div=16)

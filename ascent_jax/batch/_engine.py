@@ -208,21 +208,22 @@ def compiled(fn, args, name: str | None = None):
 
 
 def _liftoff_start(design, vehicle, scenario):
-    """Kernel inputs of one member at liftoff."""
+    """The kernel `Start` of one member at liftoff, and its phase plan."""
     plan = phase_plan(design, vehicle, scenario)
     form = form_of(scenario)
     y0 = form.initial(scenario.initial_state(vehicle), scenario)
     good = inputs_finite(plan, y0, vehicle, scenario)
     status0 = jnp.where(good, Status.RUNNING, Status.NONFINITE)
-    zeros = jnp.zeros((N_PHASES, form.size)), jnp.zeros(N_PHASES)
     none = jnp.full((), -jnp.inf)
-    return dict(y0=y0, t0=jnp.zeros(()), p0=jnp.array(0, jnp.int32), ends=zeros[0],
-                ends_t=zeros[1], peak_r=form.radius(y0), status0=status0,
-                loads0=(none, jnp.zeros(()), none, jnp.zeros(()))), plan
+    return _kernel.Start(
+        y0=y0, t0=jnp.zeros(()), p0=jnp.array(0, jnp.int32),
+        ends=jnp.zeros((N_PHASES, form.size)), ends_t=jnp.zeros(N_PHASES),
+        peak_r=form.radius(y0), status0=status0,
+        loads0=(none, jnp.zeros(()), none, jnp.zeros(()))), plan
 
 
 def _member_init(design, vehicle, scenario, start, motors=None):
-    """The kernel state of one member: from liftoff (start None) or from a given phase.
+    """The kernel state of one member: from liftoff (start None) or from its given `Start`.
     `motors`: its KernelMotors (not batched), or None for constant-thrust stages."""
     # A stage that burns a motor table carries that motor's propellant, as in `fly`.
     vehicle = flown_vehicle(design, vehicle)
@@ -230,15 +231,7 @@ def _member_init(design, vehicle, scenario, start, motors=None):
         start, plan = _liftoff_start(design, vehicle, scenario)
     else:
         plan = phase_plan(design, vehicle, scenario)
-    return _kernel.init_member(
-        kernel_form(scenario), start["y0"], start["t0"], start["p0"], start["ends"],
-        start["ends_t"], start["peak_r"], plan, vehicle, scenario, start["status0"],
-        start["loads0"], motors, **{k: start[k] for k in _CONTINUE if k in start})
-
-
-# Optional fields of a start: where a member stops, and how one that stopped goes on
-# (`_kernel.init_member`).
-_CONTINUE = ("stop_phase", "h0", "tau0", "iterations0", "kernel_y0")
+    return _kernel.init_member(kernel_form(scenario), start, plan, vehicle, scenario, motors)
 
 
 def with_motors(design: Design, motors) -> Design:
@@ -323,7 +316,8 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
                after_chunk=None, shared=None, exact_size=False, **kernel_options):
     """Fly `n` members chunk by chunk; `make_chunk(lo, hi)` gives the members lo .. hi − 1 as
     a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo
-    (None for a vehicle or scenario that `shared` has, and for no start).
+    (None for a vehicle or scenario that `shared` has; start: a `_kernel.Start`, or None for
+    liftoff).
 
     Chunk k + 1 is built and dispatched before chunk k is fetched, so the host's work overlaps
     the devices'. `after_chunk(outputs so far, count)`, if given, is called after each fetched
@@ -429,8 +423,7 @@ def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFligh
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
         orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,
         max_alt_km=out["peak_r"] - R_EARTH_KM, num_steps=out["steps"], trajectory=None,
-        loads=Loads(max_q_kPa=out["max_q"], max_q_t_s=out["max_q_t"],
-                    max_axial_g=out["max_axial"], max_axial_t_s=out["max_axial_t"]),
+        loads=Loads(*(out[k] for k in _kernel.LOAD_KEYS)),
         iterations=out["iterations"], timing=timing,
         earth_rotation_rad_s=scenario.earth_rotation_rad_s)
 

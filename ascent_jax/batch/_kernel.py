@@ -213,47 +213,76 @@ class Member(eqx.Module):
         return dataclasses.replace(self, **changes)
 
 
-def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhasePlan, vehicle,
-                scenario, status0, loads0, motors: KernelMotors | None = None, *,
-                stop_phase=N_PHASES, h0=H_MAX_FIRST, tau0=0.0, iterations0=0,
-                kernel_y0=False) -> Member:
-    """Loop state of one flight that starts phase `p0` at time `t0` (s) in state `y0` (the
-    flight form's array, any structure of earlier phases already dropped).
+LOAD_KEYS = ("max_q", "max_q_t", "max_axial", "max_axial_t")
+"""The loads a member follows, in `Loads`' order: the peak dynamic pressure (kPa) and axial
+acceleration (g0), each with its time (s); `Start.loads0` and `member_outputs` use them."""
 
-    ends, ends_t: the (6, size) phase-end states and (6,) times known before p0 (the rest are
-    overwritten). plan: the flight's phase plan. status0: RUNNING, or a final status for a
-    member that must not be integrated (its state is frozen at y0, t0). loads0: (max q kPa,
-    its time, max axial g0, its time) of the phases before p0 (−inf at liftoff). motors: this
-    flight's motor tables (not batched), or None when every stage has constant thrust.
 
-    To continue a member that stopped at `stop_phase` (`member_outputs`), give its kernel-form
-    state as y0 with kernel_y0 True (a round trip through the flight form would round it), its
-    step h0 and duration tau0 (the first step of p0 is carried over from them, as in one
-    run) and its iterations0; stop_phase: where this member is to stop.
+class Start(eqx.Module):
+    """Where the kernel starts one flight (`init_member`); a chunk's starts carry a leading
+    member axis on every field.
+
+    y0: the state at t0, as the flight form's array, any structure of earlier phases already
+        dropped; or in the kernel form's coordinates where kernel_y0 (a member that stopped at
+        its stop_phase: a round trip through the flight form would round it).
+    t0: s. p0: the phase it starts. ends, ends_t: the (6, size) flight-form phase-end states
+        and (6,) times known before p0 (the rest are overwritten). peak_r: the peak radius so
+        far, km. status0: RUNNING, or a final status for a member that must not be integrated
+        (its state is frozen at y0, t0). loads0: the `LOAD_KEYS` of the phases before p0 (−inf
+        and 0 at liftoff).
+    stop_phase: the member ends (OK) where it would enter this phase (None: N_PHASES, the
+        flight's end). h0, tau0, iterations0: to continue a member that stopped, its step and
+        the duration of the phase it finished (the first step of p0 is carried over from them,
+        as in one run), and its step attempts so far (None: a fresh start).
     """
+
+    y0: Array
+    t0: Array
+    p0: Array
+    ends: Array
+    ends_t: Array
+    peak_r: Array
+    status0: Array
+    loads0: tuple
+    stop_phase: Array | None = None
+    h0: Array | None = None
+    tau0: Array | None = None
+    iterations0: Array | None = None
+    kernel_y0: Array | None = None
+
+
+def _given(value, default):
+    return default if value is None else value
+
+
+def init_member(form: KernelForm, start: Start, plan: PhasePlan, vehicle, scenario,
+                motors: KernelMotors | None = None) -> Member:
+    """Loop state of one flight from its `Start`. plan: the flight's phase plan. motors: this
+    flight's motor tables (not batched), or None when every stage has constant thrust."""
     # The kernel keeps phase ends in its own form, like its state.
-    ends = jnp.stack(form.to_kernel(jnp.asarray(ends, dtype=float)), axis=-1)
+    ends = jnp.stack(form.to_kernel(jnp.asarray(start.ends, dtype=float)), axis=-1)
     zero = jnp.zeros(())
     plan = dataclasses.replace(plan, tables=None)
     knot0 = None if motors is None else motors.entry_knots()
     no = jnp.array(False)
-    y0 = jnp.asarray(y0, dtype=float)
+    kernel_y0 = jnp.asarray(_given(start.kernel_y0, False))
+    y0 = jnp.asarray(start.y0, dtype=float)
     y = tuple(jnp.where(kernel_y0, a, b) for a, b in
               zip((y0[..., i] for i in range(form.size)), form.to_kernel(y0), strict=True))
     c = Member(
-        y=y, s=zero, h=jnp.asarray(h0, dtype=float), first=jnp.array(True),
-        phase=jnp.asarray(p0, jnp.int32), stop_phase=jnp.asarray(stop_phase, jnp.int32),
-        t_start=jnp.asarray(t0, dtype=float), ends=ends, ends_t=ends_t,
-        peak_r=jnp.asarray(peak_r, dtype=float),
-        iterations=jnp.asarray(iterations0, jnp.int32), steps=jnp.zeros(N_PHASES, jnp.int32),
-        status=jnp.asarray(status0, jnp.int32), locating=jnp.array(False), bracket_h=zero,
-        bracket_r=zero, bracket_vr=zero, plan=plan, tau=jnp.asarray(tau0, dtype=float),
-        thrust=zero, mdot=zero,
+        y=y, s=zero, h=jnp.asarray(_given(start.h0, H_MAX_FIRST), dtype=float),
+        first=jnp.array(True), phase=jnp.asarray(start.p0, jnp.int32),
+        stop_phase=jnp.asarray(_given(start.stop_phase, N_PHASES), jnp.int32),
+        t_start=jnp.asarray(start.t0, dtype=float), ends=ends, ends_t=start.ends_t,
+        peak_r=jnp.asarray(start.peak_r, dtype=float),
+        iterations=jnp.asarray(_given(start.iterations0, 0), jnp.int32),
+        steps=jnp.zeros(N_PHASES, jnp.int32), status=jnp.asarray(start.status0, jnp.int32),
+        locating=jnp.array(False), bracket_h=zero, bracket_r=zero, bracket_vr=zero, plan=plan,
+        tau=jnp.asarray(_given(start.tau0, 0.0), dtype=float), thrust=zero, mdot=zero,
         knot=jnp.zeros((), jnp.int32), knot0=knot0, table_phase=no,
         stage=jnp.zeros((), jnp.int32), row=jnp.zeros((), jnp.int32), vehicle=vehicle,
         scenario=scenario, air=form.air(y, scenario),
-        max_q=jnp.asarray(loads0[0], float), max_q_t=jnp.asarray(loads0[1], float),
-        max_axial=jnp.asarray(loads0[2], float), max_axial_t=jnp.asarray(loads0[3], float),
+        **{k: jnp.asarray(v, float) for k, v in zip(LOAD_KEYS, start.loads0, strict=True)},
     )
     c = _freeze(c, c.status != Status.RUNNING, c.y, c.t_start)
     # Enter the first phase that has a length (phases of zero length end where they start).
@@ -264,7 +293,7 @@ def init_member(form: KernelForm, y0, t0, p0, ends, ends_t, peak_r, plan: PhaseP
                             _push(form, c, win, c.y, c.s))
     # A member that goes on from a stop has not taken this look in one run: there the next
     # accepted step's peak includes its start (a member held at its step limit never does).
-    run = member_active(c) & ~jnp.asarray(kernel_y0)
+    run = member_active(c) & ~kernel_y0
     higher_q, higher_ax = run & (q > c.max_q), run & (ax > c.max_axial)
     return c.replace(max_q=jnp.where(higher_q, q, c.max_q),
                      max_q_t=jnp.where(higher_q, c.t_start, c.max_q_t),
@@ -513,9 +542,8 @@ def member_outputs(c: Member, form: KernelForm):
     stop_phase: its kernel-form state y (size,), time t, step h and phase duration tau."""
     ends = form.from_kernel(tuple(c.ends[:, i] for i in range(form.size)))
     return dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
-                steps=c.steps, iterations=c.iterations, max_q=c.max_q, max_q_t=c.max_q_t,
-                max_axial=c.max_axial, max_axial_t=c.max_axial_t, y=jnp.stack(c.y),
-                t=c.t_start, h=c.h, tau=c.tau)
+                steps=c.steps, iterations=c.iterations, y=jnp.stack(c.y), t=c.t_start, h=c.h,
+                tau=c.tau, **{k: getattr(c, k) for k in LOAD_KEYS})
 
 
 # --------------------------------------------------------------------------------------------

@@ -411,13 +411,14 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     ends[:, :_BURN2] = pre.ends[par]
     ends_t = np.zeros((n, N_PHASES))
     ends_t[:, :_BURN2] = pre.ends_t[par]
-    start = dict(y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, _BURN2, np.int32),
-                 ends=ends, ends_t=ends_t, peak_r=pre.peak_r[par],
-                 status0=np.full(n, int(Status.RUNNING), np.int32),
-                 loads0=tuple(pre.loads[par, j] for j in range(4)),
-                 stop_phase=np.full(n, N_PHASES, np.int32), h0=np.full(n, _kernel.H_MAX_FIRST),
-                 tau0=np.zeros(n), iterations0=np.zeros(n, np.int32),
-                 kernel_y0=np.zeros(n, bool))
+    # Every field given, so that the burn-2 heads and the members that go on from them have
+    # one structure (one executable).
+    start = _kernel.Start(
+        y0=pre.start_y[par], t0=pre.start_t[par], p0=np.full(n, _BURN2, np.int32), ends=ends,
+        ends_t=ends_t, peak_r=pre.peak_r[par], status0=np.full(n, int(Status.RUNNING), np.int32),
+        loads0=tuple(pre.loads[par, j] for j in range(4)),
+        stop_phase=np.full(n, N_PHASES, np.int32), h0=np.full(n, _kernel.H_MAX_FIRST),
+        tau0=np.zeros(n), iterations0=np.zeros(n, np.int32), kernel_y0=np.zeros(n, bool))
     veh, scn = _engine.broadcast_members(None, vehicle=vehicle, scenario=scenario)
     members = ((design, None, None, start), _engine.Shared(vehicle=veh, scenario=scn))
     return members, par * n_child + np.arange(n) % n_child, n_child
@@ -434,7 +435,7 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
     kernel-form state, the step carried into the next phase, the step count: tested).
     """
     members, shared = members
-    n = members[3]["t0"].shape[0]
+    n = members[3].t0.shape[0]
     if group == 1:
         return _engine.run_chunks(_engine.slicer(members), n, mesh=mesh, chunk_size=chunk_size,
                                   progress=progress, desc="sweep chunks", shared=shared,
@@ -443,21 +444,23 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
     # then fill at most `group` chunks of it.
     size = _engine.chunk_size_for(-(-n // group), chunk_size, mesh.devices.size)
     heads = jax.tree_util.tree_map(lambda a: np.asarray(a)[::group], members)
-    heads[3]["stop_phase"] = np.full(heads[3]["t0"].shape[0], _COAST2, np.int32)
+    n_heads = heads[3].t0.shape[0]
+    heads = (*heads[:3], dataclasses.replace(heads[3],
+                                             stop_phase=np.full(n_heads, _COAST2, np.int32)))
     burn2, compile_s, run_s = _engine.run_chunks(
-        _engine.slicer(heads), heads[3]["t0"].shape[0], mesh=mesh, chunk_size=size,
+        _engine.slicer(heads), n_heads, mesh=mesh, chunk_size=size,
         exact_size=True, progress=progress, desc="sweep burn 2", shared=shared, **options)
     # Member i's head is i // group (np.repeat gathers those rows several times faster).
     burn2_rows = {k: np.repeat(v, group, axis=0)[:n] for k, v in burn2.items()}
     go = burn2_rows["status"] == int(Status.OK)
     # Every member goes on from its head's burnout; those of a group that ended in burn 2 start
     # with its final status (never integrated) and are given the head's flight below.
-    start = dict(
+    start = dataclasses.replace(
         members[3], y0=burn2_rows["y"], kernel_y0=np.ones(n, bool), t0=burn2_rows["t"],
         p0=np.full(n, _COAST2, np.int32), ends=burn2_rows["ends"],
         ends_t=burn2_rows["ends_t"], peak_r=burn2_rows["peak_r"],
         status0=np.where(go, int(Status.RUNNING), burn2_rows["status"]).astype(np.int32),
-        loads0=tuple(burn2_rows[k] for k in _LOAD_KEYS), h0=burn2_rows["h"],
+        loads0=tuple(burn2_rows[k] for k in _kernel.LOAD_KEYS), h0=burn2_rows["h"],
         tau0=burn2_rows["tau"], iterations0=burn2_rows["iterations"])
     out, dt_compile, dt_run = _engine.run_chunks(
         _engine.slicer((*members[:3], start)), n, mesh=mesh, chunk_size=size, exact_size=True,
@@ -570,7 +573,7 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
     rows = _prefix_outputs(pre)
     if loop is not None:
         engine = dict(ends=loop["ends"], ends_t=loop["ends_t"], peak_r=loop["peak_r"],
-                      loads=np.stack([loop[k] for k in _LOAD_KEYS], -1),
+                      loads=np.stack([loop[k] for k in _kernel.LOAD_KEYS], -1),
                       status=loop["status"], iterations=loop["iterations"])
         rows = {k: np.concatenate([engine[k], v]) for k, v in rows.items()}
     states = _engine.member_states(rows["ends"], rows["ends_t"], scenario)
@@ -590,9 +593,6 @@ def _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, timing):
         max_alt_km=out["peak_r"] - R_EARTH_KM, iterations=out["iterations"],
         loads=Loads(*(out["loads"][:, j] for j in range(4))),
         grid_shape=(len(m1s), len(m2s), len(m3s), nc1, nc2), timing=timing)
-
-
-_LOAD_KEYS = ("max_q", "max_q_t", "max_axial", "max_axial_t")
 
 
 def _prefix_outputs(pre):
