@@ -148,7 +148,10 @@ class _Setup(eqx.Module):
     min_port_ratio: jax.Array
     segments: jax.Array  # a number, not static: stacks of any count share one compilation
     enforce_port_ratio: bool = eqx.field(static=True, default=False)
-    core_range: tuple[float, float] = eqx.field(static=True, default=CORE_FRACTION_RANGE)
+    # (lo, hi) as an array, not static: the bounded fits (each stage's own range) share one
+    # compilation instead of compiling the solve again for every range.
+    core_range: jax.Array = eqx.field(converter=lambda r: jnp.asarray(r, dtype=float),
+                                      default=CORE_FRACTION_RANGE)
     on_port_bound: bool = eqx.field(static=True, default=False)
 
     def throat_area_bounds(self, f):
@@ -166,7 +169,7 @@ class _Setup(eqx.Module):
         return lo, 0.25 * math.pi * core * core / self.min_port_ratio
 
     def motor(self, z) -> GrainMotor:
-        lo, hi = self.core_range
+        lo, hi = self.core_range[0], self.core_range[1]
         f = lo + (hi - lo) * jax.nn.sigmoid(z[0])
         a_lo, a_hi = self.throat_area_bounds(f)
         if a_hi is not None and self.on_port_bound:
@@ -214,7 +217,7 @@ def feasible_cores(setup: _Setup, n: int = 2001):
 def _start(setup: _Setup, core_fraction, throat_m):
     """z of a starting geometry (throat_m None: at the pressure limit's Kn / 2, or D/10; with
     the port ratio enforced, near the port's bound)."""
-    lo, hi = setup.core_range
+    lo, hi = (float(v) for v in setup.core_range)
     # (Clipped: a start may be a relaxed fit's core fraction outside the range.)
     x = min(max((core_fraction - lo) / (hi - lo), 1e-9), 1.0 - 1e-9)
     z0 = math.log(x / (1.0 - x))
