@@ -76,6 +76,7 @@ from .flight import phase_warnings as phase_warnings
 # Many flights.
 from .batch import BatchFlight as BatchFlight
 from .batch import BatchTiming as BatchTiming
+from .batch import KernelOptions as KernelOptions
 from .batch import fly_batch as fly_batch
 from .batch import DEFAULT_DISPERSIONS as DEFAULT_DISPERSIONS
 from .batch import Dispersions as Dispersions

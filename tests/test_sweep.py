@@ -108,12 +108,12 @@ def test_shared_burn2_equals_one_run_per_flight(max_steps, first_cap):
     members, _, n_child = S._live_members(pre, alive, motors, c1, c2, vehicle, scenario)
     n = members[0][3].t0.shape[0]
     mesh = _engine.mesh_of(None)
-    options = dict(rtol=1e-8, atol=1e-8, max_steps=max_steps, first_cap=first_cap,
-                   straggler_div=16)
+    options = aj.KernelOptions(rtol=1e-8, atol=1e-8, max_steps=max_steps, first_cap=first_cap,
+                               straggler_div=16)
     grouped, _, _ = S._fly_live(members, n_child // len(motors[1]), mesh=mesh, chunk_size=CHUNK,
-                                progress=False, **options)
+                                progress=False, options=options)
     one, _, _ = _engine.run_chunks(_engine.slicer(members[0]), n, mesh=mesh, chunk_size=CHUNK,
-                                   shared=members[1], **options)
+                                   shared=members[1], options=options)
     assert n_child // len(motors[1]) == 4 and n == 64
     assert set(grouped) == set(one)
     for k in one:

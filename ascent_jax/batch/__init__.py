@@ -9,6 +9,7 @@ from ._dispersions import Uniform as Uniform
 from ._dispersions import load_dispersions as load_dispersions
 from ._engine import BatchFlight as BatchFlight
 from ._engine import BatchTiming as BatchTiming
+from ._engine import KernelOptions as KernelOptions
 from ._engine import fly_batch as fly_batch
 from ._monte_carlo import MonteCarloResult as MonteCarloResult
 from ._monte_carlo import monte_carlo as monte_carlo

@@ -30,9 +30,10 @@ from ..model._scenario import static_atmosphere
 from ..model.motors import KNOT_FIELDS
 from . import _kernel
 from ._forms import kernel_form
+from ._options import KernelOptions, KernelValues
 from ._window import KernelMotors, kernel_tables, table_stages
 
-__all__ = ["BatchFlight", "BatchTiming", "fly_batch"]
+__all__ = ["BatchFlight", "BatchTiming", "KernelOptions", "fly_batch"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +144,8 @@ class Shared(eqx.Module):
     motors: tuple | None = None
     vehicle: Vehicle | None = None
     scenario: Scenario | None = None
+    kernel: KernelValues | None = None
+    """The kernel's traced settings (`KernelOptions.values`), set by `run_chunks`."""
 
 
 def shared_members(n: int, design, vehicle, scenario):
@@ -280,21 +283,19 @@ def _init_batch(design, vehicle, scenario, start, shared: Shared):
             KernelMotors(tables, stages, batched=True))
 
 
-def chunk_function(mesh: Mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
+def chunk_function(mesh: Mesh, *, straggler_div: int):
     """The jitted, sharded function (live, design, vehicle, scenario, start, shared) → member
     outputs for one chunk. Every argument but `shared` is a pytree of arrays with a leading
     member axis (start may be None, and so may the vehicle and scenario where `shared` has
     them); `live` marks the real members, the others (padding) are never integrated. `shared`:
-    the `Shared` inputs every member flies, replicated on every device.
+    the `Shared` inputs every member flies, replicated on every device, with the kernel's
+    traced settings. One function per group shape (`straggler_div`) and mesh.
     """
-    key = (rtol, atol, max_steps, first_cap, straggler_div, tuple(mesh.devices.flat))
-    return memo("engine_chunk", key, lambda: _chunk_function(mesh, rtol=rtol, atol=atol,
-                                                             max_steps=max_steps,
-                                                             first_cap=first_cap,
-                                                             straggler_div=straggler_div))
+    key = (straggler_div, tuple(mesh.devices.flat))
+    return memo("engine_chunk", key, lambda: _chunk_function(mesh, straggler_div=straggler_div))
 
 
-def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
+def _chunk_function(mesh, *, straggler_div):
     spec = PartitionSpec("batch")
 
     def local(live, design, vehicle, scenario, start, shared):
@@ -303,17 +304,19 @@ def _chunk_function(mesh, *, rtol, atol, max_steps, first_cap, straggler_div):
         # so a chunk that is mostly padding costs about what its real members cost.
         carry = carry.replace(status=jnp.where(live, carry.status, Status.OK).astype(jnp.int32))
         form = kernel_form(shared.scenario if scenario is None else scenario)
-        return _kernel.run_batch(carry, form, first_cap=first_cap,
-                                 max_steps=max_steps, straggler_div=straggler_div, rtol=rtol,
-                                 atol=atol, motors=motors)
+        k = shared.kernel
+        return _kernel.run_batch(carry, form, first_cap=k.first_cap, max_steps=k.max_steps,
+                                 straggler_div=straggler_div, rtol=k.rtol, atol=k.atol,
+                                 motors=motors)
 
     sharded = jax.shard_map(local, mesh=mesh, in_specs=(spec,) * 5 + (PartitionSpec(),),
                             out_specs=spec, check_vma=False)
     return jax.jit(sharded, out_shardings=NamedSharding(mesh, spec))
 
 
-def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="flights",
-               after_chunk=None, shared=None, exact_size=False, **kernel_options):
+def run_chunks(make_chunk, n: int, *, mesh, chunk_size, options: KernelOptions,
+               progress=False, desc="flights", after_chunk=None, shared=None,
+               exact_size=False):
     """Fly `n` members chunk by chunk; `make_chunk(lo, hi)` gives the members lo .. hi − 1 as
     a tuple (design, vehicle, scenario, start) of NumPy pytrees with leading axis hi − lo
     (None for a vehicle or scenario that `shared` has; start: a `_kernel.Start`, or None for
@@ -325,15 +328,17 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, progress=False, desc="fl
     `Shared` inputs every member flies (None: none), placed once on every device.
     `exact_size`: every chunk has `chunk_size` rows (a multiple of LANES × devices) even where n
     needs fewer, so that a call with fewer members reuses the executable of a larger one.
+    `options`: the kernel's settings; all but `straggler_div` travel with `shared` as values.
 
     Returns (outputs as NumPy arrays with leading axis = members flown, compile seconds, run
     seconds).
     """
-    fn = chunk_function(mesh, **kernel_options)
-    name = "engine_chunk-" + "-".join(f"{k}={v}" for k, v in sorted(kernel_options.items()))
+    fn = chunk_function(mesh, straggler_div=options.straggler_div)
+    name = f"engine_chunk-straggler_div={options.straggler_div}"
     size = chunk_size if exact_size else chunk_size_for(n, chunk_size, mesh.devices.size)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
-    shared = jax.device_put(Shared() if shared is None else shared,
+    shared = Shared() if shared is None else shared
+    shared = jax.device_put(dataclasses.replace(shared, kernel=options.values()),
                             NamedSharding(mesh, PartitionSpec()))
 
     def place(lo):
@@ -441,8 +446,8 @@ def fly_batch(
     atol: float = 1e-8,
     max_steps: int = 4096,
     chunk_size: int = 32768,
-    first_cap: int = 64,
-    straggler_div: int = 16,
+    first_cap: int = KernelOptions.first_cap,
+    straggler_div: int = KernelOptions.straggler_div,
     devices=None,
     progress: bool = False,
 ) -> BatchFlight:
@@ -454,7 +459,9 @@ def fly_batch(
     max_steps: step attempts per flight over all phases; a flight that needs more ends with
         status MAX_STEPS, frozen where it stopped.
     chunk_size: members per batched call (memory about 2 kB per member).
-    first_cap, straggler_div: the kernel's straggler rounds (performance only).
+    first_cap, straggler_div: the kernel's straggler rounds (performance only); see
+        `KernelOptions`. Tolerances, step limits and first_cap are values of one compiled
+        kernel; only a new straggler_div or chunk shape compiles another.
     devices: JAX devices to shard each chunk over (default: all).
     progress: show a tqdm bar over chunks.
 
@@ -463,25 +470,23 @@ def fly_batch(
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
-    _check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
-                   first_cap=first_cap, straggler_div=straggler_div)
+    options = kernel_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
+                             first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1
     members, shared = shared_members(n, design, vehicle, scenario)
     mesh = mesh_of(devices)
     out, compile_s, run_s = run_chunks(
-        slicer((*members, None)), n, mesh=mesh, chunk_size=chunk_size, progress=progress,
-        shared=shared,
-        desc="flights", rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
-        first_cap=int(first_cap), straggler_div=int(straggler_div))
+        slicer((*members, None)), n, mesh=mesh, chunk_size=chunk_size, options=options,
+        progress=progress, shared=shared, desc="flights")
     timing = BatchTiming(compile_s=compile_s, run_s=run_s, n_flights=n,
                          n_devices=int(mesh.devices.size))
     return flight_from_outputs(out, broadcast_members(n, scenario=scenario)[0], timing)
 
 
-def _check_options(**options):
-    from .._util import check_count, check_solver_tolerance
+def kernel_options(*, chunk_size, **options) -> KernelOptions:
+    """The `KernelOptions` of an entry point's keywords, with `chunk_size` checked beside them
+    (ValueError naming the keyword, its value and the valid range)."""
+    from .._util import check_count
 
-    for name in ("rtol", "atol"):
-        check_solver_tolerance(name, options[name])
-    for name in ("max_steps", "chunk_size", "first_cap", "straggler_div"):
-        check_count(name, options[name])
+    check_count("chunk_size", chunk_size)
+    return KernelOptions(**options)

@@ -168,7 +168,7 @@ def monte_carlo(
     atol: float = 1e-8,
     chunk_size: int = 16384,
     first_cap: int = 56,
-    straggler_div: int = 4,
+    straggler_div: int = _engine.KernelOptions.straggler_div,
     devices=None,
     progress: bool = False,
     grains=None,
@@ -209,8 +209,8 @@ def monte_carlo(
         shared = _engine.Shared(motors=motors)
     mesh = _engine.mesh_of(devices)
     size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
-    options = dict(rtol=float(rtol), atol=float(atol), max_steps=4096,
-                   first_cap=int(first_cap), straggler_div=int(straggler_div))
+    options = _engine.KernelOptions(rtol=rtol, atol=atol, first_cap=first_cap,
+                                    straggler_div=straggler_div)
 
     drawn, sampler = [], {}
     # The sampler's compilation counts as compile time, as the engine's does; so does that of
@@ -235,7 +235,7 @@ def monte_carlo(
 
     merged, compile_s, run_s = _engine.run_chunks(
         make_chunk, n, mesh=mesh, chunk_size=size, progress=progress, desc="samples",
-        after_chunk=None if max_half_width is None else enough, shared=shared, **options)
+        after_chunk=None if max_half_width is None else enough, shared=shared, options=options)
     return _result(merged, drawn, spec, noms, design, vehicle, scenario, target, seed=seed,
                    n_requested=n,
                    compile_s=compile_s + sampler.get("compile_s", 0.0) + grains_compile_s,
@@ -282,7 +282,7 @@ def _check_run(n, seed, max_half_width, **options):
     check_count("seed", seed, 0, SEED_MAX)
     if max_half_width is not None:
         check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
-    _engine._check_options(max_steps=4096, **options)
+    _engine.kernel_options(**options)
 
 
 def _result(merged, drawn, spec, noms, design, vehicle, scenario, target, *, seed, n_requested,

@@ -424,7 +424,7 @@ def _live_members(pre, alive, motors, c1, c2, vehicle, scenario):
     return members, par * n_child + np.arange(n) % n_child, n_child
 
 
-def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
+def _fly_live(members, group, *, mesh, chunk_size, progress, options):
     """Fly the members alive after coast 1 (`_live_members`: the members and their `Shared`
     inputs) from burn 2 on; returns the engine's (outputs, compile s, run s).
 
@@ -439,7 +439,7 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
     if group == 1:
         return _engine.run_chunks(_engine.slicer(members), n, mesh=mesh, chunk_size=chunk_size,
                                   progress=progress, desc="sweep chunks", shared=shared,
-                                  **options)
+                                  options=options)
     # One chunk size for both calls (one executable): the heads' size; the group's members
     # then fill at most `group` chunks of it.
     size = _engine.chunk_size_for(-(-n // group), chunk_size, mesh.devices.size)
@@ -449,7 +449,7 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
                                              stop_phase=np.full(n_heads, _COAST2, np.int32)))
     burn2, compile_s, run_s = _engine.run_chunks(
         _engine.slicer(heads), n_heads, mesh=mesh, chunk_size=size,
-        exact_size=True, progress=progress, desc="sweep burn 2", shared=shared, **options)
+        exact_size=True, progress=progress, desc="sweep burn 2", shared=shared, options=options)
     # Member i's head is i // group (np.repeat gathers those rows several times faster).
     burn2_rows = {k: np.repeat(v, group, axis=0)[:n] for k, v in burn2.items()}
     go = burn2_rows["status"] == int(Status.OK)
@@ -464,7 +464,7 @@ def _fly_live(members, group, *, mesh, chunk_size, progress, **options):
         tau0=burn2_rows["tau"], iterations0=burn2_rows["iterations"])
     out, dt_compile, dt_run = _engine.run_chunks(
         _engine.slicer((*members[:3], start)), n, mesh=mesh, chunk_size=size, exact_size=True,
-        progress=progress, desc="sweep chunks", shared=shared, **options)
+        progress=progress, desc="sweep chunks", shared=shared, options=options)
     # The phase ends up to burn 2 as the head's flight gave them (the kernel-form round trip of
     # a second start would round them); its accepted steps, burn 2's.
     out["ends"][:, :_COAST2] = burn2_rows["ends"][:, :_COAST2]
@@ -493,7 +493,7 @@ def sweep(
     chunk_size: int = 65536,
     max_steps: int = 4096,
     first_cap: int = 32,
-    straggler_div: int = 16,
+    straggler_div: int = _engine.KernelOptions.straggler_div,
     devices=None,
     progress: bool = False,
 ) -> SweepResult:
@@ -505,7 +505,8 @@ def sweep(
     rtol, atol: tolerances of the adaptive Dopri8 steps (normalised phase time, as in `fly`).
     chunk_size: flights per batched call; bounds memory (about 2 kB per flight).
     max_steps: step attempts per flight from burn 2 on; beyond them a flight is MAX_STEPS.
-    first_cap, straggler_div: the kernel's straggler rounds; performance only.
+    first_cap, straggler_div: the kernel's straggler rounds; performance only (`KernelOptions`:
+        a new first_cap is a value of the same compiled kernel).
     devices: JAX devices to shard the batch over (default: all).
     progress: show a tqdm bar over chunks.
 
@@ -516,8 +517,9 @@ def sweep(
     catalogue = load_catalogue() if catalogue is None else catalogue
     c1 = _grid("coast1_s", coast1_s, np.arange(301, dtype=float))
     c2 = _grid("coast2_s", coast2_s, None)
-    _engine._check_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
-                           first_cap=first_cap, straggler_div=straggler_div)
+    options = _engine.kernel_options(rtol=rtol, atol=atol, max_steps=max_steps,
+                                     chunk_size=chunk_size, first_cap=first_cap,
+                                     straggler_div=straggler_div)
     motors = tuple(_motors(catalogue, n, codes)
                    for n, codes in ((1, stage1), (2, stage2), (3, stage3)))
     n_flights = math.prod(len(m) for m in motors) * c1.size * c2.size
@@ -539,8 +541,7 @@ def sweep(
     if n_live:
         loop, dt_compile, dt_run = _fly_live(
             members, n_child // len(motors[1]), mesh=mesh, chunk_size=chunk_size,
-            progress=progress, rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
-            first_cap=int(first_cap), straggler_div=int(straggler_div))
+            progress=progress, options=options)
         compile_s += dt_compile
         run_s += dt_run
     return _assemble(pre, loop, live_flat, n_child, motors, c1, c2, scenario, SweepTiming(

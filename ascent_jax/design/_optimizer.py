@@ -89,6 +89,10 @@ class OptimizeStop(enum.StrEnum):
     (`max_outer`) are needed."""
 
 
+def _as_float(x):
+    return jnp.asarray(x, dtype=float)
+
+
 class Problem(eqx.Module):
     """An objective on the unit box of `space` (see the module docstring for the kinds).
 
@@ -105,8 +109,9 @@ class Problem(eqx.Module):
     target: OrbitTarget
     multiplier: Float[Array, " k"]
     penalty: Float[Array, ""]
-    rtol: float = eqx.field(static=True)
-    atol: float = eqx.field(static=True)
+    rtol: Float[Array, ""] = eqx.field(converter=_as_float)
+    """The simulator's tolerances: values, so a new tolerance compiles nothing new."""
+    atol: Float[Array, ""] = eqx.field(converter=_as_float)
     kind: str = eqx.field(static=True, default="orbit")
     limits: Limits | None = None
     limit_multiplier: Float[Array, " j"] = eqx.field(default_factory=lambda: jnp.zeros(0))
@@ -458,7 +463,8 @@ def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario
     n_lim = 0 if limits is None else limits.count
     return Problem(space=space, base_u=base_u, mask=free_mask(free, space.names),
                    target=target, multiplier=jnp.zeros(target.n_residuals),
-                   penalty=jnp.zeros(()), rtol=float(rtol), atol=float(atol), kind="orbit",
+                   penalty=jnp.zeros(()), rtol=jnp.asarray(float(rtol)),
+                   atol=jnp.asarray(float(atol)), kind="orbit",
                    limits=limits, limit_multiplier=jnp.zeros(n_lim),
                    limit_penalty=jnp.asarray(_ORBIT_LIMIT_PENALTY))
 
@@ -539,8 +545,9 @@ def objective_and_gradient(
 
 
 def confirm(design, vehicle, scenario, tol):
-    """`design` re-flown by the plain `fly` at rtol = atol = tol (compiled once per tol), with
-    its default peak samples: those a limited objective uses."""
-    fn = memo("confirm_flight", tol,
-              lambda: eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=tol, atol=tol)))
-    return fn(design, vehicle, scenario)
+    """`design` re-flown by the plain `fly` at rtol = atol = tol (one compiled flight for every
+    tol: the tolerance is a value), with its default peak samples: those a limited objective
+    uses."""
+    fn = memo("confirm_flight", None,
+              lambda: eqx.filter_jit(lambda d, v, s, t: fly(d, v, s, rtol=t, atol=t)))
+    return fn(design, vehicle, scenario, jnp.asarray(float(tol)))

@@ -440,8 +440,9 @@ def fly(
     raises on a numerical failure: the result's `status` says what happened (Status), and the
     state is frozen at the failure.
 
-    rtol, atol: step-size controller tolerances (per phase, in normalised time).
-    max_steps: step limit per phase (static).
+    rtol, atol: step-size controller tolerances (per phase, in normalised time); values of
+        the compiled flight, so a new tolerance compiles nothing new.
+    max_steps: step limit per phase (static: diffrax sizes its loop by it).
     n_save: dense samples per phase for plots (0: none).
     n_peak: samples per phase, with their rates, for the peak altitude and loads (≥ 3); 0 skips
         them (max_alt_km and the loads are then NaN), which the unlimited design objective
@@ -463,6 +464,9 @@ def fly(
                                   for a in (design, vehicle, scenario))
     if t_samples_s is not None:
         t_samples_s = jnp.asarray(t_samples_s, dtype=float)
+    # The tolerances travel as values: one compiled flight serves every tolerance (a static
+    # float would compile the whole flight again for each).
+    rtol, atol = jnp.asarray(rtol, dtype=float), jnp.asarray(atol, dtype=float)
     return _fly(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                 n_save=n_save, n_peak=n_peak, t_samples_s=t_samples_s, solver=solver,
                 adjoint=adjoint)
@@ -471,7 +475,8 @@ def fly(
 @eqx.filter_jit
 def _fly(design, vehicle, scenario, *, rtol, atol, max_steps, n_save, n_peak, t_samples_s,
          solver, adjoint) -> Flight:
-    """`fly` after its input checks, compiled once per static configuration. Why jit here:
+    """`fly` after its input checks, compiled once per static configuration (rtol and atol are
+    arrays, so not part of it). Why jit here:
     called eagerly, the `lax.scan` over the phases is traced with a fresh body each time, so
     every call would compile the flight again (seconds on a laptop); under a caller's jit,
     vmap or grad this is an ordinary nested call."""
