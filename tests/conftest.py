@@ -72,3 +72,56 @@ def _cache_off_after_each_test():
 
     _export.enable(None)
     _point_jax_cache(None)
+
+
+# --compile-report: the programs XLA compiled for each test file, and their seconds, so that a
+# change that forks a new compilation per value of a knob shows up (benchmarks/README.md, "The
+# suite"). Counted from JAX's own monitoring events in every worker, merged by the controller.
+_COMPILES: dict[str, list[float]] = {}
+_CURRENT_FILE = ["(collection)"]
+
+
+def pytest_addoption(parser):
+    parser.addoption("--compile-report", action="store_true", default=False,
+                     help="print the programs XLA compiled per test file, and their seconds")
+
+
+def _on_duration(event: str, seconds: float, **_: object) -> None:
+    if event == "/jax/core/compile/backend_compile_duration":
+        entry = _COMPILES.setdefault(_CURRENT_FILE[0], [0, 0.0])
+        entry[0] += 1
+        entry[1] += seconds
+
+
+def pytest_configure(config):
+    if config.getoption("--compile-report"):
+        jax.monitoring.register_event_duration_secs_listener(_on_duration)
+
+
+def pytest_runtest_setup(item):
+    _CURRENT_FILE[0] = item.location[0]
+
+
+def pytest_sessionfinish(session):
+    if hasattr(session.config, "workeroutput"):
+        session.config.workeroutput["compiles"] = _COMPILES
+
+
+def pytest_testnodedown(node, error):
+    for name, (count, seconds) in getattr(node, "workeroutput", {}).get("compiles", {}).items():
+        entry = _COMPILES.setdefault(name, [0, 0.0])
+        entry[0] += count
+        entry[1] += seconds
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    if not config.getoption("--compile-report") or not _COMPILES:
+        return
+    write = terminalreporter.write_line
+    write("")
+    write("programs compiled per file (XLA backend compiles, seconds):")
+    rows = sorted(_COMPILES.items(), key=lambda kv: -kv[1][1])
+    for name, (count, seconds) in rows:
+        write(f"  {name:<40} {count:5d} {seconds:9.1f} s")
+    write(f"  {'total':<40} {sum(c for c, _ in _COMPILES.values()):5d} "
+          f"{sum(s for _, s in _COMPILES.values()):9.1f} s")

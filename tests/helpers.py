@@ -26,3 +26,54 @@ def rel_err(a, b):
     a = jnp.asarray(a)
     b = jnp.asarray(b)
     return float(jnp.max(jnp.abs(a - b) / jnp.maximum(jnp.abs(b), 1e-300)))
+
+
+# ---- shared compiled flights ------------------------------------------------------------------
+# One compiled program per form and shape for the whole test process, shared by every file:
+# `fly`'s tolerances are values, so a tight flight and a default one run the same program, and a
+# file that wrapped `fly` in its own jit compiled the whole flight again (seconds each).
+
+TIGHT = 1e-12
+"""rtol = atol of the reference flights the tests compare against."""
+
+
+def fly_tight(design, vehicle=None, scenario=None, **kwargs):
+    """`aj.fly` at rtol = atol = TIGHT (the one compiled flight of its configuration)."""
+    import ascent_jax as aj
+
+    return aj.fly(design, vehicle, scenario, rtol=TIGHT, atol=TIGHT, **kwargs)
+
+
+def _fly_each(design, vehicle, scenario, tol):
+    import ascent_jax as aj
+
+    return jax.vmap(lambda d, v, s: aj.fly(d, v, s, rtol=tol, atol=tol))(design, vehicle,
+                                                                         scenario)
+
+
+_FLY_EACH = None
+
+
+def fly_each(design, vehicle, scenario, tol=TIGHT):
+    """`aj.fly` of every member of a batch (each of design, vehicle and scenario with a leading
+    axis n) at rtol = atol = tol: one compiled program per n, whatever the tolerance."""
+    import equinox as eqx
+
+    global _FLY_EACH
+    if _FLY_EACH is None:
+        _FLY_EACH = eqx.filter_jit(_fly_each)
+    return _FLY_EACH(design, vehicle, scenario, jnp.asarray(float(tol)))
+
+
+def run_cli(capsys, *args):
+    """`python -m ascent_jax ARGS` in this process: (exit status, stdout, stderr). In-process
+    because a new process pays JAX's import and compiles everything again; the tests whose
+    subject is the process itself (signals, a cold cache, several processes) start one."""
+    from ascent_jax.cli import main
+
+    try:
+        rc = main(list(args))
+    except SystemExit as exc:
+        rc = exc.code
+    out = capsys.readouterr()
+    return rc, out.out, out.err

@@ -13,14 +13,23 @@ import pytest
 import ascent_jax as aj
 from ascent_jax import Status
 
+from .helpers import fly_each
+
 # The study-(b) design of the main job (a continuous design that reaches the target orbit).
 STUDY_B = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
                     [220.30767975317565, 625.6046081598739, 119.95316425361928],
                     [138.63762859837982, 130.64503510344122])
 VEHICLE = aj.Vehicle.from_shares(warn=False)
 
-fly_tight = jax.jit(jax.vmap(lambda d, v, s: aj.fly(d, v, s, rtol=1e-12, atol=1e-12)))
-fly8 = jax.jit(jax.vmap(lambda d, v, s: aj.fly(d, v, s, rtol=1e-8, atol=1e-8)))
+
+
+def fly_tight(d, v, s):
+    return fly_each(d, v, s)
+
+
+def fly8(d, v, s):
+    return fly_each(d, v, s, tol=1e-8)
+
 
 
 def dispersed(n, seed=0):

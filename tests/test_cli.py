@@ -10,6 +10,8 @@ from ascent_jax.cli import main as cli_main
 from ascent_jax.cli._fly import JSON_KEYS
 from ascent_jax.flight import FLY_KEYS
 
+from .helpers import run_cli
+
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "ascent_jax", *args],
@@ -40,11 +42,11 @@ def test_fly_json_prints_the_spec_default_flight():
         (["--motors", "1D", "2B", "3C", "--t-final", "-1"], "--t-final"),
     ],
 )
-def test_fly_bad_input_is_one_clear_line(args, needle):
-    out = run("fly", *args)
-    assert out.returncode != 0
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], out.stderr
+def test_fly_bad_input_is_one_clear_line(capsys, args, needle):
+    rc, _, err = run_cli(capsys, "fly", *args)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
 
 
 def fly_cli(capsys, *args):

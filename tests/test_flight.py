@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from ascent_jax import Design, Scenario, Status, Vehicle, fly
 from ascent_jax.model import V_FLOOR_KMS
 
-from .helpers import central_difference, tree_allclose
+from .helpers import central_difference, fly_tight, tree_allclose
 
 G0 = 9.80665e-3  # km/s², SPEC §1
 MU = 398600.4418
@@ -23,9 +23,6 @@ VEHICLE = Vehicle.from_shares(warn=False)
 
 def study_design(c1=0.0, c2=0.0):
     return Design(coast_s=[c1, c2], **STUDY)
-
-
-fly_tight = eqx.filter_jit(lambda d, v, s: fly(d, v, s, rtol=1e-12, atol=1e-12))
 
 
 def test_rocket_equation_per_stage_in_vacuum_without_gravity():
@@ -181,7 +178,7 @@ def _all_finite(tree):
 def test_underpowered_stage_one_impacts_without_nan():
     # 1C: 56 kN against a 125.5 kN liftoff weight.
     design = Design([253.0, 230.0, 260.0], [22.71, 625.961, 120.0])
-    flight = jax.jit(lambda d: fly(d, VEHICLE, n_save=16))(design)
+    flight = fly(design, VEHICLE, n_save=64)
     assert flight.status == Status.IMPACT
     assert 0.0 < float(flight.t_s) < 20.0
     assert abs(float(flight.final.altitude_km)) < 1e-5
@@ -226,7 +223,9 @@ def test_vmapped_batch_equals_loop_of_single_flights():
         mdot_kgs=jnp.broadcast_to(jnp.asarray(STUDY["mdot_kgs"]), (4, 3)),
         coast_s=coasts,
     )
-    single = jax.jit(lambda d: fly(d, VEHICLE))
+    def single(d):
+        return fly(d, VEHICLE)
+
     batched = jax.jit(jax.vmap(lambda d: fly(d, VEHICLE)))(batch)
     for i in range(4):
         one = single(study_design(*coasts[i].tolist()))

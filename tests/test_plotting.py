@@ -19,7 +19,7 @@ INTERNAL = re.compile(r"SPEC|§|issue\s*#", re.IGNORECASE)
 @pytest.fixture(scope="module")
 def flights():
     veh = aj.Vehicle.from_shares(warn=False)
-    return {label: aj.fly(aj.Design.from_catalogue(aj.STUDY_PICKS, c), veh, n_save=12)
+    return {label: aj.fly(aj.Design.from_catalogue(aj.STUDY_PICKS, c), veh, n_save=64)
             for label, c in (("no coast", 0.0), ("coast 270 s", 270.0))}
 
 

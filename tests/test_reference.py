@@ -1,8 +1,6 @@
 """The reference flight (SPEC §7) against the 2PBVP it flies, and the `reference` CLI."""
 
 import json
-import subprocess
-import sys
 
 import jax.numpy as jnp
 import numpy as np
@@ -10,6 +8,8 @@ import pytest
 
 import ascent_jax as aj
 from ascent_jax.reference import REFERENCE_KEYS
+
+from .helpers import run_cli
 
 G0, MU, RE = 9.80665e-3, 398600.4418, 6378.14
 
@@ -89,37 +89,34 @@ def test_reference_thrust_and_mass_bookkeeping(solved):
     np.testing.assert_allclose(isp, [246.8, 251.25, 270.75], rtol=1e-12)
 
 
-def test_reference_cli_json(solved):
+def test_reference_cli_json(solved, capsys):
     sol, _ = solved
-    out = subprocess.run([sys.executable, "-m", "ascent_jax", "reference", "--tf", "400",
-                          "--json"], capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
-    record = json.loads(out.stdout)
+    rc, out, err = run_cli(capsys, "reference", "--tf", "400", "--json", "--no-cache")
+    assert rc == 0, err
+    record = json.loads(out)
     assert tuple(record) == REFERENCE_KEYS
     assert record["status"] == "success"
     assert abs(record["gamma0_deg"] - float(sol.gamma0_deg)) < 1e-8
     assert abs(record["r_final_km"] - 6578.14) < 1e-6
 
 
-def test_reference_cli_unreachable_gamma0_is_a_status():
-    out = subprocess.run([sys.executable, "-m", "ascent_jax", "reference", "--gamma0", "60",
-                          "--json"], capture_output=True, text=True, timeout=600)
-    assert out.returncode == 1, out.stderr  # a result, not a crash (1) and not bad input (2)
-    record = json.loads(out.stdout)
+def test_reference_cli_unreachable_gamma0_is_a_status(capsys):
+    rc, out, err = run_cli(capsys, "reference", "--gamma0", "60", "--json", "--no-cache")
+    assert rc == 1, err  # a result, not a crash (1) and not bad input (2)
+    record = json.loads(out)
     assert record["status"] == "gamma0_not_reached"
     lo, hi = record["gamma0_range_deg"]
     assert lo < hi and not lo <= 60.0 <= hi
-    assert out.stderr.strip() == ""
+    assert err.strip() == ""
 
 
 @pytest.mark.parametrize("args, needle", [(["--v0", "-1"], "--v0"),
                                           (["--gamma0", "95"], "--gamma0"),
                                           (["--tf", "0"], "--tf")])
-def test_reference_cli_bad_input(args, needle):
-    out = subprocess.run([sys.executable, "-m", "ascent_jax", "reference", *args],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
+def test_reference_cli_bad_input(capsys, args, needle):
+    rc, _, err = run_cli(capsys, "reference", *args)
+    assert rc == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0]
 
 

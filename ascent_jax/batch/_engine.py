@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .._util import close_at_end
+from .._util import close_at_end, release_if_crowded
 from ..flight import N_PHASES, Flight, Loads, flown_vehicle, form_of, inputs_finite, phase_plan
 from ..io._export import compile_ahead
 from ..io._memo import memo
@@ -353,6 +353,7 @@ def run_chunks(make_chunk, n: int, *, mesh, chunk_size, options: KernelOptions,
 
     t0 = time.perf_counter()
     first = place(0)
+    release_if_crowded()
     exe, compile_s = compiled(fn, first[0], name)
     starts = list(range(0, n, size))
     bar = None
@@ -399,13 +400,30 @@ def slicer(members):
     return lambda lo, hi: jax.tree_util.tree_map(lambda a: a[lo:hi], members)
 
 
+END_ROWS = 4096
+"""Rows of one call of `_end_states`: every batch is cut into (padded) blocks of this many, so
+one compiled program serves every batch size instead of one per n."""
+
+
 def member_states(ends, ends_t, scenario):
     """(final State (n,), phase-end State (n, 6), final OrbitalElements (n,)) of flight-form
     phase ends (n, 6, size) at times (n, 6), NumPy, for a scenario whose array fields have a
-    leading axis n (or none). On one device: split over two host devices, the 40,033 rows
-    of a sweep took 0.039 s against 0.033 s, and 120,099 rows 0.11-0.14 s against 0.11 s."""
-    out = _end_states(jnp.asarray(ends), jnp.asarray(ends_t), scenario)
-    return jax.tree_util.tree_map(np.asarray, jax.device_get(out))
+    leading axis n (or none). Computed in blocks of END_ROWS rows, the last one padded with
+    copies of a real row, so that every n runs the same compiled program."""
+    n = int(np.shape(ends_t)[0])
+    (scenario,) = broadcast_members(n, scenario=scenario)
+    parts = []
+    for lo in range(0, max(n, 1), END_ROWS):
+        hi = min(lo + END_ROWS, n)
+
+        def rows(a, lo=lo, hi=hi):
+            return pad_rows(np.asarray(a)[lo:hi], END_ROWS)
+
+        out = _end_states(jnp.asarray(rows(ends)), jnp.asarray(rows(ends_t)),
+                          jax.tree_util.tree_map(rows, scenario))
+        parts.append(jax.tree_util.tree_map(lambda a, k=hi - lo: np.asarray(a)[:k],
+                                            jax.device_get(out)))
+    return jax.tree_util.tree_map(lambda *a: np.concatenate(a), *parts)
 
 
 @eqx.filter_jit

@@ -39,7 +39,6 @@ from .._util import (
 )
 from ..flight import Flight, fly
 from ..io._export import persistent_jit
-from ..io._memo import memo
 from ..model import (
     TARGET,
     Design,
@@ -544,10 +543,14 @@ def objective_and_gradient(
     return evaluate(problem, problem.base_u, method)
 
 
+@persistent_jit("confirm_flight")
+def _confirm_flight(design, vehicle, scenario, tol):
+    return fly(design, vehicle, scenario, rtol=tol, atol=tol)
+
+
 def confirm(design, vehicle, scenario, tol):
     """`design` re-flown by the plain `fly` at rtol = atol = tol (one compiled flight for every
-    tol: the tolerance is a value), with its default peak samples: those a limited objective
-    uses."""
-    fn = memo("confirm_flight", None,
-              lambda: eqx.filter_jit(lambda d, v, s, t: fly(d, v, s, rtol=t, atol=t)))
-    return fn(design, vehicle, scenario, jnp.asarray(float(tol)))
+    tol: the tolerance is a value; kept in the store of traced computations when the cache is
+    on, so a warm run does not trace it), with its default peak samples: those a limited
+    objective uses."""
+    return _confirm_flight(design, vehicle, scenario, jnp.asarray(float(tol)))

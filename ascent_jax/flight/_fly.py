@@ -32,6 +32,7 @@ from .._util import (
     json_number,
     leaves_as_arrays,
     numeric_repr,
+    release_if_crowded,
 )
 from ..model import (
     R_EARTH_KM,
@@ -213,8 +214,10 @@ def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n
         kind = {"design": Design, "vehicle": Vehicle, "scenario": Scenario}[name]
         if not isinstance(value, kind):
             raise ValueError(f"{name} = {type(value).__name__} is not a {kind.__name__}")
-    check_solver_tolerance("rtol", rtol)
-    check_solver_tolerance("atol", atol)
+    # A traced tolerance (a design problem's, under its jit) was checked where it was made.
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        if is_concrete(value):
+            check_solver_tolerance(name, value)
     check_count("max_steps", max_steps)
     check_count("n_peak", n_peak, 0)
     if 0 < n_peak < 3:
@@ -467,6 +470,7 @@ def fly(
     # The tolerances travel as values: one compiled flight serves every tolerance (a static
     # float would compile the whole flight again for each).
     rtol, atol = jnp.asarray(rtol, dtype=float), jnp.asarray(atol, dtype=float)
+    release_if_crowded()
     return _fly(design, vehicle, scenario, rtol=rtol, atol=atol, max_steps=max_steps,
                 n_save=n_save, n_peak=n_peak, t_samples_s=t_samples_s, solver=solver,
                 adjoint=adjoint)
