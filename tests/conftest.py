@@ -43,7 +43,7 @@ def _map_count() -> int | None:
 def _release_if_above(limit: int) -> None:
     count = _map_count()
     if count is not None and count > limit:
-        from ascent_jax.io import clear_memo
+        from ascent_jax.runtime import clear_memo
 
         clear_memo()
         jax.clear_caches()
@@ -67,8 +67,8 @@ def _cache_off_after_each_test():
     """A test that runs the CLI in-process turns the persistent cache on; it is turned off
     again after it, so that only the tests that ask for the cache compile into it."""
     yield
-    from ascent_jax.io import _export
-    from ascent_jax.io._cache import _point_jax_cache
+    from ascent_jax.runtime import _export
+    from ascent_jax.runtime._cache import _point_jax_cache
 
     _export.enable(None)
     _point_jax_cache(None)

@@ -14,8 +14,8 @@ import ascent_jax as aj
 PACKAGE = pathlib.Path(aj.__file__).parent
 
 # Bottom up; a module may import its own package and any package of a lower rank.
-LAYERS = {"_util": 0, "model": 1, "study": 1, "flight": 2, "io": 2, "batch": 3, "reference": 3,
-          "calibration": 3, "design": 4, "plotting": 5, "cli": 6}
+LAYERS = {"_util": 0, "runtime": 1, "model": 2, "study": 2, "flight": 3, "io": 3, "batch": 4,
+          "reference": 4, "calibration": 4, "design": 5, "plotting": 6, "cli": 7}
 
 
 def _package_of(module: str) -> str | None:
@@ -208,7 +208,7 @@ def test_one_definition_of_the_phase_layout():
 def test_equinox_check_switch_falls_back_with_a_warning(monkeypatch):
     import equinox._errors as errors
 
-    from ascent_jax.io import _cache
+    from ascent_jax.runtime import _cache
 
     monkeypatch.delenv("EQX_ON_ERROR", raising=False)
     monkeypatch.delattr(errors, "EQX_ON_ERROR")
@@ -219,7 +219,7 @@ def test_equinox_check_switch_falls_back_with_a_warning(monkeypatch):
 def test_equinox_check_switch_sets_nan_mode(monkeypatch):
     import equinox._errors as errors
 
-    from ascent_jax.io import _cache
+    from ascent_jax.runtime import _cache
 
     monkeypatch.delenv("EQX_ON_ERROR", raising=False)
     monkeypatch.setattr(errors, "EQX_ON_ERROR", "raise")
@@ -232,7 +232,7 @@ def test_equinox_check_switch_sets_nan_mode(monkeypatch):
 def test_memo_registry_holds_every_compiled_function():
     import jax
 
-    from ascent_jax.io import _memo
+    from ascent_jax.runtime import _memo
 
     design = aj.Design.from_catalogue(["1D", "2B", "3C"])
     aj.fly_batch(design, devices=jax.devices()[:1])
@@ -243,7 +243,7 @@ def test_memo_registry_holds_every_compiled_function():
 def test_export_store_stays_off_without_the_equinox_sentinel(monkeypatch, tmp_path):
     # The store pickles tree structures that hold equinox's MISSING sentinel; an equinox
     # without it turns the store off (plain jit, same results) instead of failing.
-    from ascent_jax.io import _export
+    from ascent_jax.runtime import _export
 
     monkeypatch.setattr(_export, "_EQX_MISSING", None)
     monkeypatch.setitem(_export._STATE, "folder", None)

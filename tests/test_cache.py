@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ascent_jax.io import _export, cache_dir
+from ascent_jax.runtime import _export, cache_dir
 
 
 class _Box(eqx.Module):
@@ -104,7 +104,7 @@ def _cli(args, cache):
 def test_cli_fly_cold_warm_and_uncached_agree(tmp_path):
     args = ["fly", "--motors", "1D", "2B", "3C", "--coast1", "214", "--json"]
     cold = json.loads(_cli(args, tmp_path / "c"))
-    assert list((tmp_path / "c" / "exports").glob("cli_fly-*.jaxexport"))
+    assert list((tmp_path / "c" / "exports").glob("fly-*.jaxexport"))
     warm = json.loads(_cli(args, tmp_path / "c"))
     bare = json.loads(_cli([*args, "--no-cache"], tmp_path / "none"))
     assert cold == warm == bare
@@ -197,7 +197,7 @@ def test_the_key_covers_every_layer_of_the_package():
     # Guards issue 21 item 3: the digest covered only io/ (the module's own folder) since the
     # refactor, so an edit of the physics kept the stored computations.
     names = {p.relative_to(_export._PACKAGE).as_posix() for p in _export._digested_files()}
-    assert {"flight/_fly.py", "model/_dynamics.py", "batch/_kernel.py", "io/_export.py",
+    assert {"flight/_fly.py", "model/_dynamics.py", "batch/_kernel.py", "runtime/_export.py",
             "data/motors.csv"} <= names
 
 
@@ -230,7 +230,7 @@ def test_an_entry_that_names_another_global_is_refused_and_traced_afresh(store):
 @pytest.mark.parametrize("module, name", [
     ("posix", "system"), ("os", "system"), ("builtins", "eval"), ("builtins", "getattr"),
     ("subprocess", "Popen"), ("ascent_jax.io._output", "OutputFolder"),
-    ("ascent_jax.io._export", "_write"), ("importlib", "import_module"),
+    ("ascent_jax.runtime._export", "_write"), ("importlib", "import_module"),
     ("equinox", "filter_jit"), ("jax.numpy", "add")])
 def test_the_unpickler_allows_only_tree_machinery_and_data_classes(module, name):
     # Guards issue 21 item 6: the explicit set of globals an entry may name.

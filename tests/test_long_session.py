@@ -10,14 +10,13 @@ import textwrap
 import jax.numpy as jnp
 import pytest
 
-from ascent_jax._util import _maps
-from ascent_jax.io import _memo
+from ascent_jax.runtime import _maps, _memo
 
 SESSION = textwrap.dedent("""
     import numpy as np
     import jax
     import ascent_jax as aj
-    from ascent_jax._util import _maps
+    from ascent_jax.runtime import _maps
 
     compiles = [0]
     jax.monitoring.register_event_duration_secs_listener(

@@ -197,7 +197,7 @@ def test_a_run_compiles_the_dispersed_grains_once_and_reuses_them():
     simulation of a chunk of rows; the chunk's `dispersed_tables` then compiles nothing more,
     and neither does a second grain of the same structure with other numbers."""
     from ascent_jax.batch._grains import compile_dispersed, dispersed_tables
-    from ascent_jax.io._memo import memo_kinds
+    from ascent_jax.runtime import memo_kinds
 
     first = compile_dispersed(grain(0.21), 2, 5)
     assert first > 0.0

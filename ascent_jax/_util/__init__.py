@@ -1,7 +1,6 @@
 """Support shared by every layer: input checks that name the field, value and valid range;
 results that print with their numbers; names of status codes; progress bars closed at their
-real end; module leaves as jit arguments; a process that releases its compiled programs before
-it runs out of memory maps."""
+real end; module leaves as jit arguments."""
 
 from ._checks import SOLVER_TOLERANCE_RANGE as SOLVER_TOLERANCE_RANGE
 from ._checks import as_float_array as as_float_array
@@ -19,7 +18,6 @@ from ._enum import enum_name as enum_name
 from ._hermite import hermite as hermite
 from ._hermite import hermite_slope as hermite_slope
 from ._leaves import leaves_as_arrays as leaves_as_arrays
-from ._maps import release_if_crowded as release_if_crowded
 from ._progress import close_at_end as close_at_end
 from ._repr import json_number as json_number
 from ._repr import numeric_repr as numeric_repr

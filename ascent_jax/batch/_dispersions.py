@@ -31,8 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._util import short_number
-from ..io._memo import memo
 from ..model import PARAMETER_NAMES, PARAMETERS, parameter
+from ..runtime import memo
 
 __all__ = ["DEFAULT_DISPERSIONS", "Dispersions", "Normal", "SAMPLE_BLOCK", "TruncatedNormal",
            "Uniform", "load_dispersions"]

@@ -21,13 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .._util import close_at_end, release_if_crowded
+from .._util import close_at_end
 from ..flight import N_PHASES, Flight, Loads, flown_vehicle, form_of, inputs_finite, phase_plan
-from ..io._export import compile_ahead
-from ..io._memo import memo
 from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
 from ..model._scenario import static_atmosphere
 from ..model.motors import KNOT_FIELDS
+from ..runtime import compile_ahead, memo, release_if_crowded
 from . import _kernel
 from ._forms import kernel_form
 from ._options import KernelOptions, KernelValues

@@ -33,7 +33,6 @@ from .._util import leaves_as_arrays, numeric_repr
 from ..flight import BURN_PHASES, COAST_PHASES, N_PHASES, Loads, drop_structure, form_of
 from ..flight._limits import phase_samples
 from ..flight._peaks import hermite_max
-from ..io._memo import memo
 from ..model import (
     G0_KMS2,
     R_EARTH_KM,
@@ -47,6 +46,7 @@ from ..model import (
     load_catalogue,
 )
 from ..model._scenario import static_atmosphere
+from ..runtime import memo
 from . import _engine, _kernel
 
 __all__ = ["SweepResult", "SweepTiming", "coast_grid", "sweep"]

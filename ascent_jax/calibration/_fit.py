@@ -37,8 +37,8 @@ import optimistix as optx
 
 from .._util import check_count, check_tolerance, numeric_repr
 from ..flight import fly
-from ..io._memo import memo
 from ..model import PARAMETERS, Design, Scenario, Vehicle, nominal, set_values
+from ..runtime import memo
 from ._observations import Observations
 
 __all__ = ["CALIBRATION_PARAMETERS", "SEVERITY", "CalibrationResult", "FitStatus", "calibrate",

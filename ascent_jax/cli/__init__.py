@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ..io._devices import use_all_cores
+    from ..runtime import use_all_cores
 
     use_all_cores()
     parser = build_parser()

@@ -12,8 +12,7 @@ import json
 
 import numpy as np
 
-from ..flight import FLY_KEYS, phase_warnings
-from ..io._export import persistent_jit
+from ..flight import FLY_KEYS, fly, phase_warnings
 from ..io._output import OutputFolder
 from ._common import (
     CLIError,
@@ -29,14 +28,6 @@ from ._common import (
 
 JSON_KEYS = (*FLY_KEYS, "suborbital", "reached_target", "warnings")
 """Keys of `fly --json`: the flight record, then the judgements of this command."""
-
-@persistent_jit("cli_fly")
-def _fly_compiled(design, vehicle, scenario):
-    # One traced and compiled flight, kept in the cache folder: a second `fly` skips both.
-    from ..flight import fly
-
-    return fly(design, vehicle, scenario)
-
 
 def suborbital(flight) -> bool | None:
     """True when the flight ends on a path that meets the ground: it struck the ground, or its
@@ -74,7 +65,8 @@ def _cmd_fly(args) -> int:
     # The folder is taken before any work, so a folder in use fails fast.
     with (OutputFolder(args.out, result="flight.json") if args.out is not None
           else contextlib.nullcontext()) as out:
-        flight = _fly_compiled(design, config.vehicle, scenario)
+        # `fly` keeps its traced flight in the cache folder: a second `fly` skips the trace.
+        flight = fly(design, config.vehicle, scenario)
         record = flight.record()
         record["suborbital"] = suborbital(flight)
         record["reached_target"] = reached_target(flight, config.target)

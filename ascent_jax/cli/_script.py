@@ -8,9 +8,8 @@ import sys
 import threading
 import warnings
 
-from ..io._cache import use_compilation_cache
 from ..io._config import load_config
-from ..io._devices import use_all_cores
+from ..runtime import use_all_cores, use_compilation_cache
 
 __all__ = ["ScriptParser", "run_script"]
 

@@ -38,7 +38,6 @@ from .._util import (
     numeric_repr,
 )
 from ..flight import Flight, fly
-from ..io._export import persistent_jit
 from ..model import (
     TARGET,
     Design,
@@ -48,6 +47,7 @@ from ..model import (
     Vehicle,
     reached_target,
 )
+from ..runtime import persistent_jit
 from ._limits import Limits, augmented_term
 from ._objective import design_objective
 from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask

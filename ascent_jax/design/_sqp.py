@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import minimize as scipy_minimize
 
-from ..io._export import persistent_jit
+from ..runtime import persistent_jit
 from ._objective import design_objective
 from ._optimizer import LIMIT_TOL, Problem
 

@@ -32,7 +32,6 @@ from .._util import (
     json_number,
     leaves_as_arrays,
     numeric_repr,
-    release_if_crowded,
 )
 from ..model import (
     R_EARTH_KM,
@@ -49,6 +48,7 @@ from ..model import (
     steering_angle,
 )
 from ..model.motors import MotorTable
+from ..runtime import persistent_jit, release_if_crowded
 from ._forms import Form, form_of
 from ._limits import loads, phase_samples_and_rates
 from ._peaks import sampled_peak
@@ -476,11 +476,12 @@ def fly(
                 adjoint=adjoint)
 
 
-@eqx.filter_jit
+@persistent_jit("fly")
 def _fly(design, vehicle, scenario, *, rtol, atol, max_steps, n_save, n_peak, t_samples_s,
          solver, adjoint) -> Flight:
     """`fly` after its input checks, compiled once per static configuration (rtol and atol are
-    arrays, so not part of it). Why jit here:
+    arrays, so not part of it), and kept in the store of traced computations when the cache is
+    on (a second process skips the trace). Why jit here:
     called eagerly, the `lax.scan` over the phases is traced with a fresh body each time, so
     every call would compile the flight again (seconds on a laptop); under a caller's jit,
     vmap or grad this is an ordinary nested call."""

@@ -26,8 +26,8 @@ import numpy as np
 
 from .._util import numeric_repr
 from ..flight import BURN_PHASES, fly
-from ..io._memo import memo
 from ..model import Catalogue, Design, Scenario, Status, Vehicle, load_catalogue
+from ..runtime import memo
 from ..study import STUDY_PICKS
 
 __all__ = ["SelectionResult", "select_motors", "trajectory_distance"]

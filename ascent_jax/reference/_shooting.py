@@ -40,8 +40,8 @@ from .._util import (
     json_number,
     numeric_repr,
 )
-from ..io._export import persistent_jit
 from ..model import INJECTION, MU_KM3_S2, R_EARTH_KM
+from ..runtime import persistent_jit
 from ._problem import (
     BVPStatus,
     bvp_status_name,

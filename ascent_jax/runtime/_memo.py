@@ -12,7 +12,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from typing import Any
 
-from .._util._maps import on_release, release_if_crowded
+from ._maps import on_release, release_if_crowded
 
 __all__ = ["MEMO_BOUND", "clear_memo", "memo", "memo_kinds"]
 
