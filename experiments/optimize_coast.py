@@ -21,7 +21,6 @@ provenance (package version, catalogue digest, tolerances, time) beside the stud
 import sys
 import time
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -255,8 +254,11 @@ def main(argv=None) -> int:
 def _run(args, out) -> int:
     t_start = time.perf_counter()
     cfg = args.config
-    dense = eqx.filter_jit(lambda d: fly(d, cfg.vehicle, cfg.scenario, rtol=CONFIRM_RTOL,
-                                         atol=CONFIRM_RTOL, n_save=N_SAVE))
+    def dense(d):
+        # `fly` itself: its traced flight is kept in the cache, so a warm run skips the trace.
+        return fly(d, cfg.vehicle, cfg.scenario, rtol=CONFIRM_RTOL, atol=CONFIRM_RTOL,
+                   n_save=N_SAVE)
+
     common = dict(bounds=design_bounds(cfg.catalogue, scenario=cfg.scenario),
                   vehicle=cfg.vehicle, scenario=cfg.scenario, target=cfg.target,
                   method=args.method, max_iter=args.max_iter,

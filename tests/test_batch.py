@@ -130,6 +130,7 @@ def mixed_batch():
     return design, scenario
 
 
+@pytest.mark.slow
 def test_each_member_gets_its_own_status():
     design, scenario = mixed_batch()
     got = aj.fly_batch(design, scenario=scenario, max_steps=80)
@@ -178,6 +179,7 @@ def test_late_burnout_ends_the_flight_there():
     assert rel(got.final.r_km, ref.final.r_km) < 1e-8
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_batch_or_chunk():
     design = dispersed(300, seed=3)
     a = aj.fly_batch(design, chunk_size=64)
@@ -190,6 +192,7 @@ def test_results_do_not_depend_on_batch_or_chunk():
 
 
 
+@pytest.mark.slow
 def test_a_shared_vehicle_and_scenario_fly_as_per_member_copies():
     """A vehicle or scenario that no member changes travels once per chunk (`Shared`); the
     flights are bit for bit those of the same values given to every member (from a site: the

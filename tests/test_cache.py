@@ -283,6 +283,7 @@ def _cache_run(cache):
     return int(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_a_damaged_compilation_cache_entry_is_replaced(tmp_path):
     # Guards issue 21 item 11: JAX never overwrites an entry it failed to read, so every
     # later run warned and compiled again.

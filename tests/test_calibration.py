@@ -120,6 +120,7 @@ EARLY = [[5.0, 12.0, 20.0, 24.0, 30.0, 45.0, 60.0], [3.0, 15.0, 25.0, 40.0, 50.0
          [10.0, 20.0, 30.0, 42.0, 50.0, 55.0, 60.0]]
 
 
+@pytest.mark.slow
 def test_a_capped_fit_says_not_converged_first_with_every_condition():
     """Drag depends on C_D S only, and stage 3's Isp moves nothing before stage 3 fires. The fit
     is stopped at 2 steps: its status is not_converged first (it used to say only
@@ -138,6 +139,7 @@ def test_a_capped_fit_says_not_converged_first_with_every_condition():
     assert record["iterations"] == 2 and record["max_steps"] == 2
 
 
+@pytest.mark.slow
 def test_a_parameter_without_effect_on_the_data_is_not_identifiable():
     """Observations at t = 0 only: the Jacobian of drag_coefficient is exactly zero. A single
     free parameter has no singular-value spread to show it; its column norm does. (It used to
@@ -229,6 +231,7 @@ fly_at = jax.jit(lambda d, ts, tf: aj.fly(d, scenario=aj.Scenario(t_final_s=tf),
                                            atol=1e-12, t_samples_s=ts))
 
 
+@pytest.mark.slow
 def test_samples_after_the_end_and_at_phase_ends():
     design = FLIGHTS[2]
     f = fly_at(design, jnp.asarray([0.0]), 555.0)
@@ -243,6 +246,7 @@ def test_samples_after_the_end_and_at_phase_ends():
     np.testing.assert_allclose(float(st4.r_km[0]), float(late.final.r_km), rtol=1e-11)
 
 
+@pytest.mark.slow
 def test_gradient_of_a_sample_matches_central_differences():
     design = FLIGHTS[2]
     r_at = jax.jit(lambda c1: aj.fly(aj.Design(design.isp_s, design.mdot_kgs,
@@ -296,6 +300,7 @@ def test_observation_file_defaults_and_codes(tmp_path):
     assert np.isnan(obs.values[0, 3]) and obs.values[1, 3] == 50.0
 
 
+@pytest.mark.slow
 def test_cli_json_and_files(tmp_path, capsys):
     obs = synthetic(dict(drag_coefficient=0.6), seed=5)
     lines = [HEADER.strip()]

@@ -151,6 +151,7 @@ def test_gradient_of_perigee_matches_finite_differences(coasts):
             assert abs(g - fd) <= 1e-5 * max(abs(fd), 1e-3), (leaf, i, g, fd)
 
 
+@pytest.mark.slow
 def test_forward_mode_matches_reverse_mode():
     def ra(coast):
         return fly(Design(STUDY["isp_s"], STUDY["mdot_kgs"], coast), VEHICLE,
@@ -175,6 +176,7 @@ def _all_finite(tree):
                if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating))
 
 
+@pytest.mark.slow
 def test_underpowered_stage_one_impacts_without_nan():
     # 1C: 56 kN against a 125.5 kN liftoff weight.
     design = Design([253.0, 230.0, 260.0], [22.71, 625.961, 120.0])
@@ -290,6 +292,7 @@ def test_round_downrange_is_shorter_than_flat():
     np.testing.assert_allclose(rnd.final.r_km, flat.final.r_km, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_gradient_of_a_flight_with_a_burn_of_millions_of_seconds_is_finite():
     # Guards issue 21 item 15: diffrax's first step was 1 % of the phase (hours for a 9e6 s
     # burn of ṁ = 1e-3 kg/s); its stages overflowed, the step was rejected, and reverse mode

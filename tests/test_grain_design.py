@@ -119,6 +119,7 @@ def test_bad_input_is_one_line_naming_the_argument(change, match):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.slow
 def test_a_fit_out_of_steps_is_max_steps_with_its_last_iterate():
     # (It was reported as failed: optimistix names a least-squares step limit as the
     # nonlinear solver's.)

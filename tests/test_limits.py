@@ -123,6 +123,7 @@ def test_no_program_is_the_gravity_turn_and_a_zero_program_agrees():
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_batched_steering_per_member():
     programs = aj.Steering(np.tile([0.0, 30.0, 300.0], (3, 1)),
                            [[0.0, 0.0, 0.0], [0.0, -10.0, 5.0], [5.0, 5.0, 5.0]])
@@ -161,6 +162,7 @@ def test_fly_cli_takes_isp_and_mdot(capsys):
     assert rc == 2 and len(err) == 1 and "--isp has 2 values; expected 3" in err[0]
 
 
+@pytest.mark.slow
 def test_gradient_of_a_limited_objective_matches_central_differences():
     from ascent_jax.design import design_objective
 

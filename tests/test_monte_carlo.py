@@ -121,6 +121,7 @@ def test_truncated_normal_draws_inside_the_bounds_are_unchanged():
 # ---- outcomes -----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_samples_and_outcomes_are_a_prefix_whatever_n_and_chunk(run):
     small = aj.monte_carlo(STUDY_B, n=700, seed=11, chunk_size=256)
     for name, values in small.samples.items():
@@ -217,6 +218,7 @@ def test_spec_file_round_trip(tmp_path):
 # ---- the command line ---------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_cli_writes_samples_summary_and_figures(tmp_path, capsys):
     out = tmp_path / "mc"
     rc = cli_main(["dispersion", "--out", str(out), "--n", "300", "--seed", "2", "--isp",
@@ -280,6 +282,7 @@ def test_cli_refuses_study_without_a_design_file(design, tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_cli_reads_a_design_result(tmp_path, capsys):
     # The layout of the main job's result.json: target, criterion, provenance, studies.
     result = {"target": {"rp_km": 6478.14, "ra_km": 6578.14},

@@ -72,7 +72,8 @@ def test_the_window_gives_the_tables_own_values(motor):
     assert windows == int(np.sum(np.diff(np.asarray(motor.t_s)) > 0))
 
 
-@pytest.mark.parametrize("omega", [0.0, OMEGA_EARTH_RAD_S], ids=["planar", "turning"])
+@pytest.mark.parametrize("omega", [0.0, pytest.param(OMEGA_EARTH_RAD_S, marks=pytest.mark.slow)],
+                         ids=["planar", "turning"])
 def test_fly_batch_of_motor_stages_agrees_with_scipy_and_fly(omega):
     """A thrust-curve and a grain stage in `fly_batch` (rtol 1e-10) against the scipy
     integration of the same 3-D equations at 1e-12, knot interval by knot interval: final
@@ -106,6 +107,7 @@ def test_fly_batch_of_motor_stages_agrees_with_scipy_and_fly(omega):
                                   np.asarray(f.phase_end_t_s)[[0, 2, 4]])
 
 
+@pytest.mark.slow
 def test_a_jump_in_the_thrust_flies_in_fly_batch_as_in_fly():
     """A stage whose grains burn out apart (the thrust jumps mid-burn): `fly_batch` at rtol
     1e-10 against `fly` at 1e-12 to 1e-9, and every kilogram of propellant burnt (the stage's
@@ -128,6 +130,7 @@ def test_a_time_repeated_three_times_inside_a_table_is_refused():
                      propellant_kg=1.0)
 
 
+@pytest.mark.slow
 def test_two_knot_tables_in_fly_batch_fly_as_the_constant_stages():
     d = aj.Design.from_catalogue(["1D", "2B", "3C"], coast1_s=214.0)
     tables = [M.ConstantMotor(d.isp_s[i], d.mdot_kgs[i], VEHICLE.propellant_kg[i]).table()
@@ -148,6 +151,7 @@ def _batched_grains(cores):
                      motors=(None, CURVE.table(), tables))
 
 
+@pytest.mark.slow
 def test_per_member_tables_fly_as_each_alone_whatever_the_partners():
     """Eight grains of different cores in one batch (rtol 1e-10): each member equals `fly` of
     its own grain (1e-9), is bit for bit the same in a batch of copies of itself, and a shared
@@ -219,6 +223,7 @@ def _own_grain(values, i):
     return M.GrainMotor(g.grains, prop, nozzle)
 
 
+@pytest.mark.slow
 def test_monte_carlo_disperses_a_grain_and_each_sample_flies_as_its_own_grain():
     spec = {"gamma0_deg": aj.Normal(0.2),
             "burn_rate_scale3": aj.Normal(0.05, relative=True),
@@ -243,6 +248,7 @@ def test_monte_carlo_disperses_a_grain_and_each_sample_flies_as_its_own_grain():
     assert np.max(np.abs(plain.flight.orbit.rp_km - res.flight.orbit.rp_km)) > 1.0
 
 
+@pytest.mark.slow
 def test_monte_carlo_of_shared_tables_equals_fly_batch():
     d = _design()
     res = aj.monte_carlo(d, {"drag_coefficient": aj.Normal(0.02)}, n=16, vehicle=VEHICLE)
@@ -274,6 +280,7 @@ def test_grain_parameters_are_not_fields_of_the_trees():
         aj.model.set_values({"throat_scale2": 1.1}, _design(), VEHICLE, aj.Scenario())
 
 
+@pytest.mark.slow
 def test_dispersion_cli_disperses_a_grain_file(tmp_path, capsys):
     from ascent_jax.cli import main
 

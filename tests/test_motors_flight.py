@@ -89,6 +89,7 @@ def test_a_motor_stage_carries_its_own_propellant_and_drops_its_sliver():
     np.testing.assert_allclose(ends[[0, 2, 4]], want, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_final_state_gradient_in_the_core_diameter_matches_finite_differences():
     """d(final r, V)/d(core) through the grain's ballistics and the flight, forward mode,
     against central differences of step 1e-5 m (Richardson from h and h/2), 1e-5 relative."""

@@ -111,6 +111,7 @@ def _tube_in_closed_form(t, big_d=0.1, length=0.5, d=0.04, pa=101325.0):
     return alpha * p - beta * pa, rho * area * r, alpha * p / (1 - n) * 2 / (d + 2 * w) * r
 
 
+@pytest.mark.slow
 def test_the_grain_table_converges_at_fourth_order_to_the_closed_form():
     """The tube's table against its closed form at 5,001 times of the burn: the thrust and mass
     flow between knots are fourth order in the knot spacing (error ratio per halving > 12;

@@ -235,6 +235,7 @@ def _write(path, text):
 
 # ---- dispersions and design from a site ---------------------------------------------------------
 
+@pytest.mark.slow
 def test_site_parameters_disperse_and_set():
     # The site's parameters keep their places; later ones (the grain factors) come after.
     names = aj.PARAMETER_NAMES

@@ -84,6 +84,7 @@ def test_non_flying_stage1_is_impact(result):
     assert np.all(result.t_s[m] < 20.0)
 
 
+@pytest.mark.slow
 def test_chunked_equals_unchunked_exactly(result):
     chunked = sweep(**GRID, chunk_size=8)
     for a, b in zip(jax.tree_util.tree_leaves(chunked), jax.tree_util.tree_leaves(result),
@@ -205,6 +206,7 @@ def test_cli_bad_input_exits_2(argv, field, tmp_path, capsys):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_cli_writes_csv(tmp_path, capsys):
     rc = cli_main(["sweep", "--coast1", "0:290:290", "--stage1", "1A", "1D",
                    "--stage2", "2B", "--stage3", "3C", "--out", str(tmp_path), "--quiet"])
@@ -239,6 +241,7 @@ def test_verdict_counts_reached_flights_and_ranks_combinations(result):
         assert f"rp {per[key]:.2f} km" in ln
 
 
+@pytest.mark.slow
 def test_jit_compatible_inputs_are_plain():
     # The fast path is fed NumPy; a JAX array grid is accepted too.
     g = jnp.asarray([0.0])
