@@ -13,8 +13,8 @@ study says why it reached the orbit or not from its Δv budget, and a continuous
 the nearest catalogue motor of each stage. result.json holds the target, the criterion and the
 provenance (package version, catalogue digest, tolerances, time) beside the studies.
 
-    python experiments/optimize_coast.py                 # studies a, b (about 19 s the first time
-                                                         # on 2 cores, about 7.5 s once cached)
+    python experiments/optimize_coast.py                 # studies a, b (about 30 s the first time
+                                                         # on 2 cores, 9-11 s once cached)
     python experiments/optimize_coast.py --studies a,b,c --out results/optimize_coast
 """
 

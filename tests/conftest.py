@@ -31,17 +31,10 @@ _MAPS_AFTER_FILE = 16_384
 _MAPS_AFTER_TEST = 40_000
 
 
-def _map_count() -> int | None:
-    """This process's memory maps (Linux), else None."""
-    try:
-        with open("/proc/self/maps", "rb") as maps:
-            return sum(1 for _ in maps)
-    except OSError:
-        return None
-
-
 def _release_if_above(limit: int) -> None:
-    count = _map_count()
+    from ascent_jax.runtime import map_count
+
+    count = map_count()
     if count is not None and count > limit:
         from ascent_jax.runtime import clear_memo
 
