@@ -1,5 +1,6 @@
 """Shared test helpers."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -44,6 +45,7 @@ def fly_tight(design, vehicle=None, scenario=None, **kwargs):
     return aj.fly(design, vehicle, scenario, rtol=TIGHT, atol=TIGHT, **kwargs)
 
 
+@eqx.filter_jit
 def _fly_each(design, vehicle, scenario, tol):
     import ascent_jax as aj
 
@@ -51,18 +53,10 @@ def _fly_each(design, vehicle, scenario, tol):
                                                                          scenario)
 
 
-_FLY_EACH = None
-
-
 def fly_each(design, vehicle, scenario, tol=TIGHT):
     """`aj.fly` of every member of a batch (each of design, vehicle and scenario with a leading
     axis n) at rtol = atol = tol: one compiled program per n, whatever the tolerance."""
-    import equinox as eqx
-
-    global _FLY_EACH
-    if _FLY_EACH is None:
-        _FLY_EACH = eqx.filter_jit(_fly_each)
-    return _FLY_EACH(design, vehicle, scenario, jnp.asarray(float(tol)))
+    return _fly_each(design, vehicle, scenario, jnp.asarray(float(tol)))
 
 
 def run_cli(capsys, *args):

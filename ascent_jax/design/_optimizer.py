@@ -462,8 +462,7 @@ def orbit_problem(space, start, free, target, rtol, atol, vehicle=None, scenario
     n_lim = 0 if limits is None else limits.count
     return Problem(space=space, base_u=base_u, mask=free_mask(free, space.names),
                    target=target, multiplier=jnp.zeros(target.n_residuals),
-                   penalty=jnp.zeros(()), rtol=jnp.asarray(float(rtol)),
-                   atol=jnp.asarray(float(atol)), kind="orbit",
+                   penalty=jnp.zeros(()), rtol=float(rtol), atol=float(atol), kind="orbit",
                    limits=limits, limit_multiplier=jnp.zeros(n_lim),
                    limit_penalty=jnp.asarray(_ORBIT_LIMIT_PENALTY))
 
