@@ -195,8 +195,8 @@ def monte_carlo(
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     spec = DEFAULT_DISPERSIONS if dispersions is None else (
         dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
-    _check_run(n, seed, max_half_width, rtol=rtol, atol=atol, chunk_size=chunk_size,
-               first_cap=first_cap, straggler_div=straggler_div)
+    options = _check_run(n, seed, max_half_width, rtol=rtol, atol=atol, chunk_size=chunk_size,
+                         first_cap=first_cap, straggler_div=straggler_div)
     _check_table_stages(design, spec)
     grains = check_grains(grains, design, spec)
     noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
@@ -209,8 +209,6 @@ def monte_carlo(
         shared = _engine.Shared(motors=motors)
     mesh = _engine.mesh_of(devices)
     size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
-    options = _engine.KernelOptions(rtol=rtol, atol=atol, first_cap=first_cap,
-                                    straggler_div=straggler_div)
 
     drawn, sampler = [], {}
     # The sampler's compilation counts as compile time, as the engine's does; so does that of
@@ -276,13 +274,14 @@ def _sampled(values, design, vehicle, scenario, grains, n, rows=None, mesh=None)
     return d, v, s
 
 
-def _check_run(n, seed, max_half_width, **options):
-    """ValueError naming the argument, its value and the valid range."""
+def _check_run(n, seed, max_half_width, **options) -> _engine.KernelOptions:
+    """The run's KernelOptions; ValueError naming the argument, its value and the valid
+    range."""
     check_count("n", n, 1, MAX_SAMPLES)
     check_count("seed", seed, 0, SEED_MAX)
     if max_half_width is not None:
         check_range("max_half_width", max_half_width, 0.0, 0.5, lo_open=True)
-    _engine.kernel_options(**options)
+    return _engine.kernel_options(**options)
 
 
 def _result(merged, drawn, spec, noms, design, vehicle, scenario, target, *, seed, n_requested,
