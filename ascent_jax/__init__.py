@@ -2,8 +2,9 @@
 
 The layers (docs/architecture.md): `model` (the physics), `flight` (one flight), `batch` (many
 flights), `reference` (the study's 2PBVP), `design`, `calibration`, `study` (the study's data),
-`io` (configuration, result files, the compile cache), `cli` and `plotting`. This namespace is
-the library's API; plumbing stays in its subpackage (e.g. `ascent_jax.io.OutputFolder`).
+`io` (configuration, result files), `runtime` (the compile cache, devices, memo), `cli` and
+`plotting`. This namespace (`__all__`) is the library's API; plumbing and solver internals stay
+in their subpackage (e.g. `ascent_jax.io.OutputFolder`, `ascent_jax.reference.costate_rhs`).
 
 Importing the package enables float64 in JAX: the orbit tests need 1e-10 relative accuracy,
 which float32 cannot give.
@@ -13,7 +14,7 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from .io._records import package_version as _package_version
+from .io import package_version as _package_version
 
 __version__ = _package_version()
 
@@ -40,7 +41,6 @@ from .model import status_name as status_name
 from .model import density_kgm3 as density_kgm3
 from .model import drag_kN as drag_kN
 from .model import equations_of_motion as equations_of_motion
-from .model import polar_equations_of_motion as polar_equations_of_motion
 from .model import specific_forces as specific_forces
 from .model import Conic as Conic
 from .model import OrbitalElements as OrbitalElements
@@ -97,10 +97,6 @@ from .reference import BVPSolution as BVPSolution
 from .reference import BVPStatus as BVPStatus
 from .reference import BVPTrajectory as BVPTrajectory
 from .reference import bvp_status_name as bvp_status_name
-from .reference import costate_rhs as costate_rhs
-from .reference import hamiltonian as hamiltonian
-from .reference import linear_guess as linear_guess
-from .reference import optimal_control as optimal_control
 from .reference import solve_reference as solve_reference
 from .reference import solve_reference_for_gamma0 as solve_reference_for_gamma0
 from .reference import ReferenceFlight as ReferenceFlight
@@ -114,7 +110,6 @@ from .reference import trajectory_distance as trajectory_distance
 from .design import DESIGN_VARIABLES as DESIGN_VARIABLES
 from .design import EXTRA_VARIABLES as EXTRA_VARIABLES
 from .design import METHODS as METHODS
-from .design import NONFINITE_OBJECTIVE as NONFINITE_OBJECTIVE
 from .design import PAYLOAD_FREE as PAYLOAD_FREE
 from .design import CatalogueScreen as CatalogueScreen
 from .design import DesignBounds as DesignBounds
@@ -136,8 +131,6 @@ from .design import design_bounds as design_bounds
 from .design import design_objective as design_objective
 from .design import design_space as design_space
 from .design import fit_grain as fit_grain
-from .design import free_mask as free_mask
-from .design import kn_at_pressure as kn_at_pressure
 from .design import maximize_payload as maximize_payload
 from .design import objective_and_gradient as objective_and_gradient
 from .design import optimize_design as optimize_design
@@ -164,3 +157,31 @@ from .io import default_config_toml as default_config_toml
 from .io import load_config as load_config
 from .io import use_all_cores as use_all_cores
 from .io import use_compilation_cache as use_compilation_cache
+
+__all__ = [
+    "BURN_PHASES", "CALIBRATION_PARAMETERS", "COAST_PHASES", "DEFAULT_DISPERSIONS",
+    "DESIGN_VARIABLES", "EXTRA_VARIABLES", "G0_KMS2", "INJECTION", "LIMIT_NAMES", "METHODS",
+    "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_FREE",
+    "PHASES", "RATIO_RANGES", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM",
+    "STUDY_PICKS", "TARGET", "BVPSolution", "BVPStatus", "BVPTrajectory", "BatchFlight",
+    "BatchTiming", "CalibrationResult", "Catalogue", "CatalogueScreen", "Config", "Conic",
+    "Design", "DesignBounds", "DesignSpace", "Dispersions", "ExponentialAtmosphere",
+    "FitStatus", "Flight", "GrainFit", "GrainFitStatus", "KernelOptions", "Limits", "Loads",
+    "MassRatioWarning", "MonteCarloResult", "Motor", "Normal", "ObjectiveTerms",
+    "Observations", "OptimizeResult", "OptimizeStop", "OrbitTarget", "OrbitalElements",
+    "Parameter", "PayloadResult", "PayloadStop", "PhasePlan", "ReferenceFlight", "Scenario",
+    "SelectionResult", "StageRatios", "State", "Status", "Steering", "StudyRow",
+    "SweepResult", "SweepTiming", "Trajectory", "TruncatedNormal", "USStandardAtmosphere1976",
+    "Uniform", "UnknownMotorError", "Vehicle", "apsis_residual_km", "bates_stack",
+    "bvp_status_name", "calibrate", "catalogue_mean_isp", "catalogue_screen", "coast_grid",
+    "default_config_toml", "delta_v_budget", "density_kgm3", "design_bounds",
+    "design_objective", "design_space", "drag_kN", "equations_of_motion", "fit_grain",
+    "fitted_flights", "fly", "fly_batch", "liftoff_thrust_to_weight", "load_catalogue",
+    "load_config", "load_dispersions", "load_observations", "maximize_payload", "monte_carlo",
+    "objective_and_gradient", "optimize_design", "orbital_elements", "payload_space",
+    "phase_plan", "phase_warnings", "printed_sigma", "reached", "reached_target",
+    "reference_flight", "relative_velocity", "select_motors", "solve_reference",
+    "solve_reference_for_gamma0", "specific_forces", "state_from_elements", "status_name",
+    "study_table6", "sweep", "trajectory_distance", "use_all_cores", "use_compilation_cache",
+    "wilson_interval",
+]

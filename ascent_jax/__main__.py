@@ -5,7 +5,7 @@ try:
 
     status = main()
 except KeyboardInterrupt:  # while importing, before `main` catches it
-    from .cli._script import INTERRUPTED
+    from .cli import INTERRUPTED
 
     print(INTERRUPTED, file=sys.stderr)
     status = 130

@@ -5,6 +5,7 @@ dispersions, design and calibration use."""
 import ast
 import enum
 import pathlib
+import re
 import warnings
 
 import pytest
@@ -149,6 +150,33 @@ def test_physics_never_imports_plotting_cli_or_matplotlib():
 PLUMBING = ("OutputFolder", "FolderInUse", "ScriptParser", "run_script", "bvp_solution_record",
             "flight_record", "provenance", "package_version", "cache_dir", "persistent_jit",
             "memo", "json_safe")
+# Solver internals: each is public in its subpackage, none in the library's namespace.
+INTERNALS = {"reference": ("costate_rhs", "hamiltonian", "optimal_control", "linear_guess"),
+             "model": ("polar_equations_of_motion",),
+             "design": ("NONFINITE_OBJECTIVE", "free_mask", "kn_at_pressure")}
+
+
+def _packages():
+    """Every package of the tree as an imported module, the top level first."""
+    import importlib
+
+    names = sorted(".".join(p.relative_to(PACKAGE.parent).parent.parts)
+                   for p in PACKAGE.rglob("__init__.py"))
+    return [importlib.import_module(n) for n in names]
+
+
+def test_every_package_declares_its_names():
+    # `__all__` is each package's door: it lists exactly the public names the package holds
+    # (submodules aside), and every name it lists exists.
+    import types
+
+    for package in _packages():
+        assert hasattr(package, "__all__"), package.__name__
+        declared = set(package.__all__)
+        assert len(declared) == len(package.__all__), package.__name__  # no name twice
+        held = {n for n in dir(package) if not n.startswith("_")
+                and not isinstance(getattr(package, n), types.ModuleType)}
+        assert declared == held, (package.__name__, sorted(declared ^ held))
 
 
 def test_public_namespace_is_the_library_api():
@@ -159,21 +187,115 @@ def test_public_namespace_is_the_library_api():
     from ascent_jax.cli import ScriptParser, run_script
 
     assert ScriptParser and run_script
-    for name in aj.design.__all__ if hasattr(aj.design, "__all__") else dir(aj.design):
-        if not name.startswith("_") and name.isidentifier():
-            obj = getattr(aj.design, name)
-            if not isinstance(obj, type(aj)):
-                assert getattr(aj, name) is obj, name
+    for layer, names in INTERNALS.items():
+        for name in names:
+            assert not hasattr(aj, name), name
+            assert name in getattr(aj, layer).__all__, (layer, name)
+    # Every name of the library's namespace is one object of one subpackage's door.
+    doors = {}
+    for package in _packages()[1:]:
+        for name in package.__all__:
+            doors.setdefault(name, set()).add(id(getattr(package, name)))
+    for name in aj.__all__:
+        assert id(getattr(aj, name)) in doors.get(name, ()), name
+
+
+def _cross_package_private(rel: pathlib.PurePath, source: str):
+    """The imports in `source` (the module at `rel`, e.g. ascent_jax/batch/_sweep) that reach
+    into another package past its __init__: a private module (`from ..flight._peaks import`),
+    a private name, or `import ascent_jax.x._y`."""
+    here = list(rel.parts[:-1])
+    mine = here[1] if len(here) > 1 else None
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = here[: len(here) - (node.level - 1)] + (node.module.split(".")
+                                                               if node.module else [])
+            elif node.module and node.module.split(".")[0] == "ascent_jax":
+                base = node.module.split(".")
+            else:
+                continue
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.Import):
+            hits = [a.name.split(".") for a in node.names if a.name.startswith("ascent_jax.")]
+            if not hits:
+                continue
+            base, names = hits[0], []
+        else:
+            continue
+        if len(base) < 2 or base[1] == mine:
+            continue
+        # A public subpackage (model.motors) is a door of its own; a private part is not.
+        if any(part.startswith("_") for part in base[2:]) or any(
+                n.startswith("_") for n in names):
+            yield f"{rel}:{node.lineno} imports {names or ''} from {'.'.join(base)}"
+
+
+def test_cross_package_imports_go_through_the_packages_init():
+    wrong = [hit for path in PACKAGE.rglob("*.py") for hit in _cross_package_private(
+        path.relative_to(PACKAGE.parent).with_suffix(""), path.read_text(encoding="utf-8"))]
+    assert not wrong, wrong
+
+
+def test_the_import_check_sees_a_private_reach():
+    # The check above must fail on each form it exists for, and pass the door and the own
+    # package's private modules.
+    source = ("from ..flight._peaks import hermite_max\nfrom ..model import _scenario\n"
+              "import ascent_jax.io._output\nfrom ascent_jax.reference._shooting import x\n"
+              "from ..flight import fly\nfrom ._engine import fly_batch\n"
+              "from ..model.motors import MotorTable\n")
+    hits = list(_cross_package_private(pathlib.PurePath("ascent_jax/batch/_probe"), source))
+    assert len(hits) == 4, hits
+
+
+FAMILIES = {"Status": enum.IntEnum, "Conic": enum.IntEnum, "BVPStatus": enum.IntEnum,
+            "OptimizeStop": enum.StrEnum, "PayloadStop": enum.StrEnum, "FitStatus": enum.StrEnum,
+            "GrainFitStatus": enum.StrEnum}
 
 
 def test_status_families_are_named_enums():
-    assert issubclass(aj.Status, enum.IntEnum) and issubclass(aj.BVPStatus, enum.IntEnum)
-    for family in (aj.OptimizeStop, aj.PayloadStop, aj.FitStatus):
-        assert issubclass(family, enum.StrEnum)
+    for name, kind in FAMILIES.items():
+        assert issubclass(getattr(aj, name), kind), name
+    # Every enumeration in the package is one of the seven, and the architecture document
+    # names each.
+    found = {node.name for path in PACKAGE.rglob("*.py")
+             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+             if isinstance(node, ast.ClassDef) and any(
+                 isinstance(b, ast.Attribute) and b.attr.endswith("Enum") for b in node.bases)}
+    assert found == set(FAMILIES), found ^ set(FAMILIES)
+    doc = (PACKAGE.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
+    assert all(f"`{name}`" in doc for name in FAMILIES)
     assert aj.status_name(0) == "ok" and aj.bvp_status_name(4) == "gamma0_not_reached"
     assert aj.Status.RUNNING < 0  # the kernel's working value is a named member too
     with pytest.raises(ValueError, match="not a Status value"):
         aj.status_name(17)
+
+
+def test_one_mapping_from_a_solve_to_a_status():
+    # Only model/_status.py turns a diffrax result into a Status; the drivers call it.
+    readers = []
+    for path in PACKAGE.rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if re.search(r"\b(diffrax|dfx)\.RESULTS\.", text) and re.search(r"\bStatus\.", text):
+            readers.append(str(path.relative_to(PACKAGE)))
+    assert readers == ["model/_status.py"], readers
+
+
+def test_solve_status_names_each_outcome():
+    import diffrax
+    import jax.numpy as jnp
+
+    from ascent_jax.model import solve_status
+
+    R = diffrax.RESULTS
+    finite, bad = jnp.ones(3), jnp.array([1.0, jnp.nan, 1.0])
+    cases = [(R.successful, finite, aj.Status.OK), (R.event_occurred, finite, aj.Status.IMPACT),
+             (R.max_steps_reached, finite, aj.Status.MAX_STEPS),
+             (R.singular, finite, aj.Status.SOLVER_FAILED),
+             (R.successful, bad, aj.Status.NONFINITE), (R.event_occurred, bad,
+                                                         aj.Status.NONFINITE)]
+    for result, y, want in cases:
+        assert int(solve_status(result, y)) == want, (result, want)
 
 
 def test_one_parameter_registry():

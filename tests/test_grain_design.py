@@ -49,7 +49,7 @@ def test_recovers_a_known_grain_from_its_thrust(core_fraction, throat_m, enforce
 
 def test_kn_at_pressure_inverts_the_chamber_pressure():
     for p in (0.5e6, 3e6, 6e6):
-        kn = aj.kn_at_pressure(PROP, p)
+        kn = aj.design.kn_at_pressure(PROP, p)
         assert float(motors.chamber_pressure(PROP, kn)) == pytest.approx(p, rel=1e-12)
 
 
@@ -73,7 +73,7 @@ def test_pressure_limit_holds_and_a_scan_finds_nothing_better_under_it():
     # Brute force: a grid over every geometry the limit allows (core fraction × throat wider
     # than the limit's), each simulated; none fits better than the optimiser's answer.
     setup = _Setup(propellant=PROP, propellant_kg=jnp.asarray(MP), diameter_m=jnp.asarray(D),
-                   kn_max=aj.kn_at_pressure(PROP, limit), ambient_Pa=jnp.asarray(AMBIENT),
+                   kn_max=aj.design.kn_at_pressure(PROP, limit), ambient_Pa=jnp.asarray(AMBIENT),
                    expansion=jnp.asarray(8.0), min_port_ratio=jnp.asarray(2.0), segments=2)
     z0 = np.linspace(-3.0, 3.0, 25)       # core fraction 0.09 .. 0.91
     z1 = np.linspace(-6.0, 2.0, 25)       # throat area 1.0025 .. 8.4 × the limit's
@@ -150,7 +150,7 @@ def test_an_enforced_port_ratio_holds_and_a_scan_finds_nothing_better_inside_it(
         assert fit.peak_pressure_Pa <= p_max
     # Brute force over the geometries both bounds allow (core fraction × throat between them).
     setup = _Setup(propellant=PROP, propellant_kg=jnp.asarray(MP), diameter_m=jnp.asarray(D),
-                   kn_max=None if p_max is None else aj.kn_at_pressure(PROP, p_max),
+                   kn_max=None if p_max is None else aj.design.kn_at_pressure(PROP, p_max),
                    ambient_Pa=jnp.asarray(AMBIENT), expansion=jnp.asarray(8.0),
                    min_port_ratio=jnp.asarray(2.0), segments=2, enforce_port_ratio=True)
     setup = dataclasses.replace(setup, core_range=feasible_cores(setup))

@@ -21,3 +21,10 @@ from ._leaves import leaves_as_arrays as leaves_as_arrays
 from ._progress import close_at_end as close_at_end
 from ._repr import json_number as json_number
 from ._repr import numeric_repr as numeric_repr
+
+__all__ = [
+    "SOLVER_TOLERANCE_RANGE", "as_float_array", "as_float_numpy", "check_batch_shapes",
+    "check_choice", "check_count", "check_range", "check_shape", "check_solver_tolerance",
+    "check_tolerance", "close_at_end", "enum_name", "hermite", "hermite_slope", "is_concrete",
+    "json_number", "leaves_as_arrays", "numeric_repr", "short_number",
+]

@@ -11,8 +11,11 @@ from ._engine import BatchFlight as BatchFlight
 from ._engine import BatchTiming as BatchTiming
 from ._engine import KernelOptions as KernelOptions
 from ._engine import fly_batch as fly_batch
+from ._monte_carlo import MAX_SAMPLES as MAX_SAMPLES
+from ._monte_carlo import SEED_MAX as SEED_MAX
 from ._monte_carlo import MonteCarloResult as MonteCarloResult
 from ._monte_carlo import monte_carlo as monte_carlo
+from ._monte_carlo import sample_members as sample_members
 from ._monte_carlo import wilson_interval as wilson_interval
 from ._sweep import MAX_GRID_POINTS as MAX_GRID_POINTS
 from ._sweep import MAX_SWEEP_FLIGHTS as MAX_SWEEP_FLIGHTS
@@ -20,3 +23,11 @@ from ._sweep import SweepResult as SweepResult
 from ._sweep import SweepTiming as SweepTiming
 from ._sweep import coast_grid as coast_grid
 from ._sweep import sweep as sweep
+
+__all__ = [
+    "DEFAULT_DISPERSIONS", "MAX_GRID_POINTS", "MAX_SAMPLES", "MAX_SWEEP_FLIGHTS", "SEED_MAX",
+    "BatchFlight", "BatchTiming", "Dispersions", "KernelOptions", "MonteCarloResult",
+    "Normal", "SweepResult", "SweepTiming", "TruncatedNormal", "Uniform", "coast_grid",
+    "fly_batch", "load_dispersions", "monte_carlo", "sample_members", "sweep",
+    "wilson_interval",
+]

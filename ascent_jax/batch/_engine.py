@@ -23,8 +23,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._util import close_at_end
 from ..flight import N_PHASES, Flight, Loads, flown_vehicle, form_of, inputs_finite, phase_plan
-from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of
-from ..model._scenario import static_atmosphere
+from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of, static_atmosphere
 from ..model.motors import KNOT_FIELDS
 from ..runtime import compile_ahead, memo, release_if_crowded
 from . import _kernel

@@ -32,8 +32,14 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from .._util import hermite
-from ..flight import IMPACT_RADIUS_KM, N_PHASES, PhasePlan, drop_structure
-from ..flight._peaks import hermite_argmax, hermite_max
+from ..flight import (
+    IMPACT_RADIUS_KM,
+    N_PHASES,
+    PhasePlan,
+    drop_structure,
+    hermite_argmax,
+    hermite_max,
+)
 from ..model import (
     G0_KMS2,
     R_EARTH_KM,

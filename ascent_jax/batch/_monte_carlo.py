@@ -19,9 +19,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .._util import check_count, check_range, numeric_repr
+from .._util import check_count, check_range, json_number, numeric_repr
 from ..flight import BURN_PHASES
-from ..io._records import json_number
 from ..model import (
     PARAMETERS,
     REACH_RA_TOL_KM,
@@ -34,9 +33,9 @@ from ..model import (
     nominal,
     reached,
     set_values,
+    static_atmosphere,
     status_name,
 )
-from ..model._scenario import static_atmosphere
 from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 from ._grains import check_grains, compile_dispersed, dispersed_tables, grain_stages

@@ -30,9 +30,16 @@ import optimistix as optx
 from jaxtyping import Float
 
 from .._util import leaves_as_arrays, numeric_repr
-from ..flight import BURN_PHASES, COAST_PHASES, N_PHASES, Loads, drop_structure, form_of
-from ..flight._limits import phase_samples
-from ..flight._peaks import hermite_max
+from ..flight import (
+    BURN_PHASES,
+    COAST_PHASES,
+    N_PHASES,
+    Loads,
+    drop_structure,
+    form_of,
+    hermite_max,
+    phase_samples,
+)
 from ..model import (
     G0_KMS2,
     R_EARTH_KM,
@@ -44,8 +51,9 @@ from ..model import (
     Status,
     Vehicle,
     load_catalogue,
+    solve_status,
+    static_atmosphere,
 )
-from ..model._scenario import static_atmosphere
 from ..runtime import memo
 from . import _engine, _kernel
 
@@ -197,26 +205,25 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
                                     diffrax.SubSaveAt(ts=s_burn, fn=samples)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
     y_b = form.flat(sol1.ys[0])[-1]
-    impact1 = sol1.result == diffrax.RESULTS.event_occurred
-    ok1 = sol1.result == diffrax.RESULTS.successful
+    status1 = solve_status(sol1.result, y_b)
+    impact1 = status1 == Status.IMPACT
     t_b = tb * sol1.ts[0][-1]
     k = form.mass_index
     y_c0 = form.tree(y_b.at[k].set(drop_structure(y_b[k], vehicle.structure_kg[0], ~impact1)))
-    tau_c = jnp.where(impact1 | ~ok1, 0.0, coast_max)
+    tau_c = jnp.where(status1 != Status.OK, 0.0, coast_max)
     sol2 = diffrax.diffeqsolve(
         term, solver, 0.0, 1.0, None, y_c0, args=(tau_c, 0.0, 0.0, vehicle, scenario, t_b),
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(ts=s_save),
                                     diffrax.SubSaveAt(ts=s_save, fn=samples)]),
         stepsize_controller=controller, event=event, max_steps=16384, throw=False)
-    impact2 = sol2.result == diffrax.RESULTS.event_occurred
-    ok2 = sol2.result == diffrax.RESULTS.successful
+    coast_end_y = form.flat(sol2.ys[0])[-1]
     return dict(
-        y_burnout=y_b, t_burnout=t_b, impact1=impact1, fail1=~(ok1 | impact1),
+        y_burnout=y_b, t_burnout=t_b, status1=status1,
         burn_t=tb * s_burn, burn_ys=form.flat(sol1.ys[1]), burn_loads=sol1.ys[2],
         coast_ys=form.flat(sol2.ys[1]), coast_loads=sol2.ys[2],
-        coast_end_y=form.flat(sol2.ys[0])[-1],
+        coast_end_y=coast_end_y,
         coast_end_s=sol2.ts[0][-1] * tau_c,
-        impact2=impact2, fail2=~(ok2 | impact2),
+        status2=solve_status(sol2.result, coast_end_y),
     )
 
 
@@ -320,9 +327,8 @@ def _prefix_rows(out, rows, pre, c1, idx_c1, s_save, form):
     burn_peak = _running_peak(pre["burn_t"], _finite_rows(pre["burn_ys"], pre["y_burnout"]),
                               form)[-1]
     burn_peak = max(burn_peak, float(form.radius(pre["y_burnout"])))
-    if pre["impact1"] or pre["fail1"]:
-        st = Status.IMPACT if pre["impact1"] else Status.SOLVER_FAILED
-        out.status[rows] = int(st)
+    if pre["status1"] != Status.OK:
+        out.status[rows] = int(pre["status1"])
         out.final_y[rows] = out.ends[rows] = pre["y_burnout"]
         out.final_t[rows] = out.ends_t[rows] = tb_i
         out.peak_r[rows] = burn_peak
@@ -330,7 +336,7 @@ def _prefix_rows(out, rows, pre, c1, idx_c1, s_save, form):
         return
     ys = pre["coast_ys"]
     t_imp = float(pre["coast_end_s"])
-    hit = bool(pre["impact2"]) or bool(pre["fail2"])
+    hit = pre["status2"] != Status.OK
     valid = np.all(np.isfinite(ys), axis=1) & ((not hit) | (s_save <= t_imp))
     ys_f = np.where(valid[:, None], ys, pre["coast_end_y"])
     t_f = np.where(valid, s_save, t_imp)
@@ -344,7 +350,9 @@ def _prefix_rows(out, rows, pre, c1, idx_c1, s_save, form):
     out.ends_t[rows, _COAST1] = tb_i + np.where(after, t_imp, c1)
     out.peak_r[rows] = coast_peak[idx_c1]
     out.loads[rows] = _prefix_loads(pre, tb_i, valid, s_save, idx_c1)
-    st = Status.IMPACT if pre["impact2"] else Status.SOLVER_FAILED
+    # A row the coast did not reach ended with the coast's solve, or, where that solve went
+    # through, at a non-finite saved state.
+    st = pre["status2"] if hit else Status.NONFINITE
     out.status[rows] = np.where(after, int(st), int(Status.OK))
     out.final_y[rows] = ys_f[idx_c1]
     out.final_t[rows] = tb_i + np.where(after, t_imp, c1)

@@ -102,7 +102,7 @@ def kernel_tables(motors) -> KnotTables:
     MotorTable | None, one flight's), each padded to the longest's K and PAD more copies of its
     last knot, with a table of zeros where a stage burns at constant thrust (its slot is never
     read: `table_stages`)."""
-    from ..flight._phases import padded_table
+    from ..flight import padded_table
 
     k = max(m.t_s.shape[-1] for m in motors if m is not None) + PAD
     zeros = jnp.zeros(k)

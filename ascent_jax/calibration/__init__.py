@@ -13,3 +13,9 @@ from ._observations import OBSERVABLES as OBSERVABLES
 from ._observations import OBSERVATION_COLUMNS as OBSERVATION_COLUMNS
 from ._observations import Observations as Observations
 from ._observations import load_observations as load_observations
+
+__all__ = [
+    "CALIBRATION_PARAMETERS", "DEFAULT_SIGMA", "OBSERVABLES", "OBSERVATION_COLUMNS",
+    "SEVERITY", "CalibrationResult", "FitStatus", "Observations", "calibrate",
+    "fitted_flights", "load_observations",
+]

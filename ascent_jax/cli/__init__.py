@@ -8,27 +8,32 @@ naming the field and the value on bad input; the physics lives in the library, n
 import argparse
 import sys
 
-from ._common import ALL_CORES_HELP, CLIError
-from ._script import CACHE_HELP, INTERRUPTED, OneLineParser, start_cache, sticky_interrupt
+from ._common import ALL_CORES_HELP as _ALL_CORES_HELP
+from ._common import CLIError as _CLIError
+from ._script import CACHE_HELP as _CACHE_HELP
+from ._script import INTERRUPTED as INTERRUPTED
+from ._script import OneLineParser as _OneLineParser
 from ._script import ScriptParser as ScriptParser
 from ._script import run_script as run_script
+from ._script import start_cache as _start_cache
+from ._script import sticky_interrupt as _sticky_interrupt
 
-__all__ = ["ScriptParser", "build_parser", "main", "run_script"]
+__all__ = ["INTERRUPTED", "ScriptParser", "build_parser", "main", "run_script"]
 
 
 def build_parser() -> argparse.ArgumentParser:
     from . import _calibrate, _config, _dispersion, _fly, _motor, _reference, _sweep
 
-    parser = OneLineParser(
+    parser = _OneLineParser(
         prog="python -m ascent_jax",
         description="Simulate, sweep and design the ascent of a three-stage solid launcher. "
                     "The model is described in docs/model.md.",
-        epilog=ALL_CORES_HELP)
+        epilog=_ALL_CORES_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
     for module in (_fly, _sweep, _reference, _dispersion, _calibrate, _config, _motor):
         module.register(sub)
     for command in sub.choices.values():
-        command.add_argument("--no-cache", action="store_true", help=CACHE_HELP)
+        command.add_argument("--no-cache", action="store_true", help=_CACHE_HELP)
     return parser
 
 
@@ -39,10 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with sticky_interrupt():
-            start_cache(not args.no_cache)
+        with _sticky_interrupt():
+            _start_cache(not args.no_cache)
             return args.func(args)
-    except (CLIError, ValueError) as err:
+    except (_CLIError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

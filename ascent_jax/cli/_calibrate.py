@@ -6,7 +6,7 @@ Writes fit.json last (its presence means the run is complete), after the figures
 import json
 
 from ..calibration import OBSERVABLES, FitStatus
-from ..io._records import json_safe
+from ..io import json_safe
 from ._common import (
     ALL_CORES_HELP,
     CLIError,
@@ -24,7 +24,7 @@ JSON_KEYS = ("status", "conditions", "parameters", "sigma", "chi2", "dof", "corr
 
 def _cmd_calibrate(args) -> int:
     from ..calibration import CALIBRATION_PARAMETERS, calibrate, fitted_flights, load_observations
-    from ..io._output import OutputFolder
+    from ..io import OutputFolder
     from ..plotting import plot_calibration_fit, plot_calibration_residuals
 
     free = [n for item in args.free for n in item.replace(",", " ").split()]

@@ -86,7 +86,7 @@ def add_config_option(parser, applies: str) -> None:
 
 def load_config_option(args):
     """The Config of `--config` (the defaults when none was given); ValueError on a bad file."""
-    from ..io._config import load_config
+    from ..io import load_config
 
     return load_config(args.config)
 
@@ -97,19 +97,24 @@ SITE_DOC = "docs/model.md, \"Launch site and the rotating Earth\""
 def add_site_options(parser) -> None:
     """--latitude, --longitude, --azimuth, --earth-rotation: the launch site, overriding
     [scenario] of --config."""
+    from ..model import OMEGA_EARTH_RAD_S
+
     group = parser.add_argument_group(
         "launch site", f"where the vehicle flies from ({SITE_DOC}); each flag overrides "
         "[scenario] of --config; the default is the study's: the equator at longitude 0, due "
         "east, on a non-rotating Earth")
     group.add_argument("--latitude", type=float, default=None, metavar="DEG",
-                       help="geocentric latitude of the site, deg, in [-90, 90] (Biak: -1.0)")
+                       help=f"geocentric latitude of the site, deg, in "
+                            f"{_domain('latitude_deg')} (Biak: -1.0)")
     group.add_argument("--longitude", type=float, default=None, metavar="DEG",
                        help="longitude of the site, deg, east positive (Biak: 136.0)")
     group.add_argument("--azimuth", type=float, default=None, metavar="DEG",
                        help="launch heading, deg clockwise from north (90: due east)")
     group.add_argument("--earth-rotation", default=None, metavar="RAD_S",
-                       help="the Earth's rotation rate, rad/s, >= 0, or 'earth' for "
-                            "7.292115e-5 (default 0: the study's non-rotating Earth)")
+                       help=f"the Earth's rotation rate, rad/s, in "
+                            f"{_domain('earth_rotation_rad_s')}, or 'earth' for "
+                            f"{OMEGA_EARTH_RAD_S!r} (default 0: the study's non-rotating "
+                            "Earth)")
 
 
 def apply_site_options(args, scenario):
@@ -120,15 +125,12 @@ def apply_site_options(args, scenario):
     from ..model import OMEGA_EARTH_RAD_S
 
     changes = {}
-    for flag, field, lo, hi in (("--latitude", "latitude_deg", -90.0, 90.0),
-                                ("--longitude", "longitude_deg", -math.inf, math.inf),
-                                ("--azimuth", "azimuth_deg", -math.inf, math.inf)):
+    for flag, field in (("--latitude", "latitude_deg"), ("--longitude", "longitude_deg"),
+                        ("--azimuth", "azimuth_deg")):
         value = getattr(args, field.split("_")[0])
         if value is None:
             continue
-        if not math.isfinite(value) or not lo <= value <= hi:
-            what = f"[{lo:g}, {hi:g}]" if math.isfinite(lo) else "a finite number"
-            raise CLIError(f"{flag} = {value:g} is outside the valid range {what}")
+        _check_flag(flag, field, value)
         changes[field] = value
     if args.earth_rotation is not None:
         text = str(args.earth_rotation).strip().lower()
@@ -137,11 +139,25 @@ def apply_site_options(args, scenario):
         except ValueError:
             raise CLIError(f"--earth-rotation = {args.earth_rotation!r} is not a number or "
                            "'earth'") from None
-        if not (math.isfinite(rate) and rate >= 0.0):
-            raise CLIError(f"--earth-rotation = {rate:g} is outside the valid range [0, inf) "
-                           "rad/s")
+        _check_flag("--earth-rotation", "earth_rotation_rad_s", rate)
         changes["earth_rotation_rad_s"] = rate
     return dataclasses.replace(scenario, **changes) if changes else scenario
+
+
+def _check_flag(flag: str, field: str, value) -> None:
+    """CLIError naming `flag`, the value and the registry's domain of `field`."""
+    from ..model import domain_of
+
+    p = domain_of(field)
+    if not p.contains(value):
+        raise CLIError(f"{flag} = {value:g} is outside the valid range "
+                       f"{p.domain()} {p.unit}".rstrip())
+
+
+def _domain(field: str) -> str:
+    from ..model import domain_of
+
+    return domain_of(field).domain()
 
 
 def site_text(scenario) -> str:

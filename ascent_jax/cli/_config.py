@@ -4,7 +4,7 @@ from ._common import CLIError, load_config_option
 
 
 def _cmd_config(args) -> int:
-    from ..io._config import default_config_toml
+    from ..io import default_config_toml
 
     if not args.print and args.config is None:
         raise CLIError("config: nothing to do; give --print (the defaults as TOML) and/or "

@@ -98,10 +98,16 @@ def sample_rows(result):
 
 
 def _cmd_dispersion(args) -> int:
-    from ..batch import DEFAULT_DISPERSIONS, load_dispersions, monte_carlo
-    from ..batch._monte_carlo import MAX_SAMPLES, SEED_MAX, sample_members
+    from ..batch import (
+        DEFAULT_DISPERSIONS,
+        MAX_SAMPLES,
+        SEED_MAX,
+        load_dispersions,
+        monte_carlo,
+        sample_members,
+    )
     from ..flight import fly
-    from ..io._output import OutputFolder
+    from ..io import OutputFolder
     from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM
     from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan, plot_ground_track
 

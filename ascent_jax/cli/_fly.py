@@ -13,7 +13,7 @@ import json
 import numpy as np
 
 from ..flight import FLY_KEYS, fly, phase_warnings
-from ..io._output import OutputFolder
+from ..io import OutputFolder
 from ._common import (
     CLIError,
     add_config_option,

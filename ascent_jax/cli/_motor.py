@@ -68,7 +68,7 @@ def motor_record(motor, ambient_Pa=None, fixed_step: bool = False, result=None) 
 
 
 def _write_out(folder, motor, record, name: str, ambient_Pa, result) -> None:
-    from ..io._output import OutputFolder
+    from ..io import OutputFolder
     from ..model.motors import GrainMotor, ThrustCurve, to_eng_text, to_ric_text
     from ..plotting import plot_motor
 

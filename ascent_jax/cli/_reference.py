@@ -17,7 +17,7 @@ APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf)
 def _target_note(config) -> str | None:
     """A note when the file sets a target the 2PBVP cannot fly to (it is ignored)."""
     from ..model import TARGET
-    from ..reference._shooting import R_TARGET_KM
+    from ..reference import R_TARGET_KM
 
     rp, ra = float(config.target.rp_km), float(config.target.ra_km)
     if rp == float(TARGET.rp_km) and ra == float(TARGET.ra_km):
@@ -30,7 +30,7 @@ def _target_note(config) -> str | None:
 def _cmd_reference(args) -> int:
     import sys
 
-    from ..reference._shooting import solve_reference, solve_reference_for_gamma0
+    from ..reference import solve_reference, solve_reference_for_gamma0
 
     if args.tf is not None and args.gamma0 is not None:
         raise CLIError("--tf and --gamma0 are exclusive; give one")

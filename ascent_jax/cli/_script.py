@@ -8,7 +8,7 @@ import sys
 import threading
 import warnings
 
-from ..io._config import load_config
+from ..io import load_config
 from ..runtime import use_all_cores, use_compilation_cache
 
 __all__ = ["ScriptParser", "run_script"]

@@ -128,7 +128,7 @@ def verdict_lines(result, target, best: int = 5) -> list[str]:
 
 def _cmd_sweep(args) -> int:
     from ..batch import sweep
-    from ..io._output import OutputFolder
+    from ..io import OutputFolder
 
     c1 = parse_grid("--coast1", args.coast1)
     c2 = parse_grid("--coast2", args.coast2)

@@ -33,3 +33,13 @@ from ._space import DesignSpace as DesignSpace
 from ._space import design_bounds as design_bounds
 from ._space import design_space as design_space
 from ._space import free_mask as free_mask
+
+__all__ = [
+    "DESIGN_VARIABLES", "EXTRA_VARIABLES", "LIMIT_NAMES", "METHODS", "NONFINITE_OBJECTIVE",
+    "PAYLOAD_FREE", "CatalogueScreen", "DesignBounds", "DesignSpace", "GrainFit",
+    "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult", "OptimizeStop",
+    "PayloadResult", "PayloadStop", "apsis_residual_km", "bates_stack", "catalogue_screen",
+    "delta_v_budget", "design_bounds", "design_objective", "design_space", "fit_grain",
+    "free_mask", "kn_at_pressure", "maximize_payload", "objective_and_gradient",
+    "optimize_design", "payload_space",
+]

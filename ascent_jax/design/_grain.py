@@ -39,6 +39,7 @@ import numpy as np
 import optimistix as optx
 
 from .._util import check_count, check_range, numeric_repr
+from ..model import P0_PA, check_field
 from ..model.motors import (
     BatesGrain,
     GrainMotor,
@@ -115,7 +116,7 @@ def _segment_length(propellant, propellant_kg, diameter_m, segments, core_m):
 
 
 def bates_stack(propellant: Propellant, propellant_kg, *, diameter_m, segments: int,
-                core_fraction, throat_m, exit_m, ambient_Pa=101325.0) -> GrainMotor:
+                core_fraction, throat_m, exit_m, ambient_Pa=P0_PA) -> GrainMotor:
     """`segments` identical BATES grains (ends uncovered) of outer diameter `diameter_m` (m)
     and core `core_fraction` × that, long enough to hold `propellant_kg` (kg), behind a nozzle
     of throat and exit diameters `throat_m`, `exit_m` (m). Differentiable in every number."""
@@ -258,7 +259,7 @@ def _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_p
     if propellant.tabs != 1:
         raise ValueError(f"propellant has {propellant.tabs} burn-rate tabs; valid: 1 (the "
                          "pressure limit inverts a single law)")
-    check_range("propellant_kg", propellant_kg, 0.0, lo_open=True)
+    check_field("propellant_kg", propellant_kg)
     check_range("diameter_m", diameter_m, 0.0, lo_open=True)
     check_count("segments", segments)
     if max_pressure_Pa is not None:

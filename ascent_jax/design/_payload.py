@@ -51,6 +51,7 @@ from ..model import (
     Scenario,
     Status,
     Vehicle,
+    check_field,
     reached_target,
     require_constant_thrust,
     status_name,
@@ -322,7 +323,7 @@ def maximize_payload(
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else scenario
     if payload_kg is not None:
-        check_range("payload_kg", payload_kg, 0.0, lo_open=True)
+        check_field("payload_kg", payload_kg)
         vehicle = eqx.tree_at(lambda v: v.payload_kg, vehicle, jnp.asarray(payload_kg, float))
     space = _space_for(free, vehicle, scenario) if space is None else space
     t0 = time.perf_counter()

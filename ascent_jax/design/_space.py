@@ -47,6 +47,7 @@ from ..model import (
     Design,
     Scenario,
     Vehicle,
+    check_field,
     load_catalogue,
 )
 
@@ -144,7 +145,7 @@ def design_bounds(
     check_shape("mdot_kgs", mdot, (3, 2))
     isp = np.asarray(isp_s, dtype=float)
     check_shape("isp_s", isp, (2,))
-    check_range("isp_s[0]", isp[0], 0.0, lo_open=True)
+    check_field("isp_s", isp[0], "isp_s[0]")
     check_range("isp_s[1]", isp[1], float(isp[0]), lo_open=True)
     for n in range(3):
         check_range(f"mdot_kgs[{n}][0]", mdot[n, 0], 0.0, lo_open=True)
@@ -295,15 +296,12 @@ def design_space(
     extras = tuple(n for n in EXTRA_VARIABLES + steering_names(n_knots) if n in names)
     lo, hi = [], []
     for name in extras:
-        if name == "gamma0_deg":
-            pair = gamma0_deg
-            check_range("gamma0_deg[0]", pair[0], -90.0, 90.0)
-        elif name == "payload_kg":
-            pair = payload_kg
-            check_range("payload_kg[0]", pair[0], 0.0, lo_open=True)
-        elif name == "azimuth_deg":
-            pair = azimuth_deg
-            check_range("azimuth_deg[0]", pair[0])
+        if name in ("gamma0_deg", "payload_kg", "azimuth_deg"):
+            pair = dict(gamma0_deg=gamma0_deg, payload_kg=payload_kg,
+                        azimuth_deg=azimuth_deg)[name]
+            # The box lies inside the parameter's domain (its upper end is checked below).
+            check_field(name, pair[0], f"{name}[0]")
+            check_field(name, pair[1], f"{name}[1]")
         elif name.startswith("steer"):
             pair = steering_deg
             check_range("steering_deg[0]", pair[0], -MAX_STEERING_DEG, MAX_STEERING_DEG)

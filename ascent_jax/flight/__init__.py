@@ -10,6 +10,9 @@ from ._forms import CARTESIAN as CARTESIAN
 from ._forms import PLANAR as PLANAR
 from ._forms import Form as Form
 from ._forms import form_of as form_of
+from ._limits import phase_samples as phase_samples
+from ._peaks import hermite_argmax as hermite_argmax
+from ._peaks import hermite_max as hermite_max
 from ._phases import BURN_PHASES as BURN_PHASES
 from ._phases import COAST_PHASES as COAST_PHASES
 from ._phases import IMPACT_RADIUS_KM as IMPACT_RADIUS_KM
@@ -20,6 +23,15 @@ from ._phases import drop_structure as drop_structure
 from ._phases import flown_vehicle as flown_vehicle
 from ._phases import inputs_finite as inputs_finite
 from ._phases import liftoff_thrust_to_weight as liftoff_thrust_to_weight
+from ._phases import padded_table as padded_table
 from ._phases import phase_plan as phase_plan
 from ._phases import stage_of_phase as stage_of_phase
 from ._warnings import phase_warnings as phase_warnings
+
+__all__ = [
+    "BURN_PHASES", "CARTESIAN", "COAST_PHASES", "FLY_KEYS", "IMPACT_RADIUS_KM", "N_PHASES",
+    "PHASES", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "Trajectory",
+    "drop_structure", "flown_vehicle", "fly", "form_of", "hermite_argmax", "hermite_max",
+    "inputs_finite", "liftoff_thrust_to_weight", "padded_table", "phase_plan",
+    "phase_samples", "phase_warnings", "stage_of_phase",
+]

@@ -44,6 +44,7 @@ from ..model import (
     orbit_of,
     phase_thrust,
     relative_velocity,
+    solve_status,
     status_name,
     steering_angle,
 )
@@ -288,15 +289,7 @@ def _first_step(tau):
 
 def _phase_status(sol, stopped, status, y_end):
     """The flight's status after a phase: kept if it had already stopped, else from the solve."""
-    impact = sol.result == diffrax.RESULTS.event_occurred
-    steps_out = sol.result == diffrax.RESULTS.max_steps_reached
-    other = ~(impact | steps_out | (sol.result == diffrax.RESULTS.successful))
-    nonfinite = ~jnp.all(jnp.isfinite(y_end))
-    return jnp.select(
-        [stopped, nonfinite, steps_out, other, impact],
-        [status, Status.NONFINITE, Status.MAX_STEPS, Status.SOLVER_FAILED, Status.IMPACT],
-        Status.OK,
-    ).astype(jnp.int32)
+    return jnp.where(stopped, status, solve_status(sol.result, y_end)).astype(jnp.int32)
 
 
 def _controller(cfg: _Solver, thrust, tau):

@@ -20,3 +20,10 @@ from ._output import run_complete as run_complete
 from ._records import json_safe as json_safe
 from ._records import package_version as package_version
 from ._records import provenance as provenance
+
+__all__ = [
+    "MANIFEST_NAME", "Config", "FolderInUse", "OutputFolder", "cache_dir", "clear_memo",
+    "default_config_toml", "json_safe", "load_config", "memo", "package_version",
+    "persistent_jit", "provenance", "read_manifest", "run_complete", "use_all_cores",
+    "use_compilation_cache",
+]

@@ -31,6 +31,8 @@ import equinox as eqx
 
 from .._util import short_number
 from ..model import (
+    MAX_STEERING_DEG,
+    OMEGA_EARTH_RAD_S,
     PAYLOAD_READINGS,
     R_EARTH_KM,
     TARGET,
@@ -40,6 +42,7 @@ from ..model import (
     Scenario,
     USStandardAtmosphere1976,
     Vehicle,
+    domain_of,
     load_catalogue,
 )
 
@@ -63,6 +66,11 @@ class _Key:
     choices: tuple[str, ...] = ()
 
 
+def _in(name):
+    """The valid range of `name`, from the parameter registry (the one home of domains)."""
+    return domain_of(name).domain()
+
+
 def _from_shares_default(name):
     return inspect.signature(Vehicle.from_shares).parameters[name].default
 
@@ -74,8 +82,10 @@ def _scenario_default(name):
 # The defaults are read from the library, so that the file and the code never disagree.
 _SCHEMA: dict[str, tuple[_Key, ...]] = {
     "vehicle": (
-        _Key("total_mass_kg", "number", float(_from_shares_default("total_mass_kg")), "(0, inf)",
-             "kg, > 0: the mass the stages share (the liftoff mass under payload_in_stage3)",
+        _Key("total_mass_kg", "number", float(_from_shares_default("total_mass_kg")),
+             _in("total_mass_kg"),
+             f"kg, in {_in('total_mass_kg')}: the mass the stages share (the liftoff mass under "
+             "payload_in_stage3)",
              "Vehicle"),
         _Key("stage_shares", "numbers3",
              tuple(float(x) for x in _from_shares_default("shares")),
@@ -84,48 +94,60 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
              "Vehicle"),
         _Key("structural_efficiency", "number_or_numbers3",
              float(_from_shares_default("structural_efficiency")),
-             "[0, 1), one value or 3 (one per stage)",
-             "SE = m_c/(m_c + m_p) in [0, 1): one value, or one per stage [SE1, SE2, SE3]",
+             f"{_in('structural_efficiency')}, one value or 3 (one per stage)",
+             f"SE = m_c/(m_c + m_p) in {_in('structural_efficiency')}: one value, or one per "
+             "stage [SE1, SE2, SE3]",
              "Vehicle"),
-        _Key("payload_kg", "number", float(_from_shares_default("payload_kg")), "(0, inf)",
-             "kg, > 0: the payload", "Vehicle"),
+        _Key("payload_kg", "number", float(_from_shares_default("payload_kg")), _in("payload_kg"),
+             f"kg, in {_in('payload_kg')}: the payload", "Vehicle"),
         _Key("reading", "choice", _from_shares_default("reading"),
              " | ".join(f'"{r}"' for r in PAYLOAD_READINGS),
              "where the payload sits: " + " | ".join(f'"{r}"' for r in PAYLOAD_READINGS),
              "Vehicle", PAYLOAD_READINGS),
         _Key("reference_area_m2", "number", float(_from_shares_default("reference_area_m2")),
-             "[0, inf)", "m², >= 0: the drag reference area S (default: 0.55 m diameter)",
+             _in("reference_area_m2"),
+             f"m², in {_in('reference_area_m2')}: the drag reference area S (default: 0.55 m "
+             "diameter)",
              "Vehicle"),
         _Key("drag_coefficient", "number", float(_from_shares_default("drag_coefficient")),
-             "[0, inf)", "C_D, >= 0: the drag coefficient", "Vehicle"),
+             _in("drag_coefficient"),
+             f"C_D, in {_in('drag_coefficient')}: the drag coefficient", "Vehicle"),
     ),
     "scenario": (
-        _Key("v0_kms", "number", float(_scenario_default("v0_kms")), "(0, inf)",
-             "km/s, > 0: the launch speed V0", "Equations of motion"),
-        _Key("gamma0_deg", "number", float(_scenario_default("gamma0_deg")), "[-90, 90]",
-             "deg, in [-90, 90]: the launch flight-path angle above the horizontal",
+        _Key("v0_kms", "number", float(_scenario_default("v0_kms")), _in("v0_kms"),
+             f"km/s, in {_in('v0_kms')}: the launch speed V0", "Equations of motion"),
+        _Key("gamma0_deg", "number", float(_scenario_default("gamma0_deg")), _in("gamma0_deg"),
+             f"deg, in {_in('gamma0_deg')}: the launch flight-path angle above the horizontal",
              "Equations of motion"),
-        _Key("t_final_s", "number", float(_scenario_default("t_final_s")), "[0, inf)",
-             "s, >= 0: the end of the flight (a later last burnout ends it instead)",
+        _Key("t_final_s", "number", float(_scenario_default("t_final_s")), _in("t_final_s"),
+             f"s, in {_in('t_final_s')}: the end of the flight (a later last burnout ends it "
+             "instead)",
              "Phases and end of flight"),
         _Key("atmosphere", "choice", "exponential", " | ".join(f'"{a}"' for a in ATMOSPHERES),
              '"exponential" (rho0 exp(-h/H)) | "us1976" (U.S. Standard Atmosphere 1976)',
              "Equations of motion", ATMOSPHERES),
         _Key("scale_height_km", "number", float(ExponentialAtmosphere().scale_height_km),
-             "(0, inf)", 'km, > 0: the scale height H (only with atmosphere = "exponential")',
+             _in("scale_height_km"),
+             f'km, in {_in("scale_height_km")}: the scale height H (only with atmosphere = '
+             '"exponential")',
              "Equations of motion"),
-        _Key("latitude_deg", "number", float(_scenario_default("latitude_deg")), "[-90, 90]",
-             "deg, in [-90, 90]: the launch site's geocentric latitude (Biak: -1.0)",
+        _Key("latitude_deg", "number", float(_scenario_default("latitude_deg")),
+             _in("latitude_deg"),
+             f"deg, in {_in('latitude_deg')}: the launch site's geocentric latitude (Biak: -1.0)",
              "Launch site and the rotating Earth"),
-        _Key("longitude_deg", "number", float(_scenario_default("longitude_deg")), "any",
+        _Key("longitude_deg", "number", float(_scenario_default("longitude_deg")),
+             _in("longitude_deg"),
              "deg: the launch site's longitude, east positive (Biak: 136.0)",
              "Launch site and the rotating Earth"),
-        _Key("azimuth_deg", "number", float(_scenario_default("azimuth_deg")), "any",
+        _Key("azimuth_deg", "number", float(_scenario_default("azimuth_deg")),
+             _in("azimuth_deg"),
              "deg: the launch heading, clockwise from north (90 = due east)",
              "Launch site and the rotating Earth"),
         _Key("earth_rotation_rad_s", "number", float(_scenario_default("earth_rotation_rad_s")),
-             "[0, inf)", "rad/s, >= 0: the Earth's rotation rate (0: the study's non-rotating "
-             "Earth; 7.292115e-5: the real one)", "Launch site and the rotating Earth"),
+             _in("earth_rotation_rad_s"),
+             f"rad/s, in {_in('earth_rotation_rad_s')}: the Earth's rotation rate (0: the "
+             f"study's non-rotating Earth; {OMEGA_EARTH_RAD_S!r}: the real one)",
+             "Launch site and the rotating Earth"),
     ),
     "catalogue": (
         _Key("path", "path", "", 'a CSV file, or "" for the packaged catalogue',
@@ -150,7 +172,8 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
         _Key("t_s", "numbers", None, "strictly increasing times, s, one per angle",
              "s: the knot times of the thrust's steering angle (absent: the gravity turn)",
              "Steering and limits"),
-        _Key("angle_deg", "numbers", None, "angles in [-90, 90] deg, one per knot time",
+        _Key("angle_deg", "numbers", None,
+             f"angles in [{-MAX_STEERING_DEG:g}, {MAX_STEERING_DEG:g}] deg, one per knot time",
              "deg, + toward the vertical: the steering angle at each knot, linear between",
              "Steering and limits"),
     ),

@@ -15,8 +15,10 @@ from ._catalogue import Motor as Motor
 from ._catalogue import UnknownMotorError as UnknownMotorError
 from ._catalogue import load_catalogue as load_catalogue
 from ._constants import G0_KMS2 as G0_KMS2
+from ._constants import G0_MS2 as G0_MS2
 from ._constants import MU_KM3_S2 as MU_KM3_S2
 from ._constants import OMEGA_EARTH_RAD_S as OMEGA_EARTH_RAD_S
+from ._constants import P0_PA as P0_PA
 from ._constants import R_EARTH_KM as R_EARTH_KM
 from ._design import Design as Design
 from ._design import require_constant_thrust as require_constant_thrust
@@ -42,18 +44,23 @@ from ._orbit import OrbitalElements as OrbitalElements
 from ._orbit import orbit_of as orbit_of
 from ._orbit import orbital_elements as orbital_elements
 from ._orbit import state_from_elements as state_from_elements
+from ._parameters import FIELDS as FIELDS
 from ._parameters import GRAIN_PARAMETERS as GRAIN_PARAMETERS
 from ._parameters import PARAMETER_NAMES as PARAMETER_NAMES
 from ._parameters import PARAMETERS as PARAMETERS
 from ._parameters import Parameter as Parameter
+from ._parameters import check_field as check_field
+from ._parameters import domain_of as domain_of
 from ._parameters import nominal as nominal
 from ._parameters import parameter as parameter
 from ._parameters import set_values as set_values
 from ._scenario import EQUATIONS as EQUATIONS
 from ._scenario import Scenario as Scenario
+from ._scenario import static_atmosphere as static_atmosphere
 from ._state import State as State
 from ._state import relative_velocity as relative_velocity
 from ._status import Status as Status
+from ._status import solve_status as solve_status
 from ._status import status_name as status_name
 from ._steering import MAX_STEERING_DEG as MAX_STEERING_DEG
 from ._steering import Steering as Steering
@@ -69,3 +76,21 @@ from ._vehicle import RATIO_RANGES as RATIO_RANGES
 from ._vehicle import MassRatioWarning as MassRatioWarning
 from ._vehicle import StageRatios as StageRatios
 from ._vehicle import Vehicle as Vehicle
+
+__all__ = [
+    "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2", "GRAIN_PARAMETERS", "INJECTION",
+    "ISP_RANGE_S", "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "P0_PA",
+    "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS", "RATIO_RANGES", "REACH_RA_TOL_KM",
+    "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Catalogue", "Conic", "Design",
+    "ExponentialAtmosphere", "FunctionAtmosphere", "MassRatioWarning", "Motor", "OrbitTarget",
+    "OrbitalElements", "Parameter", "Scenario", "StageRatios", "State", "Status", "Steering",
+    "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle", "ambient_pressure_Pa",
+    "cartesian_equations_of_motion", "cartesian_phase_vector_field", "check_field",
+    "density_kgm3", "domain_of", "drag_kN", "dynamic_pressure_kPa",
+    "dynamic_pressure_of_density_kPa", "equations_of_motion", "gravity", "great_circle",
+    "inclination_rad", "load_catalogue", "nominal", "orbit_of", "orbital_elements",
+    "parameter", "phase_thrust", "phase_vector_field", "polar_equations_of_motion", "reached",
+    "reached_target", "relative_velocity", "require_constant_thrust", "set_values",
+    "solve_status", "specific_forces", "state_from_elements", "static_atmosphere",
+    "status_name", "steered_forces", "steering_angle",
+]

@@ -16,7 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._util._checks import check_range
+from .._util import check_range
+from ._constants import G0_MS2, P0_PA
 
 # A flight may be evaluated a few metres under ground just before its impact event fires, and
 # an adaptive solver may probe further. Clamping keeps exp(-h/H) and the power laws finite
@@ -53,7 +54,9 @@ class ExponentialAtmosphere(eqx.Module):
 
     def __check_init__(self):
         check_range("rho0_kgm3", self.rho0_kgm3, 0.0, lo_open=True)
-        check_range("scale_height_km", self.scale_height_km, 0.0, lo_open=True)
+        from ._parameters import check_field  # the registry imports this module
+
+        check_field("scale_height_km", self.scale_height_km)
 
     def __call__(self, h_km: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Density in kg/m³ at geometric altitude `h_km` (km); h is clamped at -5 km."""
@@ -69,16 +72,12 @@ class ExponentialAtmosphere(eqx.Module):
 
 R0_KM = 6356.766
 """Effective Earth radius for the geometric → geopotential conversion, km."""
-G0_MS2 = 9.80665
-"""Sea-level standard gravity of the 1976 standard, m/s²."""
 R_STAR = 8.31432e3
 """Universal gas constant as defined by the 1976 standard, J/(kmol·K)."""
 M0_KGKMOL = 28.9644
 """Sea-level mean molecular weight, kg/kmol."""
 T0_K = 288.15
 """Sea-level temperature, K."""
-P0_PA = 101325.0
-"""Sea-level pressure, Pa."""
 
 # g0·M0/R* in K per geopotential km: the exponent scale of the hydrostatic equation.
 _GMR = G0_MS2 * M0_KGKMOL / R_STAR * 1e3

@@ -7,11 +7,11 @@ from jaxtyping import Array, ArrayLike, Float
 from .._util import (
     as_float_array,
     check_batch_shapes,
-    check_range,
     check_shape,
     is_concrete,
     numeric_repr,
 )
+from ._parameters import check_field
 
 __all__ = ["Design"]
 
@@ -52,9 +52,8 @@ class Design(eqx.Module):
                                 coast_s=(self.coast_s, 1)))
         if not is_concrete(self):
             return
-        check_range("isp_s", self.isp_s, 0.0, lo_open=True)
-        check_range("mdot_kgs", self.mdot_kgs, 0.0, lo_open=True)
-        check_range("coast_s", self.coast_s, 0.0)
+        for field in ("isp_s", "mdot_kgs", "coast_s"):
+            check_field(field, getattr(self, field))
 
     @property
     def has_tables(self) -> bool:

@@ -40,7 +40,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from .._util._repr import numeric_repr
+from .._util import numeric_repr
 from ._constants import MU_KM3_S2
 
 __all__ = ["Conic", "OrbitalElements", "orbit_of", "orbital_elements", "state_from_elements"]

@@ -19,8 +19,15 @@ parameters go at the end.
 "Calibration"); None where the box depends on the problem (a stage's mass flow: its catalogue
 range; a coast: [0, t_final]) or the parameter is not searched.
 
+The registry is the one home of every domain: the constructors of Design, Vehicle and Scenario,
+the configuration file's valid ranges, the design space's bounds and the command line's help
+read it (`check_field`, `domain_of`). `FIELDS` holds the domains of the inputs that are not
+named parameters (a scenario's t_final_s, r0_km, ...; `Vehicle.from_shares`' total mass and
+structural efficiency): they are never sampled, so they stay out of the sample-table order.
+
 `set_values` writes a value (or a batch of values, leading axis n) into copies of the three
-pytrees; `nominal` reads one back. Both work on NumPy and JAX arrays, inside jit and grad.
+pytrees, refusing a concrete value outside the domain; `nominal` reads one back. Both work on
+NumPy and JAX arrays, inside jit and grad.
 `scale_height_km` needs the exponential atmosphere.
 """
 
@@ -32,11 +39,13 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .._util import check_range
 from ._atmosphere import ExponentialAtmosphere
 from ._catalogue import ISP_RANGE_S
+from ._constants import R_EARTH_KM
 
-__all__ = ["GRAIN_PARAMETERS", "PARAMETERS", "PARAMETER_NAMES", "Parameter", "nominal",
-           "parameter", "set_values"]
+__all__ = ["FIELDS", "GRAIN_PARAMETERS", "PARAMETERS", "PARAMETER_NAMES", "Parameter",
+           "check_field", "domain_of", "nominal", "parameter", "set_values"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,8 +57,9 @@ class Parameter:
         home, the stage split; "grain": a factor on a grain stage's GrainMotor). path:
         attribute path inside that tree.
     index: the stage or coast index for a per-stage field, else None.
-    lower, upper: the physical domain (a value outside it is refused).
-    lower_open: whether `lower` itself is outside the domain.
+    lower, upper: the physical domain (a value outside it is refused; an infinite end means
+        no bound, and the value must be finite).
+    lower_open, upper_open: whether `lower`, `upper` themselves are outside the domain.
     bounds: the default search box (lo, hi), or None (see the module docstring).
     factor: True when the parameter multiplies the value at `path` instead of replacing it
         (isp_scale{n}, mdot_scale{n}; nominal 1).
@@ -66,17 +76,28 @@ class Parameter:
     lower_open: bool = False
     bounds: tuple[float, float] | None = None
     factor: bool = False
+    upper_open: bool = False
 
     def contains(self, value) -> np.ndarray:
         """Elementwise: the value lies in the domain."""
         v = np.asarray(value, dtype=float)
         above = v > self.lower if self.lower_open else v >= self.lower
-        return np.isfinite(v) & above & (v <= self.upper)
+        below = v < self.upper if self.upper_open else v <= self.upper
+        return np.isfinite(v) & above & below
 
     def domain(self) -> str:
-        left = "(" if self.lower_open else "["
-        right = ")" if math.isinf(self.upper) else "]"
+        """The domain as text: "(0, inf)", "[-90, 90]", "any finite number"."""
+        if math.isinf(self.lower) and math.isinf(self.upper):
+            return "any finite number"
+        left = "(" if self.lower_open or math.isinf(self.lower) else "["
+        right = ")" if self.upper_open or math.isinf(self.upper) else "]"
         return f"{left}{self.lower:g}, {self.upper:g}{right}"
+
+    def check(self, value, field: str | None = None) -> None:
+        """ValueError naming `field` (default: this parameter's name), the value and the
+        domain unless every element of a concrete `value` lies in the domain; tracers pass."""
+        check_range(field or self.name, value, self.lower, self.upper,
+                    lo_open=self.lower_open, hi_open=self.upper_open)
 
 
 def _stage(prefix, unit, description, tree, path, lower, lower_open, **kw):
@@ -95,8 +116,11 @@ _ALL = [
               -90.0, 90.0, bounds=(50.0, 89.0)),
     Parameter("v0_kms", "km/s", "launch speed", "scenario", ("v0_kms",), None, 0.0,
               lower_open=True, bounds=(0.001, 0.3)),
+    # A payload of 0 kg would leave nothing with mass after the last burnout (see
+    # docs/model.md, "Vehicle"): the domain is open at 0, for the vehicle, the dispersions and
+    # the design.
     Parameter("payload_kg", "kg", "payload on top of the stages", "vehicle", ("payload_kg",),
-              None, 0.0, bounds=(0.1, 400.0)),
+              None, 0.0, lower_open=True, bounds=(0.1, 400.0)),
     *_stage(("structure", "_kg"), "kg", "structure mass", "vehicle", ("structure_kg",), 0.0,
             False),
     *_stage(("propellant", "_kg"), "kg", "propellant mass", "vehicle", ("propellant_kg",), 0.0,
@@ -142,6 +166,44 @@ def parameter(name: str) -> Parameter:
     except KeyError:
         raise ValueError(f"parameter {name!r} is unknown; valid names: "
                          f"{', '.join(PARAMETER_NAMES)}") from None
+
+
+FIELDS: dict[str, Parameter] = {p.name: p for p in [
+    Parameter("t_final_s", "s", "end of the flight", "scenario", ("t_final_s",), None, 0.0),
+    Parameter("r0_km", "km", "launch radius", "scenario", ("r0_km",), None, R_EARTH_KM),
+    Parameter("mu_km3_s2", "km³/s²", "gravitational parameter", "scenario", ("mu_km3_s2",),
+              None, 0.0),
+    Parameter("longitude_deg", "deg", "launch longitude, east positive", "scenario",
+              ("longitude_deg",), None, -math.inf),
+    Parameter("earth_rotation_rad_s", "rad/s", "the Earth's rotation rate", "scenario",
+              ("earth_rotation_rad_s",), None, 0.0),
+    Parameter("total_mass_kg", "kg", "the mass the stages share (Vehicle.from_shares)",
+              "from_shares", (), None, 0.0, lower_open=True),
+    Parameter("structural_efficiency", "", "SE = m_c/(m_c + m_p) (Vehicle.from_shares)",
+              "from_shares", (), None, 0.0, 1.0, upper_open=True),
+]}
+"""The domains of inputs that are not named parameters: never sampled, designed or fitted."""
+
+# A pytree's per-stage field has the domain of its stage-1 parameter (all stages share it).
+_STAGE_FIELDS = {"isp_s": "isp1_s", "mdot_kgs": "mdot1_kgs", "coast_s": "coast1_s",
+                 "structure_kg": "structure1_kg", "propellant_kg": "propellant1_kg"}
+
+
+def domain_of(field: str) -> Parameter:
+    """The Parameter that holds the domain of `field`: a named parameter, an entry of
+    `FIELDS`, or a per-stage field of a pytree (Design.isp_s: isp1_s's domain)."""
+    name = _STAGE_FIELDS.get(field, field)
+    found = PARAMETERS.get(name) or FIELDS.get(name)
+    if found is None:
+        raise ValueError(f"{field!r} has no domain in the registry; valid names: "
+                         f"{', '.join((*PARAMETER_NAMES, *FIELDS, *_STAGE_FIELDS))}")
+    return found
+
+
+def check_field(field: str, value, label: str | None = None) -> None:
+    """Refuse a concrete `value` of `field` outside its registered domain (ValueError naming
+    `label`, default `field`, the value and the valid range)."""
+    domain_of(field).check(value, label or field)
 
 
 GRAIN_PARAMETERS: tuple[str, ...] = tuple(p.name for p in _ALL if p.tree == "grain")
@@ -195,6 +257,9 @@ def set_values(values: Mapping[str, object], design, vehicle, scenario):
             leaf, np.ndarray | float | int)
         xp = np if use_np else jnp
         value = xp.asarray(value, dtype=float)
+        # tree_at skips the constructors' checks: refuse a known value outside the domain
+        # here (a tracer passes; inside jit a bad value becomes a status, not an exception).
+        p.check(value)
         leaf = xp.asarray(leaf, dtype=float)
         if p.index is None:
             new = value + xp.zeros_like(leaf) if leaf.ndim else value

@@ -9,8 +9,9 @@ from jaxtyping import Array, Float
 
 from .._util import check_batch_shapes, check_choice, check_range, is_concrete
 from ._atmosphere import ExponentialAtmosphere, FunctionAtmosphere
-from ._constants import MU_KM3_S2, R_EARTH_KM
+from ._constants import MU_KM3_S2, OMEGA_EARTH_RAD_S, R_EARTH_KM
 from ._frames import basis
+from ._parameters import check_field, domain_of
 from ._state import State
 from ._steering import Steering
 from ._vehicle import Vehicle
@@ -30,8 +31,9 @@ def _rotation_rate(value) -> float:
         rate = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"earth_rotation_rad_s = {value!r} is not a number; valid range "
-                         "[0, inf) rad/s (7.292115e-5 for the Earth)") from None
-    check_range("earth_rotation_rad_s", rate, 0.0)
+                         f"{domain_of('earth_rotation_rad_s').domain()} rad/s "
+                         f"({OMEGA_EARTH_RAD_S!r} for the Earth)") from None
+    check_field("earth_rotation_rad_s", rate)
     return rate
 
 
@@ -103,13 +105,8 @@ class Scenario(eqx.Module):
                 return
             check_range(name, value)  # a number, finite
         check_batch_shapes({name: (value, 0) for name, value in fields.items()})
-        check_range("density_scale", self.density_scale, 0.0)
-        check_range("v0_kms", self.v0_kms, 0.0, lo_open=True)
-        check_range("gamma0_deg", self.gamma0_deg, -90.0, 90.0)
-        check_range("t_final_s", self.t_final_s, 0.0)
-        check_range("r0_km", self.r0_km, R_EARTH_KM)
-        check_range("mu_km3_s2", self.mu_km3_s2, 0.0)
-        check_range("latitude_deg", self.latitude_deg, -90.0, 90.0)
+        for name, value in fields.items():
+            check_field(name, value)
 
     def site_rad(self):
         """(latitude, longitude, azimuth) of the launch, rad."""

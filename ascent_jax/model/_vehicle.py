@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._util._checks import (
+from .._util import (
     as_float_array,
     as_float_numpy,
     check_batch_shapes,
@@ -18,6 +18,7 @@ from .._util._checks import (
     check_shape,
     is_concrete,
 )
+from ._parameters import check_field
 
 PayloadReading = Literal["payload_in_stage3", "payload_on_top", "payload_in_total"]
 PAYLOAD_READINGS: tuple[str, ...] = ("payload_in_stage3", "payload_on_top", "payload_in_total")
@@ -103,12 +104,9 @@ class Vehicle(eqx.Module):
                                 drag_coefficient=(self.drag_coefficient, 0)))
         if not is_concrete(self):
             return
-        check_range("propellant_kg", self.propellant_kg, 0.0, lo_open=True)
-        check_range("structure_kg", self.structure_kg, 0.0)
-        # A payload of 0 kg would leave nothing with mass after the last burnout.
-        check_range("payload_kg", self.payload_kg, 0.0, lo_open=True)
-        check_range("reference_area_m2", self.reference_area_m2, 0.0)
-        check_range("drag_coefficient", self.drag_coefficient, 0.0)
+        for field in ("propellant_kg", "structure_kg", "payload_kg", "reference_area_m2",
+                      "drag_coefficient"):
+            check_field(field, getattr(self, field))
 
     @classmethod
     def from_shares(
@@ -134,8 +132,8 @@ class Vehicle(eqx.Module):
             "payload_in_total": the shares are of total_mass_kg − payload_kg.
         Warns with MassRatioWarning when a Cornelisse ratio leaves its range (it never refuses).
         """
-        check_range("total_mass_kg", total_mass_kg, 0.0, lo_open=True)
-        check_range("payload_kg", payload_kg, 0.0, lo_open=True)
+        check_field("total_mass_kg", total_mass_kg)
+        check_field("payload_kg", payload_kg)
         check_choice("reading", reading, PAYLOAD_READINGS)
         if not isinstance(warn, bool):
             raise ValueError(f"warn = {warn!r} is not True or False")
@@ -150,7 +148,7 @@ class Vehicle(eqx.Module):
             raise ValueError(f"structural_efficiency has shape {se.shape}; expected one value "
                              "or one per stage (3,)")
         se = np.broadcast_to(se, (3,))
-        check_range("structural_efficiency", se, 0.0, 1.0, hi_open=True)
+        check_field("structural_efficiency", se)
 
         base = total_mass_kg - payload_kg if reading == "payload_in_total" else total_mass_kg
         stage_mass = shares_arr * base

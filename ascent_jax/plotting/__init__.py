@@ -31,3 +31,14 @@ from ._sweep import perigee_apogee_vs_coast as perigee_apogee_vs_coast
 from ._sweep import stage_trajectories as stage_trajectories
 from ._sweep import thrust_profiles as thrust_profiles
 from ._sweep import with_and_without_coast as with_and_without_coast
+
+__all__ = [
+    "bvp_histories", "gamma0_vs_tf", "new_figure", "perigee_apogee_vs_coast",
+    "plot_altitude_downrange", "plot_apsides", "plot_apsides_against_coast",
+    "plot_apsis_histograms", "plot_axial_trade", "plot_calibration_fit",
+    "plot_calibration_residuals", "plot_fan", "plot_grain_sections", "plot_grain_thrust",
+    "plot_ground_track", "plot_loads", "plot_motor", "plot_objective_history",
+    "plot_payload_trade", "plot_steering", "plot_thrust_time",
+    "plot_trajectory_against_reference", "reference_thrust", "reference_trajectory", "save",
+    "stage_trajectories", "thrust_profiles", "with_and_without_coast",
+]

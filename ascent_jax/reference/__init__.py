@@ -16,9 +16,18 @@ from ._selection import METRIC as METRIC
 from ._selection import SelectionResult as SelectionResult
 from ._selection import select_motors as select_motors
 from ._selection import trajectory_distance as trajectory_distance
+from ._shooting import R_TARGET_KM as R_TARGET_KM
 from ._shooting import REFERENCE_KEYS as REFERENCE_KEYS
 from ._shooting import BVPSolution as BVPSolution
 from ._shooting import BVPTrajectory as BVPTrajectory
 from ._shooting import linear_guess as linear_guess
 from ._shooting import solve_reference as solve_reference
 from ._shooting import solve_reference_for_gamma0 as solve_reference_for_gamma0
+
+__all__ = [
+    "METRIC", "REFERENCE_KEYS", "R_TARGET_KM", "BVPSolution", "BVPStatus", "BVPTrajectory",
+    "ReferenceFlight", "SelectionResult", "bvp_status_name", "catalogue_mean_isp",
+    "costate_rhs", "dynamics", "hamiltonian", "linear_guess", "optimal_control",
+    "reference_flight", "select_motors", "solve_reference", "solve_reference_for_gamma0",
+    "state_costate_rhs", "trajectory_distance",
+]

@@ -40,7 +40,7 @@ from .._util import (
     json_number,
     numeric_repr,
 )
-from ..model import INJECTION, MU_KM3_S2, R_EARTH_KM
+from ..model import INJECTION, MU_KM3_S2, R_EARTH_KM, check_field
 from ..runtime import persistent_jit
 from ._problem import (
     BVPStatus,
@@ -522,7 +522,7 @@ def _check_tf(tf):
 def _check_options(*, v0_kms, n_segments, node_power, rtol, atol, R, method, tol, max_steps,
                    max_steps_ode, continuation_steps=1):
     """ValueError naming the field for any option out of its range."""
-    check_range("v0_kms", v0_kms, 0.0, lo_open=True)
+    check_field("v0_kms", v0_kms)
     check_count("n_segments", n_segments)
     check_range("node_power", node_power, 0.0, lo_open=True)
     check_solver_tolerance("rtol", rtol)
@@ -666,6 +666,7 @@ def solve_reference_for_gamma0(
     the refinement fails, and the solver's own status otherwise. `gamma0_range_deg` is set in
     every result.
     """
+    # Narrower than the parameter's domain [-90, 90]: the 2PBVP's ascent climbs.
     check_range("gamma0_deg", gamma0_deg, 0.0, 90.0, lo_open=True, hi_open=True)
     _check_options(v0_kms=v0_kms, n_segments=n_segments, node_power=node_power, rtol=rtol,
                    atol=atol, R=R, method="auto", tol=tol, max_steps=max_steps,

@@ -17,3 +17,9 @@ from ._memo import MEMO_BOUND as MEMO_BOUND
 from ._memo import clear_memo as clear_memo
 from ._memo import memo as memo
 from ._memo import memo_kinds as memo_kinds
+
+__all__ = [
+    "MEMO_BOUND", "cache_dir", "clear_memo", "compile_ahead", "map_count", "map_limit",
+    "memo", "memo_kinds", "persistent_jit", "release_if_crowded", "use_all_cores",
+    "use_compilation_cache",
+]

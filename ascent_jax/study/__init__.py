@@ -7,3 +7,8 @@ from ._table6 import StudyRow as StudyRow
 from ._table6 import printed_sigma as printed_sigma
 from ._table6 import study_table6 as study_table6
 from ._table6 import table6_array as table6_array
+
+__all__ = [
+    "STUDY_PICKS", "TABLE6_COLUMNS", "StudyRow", "printed_sigma", "study_table6",
+    "table6_array",
+]

@@ -1,13 +1,14 @@
-"""Constants of the motor layer (SI). Kept here, not imported, so the subpackage stands alone."""
+"""Constants of the motor layer (SI). g0 and the standard pressure are the model's own
+(model/_constants.py): each constant has one definition."""
 
-G0_MS2 = 9.80665
-"""Standard gravity, m/s², the Isp convention (Isp = I / (m g0))."""
+from .._constants import G0_MS2 as G0_MS2
+from .._constants import P0_PA
 
 R_UNIVERSAL = 8314.462618
 """Universal gas constant, J/(kmol K): the exact SI value (8.314462618 J/(mol K)), the value
 openMotor uses (motorlib/constants.py); with a molar mass in g/mol, R/M is in J/(kg K)."""
 
-P_STANDARD_PA = 101325.0
+P_STANDARD_PA = P0_PA
 """Standard sea-level pressure, Pa: the ambient pressure when a file gives none."""
 
 WEB_BURNOUT_THRESHOLD_M = 0.001 / 39.37
