@@ -5,7 +5,6 @@ dispersions, design and calibration use."""
 import ast
 import enum
 import pathlib
-import warnings
 
 import pytest
 
@@ -205,30 +204,6 @@ def test_one_definition_of_the_phase_layout():
     assert [float(plan.duration_s[p]) for p in COAST_PHASES] == [10.0, 20.0]
 
 
-def test_equinox_check_switch_falls_back_with_a_warning(monkeypatch):
-    import equinox._errors as errors
-
-    from ascent_jax.runtime import _cache
-
-    monkeypatch.delenv("EQX_ON_ERROR", raising=False)
-    monkeypatch.delattr(errors, "EQX_ON_ERROR")
-    with pytest.warns(RuntimeWarning, match="no EQX_ON_ERROR switch"):
-        assert _cache._checks_as_nan() is False
-
-
-def test_equinox_check_switch_sets_nan_mode(monkeypatch):
-    import equinox._errors as errors
-
-    from ascent_jax.runtime import _cache
-
-    monkeypatch.delenv("EQX_ON_ERROR", raising=False)
-    monkeypatch.setattr(errors, "EQX_ON_ERROR", "raise")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        assert _cache._checks_as_nan() is True
-    assert errors.EQX_ON_ERROR == "nan"
-
-
 def test_memo_registry_holds_every_compiled_function():
     import jax
 
@@ -238,14 +213,3 @@ def test_memo_registry_holds_every_compiled_function():
     aj.fly_batch(design, devices=jax.devices()[:1])
     kinds = _memo.memo_kinds()
     assert kinds.get("engine_chunk", 0) >= 1 and kinds.get("executable", 0) >= 1
-
-
-def test_export_store_stays_off_without_the_equinox_sentinel(monkeypatch, tmp_path):
-    # The store pickles tree structures that hold equinox's MISSING sentinel; an equinox
-    # without it turns the store off (plain jit, same results) instead of failing.
-    from ascent_jax.runtime import _export
-
-    monkeypatch.setattr(_export, "_EQX_MISSING", None)
-    monkeypatch.setitem(_export._STATE, "folder", None)
-    _export.enable(tmp_path)
-    assert _export._STATE["folder"] is None

@@ -11,13 +11,15 @@ A user's own `EQX_ON_ERROR` is kept as given.
 A cache folder that cannot be made or written turns the cache off for the run, with one
 warning (results are the same, only slower). A damaged entry of JAX's cache is replaced: JAX
 reads it, fails, warns and compiles afresh, but would never overwrite it, so every later run
-would warn and compile again (`_ReplacingCache`).
+would warn and compile again (`_private.ReplacingCache`).
 """
 
 import os
 import uuid
 import warnings
 from pathlib import Path
+
+from . import _private
 
 __all__ = ["cache_dir", "use_compilation_cache"]
 
@@ -35,25 +37,10 @@ def cache_dir() -> Path:
 
 def _checks_as_nan() -> bool:
     """Switch equinox's runtime checks to NaN mode for this process; True when they are (or
-    the user's own EQX_ON_ERROR decides). equinox reads the module global `EQX_ON_ERROR` of
-    its private `_errors` module each time a check is traced; the environment variable only
-    sets it at import, which has already happened. Where that global is gone (another equinox),
-    the checks stay host callbacks: nothing breaks, but JAX then keeps no executable that holds
-    one, and this says so once."""
-    if "EQX_ON_ERROR" in os.environ:
-        return True
-    try:
-        from equinox import _errors
-    except ImportError:
-        _errors = None
-    if _errors is None or not isinstance(getattr(_errors, "EQX_ON_ERROR", None), str):
-        warnings.warn("this equinox has no EQX_ON_ERROR switch: its runtime checks stay host "
-                      "callbacks, and executables that contain one are not cached (results "
-                      "are unchanged; set EQX_ON_ERROR=nan before starting Python to cache "
-                      "them)", RuntimeWarning, stacklevel=3)
-        return False
-    _errors.EQX_ON_ERROR = "nan"
-    return True
+    the user's own EQX_ON_ERROR decides). The environment variable only takes effect when
+    equinox is imported, which has already happened, so the switch itself is set
+    (`_private.equinox_checks_as_nan`, which says so where this equinox has none)."""
+    return "EQX_ON_ERROR" in os.environ or _private.equinox_checks_as_nan()
 
 
 def _writable(path: Path) -> str | None:
@@ -67,58 +54,6 @@ def _writable(path: Path) -> str | None:
     except OSError as err:
         return err.strerror or str(err)
     return None
-
-
-class _ReplacingCache:
-    """JAX's file cache, except that an entry which failed to load is replaced.
-
-    JAX asks the cache for an entry (`get`) and, only when it could not use what it got,
-    compiles and offers the new executable (`put`), which its file cache ignores for a key it
-    already has. A `put` of a key that this process was served is therefore a damaged entry:
-    it is removed first, so the new executable takes its place.
-    """
-
-    def __init__(self, base):
-        self._base = base
-        self._served: set[str] = set()
-
-    def __getattr__(self, name):
-        return getattr(self._base, name)
-
-    def get(self, key):
-        value = self._base.get(key)
-        if value is not None:
-            self._served.add(key)
-        return value
-
-    def put(self, key, value):
-        if key in self._served:
-            self._served.discard(key)
-            path = Path(self._base.path) / f"{key}-cache"
-            try:
-                path.unlink(missing_ok=True)
-            except OSError:
-                pass
-        return self._base.put(key, value)
-
-
-def _replace_damaged_entries() -> bool:
-    """Wrap JAX's file cache in `_ReplacingCache`; False where this JAX has no such cache (the
-    cache then works as JAX's own: a damaged entry is compiled afresh each run)."""
-    try:
-        from jax._src import compilation_cache as cc
-        from jax._src.lru_cache import LRUCache
-
-        if cc._cache is None:
-            cc._initialize_cache()
-        if isinstance(cc._cache, _ReplacingCache):
-            return True
-        if not isinstance(cc._cache, LRUCache):
-            return False
-        cc._cache = _ReplacingCache(cc._cache)
-        return True
-    except Exception:  # noqa: BLE001 - another JAX: its own cache, unchanged
-        return False
 
 
 def _point_jax_cache(path: Path | None) -> None:
@@ -171,6 +106,6 @@ def use_compilation_cache(enabled: bool = True) -> Path | None:
     # `fly`, and their entries are a few hundred kB.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    _replace_damaged_entries()
+    _private.replace_damaged_cache_entries()
     _export.enable(path / "exports")
     return path

@@ -36,6 +36,7 @@ import os
 import pickle
 import sys
 import types
+import warnings
 from importlib import metadata
 from pathlib import Path
 
@@ -43,6 +44,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from . import _private
 
 __all__ = ["persistent_jit"]
 
@@ -59,28 +62,22 @@ _DATA_MODULES = ("ascent_jax", "equinox", "optax", "diffrax", "optimistix", "lin
 
 _MAGIC = b"ascent_jax export 2\n"
 
-try:
-    # equinox marks absent fields of a module's tree structure with this sentinel; it must
-    # survive pickling as the same object, or unflattening a loaded structure fails.
-    from equinox._module._flatten import MISSING as _EQX_MISSING
-except ImportError:  # another equinox: the export store stays off, nothing else changes
-    _EQX_MISSING = None
+# equinox marks absent fields of a module's tree structure with this sentinel; it must survive
+# pickling as the same object, or unflattening a loaded structure fails.
+_EQX_MISSING = _private.equinox_missing()
 
-try:
-    from jax._src.tree_util import default_registry as _DEFAULT_REGISTRY
-except ImportError:  # another JAX: entries do not load (each is traced afresh)
-    _DEFAULT_REGISTRY = None
+# A pickled tree structure names its registry by where JAX defines it, a private module; the
+# entry refers to the public object instead (`_Pickler`).
+_REGISTRY = jax.tree_util.default_registry
 
 _PYTREEDEF = type(jax.tree_util.tree_structure(0))
 
 
 def _allowed_globals() -> dict:
     """The globals other than data classes that an entry's output structure may name: JAX's
-    tree structure and its registry, and NumPy's scalar and dtype (static numbers)."""
+    tree structure, and NumPy's scalar and dtype (static numbers)."""
     allowed = {(_PYTREEDEF.__module__, _PYTREEDEF.__name__): _PYTREEDEF, ("numpy", "dtype"):
                np.dtype}
-    if _DEFAULT_REGISTRY is not None:
-        allowed[("jax._src.tree_util", "default_registry")] = _DEFAULT_REGISTRY
     try:
         from numpy._core.multiarray import scalar
     except ImportError:  # NumPy 1
@@ -94,8 +91,15 @@ _ALLOWED_GLOBALS = _allowed_globals()
 
 
 def enable(folder: Path | None) -> None:
-    """Keep exported computations in `folder` (None: off). Called by `use_compilation_cache`."""
-    _STATE["folder"] = None if folder is None or _EQX_MISSING is None else Path(folder)
+    """Keep exported computations in `folder` (None: off). Called by `use_compilation_cache`.
+    Without equinox's sentinel the store stays off, with one warning: only the tracing is
+    repeated."""
+    if folder is not None and _EQX_MISSING is None:
+        warnings.warn("this equinox has no MISSING sentinel that the store of traced "
+                      "computations can keep: each run traces afresh (results are unchanged)",
+                      RuntimeWarning, stacklevel=3)
+        folder = None
+    _STATE["folder"] = None if folder is None else Path(folder)
 
 
 # ---- what may be stored ------------------------------------------------------------------
@@ -179,6 +183,8 @@ def storable(fun, static, in_tree) -> bool:
 
 class _Pickler(pickle.Pickler):
     def persistent_id(self, obj):
+        if obj is _REGISTRY:
+            return "jax.default_registry"
         return "eqx.MISSING" if obj is _EQX_MISSING else None
 
 
@@ -205,6 +211,8 @@ class _Unpickler(pickle.Unpickler):
         raise pickle.UnpicklingError(f"global {module}.{name} is not allowed in an entry")
 
     def persistent_load(self, pid):
+        if pid == "jax.default_registry":
+            return _REGISTRY
         if pid != "eqx.MISSING":
             raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
         return _EQX_MISSING
