@@ -324,6 +324,14 @@ def test_one_definition_of_the_phase_layout():
     for n, p in enumerate(BURN_PHASES):
         assert float(plan.thrust_kN[p]) > 0 and float(plan.drop_kg[p]) > 0, n
     assert [float(plan.duration_s[p]) for p in COAST_PHASES] == [10.0, 20.0]
+    # Each phase belongs to the stage that burns in it, a coast to the one that burnt before.
+    from ascent_jax.flight import PHASE_STAGE, constant_burn, stage_of_phase
+
+    for p in range(N_PHASES):
+        burning = stage_of_phase(p)
+        assert PHASE_STAGE[p] == (burning - 1 if burning else PHASE_STAGE[p - 1]), p
+    burn, thrust = constant_burn(272.0, 300.0, 8000.0)
+    assert float(burn) == 8000.0 / 300.0 and float(thrust) == 300.0 * aj.G0_KMS2 * 272.0
 
 
 def test_memo_registry_holds_every_compiled_function():

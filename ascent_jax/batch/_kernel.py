@@ -29,12 +29,14 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array
 
 from .._util import hermite
 from ..flight import (
     IMPACT_RADIUS_KM,
     N_PHASES,
+    PHASE_STAGE,
     PhasePlan,
     drop_structure,
     hermite_argmax,
@@ -60,6 +62,7 @@ _N_STAGES = 13  # b_sol and b_error vanish on the 14th (FSAL) stage, so it is ne
 
 # The impact is located to this distance from that level, km (1 µm).
 _IMPACT_TOL_KM = 1e-9
+_STAGE_OF = np.asarray(PHASE_STAGE, np.int32)  # past the last phase: the last stage
 
 _GUESS = 0.01
 H_MAX_FIRST = 0.1  # largest first step of a phase, in normalised phase time
@@ -402,7 +405,7 @@ def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
         c = c.replace(knot=sel(_pick_int(c.knot0, p_new), c.knot),
                       table_phase=sel(jnp.any((ids == p_new) & motors.phase_mask()),
                                       c.table_phase),
-                      stage=sel(jnp.minimum(p_new // 2, 2).astype(jnp.int32), c.stage))
+                      stage=sel(jnp.asarray(_STAGE_OF)[jnp.minimum(p_new, N_PHASES - 1)], c.stage))
     return c.replace(ends=ends, ends_t=ends_t, status=status, phase=sel(p_new, c.phase),
                      s=sel(0.0, c.s), h=sel(_first_step(c, p_new), c.h),
                      first=go | c.first, tau=sel(_pick(c.plan.duration_s, p_new), c.tau),

@@ -35,13 +35,13 @@ from ..flight import (
     COAST_PHASES,
     N_PHASES,
     Loads,
+    constant_burn,
     drop_structure,
     form_of,
     hermite_max,
     phase_samples,
 )
 from ..model import (
-    G0_KMS2,
     R_EARTH_KM,
     Catalogue,
     Design,
@@ -191,8 +191,7 @@ def _prefix_solve(isp1, mdot1, coast_max, s_save, *, vehicle, scenario):
     controller = diffrax.PIDController(rtol=1e-12, atol=1e-12, norm=form.norm)
     event = diffrax.Event(form.impact_condition,
                           root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
-    tb = vehicle.propellant_kg[0] / mdot1
-    thrust = mdot1 * G0_KMS2 * isp1
+    tb, thrust = constant_burn(isp1, mdot1, vehicle.propellant_kg[0])
     y0 = form.tree(form.initial(scenario.initial_state(vehicle), scenario))
     s_burn = jnp.linspace(0.0, 1.0, _N_BURN_SAVE)
 

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from .._util import hermite, hermite_slope
+from ..flight import N_PHASES, PHASE_STAGE, padded_table, stage_of_phase
 from ..model.motors import KNOT_FIELDS, MotorTable
 
 __all__ = ["PAD", "KernelMotors", "KnotTables", "Window", "entry_knot", "kernel_tables",
@@ -83,7 +84,8 @@ class KernelMotors(eqx.Module):
 
     def phase_mask(self) -> Array:
         """(6,) whether each phase burns a table."""
-        return jnp.asarray([self.stages[p // 2] if p % 2 == 0 else False for p in range(6)])
+        return jnp.asarray([stage_of_phase(p) is not None and self.stages[PHASE_STAGE[p]]
+                            for p in range(N_PHASES)])
 
     def window(self, row, stage, knot, tau, s) -> "Window":
         lead = (row, stage) if self.batched else (stage,)
@@ -102,8 +104,6 @@ def kernel_tables(motors) -> KnotTables:
     MotorTable | None, one flight's), each padded to the longest's K and PAD more copies of its
     last knot, with a table of zeros where a stage burns at constant thrust (its slot is never
     read: `table_stages`)."""
-    from ..flight import padded_table
-
     k = max(m.t_s.shape[-1] for m in motors if m is not None) + PAD
     zeros = jnp.zeros(k)
     blank = MotorTable(t_s=zeros, thrust_N=zeros, mdot_kgs=zeros, pressure_factor=zeros,

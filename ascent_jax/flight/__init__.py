@@ -17,8 +17,10 @@ from ._phases import BURN_PHASES as BURN_PHASES
 from ._phases import COAST_PHASES as COAST_PHASES
 from ._phases import IMPACT_RADIUS_KM as IMPACT_RADIUS_KM
 from ._phases import N_PHASES as N_PHASES
+from ._phases import PHASE_STAGE as PHASE_STAGE
 from ._phases import PHASES as PHASES
 from ._phases import PhasePlan as PhasePlan
+from ._phases import constant_burn as constant_burn
 from ._phases import drop_structure as drop_structure
 from ._phases import flown_vehicle as flown_vehicle
 from ._phases import inputs_finite as inputs_finite
@@ -30,8 +32,8 @@ from ._warnings import phase_warnings as phase_warnings
 
 __all__ = [
     "BURN_PHASES", "CARTESIAN", "COAST_PHASES", "FLY_KEYS", "IMPACT_RADIUS_KM", "N_PHASES",
-    "PHASES", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "Trajectory",
-    "drop_structure", "flown_vehicle", "fly", "form_of", "hermite_argmax", "hermite_max",
-    "inputs_finite", "liftoff_thrust_to_weight", "padded_table", "phase_plan",
+    "PHASES", "PHASE_STAGE", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "Trajectory",
+    "constant_burn", "drop_structure", "flown_vehicle", "fly", "form_of", "hermite_argmax",
+    "hermite_max", "inputs_finite", "liftoff_thrust_to_weight", "padded_table", "phase_plan",
     "phase_samples", "phase_warnings", "stage_of_phase",
 ]

@@ -14,9 +14,9 @@ from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
 from ..model.motors import KNOT_FIELDS, ConstantMotor, MotorTable, expended_mass, total_impulse
 from ._forms import IMPACT_MARGIN_KM
 
-__all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES", "PhasePlan",
-           "drop_structure", "flown_vehicle", "inputs_finite", "liftoff_thrust_to_weight",
-           "phase_plan", "stage_of_phase"]
+__all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES",
+           "PHASE_STAGE", "PhasePlan", "constant_burn", "drop_structure", "flown_vehicle",
+           "inputs_finite", "liftoff_thrust_to_weight", "phase_plan", "stage_of_phase"]
 
 PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
 """Names of the six flight phases, in flight order."""
@@ -27,6 +27,10 @@ BURN_PHASES: tuple[int, int, int] = (0, 2, 4)
 """Indices in PHASES of the burns of stages 1, 2, 3 (their ends are the burnouts)."""
 COAST_PHASES: tuple[int, int] = (1, 3)
 """Indices in PHASES of coast 1 and coast 2 (the design's coasts)."""
+PHASE_STAGE: tuple[int, ...] = (0, 0, 1, 1, 2, 2)
+"""The stage (0-based) each phase belongs to: the stage that burns in it, or, for a coast, the
+one that burnt before it (its motor table stays the current one). Every driver maps phases to
+stages with this table."""
 IMPACT_RADIUS_KM = R_EARTH_KM - IMPACT_MARGIN_KM
 """The flight ends on the ground when r falls below this radius, km."""
 
@@ -128,13 +132,18 @@ def _table_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePl
     )
 
 
+def constant_burn(isp_s, mdot_kgs, propellant_kg):
+    """(burn time s, thrust kN) of a stage at constant thrust: its propellant over its mass
+    flow, and ṁ g0 Isp. The one formula of both, for `phase_plan` and the sweep's prefix."""
+    return propellant_kg / mdot_kgs, mdot_kgs * G0_KMS2 * isp_s
+
+
 def phase_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePlan:
     """Durations, thrust, mass flow and dropped mass of the six phases (docs/model.md, "Motor
     catalogue", "Motors in flight" and "Phases and end of flight")."""
     if design.motors is not None:
         return _table_plan(design, vehicle, scenario)
-    burn = vehicle.propellant_kg / design.mdot_kgs
-    thrust = design.mdot_kgs * G0_KMS2 * design.isp_s
+    burn, thrust = constant_burn(design.isp_s, design.mdot_kgs, vehicle.propellant_kg)
     tc1, tc2 = design.coast_s[0], design.coast_s[1]
     end_of_burn3 = burn[0] + tc1 + burn[1] + tc2 + burn[2]
     # An end time before the last burnout means the flight ends at burnout; the max keeps
