@@ -39,10 +39,25 @@ def test_cornelisse_ratios_by_hand():
 
 
 def test_warns_but_does_not_refuse_out_of_range_ratios():
-    # Stage 3 carries 50 kg on 192 kg: PR = 0.26 > 0.2.
+    # Stage 3 carries 50 kg on 192 kg: PR = 0.26 > 0.2. Asked for, the check says so.
     with pytest.warns(MassRatioWarning, match="stage 3: PR"):
-        v = Vehicle.from_shares()
+        v = Vehicle.from_shares(warn=True)
     assert v.liftoff_mass_kg == 12_800.0
+    # A vehicle off the defaults is checked without being asked (PR = 60/192 = 0.31).
+    with pytest.warns(MassRatioWarning, match="stage 3: PR"):
+        Vehicle.from_shares(payload_kg=60.0)
+    with pytest.warns(MassRatioWarning, match="stage 3: PR"):
+        Vehicle.from_shares(total_mass_kg=12_000.0)
+
+
+def test_the_defaults_do_not_warn():
+    # The study's own vehicle is known to leave the PR range (docs/model.md, "Vehicle"); the
+    # README's tour starts with it, and its first line must not warn.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Vehicle.from_shares().liftoff_mass_kg == 12_800.0
+        Vehicle.from_shares(12_800.0, (0.91, 0.075, 0.015), 0.2, 50.0)
+        Vehicle.from_shares(warn=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         Vehicle.from_shares(payload_kg=30.0)  # PR = 30/192 = 0.156: in range, no warning

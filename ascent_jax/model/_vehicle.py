@@ -1,6 +1,7 @@
 """The three-stage vehicle: mass model (docs/model.md, "Vehicle"), aerodynamics, and Cornelisse
 ratios."""
 
+import inspect
 import warnings
 from typing import Literal
 
@@ -36,6 +37,21 @@ RATIO_RANGES: dict[str, tuple[float, float]] = {
 
 class MassRatioWarning(UserWarning):
     """A stage's Cornelisse ratio lies outside its usual design range (docs/model.md, "Vehicle")."""
+
+
+def _all_defaults(given: dict) -> bool:
+    """Whether every argument of `Vehicle.from_shares` in `given` equals its default."""
+    defaults = inspect.signature(Vehicle.from_shares).parameters
+
+    def same(value, default):
+        if isinstance(value, str) or isinstance(default, str):
+            return value == default
+        try:
+            return np.array_equal(np.asarray(value, dtype=float), np.asarray(default, float))
+        except (TypeError, ValueError):
+            return False
+
+    return all(same(value, defaults[name].default) for name, value in given.items())
 
 
 class StageRatios(eqx.Module):
@@ -119,7 +135,7 @@ class Vehicle(eqx.Module):
         reference_area_m2: float = np.pi * 0.55**2 / 4.0,
         drag_coefficient: float = 0.5,
         *,
-        warn: bool = True,
+        warn: bool | None = None,
     ) -> "Vehicle":
         """The study's mass model (docs/model.md, "Vehicle"): stages share `total_mass_kg` by
         `shares`.
@@ -131,12 +147,22 @@ class Vehicle(eqx.Module):
             "payload_on_top": the payload is extra; liftoff = total_mass_kg + payload_kg.
             "payload_in_total": the shares are of total_mass_kg − payload_kg.
         Warns with MassRatioWarning when a Cornelisse ratio leaves its range (it never refuses).
+        `warn`: True always checks, False never; None (default) checks unless every argument
+        is the default: the study's own vehicle is known to leave the PR range at stage 3
+        (0.26, docs/model.md "Vehicle"), and a warning on the defaults would teach users to
+        ignore it.
         """
         check_field("total_mass_kg", total_mass_kg)
         check_field("payload_kg", payload_kg)
         check_choice("reading", reading, PAYLOAD_READINGS)
-        if not isinstance(warn, bool):
-            raise ValueError(f"warn = {warn!r} is not True or False")
+        if warn is not None and not isinstance(warn, bool):
+            raise ValueError(f"warn = {warn!r} is not True, False or None")
+        if warn is None:
+            given = dict(total_mass_kg=total_mass_kg, shares=shares,
+                         structural_efficiency=structural_efficiency, payload_kg=payload_kg,
+                         reading=reading, reference_area_m2=reference_area_m2,
+                         drag_coefficient=drag_coefficient)
+            warn = not _all_defaults(given)
         shares_arr = as_float_numpy("shares", shares)
         check_shape("shares", shares_arr, (3,))
         check_range("shares", shares_arr, 0.0, 1.0, lo_open=True)
