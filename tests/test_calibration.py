@@ -2,6 +2,7 @@
 against finite differences, identifiability and bounds, the observation file and the CLI."""
 
 import json
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -36,14 +37,15 @@ def _exact(free):
     return _EXACT[free]
 
 
-def synthetic(truth, seed, quantities=("r_km", "V_kms", "gamma_deg"), times=TIMES):
+def synthetic(truth, seed, quantities=("r_km", "V_kms", "gamma_deg"), times=TIMES,
+              flights=FLIGHTS):
     """Observations flown by `fly` at rtol 1e-12 with the parameters `truth`, plus Gaussian
     noise of SIGMA."""
     free = tuple(truth)
     theta = jnp.asarray([truth[n] for n in free])
     rng = np.random.default_rng(seed)
     rows = []
-    for k, (design, ts) in enumerate(zip(FLIGHTS, times, strict=True)):
+    for k, (design, ts) in enumerate(zip(flights, times, strict=True)):
         st = _exact(free)(theta, design, jnp.asarray(ts))
         exact = dict(r_km=np.asarray(st.r_km), V_kms=np.asarray(st.V_kms),
                      gamma_deg=np.rad2deg(np.asarray(st.gamma_rad)))
@@ -335,3 +337,48 @@ def test_cli_unknown_parameter_is_one_line(tmp_path, capsys):
                      "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "lift" in err[0] and "drag_coefficient" in err[0]
+
+
+# The example file of the README: two flights of 1D+2B+3C (coast 1 of 50 and 150 s) observed
+# by a tracking radar (SIGMA, Gaussian noise of seed 2026) with a drag coefficient of 0.62 and
+# a scale height of 6.7 km, where the model's defaults are 0.5 and 7.2.
+EXAMPLE_FILE = pathlib.Path(__file__).parents[1] / "examples" / "observations.csv"
+EXAMPLE_TRUTH = dict(drag_coefficient=0.62, scale_height_km=6.7)
+EXAMPLE_HEADER = ("stage1,stage2,stage3,coast1_s,coast2_s,t_s,r_km,sigma_r_km,V_kms,"
+                  "sigma_V_kms,gamma_deg,sigma_gamma_deg")
+
+
+def example_lines():
+    """The example file's lines, flown again from EXAMPLE_TRUTH."""
+    obs = synthetic(EXAMPLE_TRUTH, seed=2026, times=TIMES[:2], flights=FLIGHTS[:2])
+    lines = [EXAMPLE_HEADER]
+    for i in range(obs.n):
+        c1 = float(FLIGHTS[int(obs.flight[i])].coast_s[0])
+        r, v, g = (float(obs.values[i, k]) for k in (1, 2, 3))
+        lines.append(f"1D,2B,3C,{c1:g},0,{obs.t_s[i]:g},{r:.6f},{SIGMA['r_km']:g},{v:.7f},"
+                     f"{SIGMA['V_kms']:g},{g:.5f},{SIGMA['gamma_deg']:g}")
+    return lines
+
+
+def test_the_example_observations_are_the_known_flight():
+    # Each number of the shipped file is the known flight's with its noise, rounded to the
+    # digits written (far below σ); compared as numbers, so a last digit may round either way.
+    shipped = [line.split(",") for line in EXAMPLE_FILE.read_text(encoding="utf-8").splitlines()]
+    again = [line.split(",") for line in example_lines()]
+    assert shipped[0] == again[0] and len(shipped) == len(again) == 14
+    for have, want in zip(shipped[1:], again[1:], strict=True):
+        assert have[:6] == want[:6]
+        for h, w in zip(have[6:], want[6:], strict=True):
+            digits = len(w.split(".")[1]) if "." in w else 0
+            assert abs(float(h) - float(w)) <= 1.01 * 10.0 ** -digits, (have, want)
+
+
+@pytest.mark.slow
+def test_the_example_observations_calibrate_back_to_the_truth(tmp_path, capsys):
+    rc = cli_main(["calibrate", "--observations", str(EXAMPLE_FILE), "--free",
+                   *EXAMPLE_TRUTH, "--out", str(tmp_path / "cal"), "--json"])
+    assert rc == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["status"] == "converged"
+    for name, truth in EXAMPLE_TRUTH.items():
+        assert abs(record["parameters"][name] - truth) < 3 * record["sigma"][name], name
