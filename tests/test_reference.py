@@ -95,7 +95,7 @@ def test_reference_cli_json(solved, capsys):
     assert rc == 0, err
     record = json.loads(out)
     assert tuple(record) == REFERENCE_KEYS
-    assert record["status"] == "success"
+    assert record["status"] == "ok"  # one word for success, as a flight's status
     assert abs(record["gamma0_deg"] - float(sol.gamma0_deg)) < 1e-8
     assert abs(record["r_final_km"] - 6578.14) < 1e-6
 

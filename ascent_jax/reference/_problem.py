@@ -27,8 +27,10 @@ __all__ = ["BVPStatus", "bvp_status_name", "costate_rhs", "dynamics", "hamiltoni
 class BVPStatus(enum.IntEnum):
     """Outcome of a reference-trajectory solve (an int code in `BVPSolution.status`)."""
 
+    ok = 0
+    """Converged: the shooting residual is below tolerance. Named as a flight's success is
+    (`Status.OK`, printed "ok"); `success` is the same member under its former name."""
     success = 0
-    """Converged: the shooting residual is below tolerance."""
     failed_to_converge = 1
     """The root finder hit max_steps before the residual met tolerance."""
     nonfinite = 2
@@ -40,7 +42,7 @@ class BVPStatus(enum.IntEnum):
 
 
 _MESSAGES = {
-    BVPStatus.success: "converged: shooting residual below tolerance",
+    BVPStatus.ok: "converged: shooting residual below tolerance",
     BVPStatus.failed_to_converge: "the root finder hit max_steps before the residual met "
                                   "tolerance",
     BVPStatus.nonfinite: "the shooting residual became NaN or inf (e.g. v crossed 0 in a "
@@ -53,7 +55,7 @@ _MESSAGES = {
 
 
 def bvp_status_name(status) -> str:
-    """Name of a BVPStatus value, e.g. 'success'."""
+    """Name of a BVPStatus value, e.g. 'ok'."""
     return enum_name(BVPStatus, status)
 
 
