@@ -22,7 +22,8 @@ P4_gravity_turn, axial_trade from P4) brings that one with it.
 
 Each study's result is written as soon as it completes, study_<name>.json: its record, the
 inputs it was computed from (the configuration, the catalogue's digest, the package version,
-the study's own settings and the study files it starts from) and, for P1, P2 and the P4s, the
+a digest of the package's files and the libraries (an edited file recomputes), the study's own
+settings and the study files it starts from) and, for P1, P2 and the P4s, the
 optimum's design, vehicle and scenario. The figures follow at the end, and result.json last:
 until it is written the folder has no manifest (.ascent_jax-run.json), so it reads as
 incomplete (`aj.io.run_complete`).
@@ -53,7 +54,7 @@ import ascent_jax as aj
 import ascent_jax.plotting as figs
 from ascent_jax.cli import ScriptParser, run_script
 from ascent_jax.design import PAYLOAD_FREE, Limits, catalogue_screen, maximize_payload
-from ascent_jax.io import json_safe, package_version, provenance
+from ascent_jax.io import environment_digest, json_safe, package_version, provenance
 
 # Before any array is made: one XLA host device per core (unless XLA_FLAGS is set).
 aj.use_all_cores()
@@ -305,11 +306,12 @@ def _digest(stored) -> str:
 
 
 def _inputs(name, cfg, done) -> dict:
-    """What a study's result depends on besides the code: a stored study with equal inputs is
-    reused. The configuration's file name is left out (its settings are in), the digest of
-    each study it starts from is in (a recomputed P1 makes P2 stale)."""
+    """What a study's result depends on: a stored study with equal inputs is reused. `code`
+    is the digest of the package's files and the libraries (an edited file recomputes). The
+    configuration's file name is left out (its settings are in), the digest of each study it
+    starts from is in (a recomputed P1 makes P2 stale)."""
     config = {k: v for k, v in cfg.record().items() if k != "path"}
-    return _plain(dict(study=name, version=package_version(),
+    return _plain(dict(study=name, version=package_version(), code=environment_digest(),
                        catalogue_sha256=cfg.catalogue.sha256, config=config,
                        settings=STUDIES[name].settings,
                        starts_from={n: _digest(done[n]) for n in STUDIES[name].needs}))

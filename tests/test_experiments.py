@@ -166,6 +166,13 @@ def test_max_payload_recomputes_a_study_whose_inputs_changed(tmp_path, monkeypat
     err = capsys.readouterr().err
     assert "P1: not reusing study_P1.json: its inputs differ (config)" in err
     assert "P2: not reusing study_P2.json: its inputs differ (config, starts_from)" in err
+    # An edited package file (or another library version) makes every study stale.
+    calls.clear()
+    exp = _max_payload(monkeypatch, calls)
+    monkeypatch.setattr(exp, "environment_digest", lambda: "another tree")
+    assert exp.main(argv + ["--config", str(config)]) == 0
+    assert [c["desc"] for c in calls] == ["P1", "P2"]
+    assert "P1: not reusing study_P1.json: its inputs differ (code)" in capsys.readouterr().err
     calls.clear()
     assert _max_payload(monkeypatch, calls).main(argv + ["--config", str(config),
                                                          "--fresh"]) == 0

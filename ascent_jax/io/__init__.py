@@ -5,6 +5,7 @@ names re-exported here from it are the ones the experiments and the command line
 
 from ..runtime import cache_dir as cache_dir
 from ..runtime import clear_memo as clear_memo
+from ..runtime import environment_digest as environment_digest
 from ..runtime import memo as memo
 from ..runtime import persistent_jit as persistent_jit
 from ..runtime import use_all_cores as use_all_cores
@@ -23,7 +24,7 @@ from ._records import provenance as provenance
 
 __all__ = [
     "MANIFEST_NAME", "Config", "FolderInUse", "OutputFolder", "cache_dir", "clear_memo",
-    "default_config_toml", "json_safe", "load_config", "memo", "package_version",
-    "persistent_jit", "provenance", "read_manifest", "run_complete", "use_all_cores",
-    "use_compilation_cache",
+    "default_config_toml", "environment_digest", "json_safe", "load_config", "memo",
+    "package_version", "persistent_jit", "provenance", "read_manifest", "run_complete",
+    "use_all_cores", "use_compilation_cache",
 ]

@@ -9,6 +9,7 @@ from ._cache import cache_dir as cache_dir
 from ._cache import use_compilation_cache as use_compilation_cache
 from ._devices import use_all_cores as use_all_cores
 from ._export import compile_ahead as compile_ahead
+from ._export import environment_digest as environment_digest
 from ._export import persistent_jit as persistent_jit
 from ._maps import map_count as map_count
 from ._maps import map_limit as map_limit
@@ -19,7 +20,7 @@ from ._memo import memo as memo
 from ._memo import memo_kinds as memo_kinds
 
 __all__ = [
-    "MEMO_BOUND", "cache_dir", "clear_memo", "compile_ahead", "map_count", "map_limit",
-    "memo", "memo_kinds", "persistent_jit", "release_if_crowded", "use_all_cores",
-    "use_compilation_cache",
+    "MEMO_BOUND", "cache_dir", "clear_memo", "compile_ahead", "environment_digest",
+    "map_count", "map_limit", "memo", "memo_kinds", "persistent_jit", "release_if_crowded",
+    "use_all_cores", "use_compilation_cache",
 ]

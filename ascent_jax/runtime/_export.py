@@ -47,7 +47,7 @@ import numpy as np
 
 from . import _private
 
-__all__ = ["persistent_jit"]
+__all__ = ["environment_digest", "persistent_jit"]
 
 _STATE = {"folder": None}
 _PACKAGE = Path(__file__).resolve().parent.parent
@@ -250,6 +250,14 @@ def _digested_files() -> list[Path]:
     """The package's source and data files, every layer's: the key covers all of them."""
     return [p for p in sorted(_PACKAGE.rglob("*"))
             if p.is_file() and p.suffix in (".py", ".csv", ".toml", ".json")]
+
+
+def environment_digest() -> str:
+    """SHA-256 of what a computed result depends on besides its inputs: every source and data
+    file of the package, the numerical libraries' versions, Python's, float64, the backend and
+    the device count. A stored result with another digest is stale (an edited file, an
+    upgraded library)."""
+    return _environment_digest()
 
 
 @functools.cache
