@@ -8,6 +8,7 @@ field, with exit status 2; the physics lives in `ascent_jax.model.motors`.
 import json
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -32,10 +33,16 @@ def _trace(x) -> list | None:
     return None if x is None else [_number(v) for v in np.asarray(x, dtype=float)]
 
 
-def _simulated(motor, ambient_Pa, fixed_step: bool):
-    """A GrainMotor's BallisticsResult at `ambient_Pa` (Pa; None: the file's own)."""
-    result = (motor.simulate_fixed_step(ambient_Pa=ambient_Pa) if fixed_step
-              else motor.simulate(ambient_Pa))
+def _simulated(motor, ambient_Pa, fixed_step: bool, path=None):
+    """A GrainMotor's BallisticsResult at `ambient_Pa` (Pa; None: the file's own); a CLIError
+    naming the file `path` when the motor is physically impossible."""
+    from ..model.motors import FieldError
+
+    try:
+        result = (motor.simulate_fixed_step(ambient_Pa=ambient_Pa) if fixed_step
+                  else motor.simulate(ambient_Pa))
+    except FieldError as err:
+        raise CLIError(f"{path or motor.name}: {err}") from None
     if not bool(result.ok):
         raise CLIError(f"{motor.name}: the ballistics solve failed (no result); check the "
                        "grain and nozzle geometry")
@@ -67,7 +74,35 @@ def motor_record(motor, ambient_Pa=None, fixed_step: bool = False, result=None) 
     return {k: record[k] for k in JSON_KEYS}
 
 
-def _write_out(folder, motor, record, name: str, ambient_Pa, result) -> None:
+def _outputs(motor, name: str) -> list[str]:
+    """The files `--out` writes for `motor` exported as `name`."""
+    from ..model.motors import GrainMotor
+
+    ric = [f"{name}.ric"] if isinstance(motor, GrainMotor) else []
+    return ["thrust_pressure.png", *ric, f"{name}.eng"]
+
+
+def _refuse_overwrite(path, out, names) -> None:
+    """CLIError (one line naming the file) when a file `names` would write into folder `out`
+    is the input file `path`: the folder is taken, and its result file removed, before
+    anything is written, and the export is lossy, so writing over the input would lose it.
+    The same file is the same entry after symlinks, or the same file by `os.path.samefile`
+    (a hard link, a case-insensitive file system)."""
+    source = os.path.realpath(path)
+    for name in names:
+        target = os.path.join(out, name)
+        same = os.path.realpath(target) == source
+        if not same and os.path.exists(target):
+            same = os.path.samefile(target, path)
+        if same:
+            raise CLIError(f"--out = {os.fspath(out)!r} would write {name} over the input FILE "
+                           f"= {os.fspath(path)!r}: motor never writes over its input; give "
+                           f"another --out (motor writes {', '.join(names)} there)")
+
+
+def _write_out(folder, motor, record, name: str, ambient_Pa, result) -> list[str]:
+    """Write `_outputs(motor, name)` into `folder`; the lines to report (what was written,
+    and why no .ric was, where it was not)."""
     from ..io import OutputFolder
     from ..model.motors import GrainMotor, ThrustCurve, to_eng_text, to_ric_text
     from ..plotting import plot_motor
@@ -101,9 +136,8 @@ def _write_out(folder, motor, record, name: str, ambient_Pa, result) -> None:
             written.append(f"{name}.ric")
         out.write_text(f"{name}.eng", to_eng_text(curve, note))
         written.append(f"{name}.eng")
-        print("wrote " + ", ".join(os.path.join(out.path, w) for w in written))
-    if why_not is not None:
-        print(f"no {name}.ric: {why_not}")
+    report = ["wrote " + ", ".join(os.path.join(out.path, w) for w in written)]
+    return report + ([f"no {name}.ric: {why_not}"] if why_not is not None else [])
 
 
 def _print(record, motor, path, ambient_Pa) -> None:
@@ -129,19 +163,24 @@ def _cmd_motor(args) -> int:
     if not os.path.isfile(args.file):
         raise CLIError(f"FILE = {args.file!r} is not a file")
     motor = load_motor(args.file)
+    name = "_".join(os.path.splitext(os.path.basename(args.file))[0].split()) or "motor"
+    if args.out is not None:
+        _refuse_overwrite(args.file, args.out, _outputs(motor, name))
     ambient = args.ambient_pressure
     if isinstance(motor, GrainMotor) and ambient is None:
         ambient = float(motor.ambient_Pa)
-    result = _simulated(motor, ambient, args.fixed_step) if isinstance(motor, GrainMotor) \
-        else None
+    result = _simulated(motor, ambient, args.fixed_step, args.file) \
+        if isinstance(motor, GrainMotor) else None
     record = motor_record(motor, ambient, fixed_step=args.fixed_step, result=result)
+    report = [] if args.out is None else _write_out(args.out, motor, record, name, ambient,
+                                                    result)
     if args.json:
         print(json.dumps(record))
     else:
         _print(record, motor, args.file, ambient if ambient is not None else 0.0)
-    if args.out is not None:
-        name = "_".join(os.path.splitext(os.path.basename(args.file))[0].split()) or "motor"
-        _write_out(args.out, motor, record, name, ambient, result)
+    # With --json, stdout is the JSON document alone, as for fly and calibrate.
+    for line in report:
+        print(line, file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -160,13 +199,18 @@ def register(sub) -> None:
                    help="grain motors: openMotor's own fixed-time-step scheme at the file's "
                         "timestep, instead of the ODE in web distance")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object: burn_time_s, total_impulse_Ns, propellant_kg, "
-                        "isp_s, average_thrust_N, peak_pressure_Pa (null where not "
-                        "applicable), then the traces t_s, thrust_N, pressure_Pa, mdot_kgs")
+                   help="print one JSON object and nothing else on stdout (messages go to "
+                        "stderr): burn_time_s, total_impulse_Ns, propellant_kg, isp_s, "
+                        "average_thrust_N, peak_pressure_Pa (null where not applicable), then "
+                        "the traces t_s, thrust_N, pressure_Pa, mdot_kgs; SI units, each named "
+                        "in its key (thrust in N, where fly's trajectory.csv has thrust_kN)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="write the thrust and chamber-pressure figure (thrust_pressure.png), "
-                        "an .eng export of the thrust and, for a grain motor, an openMotor "
-                        ".ric of it into DIR")
+                        "an .eng export of the thrust (NAME.eng, NAME being FILE's name) and, "
+                        "for a grain motor, an openMotor .ric of it (NAME.ric) into DIR. Never "
+                        "over FILE itself: a DIR where one of these would be FILE (FILE's own "
+                        "folder for a .eng or a .ric) is refused; the exports are not copies "
+                        "(docs/model.md, \"Motors as they burn\")")
     p.set_defaults(func=_cmd_motor)
 
 

@@ -17,6 +17,11 @@ Kinds:
   `load_grain_toml` the TOML format of `_toml`; `load_motor` reads any of
   the four file kinds.
 
+Physically impossible motors are refused in one line naming the field: a thrust curve with no
+thrust, or whose delivered Isp (total impulse / (propellant × g0)) would be above MAX_ISP_S
+(1000 s, beyond any chemical propellant), at construction; a grain whose simulation delivers
+more, or whose slag closes its throat, at `simulate` (docs/model.md, "Motors as they burn").
+
 Out of scope: openMotor's fast-marching grains (Finocyl, star, C, D, X, moon burner, custom)
 and its rod-and-tube and conical grains; erosive burning (openMotor does not model it either:
 it only warns about the core mass flux); its warnings (port/throat ratio, mass flux, flow
@@ -26,7 +31,15 @@ separation).
 from ._ballistics import BallisticsResult, simulate, simulate_fixed_step
 from ._checks import FieldError, MotorFileError
 from ._constant import ConstantMotor
-from ._constants import G0_MS2, P_STANDARD_PA, R_UNIVERSAL
+from ._constants import (
+    G0_MS2,
+    MAX_GRAIN_ENTRIES,
+    MAX_ISP_S,
+    MAX_RIC_BYTES,
+    MAX_RIC_GRAINS,
+    P_STANDARD_PA,
+    R_UNIVERSAL,
+)
 from ._csv import parse_csv
 from ._curve import ThrustCurve
 from ._eng import parse_eng, to_eng_text, write_eng
@@ -40,7 +53,8 @@ from ._table import KNOT_FIELDS, MotorTable, expended_mass, mdot_at, thrust_at, 
 from ._toml import load_grain_toml, parse_grain_toml, to_toml_text
 
 __all__ = [
-    "G0_MS2", "KNOT_FIELDS", "MOTOR_FILE_KINDS", "OPENMOTOR_RANGES", "P_STANDARD_PA", "R_UNIVERSAL",
+    "G0_MS2", "KNOT_FIELDS", "MAX_GRAIN_ENTRIES", "MAX_ISP_S", "MAX_RIC_BYTES", "MAX_RIC_GRAINS",
+    "MOTOR_FILE_KINDS", "OPENMOTOR_RANGES", "P_STANDARD_PA", "R_UNIVERSAL",
     "BallisticsResult", "BatesGrain", "ConstantMotor", "EndBurner", "FieldError", "GrainMotor",
     "MotorFileError", "MotorTable", "Nozzle", "Propellant", "ThrustCurve", "Tube", "burn_rate",
     "chamber_pressure", "characteristic_velocity", "exit_pressure_ratio", "expended_mass",

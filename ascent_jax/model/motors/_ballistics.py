@@ -36,8 +36,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check
-from ._constants import G0_MS2
+from ._checks import FieldError, check, concrete
+from ._constants import G0_MS2, MAX_ISP_S
 from ._nozzle import (
     exit_pressure_ratio,
     momentum_coefficient,
@@ -48,7 +48,7 @@ from ._nozzle import (
 from ._propellant import burn_rate, chamber_pressure, characteristic_velocity, combustion_tab
 from ._table import MotorTable
 
-__all__ = ["BallisticsResult", "simulate", "simulate_fixed_step"]
+__all__ = ["BallisticsResult", "check_delivered", "simulate", "simulate_fixed_step"]
 
 
 class BallisticsResult(eqx.Module):
@@ -244,7 +244,8 @@ def simulate(motor, ambient_Pa=None, *, knots: int = 33, rtol: float = 1e-10,
         adjoint: the diffrax adjoint (static): default RecursiveCheckpointAdjoint (reverse
             mode, jax.grad); diffrax.ForwardMode() for jax.jacfwd / jax.jvp.
 
-    Jitted (equinox.filter_jit); differentiable in every array field of the motor.
+    Jitted (equinox.filter_jit); differentiable in every array field of the motor. On concrete
+    values a physically impossible result raises FieldError (`check_delivered`).
     """
     if knots < 2:
         raise ValueError(f"knots = {knots} is outside the valid range [2, inf)")
@@ -253,7 +254,32 @@ def simulate(motor, ambient_Pa=None, *, knots: int = 33, rtol: float = 1e-10,
     check("simulate", "ambient_Pa", ambient_Pa, 0.0)
     # Always an array: traced, so that no ambient pressure compiles the solve again.
     ambient_Pa = jnp.asarray(ambient_Pa, dtype=jnp.float64)
-    return _simulate_jit(motor.anonymous(), ambient_Pa, knots, rtol, atol, max_steps, adjoint)
+    result = _simulate_jit(motor.anonymous(), ambient_Pa, knots, rtol, atol, max_steps, adjoint)
+    check_delivered(motor, result)
+    return result
+
+
+def check_delivered(motor, result: BallisticsResult) -> None:
+    """Raise FieldError, naming the input to blame, when a successful simulation of `motor`
+    is physically impossible: the slag closes the throat (its diameter reaches 0), or the
+    delivered Isp is above MAX_ISP_S (1000 s). Skipped on tracers and on a failed solve."""
+    if not (concrete(motor, result) and bool(result.ok)):
+        return
+    slag = float(motor.nozzle.slag_coeff)
+    throat = float(motor.nozzle.throat_m) + np.asarray(result.throat_change_m)
+    if np.any(throat <= 0):
+        t = float(np.asarray(result.table.t_s)[np.flatnonzero(throat <= 0)[0]])
+        raise FieldError("Nozzle", "slag_coeff", slag, f"m Pa/s closes the throat (its "
+                         f"diameter reaches 0 at t = {t:.4g} s): no motor burns on")
+    isp = float(result.isp_s)
+    if isp > MAX_ISP_S:
+        narrowest = float(np.min(throat)) / float(motor.nozzle.throat_m)
+        why = (f"; here the slag (nozzle.slag_coeff = {slag:g} m Pa/s) narrows the throat to "
+               f"{100 * narrowest:.3g} % of its diameter, while the exit pressure is that of "
+               "the nominal throat, as in openMotor" if narrowest < 0.5 else "")
+        raise FieldError("GrainMotor", "isp_s", isp, f"s (delivered: total impulse / "
+                         f"(propellant × g0)) is above the {MAX_ISP_S:g} s no chemical "
+                         f"propellant reaches (docs/model.md, \"Motors as they burn\"){why}")
 
 
 def _fixed_step_loop(motor, ambient, dt, max_steps):
@@ -307,7 +333,8 @@ def simulate_fixed_step(motor, timestep_s=None, ambient_Pa=None, *,
 
     timestep_s: the step, s (default: the motor's, e.g. a `.ric`'s timestep); ambient_Pa: Pa
     (default: the motor's). The knots are the steps, thrust and pressure recorded as openMotor
-    records them (0 thrust at t = 0). Not for use under jit (the step count is data)."""
+    records them (0 thrust at t = 0). Not for use under jit (the step count is data). A
+    physically impossible result raises FieldError (`check_delivered`)."""
     dt = float(motor.timestep_s if timestep_s is None else timestep_s)
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"timestep_s = {dt:g} is outside the valid range (0, inf)")
@@ -325,7 +352,9 @@ def simulate_fixed_step(motor, timestep_s=None, ambient_Pa=None, *,
                        propellant_kg=motor.propellant_kg)
     expended = motor.propellant.density_kgm3 * (_remaining_volume(motor, 0.0)
                                                  - _remaining_volume(motor, s["w"]))
-    return BallisticsResult(table=table, pressure_Pa=b["p"], kn=b["kn"], web_m=b["w"],
-                            throat_change_m=b["d_throat"], thrust_N=b["f_amb"],
-                            ambient_Pa=ambient, total_impulse_Ns=s["impulse"],
-                            vacuum_impulse_Ns=s["vacuum"], expended_kg=expended, ok=ok)
+    result = BallisticsResult(table=table, pressure_Pa=b["p"], kn=b["kn"], web_m=b["w"],
+                              throat_change_m=b["d_throat"], thrust_N=b["f_amb"],
+                              ambient_Pa=ambient, total_impulse_Ns=s["impulse"],
+                              vacuum_impulse_Ns=s["vacuum"], expended_kg=expended, ok=ok)
+    check_delivered(motor, result)
+    return result

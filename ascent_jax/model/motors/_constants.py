@@ -20,3 +20,21 @@ THRUST_BURNOUT_THRESHOLD_PCT = 0.1
 
 TIMESTEP_S = 0.03
 """openMotor's default time step, s (fixed-step scheme only)."""
+
+MAX_ISP_S = 1000.0
+"""The highest delivered specific impulse, s, a motor may have: no chemical propellant comes
+near it (solids deliver about 250-300 s, hydrogen and oxygen about 450 s), so a motor above it
+is a wrong input (a propellant mass too small for the curve's impulse, a slag coefficient that
+closes the throat), refused in one line rather than flown."""
+
+MAX_GRAIN_ENTRIES = 16
+"""The most different grains a GrainMotor may have (entries of `grains`; consecutive identical
+segments are one entry with a count). The ballistics solve compiles one regression segment per
+entry, each summing every entry's area, so its compile time grows with the square of their
+number (measured on 2 cores: 8 entries 39 s, 16 entries 74 s, 32 entries 325 s)."""
+
+MAX_RIC_GRAINS = 64
+"""The most grains a `.ric` file may list (openMotor's motors have a handful)."""
+
+MAX_RIC_BYTES = 64 * 1024
+"""The largest `.ric` file read, bytes (openMotor's are 1-3 KB; 64 grains take about 12 KB)."""

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import FieldError, check, concrete
+from ._constants import G0_MS2, MAX_ISP_S
 from ._table import MotorTable
 
 __all__ = ["ThrustCurve"]
@@ -27,8 +28,9 @@ class ThrustCurve(eqx.Module):
     Attributes:
         t_s: times, s, (K,), strictly increasing, t_s[0] >= 0 (the loaders put the implied
             (0, 0) point first when a file starts later).
-        thrust_N: thrust, N, (K,), >= 0, used as given.
-        propellant_kg: propellant mass, kg (> 0).
+        thrust_N: thrust, N, (K,), >= 0, used as given, not 0 everywhere.
+        propellant_kg: propellant mass, kg (> 0), at least the total impulse / (MAX_ISP_S g0)
+            (a delivered Isp of at most 1000 s).
         name, delays, manufacturer: RASP header text (static).
         diameter_mm, length_mm: case diameter and length, mm (static, header only).
         total_kg: loaded motor mass, kg (static, header only).
@@ -61,6 +63,23 @@ class ThrustCurve(eqx.Module):
         check("ThrustCurve", "propellant_kg", self.propellant_kg, 0.0, lo_open=True)
         for field in ("diameter_mm", "length_mm", "total_kg"):
             check("ThrustCurve", field, getattr(self, field), 0.0)
+        if concrete(self.t_s, self.thrust_N, self.propellant_kg):
+            self._check_delivered()
+
+    def _check_delivered(self):
+        # A curve with no impulse would fly as a 0/0 Isp, and one whose impulse its propellant
+        # could not deliver (a mass or a thrust unit off by 1000) as a motor from no chemistry.
+        impulse = float(self.total_impulse_Ns)
+        if not impulse > 0:
+            raise FieldError("ThrustCurve", "thrust_N", 0.0, "at every point: the thrust "
+                             "curve has no thrust (its total impulse is 0 N s)")
+        isp = impulse / (float(self.propellant_kg) * G0_MS2)
+        if isp > MAX_ISP_S:
+            raise FieldError("ThrustCurve", "propellant_kg", self.propellant_kg,
+                             f"kg is too little for the curve's {impulse:.6g} N s: its "
+                             f"delivered Isp would be {isp:.4g} s, above the {MAX_ISP_S:g} s "
+                             "no chemical propellant reaches (docs/model.md, \"Motors as they "
+                             "burn\")")
 
     @property
     def total_impulse_Ns(self):

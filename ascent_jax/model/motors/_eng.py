@@ -71,14 +71,16 @@ def _point(path, line_no, tokens, previous_t):
 def parse_eng(text: str, path="<text>", propellant_kg=None) -> ThrustCurve:
     """A ThrustCurve from the text of a `.eng` file; `path` names it in errors (one line,
     `FILE:LINE: field = value problem`). `propellant_kg` (kg) overrides the header's."""
-    header, times, thrusts = None, [], []
+    header, times, thrusts, lines = None, [], [], {}
     for line_no, raw in enumerate(text.splitlines(), start=1):
         tokens = raw.split(";", 1)[0].split()
         if not tokens:
             continue
         if header is None:
             header = _header(path, line_no, tokens)
+            lines["propellant_kg"] = line_no
             continue
+        lines.setdefault("thrust_N", line_no)
         t, f = _point(path, line_no, tokens, times[-1] if times else None)
         times.append(t)
         thrusts.append(f)
@@ -100,7 +102,11 @@ def parse_eng(text: str, path="<text>", propellant_kg=None) -> ThrustCurve:
         return ThrustCurve(t_s=np.array(times), thrust_N=np.array(thrusts),
                            propellant_kg=mass, **header)
     except FieldError as err:
-        raise MotorFileError(f"{path}: {err}") from None
+        if err.field not in lines:
+            raise MotorFileError(f"{path}: {err}") from None
+        # The header holds the propellant mass; a curve's thrust starts at its first point.
+        raise MotorFileError(f"{path}:{lines[err.field]}: {err.field} = {err.value} "
+                             f"{err.problem}") from None
 
 
 def _g(x) -> str:

@@ -7,7 +7,8 @@ from ._csv import parse_csv
 from ._curve import ThrustCurve
 from ._eng import parse_eng
 from ._motor import GrainMotor
-from ._ric import parse_ric
+from ._ric import load_ric
+from ._source import read_text
 from ._toml import parse_grain_toml
 
 __all__ = ["MOTOR_FILE_KINDS", "load_motor", "load_thrust_curve"]
@@ -21,16 +22,6 @@ def is_motor_file(name) -> bool:
     """True when `name` (a path or a string) ends in one of MOTOR_FILE_KINDS' extensions: a
     motor file rather than, say, a catalogue code."""
     return any(str(name).lower().endswith(ext) for ext in MOTOR_FILE_KINDS)
-
-
-def _read(path) -> str:
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read()
-    except OSError as err:
-        raise MotorFileError(f"{os.fspath(path)}: cannot be read: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise MotorFileError(f"{os.fspath(path)}:1: not UTF-8 text") from None
 
 
 def _extension(path) -> str:
@@ -51,7 +42,7 @@ def load_thrust_curve(path, propellant_kg=None) -> ThrustCurve:
         raise MotorFileError(f"{os.fspath(path)}: extension {ext!r} is not a thrust curve "
                              "(valid: .eng, .csv)")
     parse = parse_eng if ext == ".eng" else parse_csv
-    return parse(_read(path), os.fspath(path), propellant_kg)
+    return parse(read_text(path), os.fspath(path), propellant_kg)
 
 
 def load_motor(path) -> ThrustCurve | GrainMotor:
@@ -60,5 +51,6 @@ def load_motor(path) -> ThrustCurve | GrainMotor:
     ext = _extension(path)
     if ext in (".eng", ".csv"):
         return load_thrust_curve(path)
-    text = _read(path)
-    return (parse_ric if ext == ".ric" else parse_grain_toml)(text, os.fspath(path))
+    if ext == ".ric":
+        return load_ric(path)
+    return parse_grain_toml(read_text(path), os.fspath(path))

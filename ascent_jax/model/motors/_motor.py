@@ -11,6 +11,7 @@ import numpy as np
 
 from ._checks import FieldError, check, concrete
 from ._constants import (
+    MAX_GRAIN_ENTRIES,
     P_STANDARD_PA,
     THRUST_BURNOUT_THRESHOLD_PCT,
     TIMESTEP_S,
@@ -32,7 +33,8 @@ class GrainMotor(eqx.Module):
 
     Attributes:
         grains: the grains, forward end first (BatesGrain or EndBurner; an end burner may only
-            be the forward-most grain, as in openMotor).
+            be the forward-most grain, as in openMotor); at most MAX_GRAIN_ENTRIES (16), since
+            the solve's compile time grows with the square of their number.
         propellant: the Propellant of every grain.
         nozzle: the Nozzle.
         counts: how many identical copies of each grain the motor stacks, (E,) whole numbers
@@ -71,6 +73,11 @@ class GrainMotor(eqx.Module):
     def __check_init__(self):
         if not self.grains:
             raise FieldError("GrainMotor", "grains", "()", "is empty: a motor needs a grain")
+        if len(self.grains) > MAX_GRAIN_ENTRIES:
+            raise FieldError("GrainMotor", "grains", len(self.grains),
+                             f"entries is more than the {MAX_GRAIN_ENTRIES} different grains a "
+                             "motor may have (identical consecutive segments are one entry "
+                             "with a count; docs/model.md, \"Motors as they burn\")")
         for i, grain in enumerate(self.grains):
             if not isinstance(grain, BatesGrain | EndBurner):
                 raise FieldError("GrainMotor", "grains", type(grain).__name__,

@@ -20,15 +20,27 @@ required):
   timestep (0.03); the rest (limits, map size, warnings) does not change the results.
 
 Consecutive identical grains are merged into one entry of GrainMotor.counts.
+
+The YAML is read strictly, so that a file reads as the motor its author meant or not at all:
+numbers only in plain decimal as openMotor writes them (`1:30`, `0x1`, `017`, `1_000`, which
+YAML 1.1 reads as 90, 1, 15 and 1000, are refused, and so is `1e9`, which YAML 1.1 reads as
+text), a key given twice is refused, and so are aliases and anchors (openMotor never writes
+them; a few aliases can stand for billions of values), nesting deeper than 32 levels, a file
+over MAX_RIC_BYTES (64 KiB) and more than MAX_RIC_GRAINS (64) grains. Each refusal is one line
+naming the file, the line and the key.
 """
 
 import os
+import re
 
 import numpy as np
 import yaml
 
 from ._checks import MotorFileError
 from ._constants import (
+    MAX_GRAIN_ENTRIES,
+    MAX_RIC_BYTES,
+    MAX_RIC_GRAINS,
     P_STANDARD_PA,
     THRUST_BURNOUT_THRESHOLD_PCT,
     TIMESTEP_S,
@@ -38,7 +50,7 @@ from ._grain import INHIBITED_ENDS, BatesGrain, EndBurner
 from ._motor import GrainMotor
 from ._nozzle import Nozzle
 from ._propellant import Propellant
-from ._source import Source
+from ._source import NotANumber, Source, dotted, read_text
 
 __all__ = ["OPENMOTOR_RANGES", "load_ric", "parse_ric", "ric_data", "to_ric_text", "write_ric"]
 
@@ -47,8 +59,51 @@ _TAB_KEYS = {"a": "a", "n": "n", "k": "k", "T_K": "t", "M_gmol": "m",
              "min_pressure_Pa": "minPressure", "max_pressure_Pa": "maxPressure"}
 
 
+_RIC_LIMIT = "a .ric may hold (openMotor's are 1-3 KB)"
+_MAX_DEPTH = 32  # openMotor's files nest 5 deep; a deeper one is not a motor file
+_STRICT_INT = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
+_STRICT_FLOAT = re.compile(r"^[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+][0-9]+)?$")
+_SPECIAL_FLOAT = re.compile(r"^(?:[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$")
+# What else looks like a number: YAML 1.1's hexadecimal, octal, binary, base-60 and
+# underscored forms, and exponents YAML 1.1 reads as text (1e9, 1.0e9).
+_NUMBER_LIKE = re.compile(r"^[-+]?\.?[0-9][0-9a-fA-FxXoObB_:.eE+-]*$")
+_NOT_A_NUMBER_TAG = "tag:ascent_jax,2026:not-a-number"
+_FORMS = (("0x", "hexadecimal"), ("0b", "binary"), (":", "base 60"), ("_", "underscores"))
+
+
+class _Refused(yaml.YAMLError):
+    """YAML that is valid but not read: an alias or anchor, or nesting too deep."""
+
+    def __init__(self, mark, message: str):
+        super().__init__(message)
+        self.mark, self.message = mark, message
+
+
 class _RicLoader(yaml.SafeLoader):
-    """SafeLoader that reads any tag it does not know (openMotor's Python tags) as plain data."""
+    """SafeLoader that reads any tag it does not know (openMotor's Python tags) as plain data,
+    numbers only in plain decimal (as openMotor writes them), and no aliases or anchors."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        # Refused before anything is built: a billion-laughs file is a few aliases deep, and a
+        # recursive alias makes a structure that contains itself.
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            sign = "*" if isinstance(event, yaml.AliasEvent) else "&"
+            raise _Refused(event.start_mark, f"YAML {'alias' if sign == '*' else 'anchor'} "
+                           f"{sign}{event.anchor} is refused: openMotor never writes aliases "
+                           "or anchors, and a few aliases can stand for billions of values")
+        if self._depth >= _MAX_DEPTH:
+            raise _Refused(event.start_mark, f"the YAML nests more than {_MAX_DEPTH} levels "
+                           "deep: not an openMotor .ric")
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 def _plain(loader, suffix, node):
@@ -59,26 +114,71 @@ def _plain(loader, suffix, node):
     return loader.construct_scalar(node)
 
 
+def _not_a_number(loader, node):
+    text = loader.construct_scalar(node)
+    # What openMotor's reader (PyYAML, YAML 1.1) would make of it.
+    read = yaml.safe_load(text)
+    if isinstance(read, int | float) and not isinstance(read, bool):
+        form = next((name for mark, name in _FORMS if mark in text.lower()), "octal")
+        return NotANumber(text, f"is not a plain decimal number: YAML 1.1 reads it as {read!r} "
+                                f"({form}); write numbers in decimal, as openMotor does")
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    return NotANumber(text, "is text, not a number, to YAML 1.1 (openMotor's reader), which "
+                            "reads an exponent only after a decimal point and with its sign: "
+                            f"write {yaml.safe_dump(value).splitlines()[0]}")
+
+
+# YAML 1.1's own number forms out, the strict ones in (first match wins, per first character).
+_RicLoader.yaml_implicit_resolvers = {
+    ch: [(tag, rx) for tag, rx in resolvers if tag not in (
+        "tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:merge")]
+    for ch, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_RicLoader.add_implicit_resolver("tag:yaml.org,2002:int", _STRICT_INT, list("-+0123456789"))
+_RicLoader.add_implicit_resolver("tag:yaml.org,2002:float", _STRICT_FLOAT, list("-+0123456789."))
+_RicLoader.add_implicit_resolver("tag:yaml.org,2002:float", _SPECIAL_FLOAT, list("-+."))
+_RicLoader.add_implicit_resolver(_NOT_A_NUMBER_TAG, _NUMBER_LIKE, list("-+0123456789."))
+_RicLoader.add_constructor(_NOT_A_NUMBER_TAG, _not_a_number)
 _RicLoader.add_multi_constructor("", _plain)
 
 
-def _line_map(node, path, lines):
+def _line_map(node, path, lines, file):
     # The line of a mapping key is the line of the key itself, where the error is to be read.
     if isinstance(node, yaml.MappingNode):
         for key, value in node.value:
-            lines[path + (key.value,)] = key.start_mark.line + 1
-            _line_map(value, path + (key.value,), lines)
+            if not isinstance(key, yaml.ScalarNode):
+                where = dotted(path) or "the file"
+                raise MotorFileError(f"{file}:{key.start_mark.line + 1}: {where} has a key "
+                                     "that is not plain text")
+            here = path + (key.value,)
+            if here in lines:
+                raise MotorFileError(f"{file}:{key.start_mark.line + 1}: {dotted(here)} is "
+                                     f"given twice (lines {lines[here]} and "
+                                     f"{key.start_mark.line + 1}): a key may appear once")
+            lines[here] = key.start_mark.line + 1
+            _line_map(value, here, lines, file)
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
             lines[path + (i,)] = item.start_mark.line + 1
-            _line_map(item, path + (i,), lines)
+            _line_map(item, path + (i,), lines, file)
 
 
 def _read_yaml(text, path) -> Source:
+    size = len(text.encode("utf-8"))
+    if size > MAX_RIC_BYTES:
+        raise MotorFileError(f"{path}:1: the file is {size:,} bytes, over the {MAX_RIC_BYTES:,} "
+                             f"bytes {_RIC_LIMIT}")
     loader = _RicLoader(text)
     try:
         node = loader.get_single_node()
+        lines = {}
+        if node is not None:
+            _line_map(node, (), lines, path)
         data = loader.construct_document(node) if node is not None else None
+    except _Refused as err:
+        raise MotorFileError(f"{path}:{err.mark.line + 1}: {err.message}") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         line = mark.line + 1 if mark is not None else 1
@@ -86,9 +186,6 @@ def _read_yaml(text, path) -> Source:
         raise MotorFileError(f"{path}:{line}: not valid YAML: {problem}") from None
     finally:
         loader.dispose()
-    lines = {}
-    if node is not None:
-        _line_map(node, (), lines)
     if not isinstance(data, dict) or "data" not in data:
         raise MotorFileError(f"{path}:1: data = (missing) is required: not an openMotor .ric")
     return Source(path, data, lines)
@@ -119,16 +216,27 @@ def _grain(src: Source, i: int):
 
 def _grains(src: Source):
     """The grain entries, their counts and the file index of each entry's first grain."""
+    listed = len(src.sequence(("data", "grains")))
+    if listed > MAX_RIC_GRAINS:
+        raise src.error(("data", "grains"), listed, f"grains is more than the {MAX_RIC_GRAINS} "
+                        "a .ric may list (openMotor's motors have a handful; docs/model.md, "
+                        "\"Motors as they burn\")")
     grains, counts, keys, first = [], [], [], []
-    for i in range(len(src.sequence(("data", "grains")))):
+    for i in range(listed):
         key, grain = _grain(src, i)
         if keys and keys[-1] == key:  # a stack of identical segments burns out together
             counts[-1] += 1
-        else:
-            keys.append(key)
-            grains.append(grain)
-            counts.append(1)
-            first.append(i)
+            continue
+        if len(keys) == MAX_GRAIN_ENTRIES:
+            raise MotorFileError(
+                f"{src.path}:{src.line(('data', 'grains', i))}: data.grains[{i}] is different "
+                f"grain number {MAX_GRAIN_ENTRIES + 1}, more than the {MAX_GRAIN_ENTRIES} a "
+                "motor may have (identical consecutive grains count once; docs/model.md, "
+                "\"Motors as they burn\")")
+        keys.append(key)
+        grains.append(grain)
+        counts.append(1)
+        first.append(i)
     return tuple(grains), tuple(counts), first
 
 
@@ -188,8 +296,7 @@ def parse_ric(text: str, path="<text>", name: str | None = None) -> GrainMotor:
 
 def load_ric(path) -> GrainMotor:
     """A GrainMotor from an openMotor `.ric` file (module docstring)."""
-    with open(path, encoding="utf-8") as fh:
-        return parse_ric(fh.read(), os.fspath(path))
+    return parse_ric(read_text(path, MAX_RIC_BYTES, _RIC_LIMIT), os.fspath(path))
 
 
 
@@ -217,12 +324,27 @@ _WARNING_DEFAULTS = {"maxMassFlux": 2 / 0.001422, "minPortThroat": 2.0, "mapDim"
                      "sepPressureRatio": 0.4, "flowSeparationWarnPercent": 0.05}
 
 
+# The unit of each OPENMOTOR_RANGES key, as openMotor stores it (SI), for the messages.
+_RANGE_UNITS = {
+    "grain diameter": "m", "grain length": "m", "grain coreDiameter": "m", "nozzle throat": "m",
+    "nozzle exit": "m", "nozzle efficiency": "", "nozzle divAngle": "deg",
+    "nozzle throatLength": "m", "nozzle slagCoeff": "m Pa/s", "nozzle erosionCoeff": "m/(s Pa)",
+    "propellant density": "kg/m^3", "propellant a": "m/(s Pa^n)", "propellant n": "",
+    "propellant k": "", "propellant t": "K", "propellant m": "g/mol",
+    "propellant minPressure": "Pa", "propellant maxPressure": "Pa", "config ambPressure": "Pa",
+    "config burnoutWebThres": "m", "config burnoutThrustThres": "% of peak thrust",
+    "config timestep": "s", "config maxPressure": "Pa",
+}
+
+
 def _checked(key: str, value) -> float:
     x = float(np.asarray(value))
     lo, hi = OPENMOTOR_RANGES[key]
     if not lo <= x <= hi:
+        unit = f" {_RANGE_UNITS[key]}" if _RANGE_UNITS[key] else ""
         raise ValueError(f"{key.replace(' ', '.')} = {x:g} is outside openMotor's valid range "
-                         f"[{lo:g}, {hi:g}]: openMotor would drop it and load another motor")
+                         f"[{lo:g}, {hi:g}]{unit}: openMotor would drop it and load another "
+                         "motor")
     return x
 
 
@@ -267,9 +389,13 @@ def ric_data(motor: GrainMotor, max_pressure_Pa: float = 1500 * 6895) -> dict:
     """The `data` mapping of an openMotor motor file for `motor`: one grain entry per segment
     (forward end first), every number checked against the range openMotor accepts.
     max_pressure_Pa: the pressure above which openMotor warns, Pa (its default 1,500 psi)."""
+    segments = [int(round(float(count))) for count in motor.counts]
+    if sum(segments) > MAX_RIC_GRAINS:
+        raise ValueError(f"counts = {sum(segments)} segments in all is more than the "
+                         f"{MAX_RIC_GRAINS} grains a .ric may list (its reader refuses more)")
     grains = []
-    for grain, count in zip(motor.grains, motor.counts, strict=True):
-        grains += [_ric_grain(grain) for _ in range(int(round(float(count))))]
+    for grain, count in zip(motor.grains, segments, strict=True):
+        grains += [_ric_grain(grain) for _ in range(count)]
     config = {"ambPressure": _checked("config ambPressure", motor.ambient_Pa),
               "burnoutWebThres": _checked("config burnoutWebThres", motor.web_threshold_m),
               "burnoutThrustThres": _checked("config burnoutThrustThres",

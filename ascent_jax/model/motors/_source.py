@@ -1,13 +1,43 @@
 """A parsed motor file with the line of every key, for one-line errors `FILE:LINE: field ...`."""
 
+import difflib
 import math
+import os
 
 from ._checks import FieldError, MotorFileError, fmt
 
-__all__ = ["REQUIRED", "Source"]
+__all__ = ["REQUIRED", "NotANumber", "Source", "read_text"]
 
 REQUIRED = object()
 """Default of `Source.number` for a key that must be present."""
+
+
+class NotANumber(str):
+    """Text that a file's reader took for text although it looks like a number (a YAML 1.1
+    scalar such as `1e9`, `0x1` or `1:30`), with `problem`: why it is not read as one."""
+
+    def __new__(cls, text: str, problem: str):
+        self = super().__new__(cls, text)
+        self.problem = problem
+        return self
+
+
+def read_text(path, max_bytes: int | None = None, limit: str = "a motor file may hold") -> str:
+    """The UTF-8 text of the file at `path`; MotorFileError (one line) when it cannot be read,
+    is not UTF-8, or holds more than `max_bytes` bytes (only that much is read to know;
+    `limit` ends the message: "the file is over the N bytes <limit>")."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(-1 if max_bytes is None else max_bytes + 1)
+    except OSError as err:
+        raise MotorFileError(f"{os.fspath(path)}: cannot be read: {err.strerror}") from None
+    if max_bytes is not None and len(raw) > max_bytes:
+        raise MotorFileError(f"{os.fspath(path)}:1: the file is over the {max_bytes:,} bytes "
+                             f"{limit}")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise MotorFileError(f"{os.fspath(path)}:1: not UTF-8 text") from None
 
 
 def dotted(path) -> str:
@@ -53,10 +83,32 @@ class Source:
     def number(self, path, default=REQUIRED, *, infinite_ok: bool = False) -> float:
         """A number at `path`, finite unless `infinite_ok` (bool is not a number)."""
         value = self.get(path, default)
-        if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(value) \
-                or (math.isinf(value) and not infinite_ok):
+        if isinstance(value, NotANumber):
+            raise self.error(path, str(value), value.problem)
+        if isinstance(value, str):
+            raise self.error(path, value, "is text, not a number")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            shown = value if isinstance(value, bool) or value is None else \
+                f"(a {type(value).__name__})"
+            raise MotorFileError(f"{self.path}:{self.line(path)}: {dotted(path)} = {shown} is "
+                                 "not a number")
+        if math.isnan(value) or (math.isinf(value) and not infinite_ok):
             raise self.error(path, value, "is not a finite number")
         return float(value)
+
+    def keys(self, path, valid, section: str) -> None:
+        """Refuse a key of the mapping at `path` that is not in `valid`, in one line naming
+        the key, `section` (how the file names the mapping) and the valid keys, with the
+        nearest valid key when one is close: a misspelt optional key would otherwise be
+        ignored and its default used."""
+        for key in self.mapping(path):
+            if key in valid:
+                continue
+            close = difflib.get_close_matches(str(key), list(valid), n=1)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise MotorFileError(f"{self.path}:{self.line(tuple(path) + (key,))}: "
+                                 f"{dotted(tuple(path) + (key,))} is not a key of {section} "
+                                 f"(valid: {', '.join(valid)}){hint}")
 
     def text(self, path, default=REQUIRED) -> str:
         value = self.get(path, default)

@@ -39,7 +39,10 @@
     inhibited_ends = "Neither"              # BATES: Neither | Top | Bottom | Both
 
 Errors name the file, the line of the key and the key (lines are found for the layout above:
-one key per line, standard table headers).
+one key per line, standard table headers). A key that is not above (a misspelling, a BATES key
+on an end burner, a single law beside [[propellant.tabs]]) is refused, naming its section and
+the valid keys. At most 16 [[grains]] tables (`MAX_GRAIN_ENTRIES`; `count` stacks identical
+segments at no cost).
 """
 
 import json
@@ -52,6 +55,7 @@ import numpy as np
 
 from ._checks import MotorFileError
 from ._constants import (
+    MAX_GRAIN_ENTRIES,
     P_STANDARD_PA,
     THRUST_BURNOUT_THRESHOLD_PCT,
     TIMESTEP_S,
@@ -75,6 +79,11 @@ _CONFIG = {"ambient_Pa": ("ambient_pressure_Pa", P_STANDARD_PA),
            "web_threshold_m": ("web_burnout_threshold_m", WEB_BURNOUT_THRESHOLD_M),
            "thrust_threshold_pct": ("thrust_burnout_threshold_pct", THRUST_BURNOUT_THRESHOLD_PCT),
            "timestep_s": ("timestep_s", TIMESTEP_S)}
+_TOP_KEYS = ("name", *(k for k, _ in _CONFIG.values()), "propellant", "nozzle", "grains")
+_RANGE_KEYS = ("min_pressure_Pa", "max_pressure_Pa")
+_GRAIN_KEYS = {"BATES": ("diameter_m", "length_m", "core_diameter_m", "inhibited_ends"),
+               "Tube": ("diameter_m", "length_m", "core_diameter_m"),
+               "End Burner": ("diameter_m", "length_m")}
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-]+)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+)\s*=")
 
@@ -100,10 +109,32 @@ def _number(src, path, default=None):
     return src.number(path, *(() if default is None else (default,)))
 
 
+def _check_keys(src: Source) -> None:
+    """Refuse any key the format does not have (`Source.keys`), section by section, before
+    any value is read: a misspelt optional key would otherwise fly as its default."""
+    src.keys((), _TOP_KEYS, "the file's top level")
+    tabbed = "tabs" in src.mapping(("propellant",))
+    law = ("tabs",) if tabbed else _TAB
+    src.keys(("propellant",), ("name", "density_kgm3", *law),
+             "[propellant] with [[propellant.tabs]]" if tabbed else "[propellant]")
+    if tabbed:
+        for i in range(len(src.sequence(("propellant", "tabs")))):
+            src.keys(("propellant", "tabs", i), _RANGE_KEYS + _TAB, "[[propellant.tabs]]")
+    src.keys(("nozzle",), tuple(k for k, _ in _NOZZLE.values()), "[nozzle]")
+
+
 def _grain(src: Source, i: int):
     base = ("grains", i)
-    src.mapping(base)
+    src.keys(base, ("type", "count", *_GRAIN_KEYS["BATES"]), "[[grains]]")
     kind = src.text(base + ("type",))
+    if kind in _GRAIN_KEYS:
+        valid = ("type", "count", *_GRAIN_KEYS[kind])
+        for key in src.mapping(base):
+            if key not in valid:  # a key of another grain type: no spelling to suggest
+                kinds = " and ".join(k for k, keys in _GRAIN_KEYS.items() if key in keys)
+                raise MotorFileError(f"{src.path}:{src.line(base + (key,))}: grains[{i}].{key} "
+                                     f"does not apply to a {kind!r} grain, only to {kinds} "
+                                     f"(valid for {kind!r}: {', '.join(valid)})")
     count = src.get(base + ("count",), 1)
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
         raise src.error(base + ("count",), count, "is outside the valid range [1, inf) "
@@ -152,8 +183,15 @@ def parse_grain_toml(text: str, path="<text>") -> GrainMotor:
         raise MotorFileError(f"{path}:{line.group(1) if line else 1}: not valid TOML: "
                              f"{str(err).split(' (at')[0]}") from None
     src = Source(path, data, _toml_lines(text))
-    grains, counts = zip(*(_grain(src, i) for i in range(len(src.sequence(("grains",))))),
-                         strict=True)
+    _check_keys(src)
+    entries = len(src.sequence(("grains",)))
+    if entries > MAX_GRAIN_ENTRIES:
+        raise MotorFileError(
+            f"{path}:{src.line(('grains', MAX_GRAIN_ENTRIES))}: grains[{MAX_GRAIN_ENTRIES}] is "
+            f"[[grains]] table number {MAX_GRAIN_ENTRIES + 1}, more than the "
+            f"{MAX_GRAIN_ENTRIES} different grains a motor may have (give identical segments "
+            "as one table with a count; docs/model.md, \"Motors as they burn\")")
+    grains, counts = zip(*(_grain(src, i) for i in range(entries)), strict=True)
     propellant = _propellant(src)
     src.mapping(("nozzle",))
     nozzle_args = {f: _number(src, ("nozzle", k), d) for f, (k, d) in _NOZZLE.items()}
