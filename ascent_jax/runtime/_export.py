@@ -12,6 +12,11 @@ Only computations made of code that the key covers are stored: the package's and
 libraries' (`_TRUSTED_CODE`). A function, a class (e.g. a user's own `eqx.Module` atmosphere),
 a static value or a closure from anywhere else is code the key cannot see (a user edits it and
 the key stays the same), so such a call takes the ordinary `equinox.filter_jit` path instead.
+The check follows a function into whatever holds it, a library's class included: a
+`jax.custom_jvp`'s `fun` and `jvp`, a `jax.custom_vjp`'s `fwd` and `bwd`, a partial's function
+and arguments, a bound method's object, a jitted function's `__wrapped__`, any object's
+attributes and slots. The key, for its part, refuses to name a function or class from outside
+that code by reference (`_KeyPickler`), so each guard alone keeps an edited body out.
 
 An entry is the exported computation's own bytes (no code) behind a JSON header, and the
 output's tree structure, read by a restricted unpickler (`_Unpickler`): it resolves only the
@@ -114,36 +119,76 @@ def _trusted_module(name) -> bool:
     return _within(name, _TRUSTED_CODE)
 
 
-def _trusted_object(x, depth: int = 0) -> bool:
+def _trusted_object(x, depth: int = 0, seen: dict | None = None) -> bool:
     """True when `x` (a static value, a pytree node's class or auxiliary data) is made of code
-    that the store's key covers."""
+    that the store's key covers, followed through whatever holds a function: a closure, a
+    partial, a bound method, a wrapper (`jax.custom_jvp`, `jax.custom_vjp`, `jax.jit`,
+    `np.vectorize`, `functools.wraps`) or any other object's attributes."""
     if depth > 64:
         return False
     if x is None or x is _EQX_MISSING or isinstance(x, bool | int | float | complex | str |
                                                      bytes | np.dtype | np.generic):
         return True
+    seen = {} if seen is None else seen
+    if id(x) in seen:  # on the way already: whatever it holds is being checked
+        return True
+    seen[id(x)] = x  # held, so that no other object takes its id during the walk
+    parts = _parts(x)
+    return parts is not None and all(_trusted_object(v, depth + 1, seen) for v in parts)
+
+
+def _parts(x) -> list | None:
+    """What `_trusted_object` must trust for `x` to be trusted: the objects it holds; None when
+    `x` is itself code from outside the trusted modules."""
     if isinstance(x, tuple | list | set | frozenset):
-        return all(_trusted_object(v, depth + 1) for v in x)
+        return list(x)
     if isinstance(x, dict):
-        return all(_trusted_object(k, depth + 1) and _trusted_object(v, depth + 1)
-                   for k, v in x.items())
+        return [*x.keys(), *x.values()]
     if isinstance(x, type):
-        return _trusted_module(x.__module__)
+        return [] if _trusted_module(x.__module__) else None
+    if isinstance(x, types.ModuleType):
+        return [] if _trusted_module(x.__name__) else None
     if isinstance(x, functools.partial):
-        return all(_trusted_object(v, depth + 1) for v in (x.func, x.args, x.keywords))
+        kind = [] if type(x) is functools.partial else [type(x)]
+        return [*kind, x.func, x.args, x.keywords, *_attributes(x)]
     if isinstance(x, types.MethodType):
-        return (_trusted_object(x.__func__, depth + 1)
-                and _trusted_object(x.__self__, depth + 1))
+        return [x.__func__, x.__self__]
     if isinstance(x, types.FunctionType):
-        cells = [c.cell_contents for c in (x.__closure__ or ()) if _cell_full(c)]
-        return (_trusted_module(x.__module__)
-                and all(_trusted_object(v, depth + 1) for v in cells)
-                and all(_trusted_object(v, depth + 1) for v in (x.__defaults__ or ())))
-    if isinstance(x, enum.Enum):
-        return _trusted_object(type(x), depth + 1)
+        return _function_parts(x)
+    if isinstance(x, _JIT_FUNCTION):
+        # What jax.jit compiles is its wrapped function; the rest of a jitted function is
+        # its options and a signature object.
+        return [x.__wrapped__]
     if isinstance(x, types.BuiltinFunctionType):
-        return _trusted_module(getattr(x, "__module__", None))
-    return _trusted_object(type(x), depth + 1)
+        owner = getattr(x, "__self__", None)
+        held = [] if owner is None or isinstance(owner, types.ModuleType) else [owner]
+        return held if _trusted_module(getattr(x, "__module__", None)) else None
+    owner = getattr(x, "__self__", None)  # a method of a C type (`obj.__eq__`) hides its object
+    held = [] if owner is None or isinstance(owner, types.ModuleType) else [owner]
+    return [type(x), *held, *_attributes(x)]
+
+
+def _function_parts(f: types.FunctionType) -> list | None:
+    # `__module__` alone can be copied from another function (functools.wraps); the globals
+    # are those of the module that defined the code.
+    defined_in = f.__globals__.get("__name__")
+    if not (_trusted_module(f.__module__) and _trusted_module(defined_in)):
+        return None
+    cells = [c.cell_contents for c in (f.__closure__ or ()) if _cell_full(c)]
+    return [*cells, *(f.__defaults__ or ()), *(f.__kwdefaults__ or {}).values(),
+            *_attributes(f)]
+
+
+def _attributes(x) -> list:
+    """The values an object keeps in its `__dict__` and slots (where a wrapper keeps the
+    function it wraps: `fun`, `jvp`, `fwd`, `bwd`, `pyfunc`, `__wrapped__`, ...)."""
+    held = list(getattr(x, "__dict__", {}).values())
+    for cls in type(x).__mro__:
+        slots = getattr(cls, "__slots__", ())
+        for name in (slots,) if isinstance(slots, str) else slots:
+            if name not in ("__dict__", "__weakref__") and hasattr(x, name):
+                held.append(getattr(x, name))
+    return held
 
 
 def _cell_full(cell) -> bool:
@@ -152,6 +197,9 @@ def _cell_full(cell) -> bool:
     except ValueError:
         return False
     return True
+
+
+_JIT_FUNCTION = type(jax.jit(abs))
 
 
 def _trusted_tree(treedef) -> bool:
@@ -269,13 +317,40 @@ def _environment_digest() -> str:
     return h.hexdigest()
 
 
+_KEY_STDLIB = ("functools", "copyreg", "collections")
+"""Modules besides the trusted code whose functions and classes the key may name by reference:
+the standard library's reconstructors (`functools.partial`, `copyreg`), fixed by the Python
+version in the key."""
+
+
+class _KeyPickler(_Pickler):
+    """Pickles the key's static part, refusing any function or class it would write by name
+    from outside the trusted code and `_KEY_STDLIB`: the key holds only such a global's name,
+    never its body, so an edit of the body would keep the key."""
+
+    def reducer_override(self, obj):
+        if isinstance(obj, type | types.FunctionType | types.BuiltinFunctionType):
+            module = getattr(obj, "__module__", None)
+            if not (_trusted_module(module) or _within(module, _KEY_STDLIB)):
+                raise pickle.PicklingError(f"{module}.{getattr(obj, '__qualname__', obj)} "
+                                           "is code the key cannot see")
+        return NotImplemented
+
+
+def _key_bytes(obj) -> bytes:
+    buffer = io.BytesIO()
+    _KeyPickler(buffer, protocol=pickle.HIGHEST_PROTOCOL).dump(obj)
+    return buffer.getvalue()
+
+
 def _key(name: str, static, in_tree, leaves) -> str | None:
-    """The entry's key, or None when the static part cannot be keyed (then nothing is stored)."""
+    """The entry's key, or None when the static part cannot be keyed (then nothing is stored):
+    a lambda, or a function or class named by reference from outside the trusted modules."""
     h = hashlib.sha256(_environment_digest().encode())
     h.update(name.encode())
     try:
-        h.update(_dumps((static, in_tree)))
-    except Exception:  # noqa: BLE001 - e.g. a lambda: not keyed, the plain path runs
+        h.update(_key_bytes((static, in_tree)))
+    except Exception:  # noqa: BLE001 - not keyed, the plain path runs
         return None
     for x in leaves:
         h.update(repr((x.shape, str(x.dtype), getattr(x, "weak_type", False))).encode())
