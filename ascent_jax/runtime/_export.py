@@ -56,9 +56,10 @@ __all__ = ["environment_digest", "persistent_jit"]
 
 _STATE = {"folder": None}
 _PACKAGE = Path(__file__).resolve().parent.parent
-_LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "optax", "lineax")
+_LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "optax", "lineax", "numpy",
+              "jaxtyping")
 
-_TRUSTED_CODE = ("ascent_jax", *_LIBRARIES, "numpy", "builtins", "jaxtyping")
+_TRUSTED_CODE = ("ascent_jax", *_LIBRARIES, "builtins")
 """Top-level modules whose code the store's key covers (the package's own files by their
 digest, the libraries by their versions): a computation built only from them may be stored."""
 
