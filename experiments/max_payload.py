@@ -14,7 +14,7 @@ Studies (every optimum re-flown by `fly` at rtol 1e-12 and judged by the reach c
 
     python experiments/max_payload.py --out results/max_payload
     python experiments/max_payload.py --studies P1,P2 --out results/max_payload_p12
-    python experiments/max_payload.py --config biak.toml --out results/max_payload_biak
+    python experiments/max_payload.py --config examples/biak.toml --out results/max_payload_biak
 
 They run in the order P1, P2, trade, P4_gravity_turn, P4, axial_trade, P3; --studies runs a
 subset, and a study that starts from another's optimum (P2 and trade from P1, P4 from

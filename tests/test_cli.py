@@ -1,8 +1,10 @@
 """The `python -m ascent_jax fly` command as a user runs it."""
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -50,7 +52,8 @@ def test_fly_bad_input_is_one_clear_line(capsys, args, needle):
 
 
 def fly_cli(capsys, *args):
-    rc = cli_main(["fly", *args, "--no-cache"])
+    # --quiet: the first flight of the process compiles, and says so on stderr.
+    rc = cli_main(["fly", *args, "--no-cache", "--quiet"])
     out = capsys.readouterr()
     return rc, out.out, out.err
 
@@ -61,7 +64,8 @@ def test_fly_flags_a_suborbital_result(capsys):
     assert rc == 0 and err == ""
     lines = out.splitlines()
     assert lines[1].startswith("site latitude 0°, longitude 0°, azimuth 90°, non-rotating")
-    assert lines[2].startswith("status      ok")  # the simulator's status is kept
+    assert lines[2].startswith("steering    gravity turn")
+    assert lines[3].startswith("status      ok")  # the simulator's status is kept
     assert ("suborbital: periapsis 878.0 km is below the Earth's surface (R_E 6378.14 km)"
             in lines)
     assert "target orbit rp 6478.14 km, ra 6578.14 km: not reached" in lines
@@ -71,6 +75,70 @@ def test_fly_flags_a_suborbital_result(capsys):
     assert rc == 0 and record["status"] == "ok"
     assert record["suborbital"] is True and record["reached_target"] is False
     assert record["warnings"] == []
+    # The text has the peak loads and when they come, as the JSON record has them.
+    assert (f"peak dyn. pressure  {record['max_q_kPa']:.6g} kPa at t = "
+            f"{record['max_q_t_s']:.3f} s") in lines
+    assert (f"peak axial load     {record['max_axial_g']:.6g} g0 at t = "
+            f"{record['max_axial_t_s']:.3f} s") in lines
+    # A planar flight due east from the equator stays on it: its latitude is the site's, 0,
+    # not the 1e-15 deg that the spherical trigonometry's round-off leaves.
+    assert abs(record["latitude_deg"]) < 1e-12
+    assert "latitude            0 deg" in lines
+
+
+def test_fly_names_the_steering_program_it_flies():
+    from ascent_jax.cli._fly import steering_text
+    from ascent_jax.model import Scenario, Steering
+
+    assert steering_text(Scenario()).startswith("gravity turn")
+    text = steering_text(Scenario(steering=Steering([0.0, 30.0, 60.0], [10.0, 5.5, 0.0])))
+    assert text.startswith("program of 3 knots: t = 0, 30, 60 s, angle 10, 5.5, 0 deg")
+
+
+def test_the_readme_lists_the_keys_of_fly_json():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    listed = readme.split("prints one JSON object with the keys `", 1)[1].split("`", 1)[0]
+    assert tuple(k.strip() for k in listed.split(",")) == JSON_KEYS
+
+
+def _closed_pipe(args, env=None):
+    """`python -m ascent_jax ARGS | head -0`: the reader is gone before the first line."""
+    proc = subprocess.Popen([sys.executable, "-m", "ascent_jax", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    return proc.wait(timeout=300), err
+
+
+@pytest.mark.parametrize("args", [["--help"], ["fly", "--help"], ["config", "--print"],
+                                  ["fly", "--motors", "1D", "2B", "3C"]])
+def test_a_reader_gone_away_ends_the_command_quietly(args):
+    rc, err = _closed_pipe(args)
+    assert rc in (0, 141), err
+    assert "Traceback" not in err and "BrokenPipe" not in err and "Exception" not in err, err
+
+
+def test_a_cold_fly_says_on_stderr_that_it_compiles(tmp_path):
+    # A cache folder of its own: the first run compiles, the second is served by the cache.
+    env = dict(os.environ, ASCENT_JAX_CACHE_DIR=str(tmp_path))
+    args = [sys.executable, "-m", "ascent_jax", "fly", "--motors", "1D", "2B", "3C", "--json"]
+    cold = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env)
+    assert cold.returncode == 0, cold.stderr
+    assert json.loads(cold.stdout)["status"] == "ok"  # stdout is the JSON, and only it
+    assert "compiling the flight (first run, cached after) ...\n" in cold.stderr
+    warm = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env)
+    assert warm.returncode == 0 and warm.stdout == cold.stdout
+    assert "compiling" not in warm.stderr, warm.stderr
+    # The command line starts without JAX and turns float64 on before it: it flies what the
+    # library flies.
+    import ascent_jax as aj
+
+    library = aj.fly(aj.Design.from_catalogue(["1D", "2B", "3C"]),
+                     aj.Vehicle.from_shares(warn=False), aj.Scenario()).record()
+    record = json.loads(cold.stdout)
+    assert {k: record[k] == pytest.approx(v, rel=1e-12, abs=1e-12) for k, v in library.items()
+            if isinstance(v, float)} == {k: True for k, v in library.items()
+                                         if isinstance(v, float)}
 
 
 def test_fly_warns_when_a_coast_runs_past_t_final(capsys):

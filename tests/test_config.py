@@ -142,9 +142,9 @@ def test_fly_config_prints_the_flight_of_the_file(tmp_path, capsys):
     config = aj.load_config(path)
     design = aj.Design.from_catalogue(("1D", "2B", "3C"), 20.0)
     rc = cli_main(["fly", "--motors", "1D", "2B", "3C", "--coast1", "20", "--config",
-                   str(path), "--json", "--no-cache"])
+                   str(path), "--json", "--no-cache", "--quiet"])
     out = capsys.readouterr()
-    assert rc == 0 and out.err == ""
+    assert rc == 0 and out.err == ""  # --quiet: nor the line of a flight that compiles
     record = json.loads(out.out)
     assert tuple(record) == JSON_KEYS
     expected = aj.fly(design, config.vehicle, config.scenario).record()

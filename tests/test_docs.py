@@ -346,3 +346,18 @@ def test_key_numbers_are_stated(title):
               "Payload": ("12,750 kg", "50°, 89°", "1 %", "0.2")}[title]
     missing = [w for w in wanted if w not in body]
     assert not missing, f"section {title!r} does not state {missing}"
+
+
+def test_commands_shown_to_copy_name_config_files_that_exist():
+    # The README, the experiments' --help and the command line's own texts show commands to
+    # copy from the repository's root: each configuration file they name is there (FILE.toml
+    # is the placeholder).
+    named = []
+    for path in [*(ROOT / d for d in CITING_FILES), *ROOT.glob("experiments/*.py"),
+                 *ROOT.glob("ascent_jax/cli/*.py")]:
+        for name in re.findall(r"--config[ =]+([^\s`)'\"]+\.toml)", path.read_text("utf-8")):
+            if name != "FILE.toml":
+                named.append((path.relative_to(ROOT), name))
+    assert named, "the README shows a configuration file"
+    missing = [(str(path), name) for path, name in named if not (ROOT / name).is_file()]
+    assert not missing, missing

@@ -159,7 +159,7 @@ def test_the_model_document_states_the_registry_domains():
     # docs/model.md's table of parameter names gives each domain in words; they are the
     # registry's.
     words = {"> 0": "(0, inf)", "≥ 0": "[0, inf)", "[−90, 90]": "[-90, 90]", "[0, 1]": "[0, 1]",
-             "finite": "any finite number"}
+             "finite": "any finite number", "[−360, 360]": "[-360, 360]"}
     doc = (PACKAGE.parent / "docs" / "model.md").read_text(encoding="utf-8")
     table = doc[doc.index("| name | unit | what | domain |"):]
     table = table[: table.index("\n\n")]

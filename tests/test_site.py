@@ -2,6 +2,8 @@
 inclination, and the planar equations that serve a non-rotating Earth (docs/model.md, "Launch
 site and the rotating Earth")."""
 
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -163,6 +165,25 @@ def test_bad_site_inputs_are_one_line_errors(field, value, match):
         aj.Scenario(**{field: value})
 
 
+@pytest.mark.parametrize("field, value", [("azimuth_deg", 400.0), ("azimuth_deg", -360.5),
+                                          ("longitude_deg", 1e20), ("longitude_deg", -721.0)])
+def test_site_angles_beyond_one_turn_are_refused_everywhere(tmp_path, field, value):
+    # 400° used to fly as 40°, and 1e20° as whatever float64 kept of it (no fraction of a turn):
+    # the Scenario, a configuration file and set_values refuse them, naming [-360, 360].
+    needle = re.escape(f"{field} = {value!r} is outside the valid range [-360, 360]")
+    with pytest.raises(ValueError, match=needle):
+        aj.Scenario(**{field: value})
+    path = _write(tmp_path / "c.toml", f"[scenario]\n{field} = {value!r}\n")
+    with pytest.raises(ValueError, match=rf"\[scenario\] {needle}"):
+        aj.load_config(path)
+    if field in aj.PARAMETERS:
+        with pytest.raises(ValueError, match=needle):
+            aj.model.set_values({field: value}, STUDY, VEHICLE, aj.Scenario())
+    # One turn either way is inside: every heading and longitude has a spelling there.
+    for edge in (-360.0, 360.0):
+        assert float(getattr(aj.Scenario(**{field: edge}), field)) == edge
+
+
 def test_planar_equations_refuse_a_turning_earth():
     with pytest.raises(ValueError, match="equations = 'planar' needs earth_rotation_rad_s = 0"):
         aj.Scenario(equations="planar", earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
@@ -175,6 +196,8 @@ def test_planar_equations_refuse_a_turning_earth():
     (["--azimuth", "inf"], "--azimuth = inf is outside the valid range"),
     (["--earth-rotation=-1e-5"], "--earth-rotation = -1e-05 is outside the valid range"),
     (["--earth-rotation", "fast"], "--earth-rotation = 'fast' is not a number"),
+    (["--azimuth", "400"], "--azimuth = 400 is outside the valid range [-360, 360] deg"),
+    (["--longitude", "1e20"], "--longitude = 1e+20 is outside the valid range [-360, 360] deg"),
 ])
 @pytest.mark.parametrize("command", ["fly", "dispersion", "sweep", "calibrate"])
 def test_site_flags_refuse_bad_values_in_one_line(capsys, tmp_path, command, args, needle):

@@ -16,6 +16,7 @@ from ._script import OneLineParser as _OneLineParser
 from ._script import ScriptParser as ScriptParser
 from ._script import run_script as run_script
 from ._script import start_cache as _start_cache
+from ._script import stdout_closed as _stdout_closed
 from ._script import sticky_interrupt as _sticky_interrupt
 
 __all__ = ["INTERRUPTED", "ScriptParser", "build_parser", "main", "run_script"]
@@ -38,14 +39,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        try:
+            return _main(argv)
+        finally:
+            # Here, not at the interpreter's exit, where a reader gone away is a traceback.
+            sys.stdout.flush()
+    except BrokenPipeError:
+        return _stdout_closed()
+
+
+def _main(argv: list[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    # The library, JAX first, from here on: --help and a usage error have answered without it
+    # (docs/architecture.md, "The command line starts light").
     from ..runtime import use_all_cores
 
     use_all_cores()
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
         with _sticky_interrupt():
-            _start_cache(not args.no_cache)
+            args.cache_on = _start_cache(not args.no_cache)
             return args.func(args)
     except (_CLIError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -5,14 +5,14 @@ Writes fit.json last (its presence means the run is complete), after the figures
 
 import json
 
-from ..calibration import OBSERVABLES, FitStatus
-from ..io import json_safe
 from ._common import (
     ALL_CORES_HELP,
     CLIError,
     add_config_option,
+    add_quiet_option,
     add_site_options,
     apply_site_options,
+    compiling,
     load_config_option,
 )
 
@@ -23,8 +23,14 @@ JSON_KEYS = ("status", "conditions", "parameters", "sigma", "chi2", "dof", "corr
 
 
 def _cmd_calibrate(args) -> int:
-    from ..calibration import CALIBRATION_PARAMETERS, calibrate, fitted_flights, load_observations
-    from ..io import OutputFolder
+    from ..calibration import (
+        CALIBRATION_PARAMETERS,
+        FitStatus,
+        calibrate,
+        fitted_flights,
+        load_observations,
+    )
+    from ..io import OutputFolder, json_safe
     from ..plotting import plot_calibration_fit, plot_calibration_residuals
 
     free = [n for item in args.free for n in item.replace(",", " ").split()]
@@ -39,13 +45,16 @@ def _cmd_calibrate(args) -> int:
     scenario = apply_site_options(args, config.scenario)
     obs = load_observations(args.observations, config.catalogue)
     with OutputFolder(args.out, result="fit.json") as out:
-        res = calibrate(obs, free, vehicle=config.vehicle, scenario=scenario,
-                        max_steps=args.max_steps)
+        with compiling(args, "the calibration fit"):
+            res = calibrate(obs, free, vehicle=config.vehicle, scenario=scenario,
+                            max_steps=args.max_steps)
         record = dict(res.record(), observations=observation_records(obs, res),
                       observations_file=str(args.observations), config=config.record(),
                       model="docs/model.md")
         kw = dict(vehicle=config.vehicle, scenario=scenario)
-        fitted, start = fitted_flights(obs, res, **kw), fitted_flights(obs, res, start=True, **kw)
+        with compiling(args, "the fitted flights of the figures"):
+            fitted = fitted_flights(obs, res, **kw)
+            start = fitted_flights(obs, res, start=True, **kw)
         with out.open("fit.png") as fh:
             plot_calibration_fit(obs, fitted, start, fh, title=f"calibration of {', '.join(free)}")
         with out.open("residuals.png") as fh:
@@ -78,6 +87,8 @@ def _cmd_calibrate(args) -> int:
 def observation_records(obs, res) -> list:
     """Per observation: its flight and time, and per measured quantity the observed value, σ,
     the fitted model's value and the residual (physical and normalised)."""
+    from ..calibration import OBSERVABLES
+
     out = []
     for i in range(obs.n):
         rec = dict(flight=obs.labels[int(obs.flight[i])], t_s=float(obs.t_s[i]))
@@ -111,8 +122,10 @@ def register(sub) -> None:
                    help="print one JSON object: " + ", ".join(JSON_KEYS) + " (status is the "
                         "worst of conditions: not_converged, not_identifiable, at_bound; "
                         "converged when conditions is empty)")
-    add_config_option(p, "calibrate uses [vehicle] and [scenario] (the model the parameters "
-                         "start from, the site) and [catalogue] (the codes of the "
-                         "observation file).")
+    add_config_option(p, "calibrate uses [vehicle], [scenario] and [steering] (the model the "
+                         "parameters start from, the site, a steering program) and [catalogue] "
+                         "(the codes of the observation file); [target] and [motors] do not "
+                         "apply (the observation file names each flight's motors).")
+    add_quiet_option(p)
     add_site_options(p)
     p.set_defaults(func=_cmd_calibrate)

@@ -73,10 +73,36 @@ def motor_codes(field: str, codes, catalogue, stages=(1, 2, 3)) -> list[str]:
     return out
 
 
-def config_help(applies: str) -> str:
-    """The help of a command's --config option; `applies` says which sections it uses."""
-    return ("a configuration file (TOML; `python -m ascent_jax config --print` writes the "
-            f"defaults, every key commented). {applies} Flags given explicitly override it.")
+class _Later(str):
+    """A help text made only when argparse shows it: argparse %-formats every help text it
+    shows, and nothing else. Why: a text that reads the model (the parameter registry's
+    ranges) imports JAX, which the parser's other commands, its usage errors and a --help of
+    another command need not wait for (docs/architecture.md, "The command line starts
+    light")."""
+
+    def __new__(cls, make):
+        text = super().__new__(cls, "(made when shown)")
+        text.make = make
+        return text
+
+    def __mod__(self, params):
+        return self.make() % params
+
+
+def later(make) -> str:
+    """The help text `make()`, made when argparse shows it (`_Later`)."""
+    return _Later(make)
+
+
+def config_help(applies) -> str:
+    """The help of a command's --config option; `applies` (a text, or a `later` one) says
+    which sections it uses."""
+    def make():
+        text = applies.make() if isinstance(applies, _Later) else applies
+        return ("a configuration file (TOML; `python -m ascent_jax config --print` writes the "
+                f"defaults, every key commented). {text} Flags given explicitly override it.")
+
+    return later(make)
 
 
 def add_config_option(parser, applies: str) -> None:
@@ -91,30 +117,57 @@ def load_config_option(args):
     return load_config(args.config)
 
 
+COMPILED_DOC = "docs/architecture.md, \"Compiled programs\""
+
+
+def add_quiet_option(parser, *, bar: bool = False) -> None:
+    """--quiet: no line on stderr while a first run compiles (`compiling`), and no progress
+    bar (`bar`: the command draws one)."""
+    what = "no progress bar and no" if bar else "no"
+    parser.add_argument("--quiet", action="store_true",
+                        help=f"{what} 'compiling ...' line on stderr (a run that is not in the "
+                             f"compilation cache yet says so before it compiles; "
+                             f"{COMPILED_DOC})")
+
+
+def compiling(args, what: str):
+    """A block that prints "compiling WHAT (first run, cached after) ..." on stderr if it
+    compiles (`cli._notice.compile_notice`), unless --quiet. Around the work only, after the
+    input checks: an input error is one line, with nothing before it."""
+    from ._notice import compile_notice
+
+    return compile_notice(what, enabled=not getattr(args, "quiet", False),
+                          cached=getattr(args, "cache_on", True))
+
+
 SITE_DOC = "docs/model.md, \"Launch site and the rotating Earth\""
 
 
 def add_site_options(parser) -> None:
     """--latitude, --longitude, --azimuth, --earth-rotation: the launch site, overriding
-    [scenario] of --config."""
-    from ..model import OMEGA_EARTH_RAD_S
-
+    [scenario] of --config. The ranges come from the parameter registry when --help is shown."""
     group = parser.add_argument_group(
         "launch site", f"where the vehicle flies from ({SITE_DOC}); each flag overrides "
         "[scenario] of --config; the default is the study's: the equator at longitude 0, due "
         "east, on a non-rotating Earth")
     group.add_argument("--latitude", type=float, default=None, metavar="DEG",
-                       help=f"geocentric latitude of the site, deg, in "
-                            f"{_domain('latitude_deg')} (Biak: -1.0)")
+                       help=later(lambda: "geocentric latitude of the site, deg, in "
+                                          f"{_domain('latitude_deg')} (Biak: -1.0)"))
     group.add_argument("--longitude", type=float, default=None, metavar="DEG",
-                       help="longitude of the site, deg, east positive (Biak: 136.0)")
+                       help=later(lambda: "longitude of the site, deg, east positive, in "
+                                          f"{_domain('longitude_deg')} (Biak: 136.0)"))
     group.add_argument("--azimuth", type=float, default=None, metavar="DEG",
-                       help="launch heading, deg clockwise from north (90: due east)")
+                       help=later(lambda: "launch heading, deg clockwise from north, in "
+                                          f"{_domain('azimuth_deg')} (90: due east)"))
     group.add_argument("--earth-rotation", default=None, metavar="RAD_S",
-                       help=f"the Earth's rotation rate, rad/s, in "
-                            f"{_domain('earth_rotation_rad_s')}, or 'earth' for "
-                            f"{OMEGA_EARTH_RAD_S!r} (default 0: the study's non-rotating "
-                            "Earth)")
+                       help=later(_rotation_help))
+
+
+def _rotation_help() -> str:
+    from ..model import OMEGA_EARTH_RAD_S
+
+    return (f"the Earth's rotation rate, rad/s, in {_domain('earth_rotation_rad_s')}, or "
+            f"'earth' for {OMEGA_EARTH_RAD_S!r} (default 0: the study's non-rotating Earth)")
 
 
 def apply_site_options(args, scenario):

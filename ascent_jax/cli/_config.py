@@ -24,10 +24,13 @@ def _cmd_config(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser(
         "config", help="write the default configuration TOML, or check one",
-        description="Configuration files hold the vehicle, scenario, catalogue and target "
-                    "sections that fly, sweep, reference and the experiments take with "
-                    "--config FILE.toml. `config --print > my.toml` writes the defaults, every "
-                    "key with its unit and range; edit the keys you need and delete the rest.")
+        description="Configuration files hold the sections [vehicle], [scenario], "
+                    "[catalogue], [target], [motors] (the motors fly and dispersion fly when "
+                    "none is given) and [steering] (a steering program of the thrust) that "
+                    "fly, sweep, dispersion, calibrate, reference and the experiments take "
+                    "with --config FILE.toml; each command's --help says which sections it "
+                    "uses. `config --print > my.toml` writes the defaults, every key with its "
+                    "unit and range; edit the keys you need and delete the rest.")
     p.add_argument("--print", action="store_true",
                    help="write the configuration as commented TOML to stdout: the defaults, "
                         "or with --config the effective settings of that file")

@@ -7,15 +7,15 @@ its presence means the run is complete.
 import json
 import os
 
-import numpy as np
-
 from ._common import (
     ALL_CORES_HELP,
     CLIError,
     add_config_option,
     add_design_flags,
+    add_quiet_option,
     add_site_options,
     apply_site_options,
+    compiling,
     integer,
     load_config_option,
     motors_or_flows,
@@ -32,6 +32,8 @@ FAN_SAMPLES = 200
 
 def _design_from_args(args, catalogue):
     """The nominal Design, a description of where it came from, and its grains (`grains_of`)."""
+    import numpy as np
+
     from ..model import Design
 
     if args.study is not None and not args.design:
@@ -82,6 +84,8 @@ def _design_from_file(path, study):
 
 def sample_rows(result):
     """samples.csv rows: the sampled parameters (sample-table names), then the outcomes."""
+    import numpy as np
+
     from ..model import status_name
 
     f, o = result.flight, result.flight.orbit
@@ -98,6 +102,8 @@ def sample_rows(result):
 
 
 def _cmd_dispersion(args) -> int:
+    import numpy as np
+
     from ..batch import (
         DEFAULT_DISPERSIONS,
         MAX_SAMPLES,
@@ -125,11 +131,13 @@ def _cmd_dispersion(args) -> int:
     design, source, grains = _design_from_args(args, config.catalogue)
     spec = DEFAULT_DISPERSIONS if args.dispersions is None else load_dispersions(args.dispersions)
     with OutputFolder(args.out, result="summary.json") as out:
-        result = monte_carlo(design, spec, n=args.n, seed=args.seed, vehicle=config.vehicle,
-                             scenario=scenario, target=config.target, rtol=args.rtol,
-                             atol=args.rtol, chunk_size=args.chunk_size,
-                             max_half_width=args.max_half_width, progress=not args.quiet,
-                             grains=grains)
+        with compiling(args, "the Monte Carlo flights"):
+            result = monte_carlo(design, spec, n=args.n, seed=args.seed,
+                                 vehicle=config.vehicle, scenario=scenario,
+                                 target=config.target, rtol=args.rtol, atol=args.rtol,
+                                 chunk_size=args.chunk_size,
+                                 max_half_width=args.max_half_width, progress=not args.quiet,
+                                 grains=grains)
         print(f"batched call (without compile): {result.run_s:.3f} s for {result.n} flights")
         print(f"compile: {result.compile_s:.3f} s")
         low, high = result.interval
@@ -141,8 +149,10 @@ def _cmd_dispersion(args) -> int:
               "orbit)")
         print(site_text(scenario))
         k = min(FAN_SAMPLES, result.n)
-        fan = _fan(fly, sample_members(result, np.arange(k), design, config.vehicle, scenario,
-                                       grains=grains))
+        # After the samples' progress bar: the figures' flights compile a program of their own.
+        with compiling(args, f"the {k} flights of the figures"):
+            fan = _fan(fly, sample_members(result, np.arange(k), design, config.vehicle,
+                                           scenario, grains=grains))
         with out.open("apsides.png") as fh:
             plot_apsides(result, fh)
         with out.open("apsis_histograms.png") as fh:
@@ -198,9 +208,10 @@ def register(sub) -> None:
     p.add_argument("--max-half-width", type=float, default=None, metavar="P",
                    help="stop early once the 95 %% interval's half-width is at most P")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_config_option(p, "dispersion uses [vehicle], [scenario] (the nominal launch, the site), "
-                         "[catalogue] (the codes of --motors) and [target] (the reach "
-                         "verdict).")
+    add_quiet_option(p, bar=True)
+    add_config_option(p, "dispersion uses [vehicle], [scenario] and [steering] (the nominal "
+                         "launch, the site, a steering program), [catalogue] (the codes of "
+                         "--motors), [motors] (the design when no --motors, --isp/--mdot or "
+                         "--design is given) and [target] (the reach verdict).")
     add_site_options(p)
     p.set_defaults(func=_cmd_dispersion)

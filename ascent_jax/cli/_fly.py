@@ -10,29 +10,41 @@ import contextlib
 import dataclasses
 import json
 
-import numpy as np
-
-from ..flight import FLY_KEYS, fly, phase_warnings
-from ..io import OutputFolder
 from ._common import (
-    CLIError,
     add_config_option,
     add_design_flags,
+    add_quiet_option,
     add_site_options,
     apply_site_options,
+    compiling,
     load_config_option,
     motors_or_flows,
     nonnegative,
     site_text,
 )
 
-JSON_KEYS = (*FLY_KEYS, "suborbital", "reached_target", "warnings")
-"""Keys of `fly --json`: the flight record, then the judgements of this command."""
+
+def json_keys() -> tuple[str, ...]:
+    """Keys of `fly --json` (`JSON_KEYS`): the flight record (`flight.FLY_KEYS`), then the
+    judgements of this command."""
+    from ..flight import FLY_KEYS
+
+    return (*FLY_KEYS, "suborbital", "reached_target", "warnings")
+
+
+def __getattr__(name: str):
+    # JSON_KEYS is made on first use: the flight's keys import JAX, which building the parser
+    # does not (docs/architecture.md, "The command line starts light").
+    if name == "JSON_KEYS":
+        return json_keys()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 def suborbital(flight) -> bool | None:
     """True when the flight ends on a path that meets the ground: it struck the ground, or its
     final orbit's periapsis lies below the Earth's surface (bound, or unbound and descending).
     None when the final orbit is not finite (a failed flight)."""
+    import numpy as np
+
     from ..model import R_EARTH_KM, Status
 
     if int(flight.status) == Status.IMPACT:
@@ -46,7 +58,9 @@ def suborbital(flight) -> bool | None:
 
 
 def _cmd_fly(args) -> int:
-    from ..model import R_EARTH_KM, Design, reached_target
+    from ..flight import fly, phase_warnings
+    from ..io import OutputFolder
+    from ..model import Design, reached_target
 
     nonnegative("--coast1", args.coast1)
     nonnegative("--coast2", args.coast2)
@@ -65,42 +79,86 @@ def _cmd_fly(args) -> int:
     # The folder is taken before any work, so a folder in use fails fast.
     with (OutputFolder(args.out, result="flight.json") if args.out is not None
           else contextlib.nullcontext()) as out:
-        # `fly` keeps its traced flight in the cache folder: a second `fly` skips the trace.
-        flight = fly(design, config.vehicle, scenario)
-        record = flight.record()
-        record["suborbital"] = suborbital(flight)
-        record["reached_target"] = reached_target(flight, config.target)
-        record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
-        if out is not None:
-            written = _write_out(out, record, design, config, scenario)
+        with compiling(args, "the flight"):
+            # `fly` keeps its traced flight in the cache folder: a second `fly` skips the trace.
+            flight = fly(design, config.vehicle, scenario)
+            record = flight.record()
+            record["suborbital"] = suborbital(flight)
+            record["reached_target"] = reached_target(flight, config.target)
+            record["warnings"] = phase_warnings(flight, design, config.vehicle, scenario)
+            if out is not None:
+                written = _write_out(out, record, design, config, scenario)
+    keys = json_keys()
     if args.json:
-        print(json.dumps({k: record[k] for k in JSON_KEYS}))
+        print(json.dumps({k: record[k] for k in keys}))
         return 0
-    t_final = float(scenario.t_final_s)
+    _print_report(record, args, config, scenario, codes)
+    if args.out is not None:
+        print(f"wrote {', '.join(written)}")
+    return 0
+
+
+_ROWS = (("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
+         ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
+         ("semi-major axis a", "a_km", "km"), ("eccentricity e", "e", ""),
+         ("periapsis radius rp", "rp_km", "km"), ("apoapsis radius ra", "ra_km", "km"),
+         ("inclination i", "inclination_deg", "deg"),
+         ("speed to ground", "V_rel_kms", "km/s"),
+         ("path angle to gnd", "gamma_rel_deg", "deg"),
+         ("latitude", "latitude_deg", "deg"), ("longitude", "longitude_deg", "deg"))
+
+# The planar equations place the flight on the globe afterwards, by spherical trigonometry,
+# whose round-off leaves e.g. 1.2e-15 deg where the exact latitude is the site's; 1e-9 deg is
+# 0.1 mm on the ground, far below anything the flight resolves.
+_ROUND_DEG = 9
+
+
+def _print_report(record, args, config, scenario, codes) -> None:
+    """The text report: the inputs, the final state and orbit, the peak loads, the verdicts."""
     if config.path is not None:
         print(f"config {config.path}")
     motors = (" + ".join(codes) if codes else "Isp " + "/".join(f"{v:g}" for v in args.isp)
               + " s, mdot " + "/".join(f"{v:g}" for v in args.mdot) + " kg/s")
     print(f"motors {motors}, coast1 {args.coast1:g} s, coast2 {args.coast2:g} s, t_final "
-          f"{t_final:g} s")
+          f"{float(scenario.t_final_s):g} s")
     print(site_text(scenario))
+    print(f"steering    {steering_text(scenario)}")
     t_s = record["t_s"]
     when = "t = ?" if t_s is None else (f"t = {t_s:.3f}" if abs(t_s) < 1e7 else f"t = {t_s:.6g}")
     print(f"status      {record['status']} at {when} s")
-    rows = [("downrange", "x_km", "km"), ("radius", "r_km", "km"), ("speed", "V_kms", "km/s"),
-            ("flight-path angle", "gamma_deg", "deg"), ("mass", "m_kg", "kg"),
-            ("semi-major axis a", "a_km", "km"), ("eccentricity e", "e", ""),
-            ("periapsis radius rp", "rp_km", "km"), ("apoapsis radius ra", "ra_km", "km"),
-            ("inclination i", "inclination_deg", "deg"),
-            ("speed to ground", "V_rel_kms", "km/s"),
-            ("path angle to gnd", "gamma_rel_deg", "deg"),
-            ("latitude", "latitude_deg", "deg"), ("longitude", "longitude_deg", "deg")]
-    for label, key, unit in rows:
+    for label, key, unit in _ROWS:
         value = record[key]
+        if value is not None and key in ("latitude_deg", "longitude_deg"):
+            value = round(value, _ROUND_DEG) + 0.0  # + 0.0: no "-0"
         text = "inf" if value is None else f"{value:.6g}"
         print(f"{label:<18}  {text} {unit}")
+    for label, key, unit in (("peak dyn. pressure", "max_q_kPa", "kPa"),
+                             ("peak axial load", "max_axial_g", "g0")):
+        peak, t_peak = record[key], record[key.rsplit("_", 1)[0] + "_t_s"]
+        text = "n/a" if peak is None or t_peak is None else \
+            f"{peak:.6g} {unit} at t = {t_peak:.3f} s"
+        print(f"{label:<18}  {text}")
+    _print_verdicts(record, config.target)
+
+
+def steering_text(scenario) -> str:
+    """How the thrust was pointed: "gravity turn (...)" or the knots of the steering program."""
+    import numpy as np
+
+    steering = scenario.steering
+    if steering is None:
+        return "gravity turn (thrust along the velocity; no [steering] program)"
+    t, angle = np.asarray(steering.t_s, dtype=float), np.asarray(steering.angle_deg, dtype=float)
+    return (f"program of {t.size} knot{'s' if t.size != 1 else ''}: t = "
+            f"{', '.join(f'{v:g}' for v in t.ravel())} s, angle "
+            f"{', '.join(f'{v:g}' for v in angle.ravel())} deg (linear between; docs/model.md, "
+            "\"Steering and limits\")")
+
+
+def _print_verdicts(record, target) -> None:
+    from ..model import R_EARTH_KM
+
     rp = record["rp_km"]
-    target = config.target
     if record["suborbital"]:
         where = (f"periapsis {rp:.1f} km is below the Earth's surface (R_E {R_EARTH_KM:g} km)"
                  if rp is not None and rp < R_EARTH_KM else "the flight struck the ground")
@@ -112,14 +170,13 @@ def _cmd_fly(args) -> int:
           f"{'reached' if record['reached_target'] else 'not reached'}")
     for warning in record["warnings"]:
         print(f"warning: {warning}")
-    if args.out is not None:
-        print(f"wrote {', '.join(written)}")
-    return 0
 
 
 def _write_out(out, record, design, config, scenario) -> list[str]:
     """flight.json (the JSON record), trajectory.csv and ground_track.png, atomically; the
     record last: its presence means the folder is complete."""
+    import numpy as np
+
     from ..flight import fly
     from ..model import R_EARTH_KM
     from ..plotting import plot_ground_track
@@ -137,15 +194,16 @@ def _write_out(out, record, design, config, scenario) -> list[str]:
     with out.open("ground_track.png") as fh:
         plot_ground_track(dense, fh, site=(float(scenario.latitude_deg),
                                            float(scenario.longitude_deg)))
-    path = out.write_json("flight.json", {k: record[k] for k in JSON_KEYS})
+    path = out.write_json("flight.json", {k: record[k] for k in json_keys()})
     return [path, "trajectory.csv", "ground_track.png"]
 
 
 def register(sub) -> None:
     p = sub.add_parser("fly", help="fly one motor combination",
                        description="Fly three catalogue motors (or given Isp and mass flows) "
-                                   "from liftoff and print the final state and orbit, the peak "
-                                   "dynamic pressure and axial load, whether it is suborbital "
+                                   "from liftoff and print the steering it flies, the final "
+                                   "state and orbit, the peak dynamic pressure and axial load "
+                                   "and when they come, whether it is suborbital "
                                    "(periapsis below the Earth's surface) and whether it "
                                    "reaches the target orbit, and warnings about stages that "
                                    "fire late or never.")
@@ -157,18 +215,23 @@ def register(sub) -> None:
     p.add_argument("--t-final", type=float, default=None,
                    help="end of the flight, s (default: [scenario] t_final_s of --config, "
                         "else 555)")
-    add_config_option(p, "fly uses every section: [vehicle], [scenario], [catalogue] (the "
-                         "motor codes) and [target] (the reach verdict).")
+    add_config_option(p, "fly uses every section: [vehicle], [scenario], [steering] (the "
+                         "steering program it flies; without one, the gravity turn), "
+                         "[catalogue] (the motor codes), [motors] (the motors it flies when no "
+                         "--motors, --isp or --mdot is given) and [target] (the reach "
+                         "verdict).")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: the final state and orbit (V and gamma "
                         "inertial; V_rel, gamma_rel to the ground; the inclination, the final "
-                        "latitude and longitude), then suborbital (true/false; null for a "
+                        "latitude and longitude), the peak dynamic pressure and axial load "
+                        "and their times, then suborbital (true/false; null for a "
                         "failed flight), reached_target and warnings (a list of strings)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="also write DIR/flight.json (the JSON object), trajectory.csv (dense "
                         "samples) and ground_track.png (latitude against longitude)")
     add_site_options(p)
+    add_quiet_option(p)
     p.set_defaults(func=_cmd_fly)
 
 
-__all__ = ["CLIError", "JSON_KEYS", "phase_warnings", "register", "suborbital"]
+__all__ = ["json_keys", "register", "steering_text", "suborbital"]  # and JSON_KEYS

@@ -10,9 +10,7 @@ import math
 import os
 import sys
 
-import numpy as np
-
-from ._common import CLIError, nonnegative
+from ._common import CLIError, add_quiet_option, compiling, nonnegative
 
 JSON_KEYS = ("burn_time_s", "total_impulse_Ns", "propellant_kg", "isp_s", "average_thrust_N",
              "peak_pressure_Pa", "t_s", "thrust_N", "pressure_Pa", "mdot_kgs")
@@ -30,6 +28,8 @@ def _number(x) -> float | None:
 
 
 def _trace(x) -> list | None:
+    import numpy as np
+
     return None if x is None else [_number(v) for v in np.asarray(x, dtype=float)]
 
 
@@ -169,8 +169,9 @@ def _cmd_motor(args) -> int:
     ambient = args.ambient_pressure
     if isinstance(motor, GrainMotor) and ambient is None:
         ambient = float(motor.ambient_Pa)
-    result = _simulated(motor, ambient, args.fixed_step, args.file) \
-        if isinstance(motor, GrainMotor) else None
+    with compiling(args, "the motor's internal ballistics"):
+        result = _simulated(motor, ambient, args.fixed_step, args.file) \
+            if isinstance(motor, GrainMotor) else None
     record = motor_record(motor, ambient, fixed_step=args.fixed_step, result=result)
     report = [] if args.out is None else _write_out(args.out, motor, record, name, ambient,
                                                     result)
@@ -211,6 +212,7 @@ def register(sub) -> None:
                         "over FILE itself: a DIR where one of these would be FILE (FILE's own "
                         "folder for a .eng or a .ric) is refused; the exports are not copies "
                         "(docs/model.md, \"Motors as they burn\")")
+    add_quiet_option(p)
     p.set_defaults(func=_cmd_motor)
 
 

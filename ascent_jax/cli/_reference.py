@@ -3,15 +3,26 @@
 import json
 import math
 
-from ..model import INJECTION
-from ..reference import REFERENCE_KEYS, BVPStatus
-from ._common import CLIError, add_config_option, load_config_option
+from ._common import (
+    CLIError,
+    add_config_option,
+    add_quiet_option,
+    compiling,
+    later,
+    load_config_option,
+)
 
-APPLIES = ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf); the 2PBVP "
-           "has no vehicle, atmosphere or catalogue, leaves the launch angle free, and injects "
-           f"at the fixed r = {INJECTION.r_km:.2f} km, v = {INJECTION.V_kms:g} km/s, "
-           f"gamma = {INJECTION.gamma_rad:g} (docs/model.md, \"Reference trajectory\"), so "
-           "[vehicle], [catalogue], gamma0_deg, the atmosphere and [target] do not apply.")
+
+def _applies() -> str:
+    """What of --config the reference uses (made when the help is shown: it reads the model)."""
+    from ..model import INJECTION
+
+    return ("reference uses [scenario] v0_kms (for --v0) and t_final_s (for --tf); the 2PBVP "
+            "has no vehicle, atmosphere or catalogue, leaves the launch angle free, and injects "
+            f"at the fixed r = {INJECTION.r_km:.2f} km, v = {INJECTION.V_kms:g} km/s, "
+            f"gamma = {INJECTION.gamma_rad:g} (docs/model.md, \"Reference trajectory\"), so "
+            "[vehicle], [catalogue], [motors], [steering], gamma0_deg, the atmosphere and "
+            "[target] do not apply.")
 
 
 def _target_note(config) -> str | None:
@@ -30,7 +41,7 @@ def _target_note(config) -> str | None:
 def _cmd_reference(args) -> int:
     import sys
 
-    from ..reference import solve_reference, solve_reference_for_gamma0
+    from ..reference import REFERENCE_KEYS, BVPStatus, solve_reference, solve_reference_for_gamma0
 
     if args.tf is not None and args.gamma0 is not None:
         raise CLIError("--tf and --gamma0 are exclusive; give one")
@@ -49,12 +60,13 @@ def _cmd_reference(args) -> int:
     note = _target_note(config)
     if note:
         print(note, file=sys.stderr)
-    if args.gamma0 is not None:
-        sol = solve_reference_for_gamma0(args.gamma0, v0_kms=v0)
-        mode = f"tf for gamma(0) = {args.gamma0:g} deg"
-    else:
-        sol = solve_reference(tf, v0_kms=v0, continuation_from=400.0 if tf > 400 else None)
-        mode = f"given tf = {tf:g} s"
+    with compiling(args, "the 2PBVP solve"):
+        if args.gamma0 is not None:
+            sol = solve_reference_for_gamma0(args.gamma0, v0_kms=v0)
+            mode = f"tf for gamma(0) = {args.gamma0:g} deg"
+        else:
+            sol = solve_reference(tf, v0_kms=v0, continuation_from=400.0 if tf > 400 else None)
+            mode = f"given tf = {tf:g} s"
     record = sol.record()
     if args.json:
         print(json.dumps(record))
@@ -82,6 +94,7 @@ def register(sub) -> None:
                             "gamma0_not_reached and the reachable range if none")
     p.add_argument("--v0", type=float, default=None,
                    help="launch speed, km/s (default: [scenario] v0_kms of --config, else 0.01)")
-    add_config_option(p, APPLIES)
+    add_config_option(p, later(_applies))
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_quiet_option(p)
     p.set_defaults(func=_cmd_reference)

@@ -3,13 +3,12 @@ status 2 on bad input."""
 
 import argparse
 import contextlib
+import io
+import os
 import signal
 import sys
 import threading
 import warnings
-
-from ..io import load_config
-from ..runtime import use_all_cores, use_compilation_cache
 
 __all__ = ["ScriptParser", "run_script"]
 
@@ -70,21 +69,72 @@ def sticky_interrupt():
         sys.unraisablehook = old_hook
 
 
-def start_cache(enabled: bool) -> None:
+def start_cache(enabled: bool) -> bool:
     """`use_compilation_cache(enabled)`, its warning (a folder that cannot be written) on one
-    line of stderr."""
+    line of stderr; whether the cache is on."""
+    from ..runtime import use_compilation_cache
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        use_compilation_cache(enabled)
+        folder = use_compilation_cache(enabled)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
+    return folder is not None
+
+
+def stdout_closed() -> int:
+    """The exit status of a command whose reader went away (`... | head -3`): 141, the status
+    of a process ended by SIGPIPE, without a traceback. Stdout is pointed at os.devnull, so
+    that the interpreter's last flush does not fail again on the closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass  # a stdout without a file descriptor (captured) has nothing to flush to a pipe
+    return 141
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """argparse with its usage errors on one line (exit status 2), like every other error."""
+    """argparse with its usage errors on one line (exit status 2), like every other error, and
+    any negative number as the value of an option that takes one (`--latitude -1e-1`)."""
 
     def error(self, message):
         self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        args = sys.argv[1:] if args is None else list(args)
+        return super().parse_known_args(self._negative_values_attached(args), namespace)
+
+    def _negative_values_attached(self, args: list[str]) -> list[str]:
+        """`--flag -1e-1` as `--flag=-1e-1` where --flag (or a unique abbreviation of it)
+        takes one value. Why: argparse (Python 3.11) takes only -1 and -0.5 for negative
+        numbers; -1e-1, -1E2 and -inf look like options to it, and it refused the flag with
+        "expected one argument", naming neither the value nor the range."""
+        single = [s for a in self._actions if a.nargs is None and a.option_strings
+                  for s in a.option_strings]
+        out, k = [], 0
+        while k < len(args):
+            arg, nxt = args[k], args[k + 1] if k + 1 < len(args) else ""
+            if arg == "--":
+                return out + args[k:]
+            named = [s for s in single if s == arg] or (
+                [s for s in single if s.startswith(arg)] if arg.startswith("--") else [])
+            if len(named) == 1 and nxt.startswith("-") and _is_number(nxt):
+                out.append(f"{arg}={nxt}")
+                k += 2
+            else:
+                out.append(arg)
+                k += 1
+        return out
 
 
 class ScriptParser(OneLineParser):
@@ -104,6 +154,8 @@ class ScriptParser(OneLineParser):
         self.add_argument("--config", metavar="FILE.toml", default=None, help=CONFIG_HELP)
 
     def parse_args(self, args=None, namespace=None):
+        from ..io import load_config
+
         parsed = super().parse_args(args, namespace)
         try:
             start_cache(not parsed.no_cache)
@@ -116,12 +168,18 @@ class ScriptParser(OneLineParser):
 def run_script(main, argv=None) -> int:
     """Run an experiment's `main(argv)` as the command line runs a subcommand: one XLA host
     device per core (unless XLA_FLAGS is set), a ValueError (bad input, a busy or unwritable
-    output folder) printed as one line with exit status 2, and an interrupt (SIGINT) as one
-    line with exit status 130."""
+    output folder) printed as one line with exit status 2, an interrupt (SIGINT) as one
+    line with exit status 130, and a reader gone away (`| head`) as exit status 141."""
+    from ..runtime import use_all_cores
+
     use_all_cores()
     try:
         with sticky_interrupt():
-            return main(argv) or 0
+            status = main(argv) or 0
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        return stdout_closed()
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -5,14 +5,14 @@ Bad input raises CLIError with the field and the value; the physics is `ascent_j
 
 import math
 
-import numpy as np
-
 from ._common import (
     ALL_CORES_HELP,
     CLIError,
     add_config_option,
+    add_quiet_option,
     add_site_options,
     apply_site_options,
+    compiling,
     load_config_option,
     site_text,
     solver_tolerance,
@@ -24,8 +24,9 @@ CSV_COLUMNS = ("stage1", "stage2", "stage3", "coast1_s", "coast2_s", "status", "
                "inclination_deg", "max_q_kPa", "max_axial_g")
 
 
-def parse_grid(field: str, text: str) -> np.ndarray:
-    """'START:STOP:STEP' (inclusive of STOP when on the grid) or a single value, in s."""
+def parse_grid(field: str, text: str):
+    """'START:STOP:STEP' (inclusive of STOP when on the grid) or a single value, in s: a NumPy
+    array."""
     parts = text.split(":")
     try:
         values = [float(p) for p in parts]
@@ -71,6 +72,8 @@ def _codes(field: str, codes, stage: int, catalogue):
 
 def csv_rows(result):
     """The CSV rows of a SweepResult, in CSV_COLUMNS order (strings; inf/nan as 'inf'/'nan')."""
+    import numpy as np
+
     from ..model import status_name
 
     f, o = result.final, result.orbit
@@ -95,6 +98,8 @@ def verdict_lines(result, target, best: int = 5) -> list[str]:
     """The sweep's verdict: how many flights reach `target` by the reach criterion
     (`ascent_jax.reached`), and the `best` motor combinations by periapsis radius, each at its
     best coasts (flights with status ok)."""
+    import numpy as np
+
     from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM, Status, reached
 
     status = np.asarray(result.status)
@@ -143,9 +148,10 @@ def _cmd_sweep(args) -> int:
     scenario = apply_site_options(args, config.scenario)
     # The folder is checked and held before any work: a second run into it refuses at once.
     with OutputFolder(args.out, result="sweep.csv") as out:
-        result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=scenario,
-                       catalogue=catalogue, rtol=args.rtol,
-                       atol=args.rtol, chunk_size=args.chunk_size, progress=not args.quiet)
+        with compiling(args, "the sweep's flights"):
+            result = sweep(c1, c2, s1, s2, s3, vehicle=config.vehicle, scenario=scenario,
+                           catalogue=catalogue, rtol=args.rtol, atol=args.rtol,
+                           chunk_size=args.chunk_size, progress=not args.quiet)
         path = write_csv(result, out)
     t = result.timing
     print(f"batched call (without compile): {t.run_s:.3f} s for {t.n_flights} flights")
@@ -175,9 +181,11 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="folder for sweep.csv")
     p.add_argument("--chunk-size", type=int, default=65536, help="flights per batched call")
     p.add_argument("--rtol", type=float, default=1e-8, help="solver tolerance (rtol = atol)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_config_option(p, "sweep uses [vehicle], [scenario] and [catalogue] (the motors of "
+    add_quiet_option(p, bar=True)
+    add_config_option(p, "sweep uses [vehicle], [scenario] and [steering] (the launch, the "
+                         "site, a steering program), [catalogue] (the motors of "
                          "--stage1/2/3 and the default 'all'), and [target] for the printed "
-                         "verdict only (the CSV holds the orbits, not a verdict).")
+                         "verdict only (the CSV holds the orbits, not a verdict); [motors] "
+                         "does not apply (the grid names the motors).")
     add_site_options(p)
     p.set_defaults(func=_cmd_sweep)

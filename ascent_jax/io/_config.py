@@ -137,11 +137,13 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
              "Launch site and the rotating Earth"),
         _Key("longitude_deg", "number", float(_scenario_default("longitude_deg")),
              _in("longitude_deg"),
-             "deg: the launch site's longitude, east positive (Biak: 136.0)",
+             f"deg, in {_in('longitude_deg')}: the launch site's longitude, east positive "
+             "(Biak: 136.0)",
              "Launch site and the rotating Earth"),
         _Key("azimuth_deg", "number", float(_scenario_default("azimuth_deg")),
              _in("azimuth_deg"),
-             "deg: the launch heading, clockwise from north (90 = due east)",
+             f"deg, in {_in('azimuth_deg')}: the launch heading, clockwise from north (90 = "
+             "due east)",
              "Launch site and the rotating Earth"),
         _Key("earth_rotation_rad_s", "number", float(_scenario_default("earth_rotation_rad_s")),
              _in("earth_rotation_rad_s"),

@@ -142,8 +142,10 @@ _ALL = [
               bounds=(0.0, 1.0)),
     Parameter("split2", "", "stage-split coordinate: stage 2's share of the rest", None, (),
               None, 0.0, 1.0, bounds=(0.0, 1.0)),
+    # One turn either way covers every heading; a value past it would only lose digits (1e20
+    # deg keeps none of its fraction of a turn), so it is refused, not reduced.
     Parameter("azimuth_deg", "deg", "launch azimuth, clockwise from north", "scenario",
-              ("azimuth_deg",), None, -math.inf, bounds=(0.0, 180.0)),
+              ("azimuth_deg",), None, -360.0, 360.0, bounds=(0.0, 180.0)),
     Parameter("latitude_deg", "deg", "launch latitude (geocentric)", "scenario",
               ("latitude_deg",), None, -90.0, 90.0),
     *_stage(("burn_rate_scale", ""), "", "factor on the grain's burn-rate coefficient a",
@@ -174,7 +176,7 @@ FIELDS: dict[str, Parameter] = {p.name: p for p in [
     Parameter("mu_km3_s2", "km³/s²", "gravitational parameter", "scenario", ("mu_km3_s2",),
               None, 0.0),
     Parameter("longitude_deg", "deg", "launch longitude, east positive", "scenario",
-              ("longitude_deg",), None, -math.inf),
+              ("longitude_deg",), None, -360.0, 360.0),
     Parameter("earth_rotation_rad_s", "rad/s", "the Earth's rotation rate", "scenario",
               ("earth_rotation_rad_s",), None, 0.0),
     Parameter("total_mass_kg", "kg", "the mass the stages share (Vehicle.from_shares)",
