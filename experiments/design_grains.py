@@ -15,20 +15,29 @@
    two coasts, the launch angle and a steering program's angles (docs/model.md, "Steering and
    limits") toward the target orbit by gradients, from no coast, the reference's launch
    angle and no steering; the best design is re-flown at rtol 1e-12 and judged by the reach
-   criterion. The steering is needed: a grain that follows T_ref lifts off at under twice the
-   vehicle's weight, and a pure gravity turn from the reference's 88.9 deg then pitches over
-   into the ground.
+   criterion. Each steering angle lies in [-30, 1] deg, so that at the highest launch angle
+   (89 deg) the thrust leaves the pad at most vertical.
+4. The re-flown flight's heading is checked: a flight-path angle past 90 deg means the vehicle
+   flies backwards, which is not a real ascent. The steering angle is measured from the
+   velocity, so near the vertical the bound above does not prevent it: the run says so in
+   result.json (flies_backwards, max_gamma_deg) and with a warning on stderr. Measured
+   2026-12-25: the default run passes 90 deg (95.3 deg at most, from 2.1 s to 29.4 s) and
+   reaches the orbit 2,616 km downrange (docs/model.md, "Grain design").
 
 Writes DIR/stage1.ric, stage2.ric, stage3.ric (openMotor files of the grains), the figures
 grain_thrust.png, grain_sections.png and trajectory.png, and DIR/result.json (written last:
-its presence means the run is complete) with reached, coast1_s, coast2_s, gamma0_deg,
-payload_kg and, per stage, the fit's status, RMS error and peak chamber pressure.
+its presence means the run is complete) with reached, flies_backwards, max_gamma_deg,
+downrange_km, coast1_s, coast2_s, gamma0_deg, payload_kg and, per stage, the fit's status,
+RMS error and peak chamber pressure.
 
 The default propellant is an assumption (examples/motors/slow_composite.toml): the composite
 of the examples with a burn rate an eighth as fast, because at the composite's own rate no
 0.55 m grain of stage 1 meets the port guideline (docs/model.md, "Grain design").
 
-    python experiments/design_grains.py --out results/design_grains    # about 5 min on 2 cores
+    python experiments/design_grains.py --out results/design_grains
+
+Measured on a 2-core machine shared with other work: about 2 min (100 s) with a warm
+compilation cache, about 4 min (219 s) with none (--no-cache).
 """
 
 import math
@@ -43,6 +52,7 @@ import numpy as np
 import ascent_jax as aj
 from ascent_jax import Design, fly, optimize_design, status_name
 from ascent_jax.cli import ScriptParser, run_script
+from ascent_jax.design import STEERING_BOUNDS_DEG
 from ascent_jax.io import OutputFolder, provenance
 from ascent_jax.model import ambient_pressure_Pa, motors
 from ascent_jax.plotting import (
@@ -162,7 +172,10 @@ def design_stage(k, profile, propellant, propellant_kg, args):
                                  segments * multiple if multiple > 1 else segments, args)
         if multiple == 1:
             segments = n
-        buildable = (fit.status in (aj.GrainFitStatus.CONVERGED, aj.GrainFitStatus.MAX_STEPS)
+        # Buildable is inside the limits, whether or not it follows T_ref (residual_high, or
+        # port_ratio_low with the port's bound held): the RMS below ranks the buildable.
+        buildable = (fit.status != aj.GrainFitStatus.FAILED
+                     and fit.port_ratio >= args.min_port_ratio * (1.0 - 1e-9)
                      and fit.length_m <= MAX_SEGMENT_M and fit.exit_m <= args.diameter)
         fits.append((not buildable, fit.relative_rms, n, expansion, fit))
         print(f"  stage {k}, {n} segments: {fit.status}, {100 * fit.relative_rms:.1f} % RMS"
@@ -202,9 +215,29 @@ def _weight_at_ignition(vehicle, k):
     return (float(np.sum(stages[k - 1:])) + float(vehicle.payload_kg)) * motors.G0_MS2
 
 
+def steering_bounds_deg():
+    """(lowest, highest) steering knot angle, deg: the thrust may turn up to 30 deg from the
+    velocity toward the ground, and toward the vertical no further than the vertical itself
+    at the highest launch angle (γ0 + δ ≤ 90 deg). Past the vertical the vehicle flies back
+    over its launch site, which the planar model's symmetry lets reach the orbit too: with the
+    knots in ±30 deg the closure did, to -2,500 km downrange. The bound holds the thrust
+    only at launch (δ is measured from the velocity), so `heading` checks the flight
+    (docs/model.md, "Grain design")."""
+    return (STEERING_BOUNDS_DEG[0], 90.0 - aj.PARAMETERS["gamma0_deg"].bounds[1])
+
+
+def heading(flight):
+    """(the largest flight-path angle of `flight`'s samples, deg; downrange at its end, km;
+    whether it flies backwards: its flight-path angle passed 90 deg)."""
+    gamma = np.rad2deg(np.asarray(flight.trajectory.state.gamma_rad, dtype=float))
+    top = float(np.max(gamma))
+    return top, float(flight.final.x_km), bool(top > 90.0)
+
+
 def close_orbit(grains, reference, cfg, args):
     """optimize_design over the coasts, the launch angle and the steering angles with the
-    grain stages, from no coast, the reference's launch angle and no steering."""
+    grain stages, from no coast, the reference's launch angle and no steering (the knots
+    inside `steering_bounds_deg`)."""
     start = Design.from_motors(grains)
     knots = np.asarray(args.steering_knots, dtype=float)
     scenario = eqx.tree_at(lambda s: (s.gamma0_deg, s.steering), cfg.scenario,
@@ -213,7 +246,7 @@ def close_orbit(grains, reference, cfg, args):
                            is_leaf=lambda x: x is None)
     return optimize_design(start, free=("coast", "gamma0", "steering"), vehicle=cfg.vehicle,
                            scenario=scenario, target=cfg.target, max_iter=args.max_iter,
-                           progress=not args.no_progress,
+                           progress=not args.no_progress, steering_deg=steering_bounds_deg(),
                            desc="coasts, launch angle, steering")
 
 
@@ -277,11 +310,14 @@ def _run(args, out) -> int:
         plot_trajectory_against_reference(reference, flight, fh, title="Trajectory: designed "
                                           "grains against the reference")
     orbit = res.flight.orbit
+    max_gamma, downrange, backwards = heading(flight)
     document = dict(
-        reached=bool(res.reached), coast1_s=float(res.design.coast_s[0]),
+        reached=bool(res.reached), flies_backwards=backwards, max_gamma_deg=max_gamma,
+        downrange_km=downrange, coast1_s=float(res.design.coast_s[0]),
         coast2_s=float(res.design.coast_s[1]), gamma0_deg=float(res.scenario.gamma0_deg),
         steering=dict(t_s=np.asarray(res.scenario.steering.t_s).tolist(),
-                      angle_deg=np.asarray(res.scenario.steering.angle_deg).tolist()),
+                      angle_deg=np.asarray(res.scenario.steering.angle_deg).tolist(),
+                      bounds_deg=list(steering_bounds_deg())),
         payload_kg=float(cfg.vehicle.payload_kg), rp_km=float(orbit.rp_km),
         ra_km=float(orbit.ra_km), status=status_name(res.flight.status), stop=res.stop,
         iterations=int(res.iterations), final_residual_km=float(res.distance_history[-1]),
@@ -303,6 +339,12 @@ def _run(args, out) -> int:
           f"{document['ra_km']:.2f} km (coasts {document['coast1_s']:.1f} s, "
           f"{document['coast2_s']:.1f} s, launch angle {document['gamma0_deg']:.2f} deg; max q "
           f"{document['max_q_kPa']:.0f} kPa, axial {document['max_axial_g']:.1f} g0)")
+    print(f"heading: flight-path angle at most {max_gamma:.2f} deg, downrange "
+          f"{downrange:,.0f} km at the end")
+    if backwards:
+        print(f"warning: the flight-path angle passes 90 deg ({max_gamma:.2f} deg): the vehicle "
+              "flies backwards, over its launch site, which is not a real ascent "
+              "(docs/model.md, \"Grain design\")", file=sys.stderr)
     print(f"wrote {path}, the stage .ric files and figures; total wall "
           f"{document['wall_s']:.0f} s")
     return 0

@@ -5,6 +5,7 @@ coasts and launch angle reaches the orbit the result states."""
 
 import json
 import os
+import types
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,38 @@ def test_bad_flags_are_one_line_and_exit_status_2(monkeypatch, capsys, tmp_path,
     assert len(err) == 1 and needle in err[0]
 
 
+def test_the_closure_keeps_the_thrust_at_launch_below_the_vertical(monkeypatch, tmp_path):
+    # The steering knots were bounded by ±30 deg from a launch angle of up to 89 deg: the
+    # closure pitched the thrust 16.7 deg past the vertical and flew to -2,500 km downrange.
+    module = _experiment(monkeypatch)
+    args = module.parse_args(["--out", str(tmp_path / "out"), "--no-cache", "--no-progress"])
+    seen = {}
+    monkeypatch.setattr(module, "optimize_design", lambda start, **kw: seen.update(kw))
+    reference = types.SimpleNamespace(state=types.SimpleNamespace(
+        gamma_rad=np.deg2rad([88.9])))
+    module.close_orbit(["1D", "2B", "3C"], reference, args.config, args)
+    assert "gamma0" in seen["free"] and "steering" in seen["free"]
+    # (Without steering_deg, optimize_design bounds the knots by ±30 deg.)
+    low, high = seen.get("steering_deg", aj.design._space.STEERING_BOUNDS_DEG)
+    assert aj.PARAMETERS["gamma0_deg"].bounds[1] + high <= 90.0
+    assert low < 0.0 < high  # the knots may still turn the thrust both ways
+
+
+def test_a_flight_past_the_vertical_is_flagged_as_flying_backwards(monkeypatch):
+    # From 89 deg, 20 deg of steering toward the vertical turns the thrust past it: the flight
+    # path angle passes 90 deg and the vehicle flies back over its launch site.
+    module = _experiment(monkeypatch)
+    design = aj.Design.from_catalogue(["1D", "2B", "3C"])
+    heads = []
+    for angle in (0.0, 20.0):
+        scenario = aj.Scenario(gamma0_deg=89.0, steering=aj.Steering([0.0, 100.0],
+                                                                     [angle, angle]))
+        heads.append(module.heading(aj.fly(design, None, scenario, n_save=33)))
+    (top0, x0, back0), (top20, x20, back20) = heads
+    assert not back0 and top0 <= 90.0 and x0 > 0.0
+    assert back20 and top20 > 90.0 and x20 < 0.0
+
+
 @pytest.mark.slow
 def test_a_run_writes_grains_that_give_its_answer(monkeypatch, tmp_path):
     module = _experiment(monkeypatch)
@@ -78,3 +111,12 @@ def test_a_run_writes_grains_that_give_its_answer(monkeypatch, tmp_path):
     assert float(flight.orbit.rp_km) == pytest.approx(result["rp_km"], abs=1e-6)
     assert float(flight.orbit.ra_km) == pytest.approx(result["ra_km"], abs=1e-6)
     assert aj.reached_target(flight) == result["reached"]
+    # The heading it reports is the flight's: a flight-path angle past 90 deg is flagged.
+    again = aj.fly(design, vehicle, aj.Scenario(gamma0_deg=result["gamma0_deg"],
+                                                steering=steering), rtol=1e-12, atol=1e-12,
+                   n_save=121)
+    gamma = np.rad2deg(np.asarray(again.trajectory.state.gamma_rad))
+    assert result["max_gamma_deg"] == pytest.approx(float(np.max(gamma)), abs=1e-6)
+    assert result["flies_backwards"] == bool(np.max(gamma) > 90.0)
+    assert result["downrange_km"] == pytest.approx(float(again.final.x_km), abs=1e-6)
+    assert result["steering"]["bounds_deg"][1] + result["gamma0_deg"] <= 90.0

@@ -96,6 +96,42 @@ def test_a_burn_longer_than_the_web_allows_is_flagged_not_followed():
                                            rel=1e-12)
 
 
+def _null_rms(thrust):
+    """The RMS error of a motor with no thrust at all, N: the profile's own RMS."""
+    return float(np.sqrt(np.mean(np.asarray(thrust) ** 2)))
+
+
+def test_a_profile_no_grain_can_follow_is_residual_high_not_converged():
+    # Two pulses with nothing between them: a BATES grain burns without a pause, so the best
+    # stack Levenberg–Marquardt converges on is far off (it was reported converged).
+    t, thrust, sim = _profile(0.35, 0.012)
+    burn = float(sim.burn_time_s)
+    pulses = np.where((t < 0.3 * burn) | ((t > 0.7 * burn) & (t < burn)), np.max(thrust), 0.0)
+    fit = aj.fit_grain(t, pulses, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT)
+    assert fit.status == "residual_high"
+    assert fit.status == aj.GrainFitStatus.RESIDUAL_HIGH
+    assert fit.thrust_rms_N > aj.design._grain.FOLLOW_LIMIT * _null_rms(pulses)
+    assert fit.port_ratio >= 2.0  # not the port: the profile's shape
+
+
+@pytest.mark.slow
+def test_a_1000_s_profile_with_the_port_enforced_is_port_ratio_low():
+    # The known stack's impulse spread over 1,000 s (it burns 4.3 s): the web is far too thin.
+    # The best motor inside the port's bound burns about 5 s and misses the profile by more
+    # than a motor with no thrust would; it was reported converged. The README promises
+    # port_ratio_low, with the best motor that can be built.
+    t, thrust, sim = _profile(0.35, 0.012)
+    impulse = float(motors.total_impulse(sim.table))
+    t_long = np.linspace(0.0, 1000.0, t.size)
+    flat = np.full(t.size, impulse / 1000.0)
+    fit = aj.fit_grain(t_long, flat, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT,
+                       enforce_port_ratio=True)
+    assert fit.status == aj.GrainFitStatus.PORT_RATIO_LOW
+    assert fit.port_ratio >= 2.0 * (1.0 - 1e-9)  # buildable: the bound held
+    assert fit.burn_time_s < 0.1 * t_long[-1]
+    assert fit.thrust_rms_N > aj.design._grain.FOLLOW_LIMIT * _null_rms(flat)
+
+
 @pytest.mark.parametrize("change, match", [
     (dict(t_s=[0.0, 1.0, 1.0, 2.0]), r"t_s\[2\] = 1 is not after"),
     (dict(thrust_N=[1.0, -1.0, 1.0, 1.0]), "thrust_N"),
@@ -138,13 +174,15 @@ def test_an_enforced_port_ratio_holds_and_a_scan_finds_nothing_better_inside_it(
     from ascent_jax.design._grain import _Setup, feasible_cores
 
     # The profile ten times longer than the web allows (previous test): with the port ratio
-    # enforced, the fit is the best motor that can be built, not port_ratio_low.
+    # enforced, the fit is the best motor that can be built. It misses the profile by about
+    # as much as no thrust would, so the status is port_ratio_low (it was converged).
     t, thrust, sim = _profile(0.35, 0.012)
     t, thrust = 10.0 * t, 0.1 * thrust
     # (With a limit, both bounds shape the throat's variable; the port binds, not the limit.)
     fit = aj.fit_grain(t, thrust, PROP, MP, diameter_m=D, segments=2, ambient_Pa=AMBIENT,
                        max_pressure_Pa=p_max, enforce_port_ratio=True, max_steps=400)
-    assert fit.status in (aj.GrainFitStatus.CONVERGED, aj.GrainFitStatus.MAX_STEPS)
+    assert fit.status == aj.GrainFitStatus.PORT_RATIO_LOW
+    assert fit.thrust_rms_N > aj.design._grain.FOLLOW_LIMIT * _null_rms(thrust)
     assert fit.port_ratio >= 2.0 * (1.0 - 1e-9)
     if p_max is not None:
         assert fit.peak_pressure_Pa <= p_max

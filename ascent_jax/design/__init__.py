@@ -28,6 +28,7 @@ from ._payload import maximize_payload as maximize_payload
 from ._payload import payload_space as payload_space
 from ._space import DESIGN_VARIABLES as DESIGN_VARIABLES
 from ._space import EXTRA_VARIABLES as EXTRA_VARIABLES
+from ._space import STEERING_BOUNDS_DEG as STEERING_BOUNDS_DEG
 from ._space import DesignBounds as DesignBounds
 from ._space import DesignSpace as DesignSpace
 from ._space import design_bounds as design_bounds
@@ -36,8 +37,8 @@ from ._space import free_mask as free_mask
 
 __all__ = [
     "DESIGN_VARIABLES", "EXTRA_VARIABLES", "LIMIT_NAMES", "METHODS", "NONFINITE_OBJECTIVE",
-    "PAYLOAD_FREE", "CatalogueScreen", "DesignBounds", "DesignSpace", "GrainFit",
-    "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult", "OptimizeStop",
+    "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "CatalogueScreen", "DesignBounds", "DesignSpace",
+    "GrainFit", "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult", "OptimizeStop",
     "PayloadResult", "PayloadStop", "apsis_residual_km", "bates_stack", "catalogue_screen",
     "delta_v_budget", "design_bounds", "design_objective", "design_space", "fit_grain",
     "free_mask", "kn_at_pressure", "maximize_payload", "objective_and_gradient",

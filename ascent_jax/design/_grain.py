@@ -56,17 +56,35 @@ CORE_FRACTION_RANGE = (0.05, 0.95)
 """Core diameter over outer diameter of a designed grain."""
 
 
+FOLLOW_LIMIT = 0.5
+"""The largest thrust RMS error, as a fraction of the profile's own RMS, of a fit that follows
+its profile (docs/model.md, "Grain design"). The profile's own RMS is the error of a motor with
+no thrust at all; a fit that removes less than half of that error follows the profile in name
+only. Measured: fits that follow nothing score 0.69 to 3.1 of it, the study's grains
+(experiments/design_grains.py) 0.04 to 0.41, a recovered known grain 1e-10."""
+
+
 class GrainFitStatus(enum.StrEnum):
     """How a grain fit ended (a string: it prints and compares as its value)."""
 
     CONVERGED = "converged"
-    """Levenberg–Marquardt met its tolerance."""
+    """Levenberg–Marquardt met its tolerance, and the thrust follows the profile (RMS error at
+    most `FOLLOW_LIMIT` of the profile's own RMS)."""
     MAX_STEPS = "max_steps"
     """The step limit came first: the geometry is the last iterate."""
+    RESIDUAL_HIGH = "residual_high"
+    """Levenberg–Marquardt met its tolerance, but the best grain it found does not follow the
+    profile (RMS error above `FOLLOW_LIMIT` of the profile's own RMS): a profile no BATES stack
+    of this propellant, diameter and segment count can follow."""
     PORT_RATIO_LOW = "port_ratio_low"
-    """The fit ended on a throat too wide for the port (port-to-throat area ratio below
-    `min_port_ratio`): typically a profile that burns longer than the web allows, which the
-    fit "follows" by lowering the chamber pressure toward ambient. Not a motor to build."""
+    """The port keeps the grain from following the profile: typically a profile that burns
+    longer than the web allows. Without `enforce_port_ratio`, the fit ended on a throat too
+    wide for the port (port-to-throat area ratio below `min_port_ratio`), "following" the
+    profile by lowering the chamber pressure toward ambient: not a motor to build. With it,
+    the result is the best motor inside the port's bound (its `port_ratio` at least
+    `min_port_ratio`), which does not follow the profile (RMS error above `FOLLOW_LIMIT` of
+    the profile's own RMS); or, where no core fraction meets both bounds, the fit without the
+    bound."""
     FAILED = "failed"
     """The solver failed or the simulation of the last iterate did not succeed."""
 
@@ -296,15 +314,17 @@ def fit_grain(t_s, thrust_N, propellant: Propellant, propellant_kg, *, diameter_
         the fit lose known geometries.
     enforce_port_ratio: bound the throat by the port as well (its area at most the core's over
         `min_port_ratio`), so that a profile the grain cannot follow gets the best motor that
-        can be built instead of `port_ratio_low` (`_bounded_fit`). Where no core fraction has a
-        throat that meets both the port and the pressure limit, the result is the unbounded
-        fit with the status `port_ratio_low`.
+        can be built instead of `port_ratio_low` (`_bounded_fit`). Where that motor does not
+        follow the profile (`FOLLOW_LIMIT`) its status is `port_ratio_low`; where no core
+        fraction has a throat that meets both the port and the pressure limit, the result is
+        the unbounded fit with the status `port_ratio_low`.
     restarts: Levenberg–Marquardt runs again from where it stopped this many times.
     knots: simulation knots per grain segment. max_steps, tol: Levenberg–Marquardt's limit and
         its relative and absolute tolerance.
 
     Raises ValueError naming the argument, its value and the valid range. A fit that does not
-    converge is a status, not an error.
+    converge, or converges on a grain that does not follow the profile (`residual_high`: RMS
+    error above `FOLLOW_LIMIT` of the profile's own RMS), is a status, not an error.
     """
     _check(t_s, thrust_N, propellant, propellant_kg, diameter_m, segments, max_pressure_Pa,
            core_fraction)
@@ -355,7 +375,13 @@ def _bounded_fit(setup, relaxed_fit, core_fraction, restarts, t, target, ambient
         fits.append((bounded, sol))
     costs = [float(_cost_of(b, sol.value, t, target, ambient, knots)) for b, sol in fits]
     bounded, sol = fits[int(np.nanargmin(costs))]
-    return _fit_result(bounded, sol, t, target, ambient, knots, steps)
+    fit = _fit_result(bounded, sol, t, target, ambient, knots, steps)
+    if fit.status == GrainFitStatus.RESIDUAL_HIGH:
+        # The port's bound keeps the best motor that can be built off the profile (without the
+        # bound the throat widened past the port): the motor is returned, as promised, with
+        # the status that names the obstacle.
+        return dataclasses.replace(fit, status=GrainFitStatus.PORT_RATIO_LOW)
+    return fit
 
 
 def _best_solve(setup, core_fraction, throat_m, restarts, t, target, ambient, knots,
@@ -409,14 +435,19 @@ def _fit_result(setup, sol, t, target, ambient, knots, steps) -> GrainFit:
     # (optimistix's max_steps_reached is its linear solvers').
     stopped = bool((sol.result == optx.RESULTS.nonlinear_max_steps_reached)
                    | (sol.result == optx.RESULTS.max_steps_reached))
+    # Levenberg–Marquardt converges on a local optimum whatever its residual (a 1,000 s profile
+    # was "met" by a 5.4 s motor, 3.1 times the profile's RMS off): converged must also follow.
+    follows = rms <= FOLLOW_LIMIT * float(jnp.sqrt(jnp.mean(target * target)))
     if not bool(result.ok) or not (converged or stopped):
         status = GrainFitStatus.FAILED
     elif port_ratio < float(setup.min_port_ratio) * (1.0 - 1e-9):
         status = GrainFitStatus.PORT_RATIO_LOW
-    elif converged:
+    elif not converged:
+        status = GrainFitStatus.MAX_STEPS
+    elif follows:
         status = GrainFitStatus.CONVERGED
     else:
-        status = GrainFitStatus.MAX_STEPS
+        status = GrainFitStatus.RESIDUAL_HIGH
     return GrainFit(
         motor=motor, core_fraction=float(grain.core_diameter_m / grain.diameter_m),
         length_m=float(grain.length_m), throat_m=float(motor.nozzle.throat_m),

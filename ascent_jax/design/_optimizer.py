@@ -50,7 +50,15 @@ from ..model import (
 from ..runtime import persistent_jit
 from ._limits import Limits, augmented_term
 from ._objective import design_objective
-from ._space import DesignBounds, DesignSpace, _box, design_bounds, design_space, free_mask
+from ._space import (
+    STEERING_BOUNDS_DEG,
+    DesignBounds,
+    DesignSpace,
+    _box,
+    design_bounds,
+    design_space,
+    free_mask,
+)
 
 __all__ = ["METHODS", "OptimizeResult", "OptimizeStop", "Problem", "minimize",
            "objective_and_gradient", "optimize_design"]
@@ -379,6 +387,7 @@ def optimize_design(
     desc: str | None = None,
     limits: Limits | None = None,
     max_outer: int = 15,
+    steering_deg: tuple[float, float] = STEERING_BOUNDS_DEG,
 ) -> OptimizeResult:
     """Tune the `free` variables of `start` toward `target` with optax, inside `bounds`.
 
@@ -397,6 +406,8 @@ def optimize_design(
     limits: a `Limits` on the peak loads: inequality constraints by an augmented Lagrangian
         (`_limits`), up to `max_outer` multiplier updates, each an inner solve of `max_iter`
         steps; met at g ≤ 1e-4.
+    steering_deg: (lowest, highest) angle of a free steering knot, deg (docs/model.md,
+        "Steering and limits"; `design_space`).
 
     A `start` with motor tables (thrust curves, grains: `Design.from_motors`) flies them in
     every iterate; `free` may then move the coasts, the launch angle and the constant-thrust
@@ -412,7 +423,7 @@ def optimize_design(
     scenario = Scenario() if scenario is None else scenario
     bounds = design_bounds(scenario=scenario) if bounds is None else bounds
     space = design_space(free=free, bounds=bounds, vehicle=vehicle, scenario=scenario,
-                         motors_from=start)
+                         motors_from=start, steering_deg=steering_deg)
     t0 = time.perf_counter()
     problem = orbit_problem(space, start, free, target, rtol, atol, limits=limits)
     _check_table_stages_frozen(space, problem.mask)
