@@ -9,6 +9,10 @@ from ._atmosphere import ExponentialAtmosphere as ExponentialAtmosphere
 from ._atmosphere import FunctionAtmosphere as FunctionAtmosphere
 from ._atmosphere import USStandardAtmosphere1976 as USStandardAtmosphere1976
 from ._atmosphere import ambient_pressure_Pa as ambient_pressure_Pa
+from ._attitude import Attitude as Attitude
+from ._attitude import attitude_angles_rad as attitude_angles_rad
+from ._attitude import local_basis as local_basis
+from ._attitude import thrust_direction as thrust_direction
 from ._catalogue import ISP_RANGE_S as ISP_RANGE_S
 from ._catalogue import Catalogue as Catalogue
 from ._catalogue import Motor as Motor
@@ -23,6 +27,7 @@ from ._constants import R_EARTH_KM as R_EARTH_KM
 from ._design import Design as Design
 from ._design import require_constant_thrust as require_constant_thrust
 from ._dynamics import V_FLOOR_KMS as V_FLOOR_KMS
+from ._dynamics import air_velocity as air_velocity
 from ._dynamics import cartesian_equations_of_motion as cartesian_equations_of_motion
 from ._dynamics import cartesian_phase_vector_field as cartesian_phase_vector_field
 from ._dynamics import density_kgm3 as density_kgm3
@@ -31,6 +36,7 @@ from ._dynamics import dynamic_pressure_kPa as dynamic_pressure_kPa
 from ._dynamics import dynamic_pressure_of_density_kPa as dynamic_pressure_of_density_kPa
 from ._dynamics import equations_of_motion as equations_of_motion
 from ._dynamics import gravity as gravity
+from ._dynamics import inertial_equations_of_motion as inertial_equations_of_motion
 from ._dynamics import phase_thrust as phase_thrust
 from ._dynamics import phase_vector_field as phase_vector_field
 from ._dynamics import polar_equations_of_motion as polar_equations_of_motion
@@ -39,8 +45,10 @@ from ._dynamics import steered_forces as steered_forces
 from ._dynamics import steering_angle as steering_angle
 from ._frames import great_circle as great_circle
 from ._frames import inclination_rad as inclination_rad
+from ._orbit import ClassicalElements as ClassicalElements
 from ._orbit import Conic as Conic
 from ._orbit import OrbitalElements as OrbitalElements
+from ._orbit import classical_elements as classical_elements
 from ._orbit import orbit_of as orbit_of
 from ._orbit import orbital_elements as orbital_elements
 from ._orbit import state_from_elements as state_from_elements
@@ -54,9 +62,16 @@ from ._parameters import domain_of as domain_of
 from ._parameters import nominal as nominal
 from ._parameters import parameter as parameter
 from ._parameters import set_values as set_values
+from ._planet import EARTH as EARTH
+from ._planet import Planet as Planet
 from ._scenario import EQUATIONS as EQUATIONS
 from ._scenario import Scenario as Scenario
 from ._scenario import static_atmosphere as static_atmosphere
+from ._stages import MAX_STAGES as MAX_STAGES
+from ._stages import BoosterGroup as BoosterGroup
+from ._stages import Engine as Engine
+from ._stages import Stage as Stage
+from ._stages import StagedVehicle as StagedVehicle
 from ._state import State as State
 from ._state import relative_velocity as relative_velocity
 from ._status import Status as Status
@@ -78,19 +93,22 @@ from ._vehicle import StageRatios as StageRatios
 from ._vehicle import Vehicle as Vehicle
 
 __all__ = [
-    "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2", "GRAIN_PARAMETERS", "INJECTION",
-    "ISP_RANGE_S", "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "P0_PA",
+    "EARTH", "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2", "GRAIN_PARAMETERS", "INJECTION",
+    "ISP_RANGE_S", "MAX_STAGES", "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "P0_PA",
     "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS", "RATIO_RANGES", "REACH_RA_TOL_KM",
-    "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Catalogue", "Conic", "Design",
-    "ExponentialAtmosphere", "FunctionAtmosphere", "MassRatioWarning", "Motor", "OrbitTarget",
-    "OrbitalElements", "Parameter", "Scenario", "StageRatios", "State", "Status", "Steering",
-    "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle", "ambient_pressure_Pa",
-    "cartesian_equations_of_motion", "cartesian_phase_vector_field", "check_field",
-    "density_kgm3", "domain_of", "drag_kN", "dynamic_pressure_kPa",
-    "dynamic_pressure_of_density_kPa", "equations_of_motion", "gravity", "great_circle",
-    "inclination_rad", "load_catalogue", "nominal", "orbit_of", "orbital_elements",
-    "parameter", "phase_thrust", "phase_vector_field", "polar_equations_of_motion", "reached",
-    "reached_target", "relative_velocity", "require_constant_thrust", "set_values",
-    "solve_status", "specific_forces", "state_from_elements", "static_atmosphere",
-    "status_name", "steered_forces", "steering_angle",
+    "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Attitude", "BoosterGroup",
+    "Catalogue", "ClassicalElements", "Conic", "Design", "Engine", "ExponentialAtmosphere",
+    "FunctionAtmosphere", "MassRatioWarning", "Motor", "OrbitTarget", "OrbitalElements",
+    "Parameter", "Planet", "Scenario", "Stage", "StageRatios", "StagedVehicle", "State", "Status",
+    "Steering", "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle", "air_velocity",
+    "ambient_pressure_Pa", "attitude_angles_rad", "cartesian_equations_of_motion",
+    "cartesian_phase_vector_field", "check_field", "classical_elements", "density_kgm3",
+    "domain_of", "drag_kN", "dynamic_pressure_kPa", "dynamic_pressure_of_density_kPa",
+    "equations_of_motion", "gravity", "great_circle", "inclination_rad",
+    "inertial_equations_of_motion", "load_catalogue", "local_basis", "nominal", "orbit_of",
+    "orbital_elements", "parameter", "phase_thrust", "phase_vector_field",
+    "polar_equations_of_motion", "reached", "reached_target", "relative_velocity",
+    "require_constant_thrust", "set_values", "solve_status", "specific_forces",
+    "state_from_elements", "static_atmosphere", "status_name", "steered_forces", "steering_angle",
+    "thrust_direction",
 ]

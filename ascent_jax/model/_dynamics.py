@@ -30,6 +30,7 @@ from .motors._table import MotorTable, mdot_at, thrust_at
 
 __all__ = [
     "V_FLOOR_KMS",
+    "air_velocity",
     "cartesian_equations_of_motion",
     "cartesian_phase_vector_field",
     "density_kgm3",
@@ -38,6 +39,7 @@ __all__ = [
     "dynamic_pressure_of_density_kPa",
     "equations_of_motion",
     "gravity",
+    "inertial_equations_of_motion",
     "phase_thrust",
     "phase_vector_field",
     "polar_equations_of_motion",
@@ -277,3 +279,31 @@ def cartesian_phase_vector_field(s, y, args):
     dy = cartesian_equations_of_motion(tuple(y[i] for i in range(8)), thrust, mdot, vehicle,
                                        scenario, delta)
     return tau * jnp.stack(dy)
+
+
+def air_velocity(r_vec, v_vec, omega_rad_s):
+    """v − ω×r (3,), km/s: the inertial velocity less the air's, which turns with the planet
+    about +z at ω (rad/s)."""
+    return v_vec + omega_rad_s * jnp.stack([r_vec[1], -r_vec[0], 0.0 * r_vec[2]])
+
+
+def inertial_equations_of_motion(y, thrust_kN, mdot_kgs, direction, planet, vehicle):
+    """dy/dt (7,) for y = (r (3) km, v (3) km/s, m kg) of a staged vehicle in the inertial
+    frame of a `Planet`, with the thrust T (kN) along the unit vector `direction` (3,):
+
+        ṙ = v,   v̇ = −μ r/|r|³ + (T/m) u − D v_rel/(m |v_rel|),   ṁ = −ṁ_p,
+
+    D = ½ ρ(|r| − R) |v_rel|² S C_D (`drag_kN`'s formula) with v_rel = v − ω×r. The same
+    physics as `cartesian_equations_of_motion`, with the thrust pointed by the attitude instead
+    of along v_rel; a test checks the two agree when u = v_rel/|v_rel|."""
+    r_vec, v_vec, m = y[0:3], y[3:6], y[6]
+    r2 = jnp.sum(r_vec * r_vec)
+    r = jnp.sqrt(r2)
+    v_rel = air_velocity(r_vec, v_vec, planet.rotation_rad_s)
+    speed = jnp.sqrt(jnp.sum(v_rel * v_rel))
+    rho_kg_km3 = planet.atmosphere(r - planet.radius_km) * 1e9
+    drag_over_speed = (0.5 * rho_kg_km3 * speed * vehicle.reference_area_m2 * 1e-6
+                       * vehicle.drag_coefficient)
+    accel = (-(planet.mu_km3_s2 / (r2 * r)) * r_vec + (thrust_kN / m) * direction
+             - (drag_over_speed / m) * v_rel)
+    return jnp.concatenate([v_vec, accel, jnp.reshape(-mdot_kgs + 0.0 * m, (1,))])

@@ -43,7 +43,8 @@ from jaxtyping import Array, ArrayLike, Float, Int
 from .._util import numeric_repr
 from ._constants import MU_KM3_S2
 
-__all__ = ["Conic", "OrbitalElements", "orbit_of", "orbital_elements", "state_from_elements"]
+__all__ = ["ClassicalElements", "Conic", "OrbitalElements", "classical_elements", "orbit_of",
+           "orbital_elements", "state_from_elements"]
 
 # A state is called parabolic or rectilinear when it is so to within this relative tolerance:
 # exact zeros almost never occur in floating point (cos(π/2) is 6e-17), so the classification has
@@ -229,3 +230,44 @@ def orbit_of(state, mu: ArrayLike = MU_KM3_S2) -> OrbitalElements:
     return eqx.tree_at(lambda o: o.inclination_rad, elements,
                        inclination_rad(state.latitude_rad, state.heading_rad),
                        is_leaf=lambda x: x is None)
+
+
+class ClassicalElements(eqx.Module):
+    """The classical elements of an inertial state (3-D), for a bound, inclined, eccentric
+    orbit: a_km (km), e, inclination_rad ∈ [0, π], raan_rad (Ω, the ascending node's angle from
+    +x, ∈ [0, 2π)), argp_rad (ω, from the node to periapsis in the direction of motion,
+    ∈ [0, 2π)). Ω is undefined for i = 0 and ω for e = 0: there they are whatever the rounding
+    gives, and a target should not constrain them."""
+
+    a_km: Float[Array, "*batch"]
+    e: Float[Array, "*batch"]
+    inclination_rad: Float[Array, "*batch"]
+    raan_rad: Float[Array, "*batch"]
+    argp_rad: Float[Array, "*batch"]
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
+
+def classical_elements(r_vec: ArrayLike, v_vec: ArrayLike,
+                       mu: ArrayLike = MU_KM3_S2) -> ClassicalElements:
+    """`ClassicalElements` of position r (..., 3) km and velocity v (..., 3) km/s about a body
+    of gravitational parameter μ (km³/s²): h = r × v, n = ẑ × h, e_vec = v × h/μ − r̂,
+    a = −μ/(2ε); the angles by atan2 of two components (no arccos, so no infinite derivative at
+    the ends of its range)."""
+    r_vec, v_vec = _as_float(r_vec, v_vec)
+    mu = jnp.asarray(mu, dtype=r_vec.dtype)
+    r = jnp.linalg.norm(r_vec, axis=-1)
+    h_vec = jnp.cross(r_vec, v_vec)
+    h_xy = jnp.hypot(h_vec[..., 0], h_vec[..., 1])
+    energy = 0.5 * jnp.sum(v_vec * v_vec, axis=-1) - mu / r
+    e_vec = jnp.cross(v_vec, h_vec) / mu[..., None] - r_vec / r[..., None]
+    inclination = jnp.arctan2(h_xy, h_vec[..., 2])
+    raan = jnp.mod(jnp.arctan2(h_vec[..., 0], -h_vec[..., 1]), 2 * jnp.pi)
+    # ω: the angle of e_vec from the node line n̂ = (cos Ω, sin Ω, 0), measured about ĥ.
+    node = jnp.stack([jnp.cos(raan), jnp.sin(raan), jnp.zeros_like(raan)], axis=-1)
+    h_hat = h_vec / jnp.linalg.norm(h_vec, axis=-1, keepdims=True)
+    argp = jnp.mod(jnp.arctan2(jnp.sum(jnp.cross(node, e_vec) * h_hat, axis=-1),
+                               jnp.sum(node * e_vec, axis=-1)), 2 * jnp.pi)
+    return ClassicalElements(a_km=-mu / (2.0 * energy), e=jnp.linalg.norm(e_vec, axis=-1),
+                             inclination_rad=inclination, raan_rad=raan, argp_rad=argp)

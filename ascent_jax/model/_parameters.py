@@ -183,6 +183,20 @@ FIELDS: dict[str, Parameter] = {p.name: p for p in [
               "from_shares", (), None, 0.0, lower_open=True),
     Parameter("structural_efficiency", "", "SE = m_c/(m_c + m_p) (Vehicle.from_shares)",
               "from_shares", (), None, 0.0, 1.0, upper_open=True),
+    # A planet and a staged vehicle (model/_planet.py, model/_stages.py).
+    Parameter("radius_km", "km", "the planet's radius", "planet", ("radius_km",), None, 0.0,
+              lower_open=True),
+    Parameter("thrust_kN", "kN", "an engine's thrust", "stage", ("thrust_kN",), None, 0.0,
+              lower_open=True),
+    Parameter("burn_s", "s", "an engine's burn time at full thrust", "stage", ("burn_s",), None,
+              0.0, lower_open=True),
+    Parameter("count", "", "the boosters of a group", "booster", ("count",), None, 1.0, 64.0),
+    Parameter("ignition_s", "s", "a booster group's ignition after its stage's", "booster",
+              ("ignition_s",), None, 0.0),
+    Parameter("coast_before_s", "s", "the coast before a stage's ignition", "stage",
+              ("coast_before_s",), None, 0.0),
+    Parameter("cutoff_s", "s", "a free cutoff, after the stage's ignition", "stage",
+              ("cutoff_s",), None, 0.0, lower_open=True),
 ]}
 """The domains of inputs that are not named parameters: never sampled, designed or fitted."""
 

@@ -1,0 +1,225 @@
+"""Flight of a staged vehicle (docs/model.md, "Planet and staged vehicles"): the inertial
+equations of a `Planet`, one diffeqsolve per phase of its `StagedPlan`, chained by a
+`lax.scan` (one compiled body for every phase), in normalised time s ∈ [0, 1] with
+dy/ds = τ f(y), so that a phase's duration is an ordinary parameter of its vector field.
+
+The thrust points where the `Attitude` says (pitch and heading in the local frame, knots per
+phase), or, without one, along the air-relative velocity (a gravity turn, which needs a launch
+speed). The solver steps onto every knot, where the interpolated attitude has a kink.
+"""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from .._util import check_range, is_concrete, numeric_repr
+from ..model import (
+    EARTH,
+    Attitude,
+    ClassicalElements,
+    Planet,
+    StagedVehicle,
+    Status,
+    air_velocity,
+    attitude_angles_rad,
+    check_field,
+    classical_elements,
+    inertial_equations_of_motion,
+    local_basis,
+    solve_status,
+    thrust_direction,
+)
+from ._staged_plan import staged_plan
+
+__all__ = ["LaunchSite", "StagedDesign", "StagedFlight", "fly_staged"]
+
+
+class LaunchSite(eqx.Module):
+    """Where and how a staged vehicle leaves the ground: geocentric latitude and longitude
+    (deg) on the planet's sphere, at `altitude_km` above it, with speed `v0_kms` relative to the
+    ground (0: at rest on the turning ground) at flight-path angle `gamma0_deg` and azimuth
+    `azimuth_deg` (clockwise from north)."""
+
+    latitude_deg: Float[Array, ""] = 0.0
+    longitude_deg: Float[Array, ""] = 0.0
+    azimuth_deg: Float[Array, ""] = 90.0
+    v0_kms: Float[Array, ""] = 0.0
+    gamma0_deg: Float[Array, ""] = 90.0
+    altitude_km: Float[Array, ""] = 0.0
+
+    def __check_init__(self):
+        if not is_concrete(self):
+            return
+        check_field("latitude_deg", self.latitude_deg, "site.latitude_deg")
+        check_field("longitude_deg", self.longitude_deg, "site.longitude_deg")
+        check_field("azimuth_deg", self.azimuth_deg, "site.azimuth_deg")
+        check_range("site.v0_kms", self.v0_kms, 0.0)
+        check_field("gamma0_deg", self.gamma0_deg, "site.gamma0_deg")
+        check_range("site.altitude_km", self.altitude_km, 0.0)
+
+    def initial_state(self, planet: Planet, mass_kg) -> Float[Array, "7"]:
+        """(r, v, m) at t = 0 in the planet's inertial frame (x through longitude 0)."""
+        lat, lon, az, gamma = (jnp.deg2rad(jnp.asarray(a, dtype=float)) for a in
+                               (self.latitude_deg, self.longitude_deg, self.azimuth_deg,
+                                self.gamma0_deg))
+        radius = planet.radius_km + self.altitude_km
+        r0 = radius * jnp.stack([jnp.cos(lat) * jnp.cos(lon), jnp.cos(lat) * jnp.sin(lon),
+                                 jnp.sin(lat)])
+        up, east, north = local_basis(r0)
+        ground = self.v0_kms * (jnp.cos(gamma) * (jnp.cos(az) * north + jnp.sin(az) * east)
+                                + jnp.sin(gamma) * up)
+        v0 = ground - air_velocity(r0, jnp.zeros(3), planet.rotation_rad_s)
+        return jnp.concatenate([r0, v0, jnp.reshape(jnp.asarray(mass_kg, dtype=float), (1,))])
+
+
+class StagedDesign(eqx.Module):
+    """What a design varies in a staged flight: `free`, the coasts and free cutoffs in the
+    order of `StagedPlan.names` (s; None: the vehicle's own), and the `attitude` (None: thrust
+    along the air-relative velocity)."""
+
+    free: Float[Array, "..."] | None = None
+    attitude: Attitude | None = None
+
+
+class StagedFlight(eqx.Module):
+    """A staged flight's result.
+
+    t_s: (P + 1,) the phase boundaries, s. y_end: (P, 7) each phase's end state (r km, v km/s,
+    m kg) before the mass dropped there. y_final: (7,) the end of the flight. status: a
+    `Status`. elements: the final state's `ClassicalElements`. t_samples, y_samples,
+    direction_samples: (P, n) times, states and unit thrust directions at n points uniform in
+    each phase (both ends included), when asked for (n_save > 0), else None.
+    """
+
+    t_s: Float[Array, "..."]
+    y_end: Float[Array, "n_phases 7"]
+    y_final: Float[Array, "7"]
+    status: Int[Array, ""]
+    elements: ClassicalElements
+    t_samples: Float[Array, "n_phases n"] | None = None
+    y_samples: Float[Array, "n_phases n 7"] | None = None
+    direction_samples: Float[Array, "n_phases n 3"] | None = None
+
+    @property
+    def final_mass_kg(self):
+        return self.y_final[6]
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
+
+def _direction(y, s, pitch_row, heading_row, planet, gravity_turn: bool):
+    if gravity_turn:
+        v_rel = air_velocity(y[0:3], y[3:6], planet.rotation_rad_s)
+        return v_rel / jnp.sqrt(jnp.sum(v_rel * v_rel))
+    pitch, heading = attitude_angles_rad(pitch_row, heading_row, s)
+    return thrust_direction(pitch, heading, y[0:3])
+
+
+def _vector_field(s, y, args):
+    tau, thrust, mdot, pitch_row, heading_row, planet, vehicle, gravity_turn = args
+    u = _direction(y, s, pitch_row, heading_row, planet, gravity_turn)
+    return tau * inertial_equations_of_motion(y, thrust, mdot, u, planet, vehicle)
+
+
+class _Solve(eqx.Module):
+    planet: Planet
+    vehicle: StagedVehicle
+    rtol: Float[Array, ""]
+    atol: Float[Array, ""]
+    n_knots: int = eqx.field(static=True)
+    n_save: int = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+    gravity_turn: bool = eqx.field(static=True)
+    adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()
+
+    def phase(self, y, row):
+        tau, thrust, mdot, drop, pitch_row, heading_row = row
+        controller = diffrax.ClipStepSizeController(
+            diffrax.PIDController(rtol=self.rtol, atol=self.atol),
+            step_ts=None if self.gravity_turn else np.linspace(0.0, 1.0, self.n_knots))
+        subs = [diffrax.SubSaveAt(t1=True)]
+        if self.n_save:
+            subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, self.n_save)))
+        args = (tau, thrust, mdot, pitch_row, heading_row, self.planet, self.vehicle,
+                self.gravity_turn)
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(_vector_field), diffrax.Dopri8(), 0.0, 1.0, None, y, args=args,
+            saveat=diffrax.SaveAt(subs=subs), stepsize_controller=controller,
+            adjoint=self.adjoint, max_steps=self.max_steps, throw=False)
+        y_end = sol.ys[0][-1]
+        status = solve_status(sol.result, y_end)
+        samples = ()
+        if self.n_save:
+            ys = sol.ys[1]
+            s = jnp.linspace(0.0, 1.0, self.n_save)
+            dirs = jax.vmap(lambda yy, ss: _direction(yy, ss, pitch_row, heading_row,
+                                                      self.planet, self.gravity_turn))(ys, s)
+            samples = (ys, dirs)
+        y_next = y_end.at[6].add(-drop)
+        return y_next, (y_end, status, samples)
+
+
+def fly_staged(
+    vehicle: StagedVehicle,
+    design: StagedDesign | None = None,
+    *,
+    site: LaunchSite | None = None,
+    planet: Planet = EARTH,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    n_save: int = 0,
+    max_steps: int = 16384,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+) -> StagedFlight:
+    """Fly `vehicle` (a StagedVehicle; its plan is built here) with a `StagedDesign` from
+    `site` on `planet`; differentiable with respect to every array of the design, site and
+    planet. rtol and atol are the solver's tolerances (values: every tolerance runs the same
+    program). n_save > 0 also samples each phase at n_save points. A failed phase sets the
+    status; later phases still run from its (frozen) state but do not clear it."""
+    if not isinstance(vehicle, StagedVehicle):
+        raise ValueError(f"vehicle = {type(vehicle).__name__} is not a StagedVehicle")
+    design = StagedDesign() if design is None else design
+    site = LaunchSite() if site is None else site
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    plan = staged_plan(vehicle)
+    free = plan.x_nominal if design.free is None else design.free
+    attitude = design.attitude
+    n_p = plan.n_phases
+    if attitude is None:
+        if is_concrete(site.v0_kms) and not np.all(np.asarray(site.v0_kms) > 0):
+            raise ValueError("site.v0_kms = 0 with no attitude: a gravity turn thrusts along the "
+                             "air-relative velocity, which needs a launch speed > 0; give an "
+                             "Attitude or a launch speed")
+        pitch = heading = jnp.zeros((n_p, 2))
+    else:
+        if attitude.pitch_deg.shape[0] != n_p:
+            raise ValueError(f"attitude has {attitude.pitch_deg.shape[0]} phases of knots but "
+                             f"the vehicle flies {n_p} phases; give one row per phase")
+        pitch, heading = attitude.pitch_deg, attitude.heading_deg
+    tau = plan.durations_s(free)
+    drops = plan.drops_kg(free)
+    # The last phase ends the flight: its end state is the final one, nothing dropped.
+    drops = drops.at[-1].set(0.0)
+    solve = _Solve(planet=planet, vehicle=vehicle, rtol=jnp.asarray(rtol, dtype=float),
+                   atol=jnp.asarray(atol, dtype=float), n_knots=int(pitch.shape[1]),
+                   n_save=int(n_save), max_steps=int(max_steps),
+                   gravity_turn=attitude is None, adjoint=adjoint)
+    y0 = site.initial_state(planet, plan.liftoff_mass_kg)
+    rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading)
+    y_final, (y_end, statuses, samples) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0, rows)
+    failed = statuses != Status.OK
+    status = jnp.where(jnp.any(failed), statuses[jnp.argmax(failed)], Status.OK)
+    t_s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(tau)])
+    extra = {}
+    if n_save:
+        s = jnp.linspace(0.0, 1.0, n_save)
+        extra = dict(t_samples=t_s[:-1, None] + tau[:, None] * s[None, :], y_samples=samples[0],
+                     direction_samples=samples[1])
+    y_last = y_end[-1]
+    return StagedFlight(t_s=t_s, y_end=y_end, y_final=y_last, status=status.astype(jnp.int32),
+                        elements=classical_elements(y_last[0:3], y_last[3:6], planet.mu_km3_s2),
+                        **extra)

@@ -1,0 +1,252 @@
+"""Staged vehicles (docs/model.md, "Planet and staged vehicles"): two- and four-stage
+vehicles and a core with two booster groups, flown by `fly_staged` against an independent
+scipy integration (tests/scipy_staged.py, DOP853 at rtol 1e-12), the phase plan against the
+reference's own table, a free cutoff's gradient against finite differences, the inertial
+equations against the Cartesian gravity-turn ones, and the one-line errors of bad vehicles."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ascent_jax as aj  # noqa: F401  (float64)
+from ascent_jax.flight import LaunchSite, StagedDesign, fly_staged, staged_plan
+from ascent_jax.model import (
+    Attitude,
+    BoosterGroup,
+    ExponentialAtmosphere,
+    Planet,
+    Stage,
+    StagedVehicle,
+)
+
+from . import scipy_staged as ref
+
+TOL = 1e-12
+
+
+def vehicle_of(spec):
+    """The library's objects for a reference spec."""
+    def engine(d):
+        return dict(thrust_kN=d["thrust_kN"], mdot_kgs=d["mdot_kgs"])
+
+    stages = []
+    for k, st in enumerate(spec["stages"], start=1):
+        boosters = [BoosterGroup(b["count"], b["propellant_kg"], b["structure_kg"],
+                                 ignition_s=b["ignition_s"], **engine(b))
+                    for b in st.get("boosters", [])]
+        cut = st.get("cutoff")
+        free = dict(cutoff="free", cutoff_s=cut) if isinstance(cut, float | int) else {}
+        stages.append(Stage(st["propellant_kg"], st["structure_kg"], **engine(st),
+                            coast_before_s=st.get("coast_before_s", 0.0), boosters=boosters,
+                            where=f"stage[{k}]", **free))
+    vehicle = StagedVehicle(stages, spec["payload_kg"],
+                            reference_area_m2=spec["reference_area_m2"],
+                            drag_coefficient=spec["drag_coefficient"])
+    pl = spec["planet"]
+    planet = Planet(pl["mu_km3_s2"], pl["radius_km"], pl["rotation_rad_s"],
+                    ExponentialAtmosphere(pl["rho0_kgm3"], pl["scale_height_km"]))
+    s = spec["site"]
+    site = LaunchSite(latitude_deg=s["latitude_deg"], longitude_deg=s["longitude_deg"],
+                      azimuth_deg=s["azimuth_deg"], v0_kms=s["v0_kms"],
+                      gamma0_deg=s["gamma0_deg"],
+                      altitude_km=s.get("r0_km", pl["radius_km"]) - pl["radius_km"])
+    return vehicle, site, planet
+
+
+@jax.jit
+def _fly_tight(vehicle_site_planet, attitude):
+    vehicle, site, planet = vehicle_site_planet
+    return fly_staged(vehicle, StagedDesign(attitude=attitude), site=site, planet=planet,
+                      rtol=TOL, atol=TOL)
+
+
+CASES = {
+    "two_stage": (ref.two_stage, ref.GRAVITY_TURN_SITE),
+    "four_stage": (ref.four_stage, ref.GRAVITY_TURN_SITE),
+    "core_with_boosters": (ref.core_with_boosters, ref.GRAVITY_TURN_SITE),
+}
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_phase_plan_matches_the_reference_table(name):
+    spec = CASES[name][0]()
+    plan = staged_plan(vehicle_of(spec)[0])
+    table = ref.phases(spec)
+    durations = np.asarray(plan.durations_s(plan.x_nominal))
+    drops = np.asarray(plan.drops_kg(plan.x_nominal))
+    assert plan.n_phases == len(table)
+    for p, row in enumerate(table):
+        assert durations[p] == pytest.approx(row["t1_s"] - row["t0_s"], rel=1e-13, abs=1e-12)
+        assert plan.thrust_kN[p] == pytest.approx(row["thrust_kN"], rel=1e-14)
+        assert plan.mdot_kgs[p] == pytest.approx(row["mdot_kgs"], rel=1e-14)
+        if p < len(table) - 1:  # the last phase's drop is the reference's 0: nothing after it
+            assert drops[p] == pytest.approx(row["drop_kg"], rel=1e-13, abs=1e-9)
+        assert plan.stage[p] == row["stage"]
+        assert plan.coast[p] == (row["kind"] == "coast")
+
+
+def _compare(spec, attitude_ref, attitude):
+    expected = ref.fly(spec, attitude=attitude_ref, rtol=TOL)
+    got = _fly_tight(vehicle_of(spec), attitude)
+    assert int(got.status) == 0
+    y, y_ref = np.asarray(got.y_final), expected["y"]
+    scale = np.array([*[np.linalg.norm(y_ref[:3])] * 3, *[np.linalg.norm(y_ref[3:6])] * 3,
+                      y_ref[6]])
+    np.testing.assert_array_less(np.abs(y - y_ref) / scale, 1e-9)
+    ends = np.asarray(got.y_end)
+    for p, y_p in enumerate(expected["phase_end_states"]):
+        assert abs(ends[p, 6] - y_p[6]) <= 1e-9 * y_p[6]
+    assert float(got.t_s[-1]) == pytest.approx(expected["t"], rel=1e-13)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_attitude_flight_matches_scipy(name):
+    spec = CASES[name][0]()
+    pitch, heading = ref.pitch_program(spec, 5)
+    _compare(spec, {"pitch_deg": pitch, "heading_deg": heading}, Attitude(pitch, heading))
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_gravity_turn_flight_matches_scipy(name):
+    make, site = CASES[name]
+    spec = make(**site)
+    _compare(spec, "gravity_turn", None)
+
+
+def test_free_cutoff_gradient_matches_finite_differences():
+    spec = ref.core_with_boosters()
+    vehicle, site, planet = vehicle_of(spec)
+    pitch, heading = ref.pitch_program(spec, 5)
+    attitude = Attitude(pitch, heading)
+
+    def energy(cutoff):
+        f = fly_staged(vehicle, StagedDesign(free=jnp.reshape(cutoff, (1,)), attitude=attitude),
+                       site=site, planet=planet, rtol=TOL, atol=TOL)
+        y = f.y_final
+        return 0.5 * jnp.sum(y[3:6] ** 2) - planet.mu_km3_s2 / jnp.linalg.norm(y[0:3])
+
+    grad = jax.jit(jax.grad(energy))(600.0)
+    h = 1e-3
+    fd = (energy(600.0 + h) - energy(600.0 - h)) / (2 * h)
+    assert float(grad) == pytest.approx(float(fd), rel=1e-6)
+    # The final mass falls by ṁ per second of burn, exactly.
+    mass = jax.grad(lambda c: fly_staged(
+        vehicle, StagedDesign(free=jnp.reshape(c, (1,)), attitude=attitude), site=site,
+        planet=planet).final_mass_kg)(600.0)
+    assert float(mass) == pytest.approx(-16820.0 / 700.0, rel=1e-12)
+
+
+def test_inertial_equations_match_the_cartesian_gravity_turn():
+    """One physics: with the thrust along v − ω×r, the staged vehicle's equations equal the
+    study's Cartesian ones (`cartesian_equations_of_motion`) on the same planet."""
+    from ascent_jax.model import (
+        EARTH,
+        R_EARTH_KM,
+        Scenario,
+        Vehicle,
+        air_velocity,
+        cartesian_equations_of_motion,
+        inertial_equations_of_motion,
+    )
+
+    rng = np.random.default_rng(7)
+    vehicle = Vehicle.from_shares()
+    scenario = Scenario(earth_rotation_rad_s=EARTH.rotation_rad_s)
+    staged = StagedVehicle([Stage(100.0, 10.0, thrust_kN=5.0, isp_s=250.0)], 1.0,
+                           reference_area_m2=vehicle.reference_area_m2,
+                           drag_coefficient=vehicle.drag_coefficient)
+    for _ in range(20):
+        r = rng.normal(size=3)
+        r = r / np.linalg.norm(r) * (R_EARTH_KM + rng.uniform(0, 80))
+        v = rng.normal(size=3) * 2.0
+        m, thrust, mdot = rng.uniform(100, 1000), rng.uniform(0, 50), rng.uniform(0, 5)
+        v_rel = np.asarray(air_velocity(jnp.asarray(r), jnp.asarray(v), EARTH.rotation_rad_s))
+        u = v_rel / np.linalg.norm(v_rel)
+        got = inertial_equations_of_motion(jnp.asarray([*r, *v, m]), thrust, mdot,
+                                           jnp.asarray(u), EARTH, staged)
+        want = cartesian_equations_of_motion((0.0, *r, *v, m), thrust, mdot, vehicle, scenario)
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want[1:]), rtol=1e-12,
+                                   atol=1e-15)
+
+
+def test_classical_elements_match_a_known_orbit():
+    """The Delta III target from its elements (the perifocal construction) and back."""
+    from ascent_jax.model import classical_elements
+
+    mu, a, e = 3.986012e5, 24361.14, 0.7308
+    i, raan, argp, nu = np.deg2rad([28.5, 269.8, 130.5, 40.0])
+    p = a * (1 - e * e)
+    r_pf = p / (1 + e * np.cos(nu)) * np.array([np.cos(nu), np.sin(nu), 0.0])
+    v_pf = np.sqrt(mu / p) * np.array([-np.sin(nu), e + np.cos(nu), 0.0])
+
+    def rot(axis, angle):
+        c, s = np.cos(angle), np.sin(angle)
+        if axis == 3:
+            return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+    q = rot(3, raan) @ rot(1, i) @ rot(3, argp)
+    el = classical_elements(q @ r_pf, q @ v_pf, mu)
+    assert float(el.a_km) == pytest.approx(a, rel=1e-13)
+    assert float(el.e) == pytest.approx(e, rel=1e-13)
+    for got, want in ((el.inclination_rad, i), (el.raan_rad, raan), (el.argp_rad, argp)):
+        assert float(got) == pytest.approx(want, abs=1e-12)
+
+
+def _booster(**kw):
+    args = dict(count=3, propellant_kg=100.0, structure_kg=10.0, thrust_kN=50.0, burn_s=10.0)
+    args.update(kw)
+    return BoosterGroup(args.pop("count"), args.pop("propellant_kg"), args.pop("structure_kg"),
+                        **args)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: StagedVehicle([Stage(100.0, 10.0, thrust_kN=5.0, isp_s=250.0)] * 7, 1.0),
+     "stages has 7 stages; valid range [1, 6]"),
+    (lambda: StagedVehicle([], 1.0), "stages has 0 stages; valid range [1, 6]"),
+    (lambda: _booster(count=-1), "booster.count = -1"),
+    (lambda: _booster(count=2.5), "booster.count = 2.5 is not a whole number"),
+    (lambda: Stage(100.0, 10.0, thrust_kN=5.0, isp_s=250.0,
+                   boosters=[_booster(burn_s=100.0)], where="stage[1]"),
+     "stage[1].boosters[0] burns out at 100 s, after its stage's end"),
+    (lambda: Stage(100.0, 10.0, thrust_kN=5.0, where="stage[2]"),
+     "stage[2] gives ['thrust_kN']; give exactly two of"),
+    (lambda: Stage(-1.0, 10.0, thrust_kN=5.0, isp_s=250.0, where="stage[2]"),
+     "stage[2].propellant_kg = -1"),
+    (lambda: Stage(100.0, 10.0, thrust_kN=5.0, isp_s=250.0, cutoff_s=3.0),
+     "stage.cutoff_s = 3.0 needs cutoff = 'free'"),
+    (lambda: Stage(100.0, 10.0, thrust_kN=5.0, burn_s=10.0, cutoff="free", cutoff_s=11.0),
+     "stage.cutoff_s = 11 is outside the valid range (0, 10]"),
+    (lambda: Stage(100.0, 10.0, thrust_kN=5.0, isp_s=250.0, cutoff="sometimes"),
+     "stage.cutoff = 'sometimes' is not one of"),
+])
+def test_bad_vehicles_are_refused_naming_the_field(make, message):
+    with pytest.raises(ValueError) as info:
+        make()
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_gravity_turn_from_rest_is_refused():
+    spec = ref.core_with_boosters()
+    vehicle, site, planet = vehicle_of(spec)
+    with pytest.raises(ValueError, match="site.v0_kms = 0 with no attitude"):
+        fly_staged(vehicle, site=site, planet=planet)
+
+
+def test_delta_iii_mass_history_is_exact():
+    """Mass at each phase end from the plan: m0 − Σ ṁ τ − drops, to rounding."""
+    spec = ref.core_with_boosters()
+    vehicle, site, planet = vehicle_of(spec)
+    pitch, heading = ref.pitch_program(spec, 5)
+    f = fly_staged(vehicle, StagedDesign(attitude=Attitude(pitch, heading)), site=site,
+                   planet=planet)
+    expected = [301454.0 - 75.2 * (6 * 17010 / 75.2 + 95550 / 261)]
+    expected.append(expected[0] - 13680 - 75.2 * (3 * 17010 / 75.2 + 95550 / 261))
+    expected.append(expected[1] - 6840 - 110.6 * 95550 / 261)
+    expected.append(expected[2] - 8830 - 600 * 16820 / 700)
+    np.testing.assert_allclose(np.asarray(f.y_end[:, 6]), expected, rtol=1e-13)
+    assert math.isclose(float(f.final_mass_kg), 4164 + 2480 + 100 * 16820 / 700, rel_tol=1e-13)
