@@ -2,6 +2,9 @@
 the projected optax optimiser, the largest-payload problem, and grains designed to a thrust
 profile."""
 
+from ._ascent import AscentResult as AscentResult
+from ._ascent import ascent_guess as ascent_guess
+from ._ascent import solve_ascent as solve_ascent
 from ._grain import GrainFit as GrainFit
 from ._grain import GrainFitStatus as GrainFitStatus
 from ._grain import bates_stack as bates_stack
@@ -37,10 +40,10 @@ from ._space import free_mask as free_mask
 
 __all__ = [
     "DESIGN_VARIABLES", "EXTRA_VARIABLES", "LIMIT_NAMES", "METHODS", "NONFINITE_OBJECTIVE",
-    "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "CatalogueScreen", "DesignBounds", "DesignSpace",
-    "GrainFit", "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult", "OptimizeStop",
-    "PayloadResult", "PayloadStop", "apsis_residual_km", "bates_stack", "catalogue_screen",
-    "delta_v_budget", "design_bounds", "design_objective", "design_space", "fit_grain",
-    "free_mask", "kn_at_pressure", "maximize_payload", "objective_and_gradient",
-    "optimize_design", "payload_space",
+    "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "AscentResult", "CatalogueScreen", "DesignBounds",
+    "DesignSpace", "GrainFit", "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult",
+    "OptimizeStop", "PayloadResult", "PayloadStop", "apsis_residual_km", "ascent_guess",
+    "bates_stack", "catalogue_screen", "delta_v_budget", "design_bounds", "design_objective",
+    "design_space", "fit_grain", "free_mask", "kn_at_pressure", "maximize_payload",
+    "objective_and_gradient", "optimize_design", "payload_space", "solve_ascent",
 ]

@@ -79,10 +79,12 @@ from ._status import solve_status as solve_status
 from ._status import status_name as status_name
 from ._steering import MAX_STEERING_DEG as MAX_STEERING_DEG
 from ._steering import Steering as Steering
+from ._target import ELEMENT_NAMES as ELEMENT_NAMES
 from ._target import INJECTION as INJECTION
 from ._target import REACH_RA_TOL_KM as REACH_RA_TOL_KM
 from ._target import REACH_RP_MIN_KM as REACH_RP_MIN_KM
 from ._target import TARGET as TARGET
+from ._target import ElementTarget as ElementTarget
 from ._target import OrbitTarget as OrbitTarget
 from ._target import reached as reached
 from ._target import reached_target as reached_target
@@ -93,15 +95,15 @@ from ._vehicle import StageRatios as StageRatios
 from ._vehicle import Vehicle as Vehicle
 
 __all__ = [
-    "EARTH", "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2", "GRAIN_PARAMETERS", "INJECTION",
-    "ISP_RANGE_S", "MAX_STAGES", "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "P0_PA",
-    "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS", "RATIO_RANGES", "REACH_RA_TOL_KM",
-    "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Attitude", "BoosterGroup",
-    "Catalogue", "ClassicalElements", "Conic", "Design", "Engine", "ExponentialAtmosphere",
-    "FunctionAtmosphere", "MassRatioWarning", "Motor", "OrbitTarget", "OrbitalElements",
-    "Parameter", "Planet", "Scenario", "Stage", "StageRatios", "StagedVehicle", "State", "Status",
-    "Steering", "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle", "air_velocity",
-    "ambient_pressure_Pa", "attitude_angles_rad", "cartesian_equations_of_motion",
+    "EARTH", "ELEMENT_NAMES", "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2", "GRAIN_PARAMETERS",
+    "INJECTION", "ISP_RANGE_S", "MAX_STAGES", "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S",
+    "P0_PA", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS", "RATIO_RANGES",
+    "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Attitude",
+    "BoosterGroup", "Catalogue", "ClassicalElements", "Conic", "Design", "ElementTarget", "Engine",
+    "ExponentialAtmosphere", "FunctionAtmosphere", "MassRatioWarning", "Motor", "OrbitTarget",
+    "OrbitalElements", "Parameter", "Planet", "Scenario", "Stage", "StageRatios", "StagedVehicle",
+    "State", "Status", "Steering", "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle",
+    "air_velocity", "ambient_pressure_Pa", "attitude_angles_rad", "cartesian_equations_of_motion",
     "cartesian_phase_vector_field", "check_field", "classical_elements", "density_kgm3",
     "domain_of", "drag_kN", "dynamic_pressure_kPa", "dynamic_pressure_of_density_kPa",
     "equations_of_motion", "gravity", "great_circle", "inclination_rad",

@@ -16,10 +16,11 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._util import as_float_numpy, check_range
 from ._constants import MU_KM3_S2, R_EARTH_KM
+from ._orbit import classical_elements
 from ._status import Status
 
-__all__ = ["INJECTION", "REACH_INCLINATION_TOL_DEG", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM",
-           "TARGET", "InjectionState", "OrbitTarget", "reached", "reached_target"]
+__all__ = ["ELEMENT_NAMES", "INJECTION", "REACH_INCLINATION_TOL_DEG", "REACH_RA_TOL_KM",
+           "REACH_RP_MIN_KM", "TARGET", "ElementTarget", "InjectionState", "OrbitTarget", "reached", "reached_target"]
 
 REACH_RA_TOL_KM = 1.0
 """Reach criterion: |ra − ra*| ≤ 1 km ..."""
@@ -126,3 +127,91 @@ def reached_target(flight, target: OrbitTarget = TARGET, *,
     return bool(reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
                         ra_tol_km=ra_tol_km, rp_min_km=rp_min_km,
                         inclination_rad=flight.orbit.inclination_rad))
+
+
+ELEMENT_NAMES = ("a_km", "e", "inclination_deg", "raan_deg", "argp_deg", "rp_km", "ra_km")
+"""The orbit quantities an `ElementTarget` may constrain."""
+
+
+class ElementTarget(eqx.Module):
+    """The orbit to reach: any subset of a_km, e, inclination_deg, raan_deg, argp_deg, rp_km,
+    ra_km (None: free). Angles in deg; Ω and ω are compared on the circle."""
+
+    a_km: float | None = None
+    e: float | None = None
+    inclination_deg: float | None = None
+    raan_deg: float | None = None
+    argp_deg: float | None = None
+    rp_km: float | None = None
+    ra_km: float | None = None
+
+    def __check_init__(self):
+        if not self.names:
+            raise ValueError("target constrains nothing; give at least one of "
+                             f"{', '.join(ELEMENT_NAMES)}")
+        for name in ("a_km", "rp_km", "ra_km"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f"target.{name} = {value!r} is outside the valid range (0, inf)")
+        if self.e is not None and not 0 <= self.e < 1:
+            raise ValueError(f"target.e = {self.e!r} is outside the valid range [0, 1)")
+        if self.inclination_deg is not None and not 0 <= self.inclination_deg <= 180:
+            raise ValueError(f"target.inclination_deg = {self.inclination_deg!r} is outside the "
+                             "valid range [0, 180]")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n for n in ELEMENT_NAMES if getattr(self, n) is not None)
+
+    def residuals(self, y: Float[Array, "..."], mu) -> Float[Array, "..."]:
+        """The scaled misses of a state y = (r km, v km/s, ...) about a body of μ (km³/s²),
+        all zero exactly when the orbit is the target's.
+
+        With all five of a, e, i, Ω, ω the misses are those of the orbit's vectors: the angular
+        momentum h − h* over |h*| (3) and the eccentricity vector's components along the
+        target's periapsis direction P̂ and its normal Q̂ in the plane, e·P̂ − e* and e·Q̂. They
+        fix the same orbit as the elements, but are smooth everywhere: no angle wraps and no
+        undefined ω while the orbit is still near circular, as it is early in a solve. Otherwise
+        one miss per constrained quantity: relative for a, rp, ra; absolute for e; rad on the
+        circle for the angles."""
+        if set(self.names) >= {"a_km", "e", "inclination_deg", "raan_deg", "argp_deg"}:
+            h_target, p_hat, q_hat = _target_vectors(self, mu)
+            r_vec, v_vec = y[0:3], y[3:6]
+            h = jnp.cross(r_vec, v_vec)
+            e_vec = jnp.cross(v_vec, h) / mu - r_vec / jnp.linalg.norm(r_vec)
+            out = [(h - h_target) / jnp.linalg.norm(h_target),
+                   jnp.stack([e_vec @ p_hat - self.e, e_vec @ q_hat])]
+            rest = [n for n in self.names if n in ("rp_km", "ra_km")]
+            if rest:
+                out.append(ElementTarget(**{n: getattr(self, n) for n in rest})
+                           .residuals(y, mu))
+            return jnp.concatenate(out)
+        el = classical_elements(y[0:3], y[3:6], mu)
+        a, e = el.a_km, el.e
+        got = dict(a_km=a, e=e, inclination_deg=el.inclination_rad, raan_deg=el.raan_rad,
+                   argp_deg=el.argp_rad, rp_km=a * (1 - e), ra_km=a * (1 + e))
+        out = []
+        for name in self.names:
+            want = getattr(self, name)
+            if name in ("a_km", "rp_km", "ra_km"):
+                out.append(got[name] / want - 1.0)
+            elif name == "e":
+                out.append(got[name] - want)
+            else:
+                d = got[name] - np.deg2rad(want)
+                out.append(jnp.arctan2(jnp.sin(d), jnp.cos(d)))
+        return jnp.stack(out)
+
+
+def _target_vectors(target: ElementTarget, mu):
+    """The target orbit's angular momentum h* (3, km²/s) and its perifocal unit vectors P̂
+    (to periapsis) and Q̂ (90° on in the direction of motion)."""
+    i, raan, argp = (np.deg2rad(x) for x in (target.inclination_deg, target.raan_deg,
+                                             target.argp_deg))
+    co, so, ci, si, cw, sw = (np.cos(raan), np.sin(raan), np.cos(i), np.sin(i), np.cos(argp),
+                              np.sin(argp))
+    p_hat = np.array([co * cw - so * sw * ci, so * cw + co * sw * ci, sw * si])
+    q_hat = np.array([-co * sw - so * cw * ci, -so * sw + co * cw * ci, cw * si])
+    w_hat = np.array([so * si, -co * si, ci])
+    h = jnp.sqrt(mu * target.a_km * (1.0 - target.e ** 2))
+    return h * w_hat, p_hat, q_hat

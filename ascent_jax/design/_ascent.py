@@ -1,0 +1,184 @@
+"""The optimal ascent of a staged vehicle to a target orbit (docs/model.md, "Optimal ascent of
+a staged vehicle"): direct shooting of `fly_staged` over the attitude's knots and the free
+coasts and cutoffs, the largest final mass subject to any subset of the orbit's elements, by
+scipy's SLSQP with exact derivatives from JAX.
+
+One compiled program per vehicle, knot count, target and tolerance returns the objective, the
+constraints and their Jacobian; a first least-squares pass on the constraints alone reaches the
+orbit, and SLSQP then maximises the mass on it.
+"""
+
+import dataclasses
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..flight import LaunchSite, StagedDesign, StagedFlight, fly_staged, staged_plan
+from ..model import EARTH, Attitude, ElementTarget, Planet, StagedVehicle
+
+__all__ = ["AscentResult", "ascent_guess", "solve_ascent"]
+
+@dataclasses.dataclass(frozen=True)
+class AscentResult:
+    """The optimum: `design` (a StagedDesign), `flight` (its StagedFlight, with samples),
+    `converged`, the solver's `message` and `iterations`, the constraints' largest scaled miss
+    `max_residual`, `wall_s` (the solve, compiled) and `compile_s` (tracing and compiling, 0
+    when the program was already compiled)."""
+
+    design: StagedDesign
+    flight: StagedFlight
+    converged: bool
+    message: str
+    iterations: int
+    max_residual: float
+    wall_s: float
+    compile_s: float
+
+    @property
+    def final_mass_kg(self) -> float:
+        return float(self.flight.final_mass_kg)
+
+
+def ascent_guess(vehicle: StagedVehicle, n_knots: int, *, pitch_start_deg=89.0,
+                 pitch_end_deg=0.0, heading_deg=90.0) -> StagedDesign:
+    """A first design: the vehicle's own coasts and cutoffs, the pitch falling linearly in
+    time from `pitch_start_deg` at liftoff to `pitch_end_deg` at the end, one heading."""
+    plan = staged_plan(vehicle)
+    t = np.concatenate([[0.0], np.cumsum(np.asarray(plan.durations_s(plan.x_nominal)))])
+    s = np.linspace(0.0, 1.0, n_knots)
+    knots = t[:-1, None] + np.diff(t)[:, None] * s[None, :]
+    pitch = pitch_start_deg + (pitch_end_deg - pitch_start_deg) * knots / t[-1]
+    return StagedDesign(free=jnp.asarray(plan.x_nominal),
+                        attitude=Attitude(pitch, np.full_like(pitch, heading_deg)))
+
+
+class _Layout(eqx.Module):
+    """The solver's vector z ↔ a StagedDesign: the knots (deg / 10) then the free values
+    (s / 100), so that every variable is of order one."""
+
+    n_phases: int = eqx.field(static=True)
+    n_knots: int = eqx.field(static=True)
+    n_free: int = eqx.field(static=True)
+
+    def to_design(self, z) -> StagedDesign:
+        n = self.n_phases * self.n_knots
+        pitch = 10.0 * z[:n].reshape(self.n_phases, self.n_knots)
+        heading = 10.0 * z[n:2 * n].reshape(self.n_phases, self.n_knots)
+        return StagedDesign(free=100.0 * z[2 * n:], attitude=Attitude(pitch, heading))
+
+    def to_vector(self, design: StagedDesign) -> np.ndarray:
+        a = design.attitude
+        return np.concatenate([np.ravel(a.pitch_deg) / 10.0, np.ravel(a.heading_deg) / 10.0,
+                               np.asarray(design.free, dtype=float) / 100.0])
+
+
+def _programs(vehicle, layout, target, rtol):
+    """(values and Jacobian, flight) of z, site and planet, to be compiled: the objective and
+    the constraints with their Jacobian (reverse mode: one pass per output, a handful, where
+    forward mode would carry one tangent per variable), and the flight of z with samples."""
+
+    def values(z, site, planet):
+        flight = fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
+                            atol=rtol, max_steps=MAX_STEPS)
+        mass = flight.final_mass_kg / vehicle.liftoff_mass_kg * 100.0
+        return jnp.concatenate([jnp.reshape(-mass, (1,)),
+                                target.residuals(flight.y_final, planet.mu_km3_s2)])
+
+    def with_jacobian(z, site, planet):
+        return values(z, site, planet), jax.jacrev(values)(z, site, planet)
+
+    def flight(z, site, planet):
+        return fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
+                          atol=rtol, n_save=N_SAMPLES)
+
+    return jax.jit(with_jacobian), jax.jit(flight)
+
+
+_PROGRAMS: dict = {}
+
+N_SAMPLES = 33
+"""Samples per phase of the optimum's flight (`StagedFlight.y_samples`)."""
+
+MAX_STEPS = 4096
+"""Steps per phase of the optimiser's flights: a few hundred fly a real ascent; an iterate that
+dives through the planet would take every step allowed, at the cost of all the tangents."""
+
+
+def solve_ascent(
+    vehicle: StagedVehicle,
+    target: ElementTarget,
+    *,
+    site: LaunchSite | None = None,
+    planet: Planet = EARTH,
+    guess: StagedDesign | None = None,
+    n_knots: int = 7,
+    rtol: float = 1e-9,
+    tol: float = 1e-9,
+    max_iter: int = 500,
+    pitch_bounds_deg: tuple[float, float] = (-90.0, 90.0),
+    feasible_first: bool = True,
+) -> AscentResult:
+    """The largest final mass of `vehicle` that reaches `target` from `site` on `planet`:
+    direct shooting with SLSQP over the attitude knots (n_knots per phase) and the free coasts
+    and cutoffs, from `guess` (default `ascent_guess`). Bounds: the pitch within
+    `pitch_bounds_deg`, the free values within their ranges (`StagedPlan.x_lower/x_upper`)."""
+    from scipy.optimize import minimize
+
+    site = LaunchSite() if site is None else site
+    guess = ascent_guess(vehicle, n_knots) if guess is None else guess
+    plan = staged_plan(vehicle)
+    layout = _Layout(plan.n_phases, guess.attitude.n_knots, len(plan.names))
+    key = (vehicle, layout, target, float(rtol))
+    compile_s = 0.0
+    site, planet = jax.tree.map(lambda x: jnp.asarray(x, dtype=float), (site, planet))
+    programs = _PROGRAMS.get(key)
+    z0 = layout.to_vector(guess)
+    if programs is None:
+        start = time.perf_counter()
+        programs = tuple(f.lower(z0, site, planet).compile()
+                         for f in _programs(vehicle, layout, target, rtol))
+        compile_s = time.perf_counter() - start
+        _PROGRAMS[key] = programs
+    program, fly_final = programs
+    start = time.perf_counter()
+    cache = {}
+
+    def evaluate(z):
+        k = z.tobytes()
+        if k not in cache:
+            cache.clear()
+            out, jac = program(z, site, planet)
+            cache[k] = (np.asarray(out), np.asarray(jac))
+        return cache[k]
+
+    n = layout.n_phases * layout.n_knots
+    bounds = ([(pitch_bounds_deg[0] / 10, pitch_bounds_deg[1] / 10)] * n + [(None, None)] * n
+              + [(lo / 100, None if not np.isfinite(hi) else hi / 100)
+                 for lo, hi in zip(plan.x_lower, plan.x_upper, strict=True)])
+    lo = np.array([-np.inf if b[0] is None else b[0] for b in bounds])
+    hi = np.array([np.inf if b[1] is None else b[1] for b in bounds])
+    z0 = np.clip(z0, lo, hi)
+    if feasible_first:
+        # The constraints' linearisation is poor far from the orbit; reach it first by least
+        # squares on the misses alone (the objective is smooth along the way).
+        from scipy.optimize import least_squares
+
+        fit = least_squares(lambda z: evaluate(z)[0][1:], z0, jac=lambda z: evaluate(z)[1][1:],
+                            bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10,
+                            max_nfev=200)
+        z0 = fit.x
+    result = minimize(lambda z: evaluate(z)[0][0], z0, jac=lambda z: evaluate(z)[1][0],
+                      method="SLSQP", bounds=bounds,
+                      constraints=[dict(type="eq", fun=lambda z: evaluate(z)[0][1:],
+                                        jac=lambda z: evaluate(z)[1][1:])],
+                      options=dict(maxiter=max_iter, ftol=tol))
+    wall_s = time.perf_counter() - start
+    design = layout.to_design(jnp.asarray(result.x))
+    flight = fly_final(result.x, site, planet)
+    residual = float(np.max(np.abs(evaluate(result.x)[0][1:])))
+    return AscentResult(design=design, flight=flight, converged=bool(result.success),
+                        message=str(result.message), iterations=int(result.nit),
+                        max_residual=residual, wall_s=wall_s, compile_s=compile_s)
