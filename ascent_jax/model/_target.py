@@ -20,7 +20,8 @@ from ._orbit import classical_elements
 from ._status import Status
 
 __all__ = ["ELEMENT_NAMES", "INJECTION", "REACH_INCLINATION_TOL_DEG", "REACH_RA_TOL_KM",
-           "REACH_RP_MIN_KM", "TARGET", "ElementTarget", "InjectionState", "OrbitTarget", "reached", "reached_target"]
+           "REACH_RP_MIN_KM", "TARGET", "ElementTarget", "InjectionState", "OrbitTarget",
+           "reached", "reached_target"]
 
 REACH_RA_TOL_KM = 1.0
 """Reach criterion: |ra − ra*| ≤ 1 km ..."""
