@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 
 import ascent_jax as aj  # noqa: F401  (float64)
-from ascent_jax.flight import LaunchSite, StagedDesign, fly_staged, staged_plan
+from ascent_jax.flight import StagedDesign, fly_staged, staged_plan
 from ascent_jax.model import (
     Attitude,
     BoosterGroup,
     ExponentialAtmosphere,
+    LaunchSite,
     Planet,
     Stage,
     StagedVehicle,

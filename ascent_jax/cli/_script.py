@@ -145,13 +145,17 @@ class ScriptParser(OneLineParser):
     After `parse_args`, `args.config` is a `Config` (`ascent_jax.load_config`): the file's, or
     the library defaults when no file is given. A bad file is one line and exit status 2. Take
     the inputs from it: `args.config.vehicle`, `.scenario`, `.catalogue`, `.target`.
+    With study_config=False there is no such option: the experiment reads its own file (a
+    staged vehicle's, for example).
     """
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, study_config: bool = True, **kwargs):
         kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
         super().__init__(*args, **kwargs)
+        self._study_config = study_config
         self.add_argument("--no-cache", action="store_true", help=CACHE_HELP)
-        self.add_argument("--config", metavar="FILE.toml", default=None, help=CONFIG_HELP)
+        if study_config:
+            self.add_argument("--config", metavar="FILE.toml", default=None, help=CONFIG_HELP)
 
     def parse_args(self, args=None, namespace=None):
         from ..io import load_config
@@ -159,7 +163,8 @@ class ScriptParser(OneLineParser):
         parsed = super().parse_args(args, namespace)
         try:
             start_cache(not parsed.no_cache)
-            parsed.config = load_config(parsed.config)
+            if self._study_config:
+                parsed.config = load_config(parsed.config)
         except ValueError as err:
             self.exit(2, f"error: {err}\n")
         return parsed

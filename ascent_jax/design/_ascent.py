@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..flight import LaunchSite, StagedDesign, StagedFlight, fly_staged, staged_plan
-from ..model import EARTH, Attitude, ElementTarget, Planet, StagedVehicle
+from ..flight import StagedDesign, StagedFlight, fly_staged, staged_plan
+from ..model import EARTH, Attitude, ElementTarget, LaunchSite, Planet, StagedVehicle
 
 __all__ = ["AscentResult", "ascent_guess", "solve_ascent"]
 
@@ -120,11 +120,16 @@ def solve_ascent(
     max_iter: int = 500,
     pitch_bounds_deg: tuple[float, float] = (-90.0, 90.0),
     feasible_first: bool = True,
+    maximize: bool = True,
+    free_bounds=None,
 ) -> AscentResult:
     """The largest final mass of `vehicle` that reaches `target` from `site` on `planet`:
     direct shooting with SLSQP over the attitude knots (n_knots per phase) and the free coasts
     and cutoffs, from `guess` (default `ascent_guess`). Bounds: the pitch within
-    `pitch_bounds_deg`, the free values within their ranges (`StagedPlan.x_lower/x_upper`)."""
+    `pitch_bounds_deg`, the free values within their ranges (`StagedPlan.x_lower/x_upper`). With maximize=False only the least-squares pass runs:
+    the orbit is sought, the mass not maximised (`converged`: the misses are below 1e-8).
+    free_bounds: a (lo, hi) pair (s) per free value, within its range, to narrow it (e.g. to pin
+    a cutoff)."""
     from scipy.optimize import minimize
 
     site = LaunchSite() if site is None else site
@@ -155,9 +160,12 @@ def solve_ascent(
         return cache[k]
 
     n = layout.n_phases * layout.n_knots
+    free = list(zip(plan.x_lower, plan.x_upper, strict=True))
+    if free_bounds is not None:
+        free = [(max(lo, a), min(hi, b)) for (lo, hi), (a, b) in
+                zip(free, free_bounds, strict=True)]
     bounds = ([(pitch_bounds_deg[0] / 10, pitch_bounds_deg[1] / 10)] * n + [(None, None)] * n
-              + [(lo / 100, None if not np.isfinite(hi) else hi / 100)
-                 for lo, hi in zip(plan.x_lower, plan.x_upper, strict=True)])
+              + [(lo / 100, None if not np.isfinite(hi) else hi / 100) for lo, hi in free])
     lo = np.array([-np.inf if b[0] is None else b[0] for b in bounds])
     hi = np.array([np.inf if b[1] is None else b[1] for b in bounds])
     z0 = np.clip(z0, lo, hi)
@@ -168,17 +176,23 @@ def solve_ascent(
 
         fit = least_squares(lambda z: evaluate(z)[0][1:], z0, jac=lambda z: evaluate(z)[1][1:],
                             bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10,
-                            max_nfev=200)
+                            max_nfev=100)
         z0 = fit.x
+    if not maximize:
+        return _result(layout, fly_final(z0, site, planet), z0, evaluate, start, compile_s,
+                       converged=bool(np.max(np.abs(evaluate(z0)[0][1:])) < 1e-8),
+                       message=str(fit.message), iterations=int(fit.nfev))
     result = minimize(lambda z: evaluate(z)[0][0], z0, jac=lambda z: evaluate(z)[1][0],
                       method="SLSQP", bounds=bounds,
                       constraints=[dict(type="eq", fun=lambda z: evaluate(z)[0][1:],
                                         jac=lambda z: evaluate(z)[1][1:])],
                       options=dict(maxiter=max_iter, ftol=tol))
-    wall_s = time.perf_counter() - start
-    design = layout.to_design(jnp.asarray(result.x))
-    flight = fly_final(result.x, site, planet)
-    residual = float(np.max(np.abs(evaluate(result.x)[0][1:])))
-    return AscentResult(design=design, flight=flight, converged=bool(result.success),
-                        message=str(result.message), iterations=int(result.nit),
-                        max_residual=residual, wall_s=wall_s, compile_s=compile_s)
+    return _result(layout, fly_final(result.x, site, planet), result.x, evaluate, start,
+                   compile_s, converged=bool(result.success), message=str(result.message),
+                   iterations=int(result.nit))
+
+
+def _result(layout, flight, z, evaluate, start, compile_s, **how) -> AscentResult:
+    return AscentResult(design=layout.to_design(jnp.asarray(z)), flight=flight,
+                        max_residual=float(np.max(np.abs(evaluate(z)[0][1:]))),
+                        wall_s=time.perf_counter() - start, compile_s=compile_s, **how)

@@ -21,10 +21,12 @@ from ._output import run_complete as run_complete
 from ._records import json_safe as json_safe
 from ._records import package_version as package_version
 from ._records import provenance as provenance
+from ._staged_config import StagedConfig as StagedConfig
+from ._staged_config import load_staged_config as load_staged_config
 
 __all__ = [
-    "MANIFEST_NAME", "Config", "FolderInUse", "OutputFolder", "cache_dir", "clear_memo",
-    "default_config_toml", "environment_digest", "json_safe", "load_config", "memo",
-    "package_version", "persistent_jit", "provenance", "read_manifest", "run_complete",
-    "use_all_cores", "use_compilation_cache",
+    "MANIFEST_NAME", "Config", "FolderInUse", "OutputFolder", "StagedConfig", "cache_dir",
+    "clear_memo", "default_config_toml", "environment_digest", "json_safe", "load_config",
+    "load_staged_config", "memo", "package_version", "persistent_jit", "provenance",
+    "read_manifest", "run_complete", "use_all_cores", "use_compilation_cache",
 ]

@@ -389,6 +389,10 @@ def _convert(section: str, key: _Key, value, name: str):
 
 
 def _check_layout(data: dict, name: str) -> None:
+    if "stage" in data:
+        raise ValueError(f"{name}: [[stage]] tables describe a staged vehicle, which the "
+                         "study's three-stage commands do not fly; load it with "
+                         'load_staged_config (docs/model.md, "Planet and staged vehicles")')
     sections = ", ".join(f"[{s}]" for s in _SCHEMA)
     for section, table in data.items():
         if section not in _SCHEMA:

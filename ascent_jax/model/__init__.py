@@ -11,6 +11,7 @@ from ._atmosphere import USStandardAtmosphere1976 as USStandardAtmosphere1976
 from ._atmosphere import ambient_pressure_Pa as ambient_pressure_Pa
 from ._attitude import Attitude as Attitude
 from ._attitude import attitude_angles_rad as attitude_angles_rad
+from ._attitude import attitude_of as attitude_of
 from ._attitude import local_basis as local_basis
 from ._attitude import thrust_direction as thrust_direction
 from ._catalogue import ISP_RANGE_S as ISP_RANGE_S
@@ -63,6 +64,7 @@ from ._parameters import nominal as nominal
 from ._parameters import parameter as parameter
 from ._parameters import set_values as set_values
 from ._planet import EARTH as EARTH
+from ._planet import LaunchSite as LaunchSite
 from ._planet import Planet as Planet
 from ._scenario import EQUATIONS as EQUATIONS
 from ._scenario import Scenario as Scenario
@@ -100,15 +102,15 @@ __all__ = [
     "P0_PA", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS", "RATIO_RANGES",
     "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Attitude",
     "BoosterGroup", "Catalogue", "ClassicalElements", "Conic", "Design", "ElementTarget", "Engine",
-    "ExponentialAtmosphere", "FunctionAtmosphere", "MassRatioWarning", "Motor", "OrbitTarget",
-    "OrbitalElements", "Parameter", "Planet", "Scenario", "Stage", "StageRatios", "StagedVehicle",
-    "State", "Status", "Steering", "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle",
-    "air_velocity", "ambient_pressure_Pa", "attitude_angles_rad", "cartesian_equations_of_motion",
-    "cartesian_phase_vector_field", "check_field", "classical_elements", "density_kgm3",
-    "domain_of", "drag_kN", "dynamic_pressure_kPa", "dynamic_pressure_of_density_kPa",
-    "equations_of_motion", "gravity", "great_circle", "inclination_rad",
-    "inertial_equations_of_motion", "load_catalogue", "local_basis", "nominal", "orbit_of",
-    "orbital_elements", "parameter", "phase_thrust", "phase_vector_field",
+    "ExponentialAtmosphere", "FunctionAtmosphere", "LaunchSite", "MassRatioWarning", "Motor",
+    "OrbitTarget", "OrbitalElements", "Parameter", "Planet", "Scenario", "Stage", "StageRatios",
+    "StagedVehicle", "State", "Status", "Steering", "USStandardAtmosphere1976",
+    "UnknownMotorError", "Vehicle", "air_velocity", "ambient_pressure_Pa", "attitude_angles_rad",
+    "attitude_of", "cartesian_equations_of_motion", "cartesian_phase_vector_field", "check_field",
+    "classical_elements", "density_kgm3", "domain_of", "drag_kN", "dynamic_pressure_kPa",
+    "dynamic_pressure_of_density_kPa", "equations_of_motion", "gravity", "great_circle",
+    "inclination_rad", "inertial_equations_of_motion", "load_catalogue", "local_basis", "nominal",
+    "orbit_of", "orbital_elements", "parameter", "phase_thrust", "phase_vector_field",
     "polar_equations_of_motion", "reached", "reached_target", "relative_velocity",
     "require_constant_thrust", "set_values", "solve_status", "specific_forces",
     "state_from_elements", "static_atmosphere", "status_name", "steered_forces", "steering_angle",

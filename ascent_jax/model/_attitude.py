@@ -10,13 +10,14 @@ be a design variable.
 """
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._util import as_float_array, is_concrete, numeric_repr
 
-__all__ = ["Attitude", "attitude_angles_rad", "local_basis", "thrust_direction"]
+__all__ = ["Attitude", "attitude_angles_rad", "attitude_of", "local_basis", "thrust_direction"]
 
 
 class Attitude(eqx.Module):
@@ -88,3 +89,14 @@ def thrust_direction(pitch_rad, heading_rad, r_vec):
     c = jnp.cos(pitch_rad)
     return (c * jnp.cos(heading_rad)) * north + (c * jnp.sin(heading_rad)) * east \
         + jnp.sin(pitch_rad) * up
+
+
+def attitude_of(direction, r_vec):
+    """(pitch, heading), rad, of a unit thrust direction (..., 3) at the position r (..., 3):
+    the inverse of `thrust_direction` (heading in (−π, π], 0 where the thrust is vertical)."""
+    up, east, north = jax.vmap(local_basis)(jnp.reshape(r_vec, (-1, 3)))
+    u = jnp.reshape(direction, (-1, 3))
+    pitch = jnp.arcsin(jnp.clip(jnp.sum(u * up, axis=-1), -1.0, 1.0))
+    heading = jnp.arctan2(jnp.sum(u * east, axis=-1), jnp.sum(u * north, axis=-1))
+    shape = jnp.shape(r_vec)[:-1]
+    return jnp.reshape(pitch, shape), jnp.reshape(heading, shape)

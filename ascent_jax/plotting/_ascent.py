@@ -1,0 +1,43 @@
+"""The optimal ascent of a staged vehicle: altitude, speed, mass and the steering angles
+against time, one panel each, phases marked."""
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..model import attitude_of
+from ._style import LEGEND, save
+
+
+def plot_staged_ascent(flight, planet, path, *, title=None) -> str:
+    """Four panels of a `StagedFlight` flown with samples (n_save > 0): altitude (km), inertial
+    speed (km/s), mass (t) and the thrust's pitch and heading (deg) against time (s), a dotted
+    line at every phase boundary."""
+    t = np.asarray(flight.t_samples)
+    y = np.asarray(flight.y_samples)
+    pitch, heading = (np.rad2deg(np.asarray(a)) for a in
+                      attitude_of(flight.direction_samples, flight.y_samples[..., 0:3]))
+    altitude = np.linalg.norm(y[..., 0:3], axis=-1) - float(planet.radius_km)
+    speed = np.linalg.norm(y[..., 3:6], axis=-1)
+    fig, axes = plt.subplots(2, 2, figsize=(10.0, 7.0), constrained_layout=True, sharex=True)
+    fig.suptitle(title or "optimal ascent")
+    panels = [(axes[0, 0], altitude, "altitude (km)"), (axes[0, 1], speed,
+                                                        "inertial speed (km/s)"),
+              (axes[1, 0], y[..., 6] / 1000.0, "mass (t)")]
+    for ax, values, label in panels:
+        for p in range(t.shape[0]):
+            ax.plot(t[p], values[p], color="tab:blue", lw=1.2)
+        ax.set_ylabel(label)
+    ax = axes[1, 1]
+    for p in range(t.shape[0]):
+        ax.plot(t[p], pitch[p], color="tab:blue", lw=1.2, label="pitch" if p == 0 else None)
+        ax.plot(t[p], heading[p], color="tab:orange", lw=1.2,
+                label="heading (from north)" if p == 0 else None)
+    ax.set_ylabel("thrust direction (deg)")
+    ax.legend(**LEGEND)
+    for ax in axes.ravel():
+        for boundary in np.asarray(flight.t_s)[1:-1]:
+            ax.axvline(boundary, color="k", ls=":", lw=0.7)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("time (s)")
+    return save(fig, path)

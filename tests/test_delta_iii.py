@@ -1,0 +1,114 @@
+"""Betts' Delta III (docs/model.md, "Optimal ascent of a staged vehicle"): `solve_ascent`'s
+optimum against the published final mass (YAPSS's test asserts 7529.712287 kg; GPOPS-II
+reports 7529.7123 kg), re-flown by the independent scipy integration (tests/scipy_staged.py,
+DOP853 at rtol 1e-12), which must meet the five elements; and the optimiser's claim of an
+optimum against a scan of the free cutoff on the orbit."""
+
+import numpy as np
+import pytest
+
+import ascent_jax as aj  # noqa: F401  (float64)
+from ascent_jax.design import solve_ascent
+from ascent_jax.flight import StagedDesign
+from ascent_jax.model import ElementTarget, classical_elements
+
+from . import scipy_staged as ref
+from .test_staged import vehicle_of
+
+PUBLISHED_KG = 7529.712287
+TARGET = ElementTarget(a_km=24361.14, e=0.7308, inclination_deg=28.5, raan_deg=269.8,
+                       argp_deg=130.5)
+
+
+@pytest.fixture(scope="module")
+def optimum():
+    spec = ref.core_with_boosters()
+    vehicle, site, planet = vehicle_of(spec)
+    return spec, solve_ascent(vehicle, TARGET, site=site, planet=planet)
+
+
+def test_final_mass_matches_the_published_optimum(optimum):
+    _, res = optimum
+    assert res.converged, res.message
+    assert res.max_residual < 1e-8
+    assert abs(res.final_mass_kg / PUBLISHED_KG - 1.0) < 5e-4  # the issue's 0.05 %
+    # What it reaches in fact: within 0.01 kg (the knots' restriction of the steering costs
+    # a few grams at 7 knots per phase).
+    assert res.final_mass_kg == pytest.approx(PUBLISHED_KG, abs=0.01)
+
+
+def test_scipy_reflight_meets_the_five_elements(optimum):
+    spec, res = optimum
+    design = res.design
+    cutoff = float(np.asarray(design.free)[0])
+    spec = dict(spec)
+    spec["stages"] = [dict(s) for s in spec["stages"]]
+    spec["stages"][1]["cutoff"] = cutoff
+    flown = ref.fly(spec, attitude={"pitch_deg": np.asarray(design.attitude.pitch_deg),
+                                    "heading_deg": np.asarray(design.attitude.heading_deg)},
+                    rtol=1e-12)
+    y = flown["y"]
+    el = classical_elements(y[0:3], y[3:6], spec["planet"]["mu_km3_s2"])
+    assert abs(float(el.a_km) - 24361.14) < 0.1
+    assert abs(float(el.e) - 0.7308) < 1e-5
+    for got, want in ((el.inclination_rad, 28.5), (el.raan_rad, 269.8), (el.argp_rad, 130.5)):
+        assert abs(float(np.rad2deg(got)) - want) < 1e-3
+    assert y[6] == pytest.approx(res.final_mass_kg, rel=1e-9)
+    assert flown["min_altitude_km"] > -1e-6  # it never goes below the ground
+
+
+def test_no_earlier_cutoff_reaches_the_orbit(optimum):
+    """A brute-force check of the optimality claim. The final mass falls by ṁ per second of
+    burn, so the optimum is the earliest cutoff from which the orbit can be reached: with the
+    cutoff pinned (to a microsecond) 3 s later, least squares alone reaches the orbit from the
+    optimum's steering; pinned 3 s earlier, it does not."""
+    spec, res = optimum
+    vehicle, site, planet = vehicle_of(spec)
+    cutoff = float(np.asarray(res.design.free)[0])
+    for shift, reachable in ((+3.0, True), (-3.0, False)):
+        pin = cutoff + shift
+        guess = StagedDesign(free=np.array([pin]), attitude=res.design.attitude)
+        found = solve_ascent(vehicle, TARGET, site=site, planet=planet, guess=guess,
+                             maximize=False, free_bounds=[(pin, pin + 1e-6)])
+        # Reached: misses of a few 1e-8 (|h| to 5e-8 relative: a to about 2 m). Not reached:
+        # a miss four orders larger at least.
+        if reachable:
+            assert found.max_residual < 1e-6, found.max_residual
+        else:
+            assert found.max_residual > 1e-4, found.max_residual
+        if reachable:
+            assert found.final_mass_kg < res.final_mass_kg
+
+
+@pytest.mark.slow
+def test_experiment_writes_result_control_and_figure(tmp_path):
+    """`python experiments/delta_iii.py --out D` as a user runs it: result.json's keys and
+    values, control.csv at most 0.5 s apart with both sides of every phase boundary."""
+    import csv
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "experiments" / "delta_iii.py"
+    spec = importlib.util.spec_from_file_location("delta_iii", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--out", str(tmp_path / "d")]) == 0
+    result = json.loads((tmp_path / "d" / "result.json").read_text())
+    for key in ("final_mass_kg", "tf_s", "a_km", "e", "inclination_deg", "raan_deg",
+                "argp_deg", "wall_s", "compile_s"):
+        assert isinstance(result[key], float), key
+    assert abs(result["final_mass_kg"] / PUBLISHED_KG - 1) < 5e-4
+    assert abs(result["a_km"] - 24361.14) < 0.1 and abs(result["e"] - 0.7308) < 1e-5
+    with open(tmp_path / "d" / "control.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    t = np.array([float(r["t_s"]) for r in rows])
+    phase = np.array([int(r["phase"]) for r in rows])
+    u = np.array([[float(r[k]) for k in ("ux", "uy", "uz")] for r in rows])
+    assert sorted(set(phase)) == [1, 2, 3, 4]
+    assert np.all(np.diff(t) <= 0.5 + 1e-12) and np.all(np.diff(t) >= 0)
+    np.testing.assert_allclose(np.linalg.norm(u, axis=1), 1.0, rtol=1e-12)
+    for p in (1, 2, 3):  # the boundary after phase p appears in both phases
+        assert t[phase == p][-1] == pytest.approx(t[phase == p + 1][0], abs=1e-9)
+    assert t[-1] == pytest.approx(result["tf_s"], rel=1e-12)
+    assert (tmp_path / "d" / "ascent.png").stat().st_size > 10_000
