@@ -126,8 +126,9 @@ def solve_ascent(
     """The largest final mass of `vehicle` that reaches `target` from `site` on `planet`:
     direct shooting with SLSQP over the attitude knots (n_knots per phase) and the free coasts
     and cutoffs, from `guess` (default `ascent_guess`). Bounds: the pitch within
-    `pitch_bounds_deg`, the free values within their ranges (`StagedPlan.x_lower/x_upper`). With maximize=False only the least-squares pass runs:
-    the orbit is sought, the mass not maximised (`converged`: the misses are below 1e-8).
+    `pitch_bounds_deg`, the free values within their ranges (`StagedPlan.x_lower/x_upper`).
+    With maximize=False only the least-squares pass runs: the orbit is sought, the mass not
+    maximised (`converged`: the misses are below 1e-8).
     free_bounds: a (lo, hi) pair (s) per free value, within its range, to narrow it (e.g. to pin
     a cutoff)."""
     from scipy.optimize import minimize
