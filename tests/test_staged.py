@@ -251,3 +251,90 @@ def test_delta_iii_mass_history_is_exact():
     expected.append(expected[2] - 8830 - 600 * 16820 / 700)
     np.testing.assert_allclose(np.asarray(f.y_end[:, 6]), expected, rtol=1e-13)
     assert math.isclose(float(f.final_mass_kg), 4164 + 2480 + 100 * 16820 / 700, rel_tol=1e-13)
+
+
+def test_the_study_vehicle_flies_as_fly_does():
+    """The study's three-stage vehicle is one staged vehicle: its gravity turn from Biak on the
+    turning Earth, flown by `fly_staged` (the coasts as coast_before_s), ends its burns where
+    `fly`'s Cartesian flight does, to 1e-9 (state) and exactly (mass)."""
+    from ascent_jax.model import EARTH, OMEGA_EARTH_RAD_S, R_EARTH_KM
+
+    design = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
+                       [220.30767975317565, 625.6046081598739, 119.95316425361928],
+                       [138.63762859837982, 130.64503510344122])
+    vehicle = aj.Vehicle.from_shares(payload_kg=50.0)
+    scenario = aj.Scenario(latitude_deg=-1.0, longitude_deg=136.0, azimuth_deg=90.0,
+                           earth_rotation_rad_s=OMEGA_EARTH_RAD_S)
+    flight = aj.fly(design, vehicle, scenario, rtol=TOL, atol=TOL)
+    stages = [Stage(float(vehicle.propellant_kg[k]), float(vehicle.structure_kg[k]),
+                    isp_s=float(design.isp_s[k]), mdot_kgs=float(design.mdot_kgs[k]),
+                    coast_before_s=0.0 if k == 0 else float(design.coast_s[k - 1]))
+              for k in range(3)]
+    staged = StagedVehicle(stages, float(vehicle.payload_kg),
+                           reference_area_m2=float(vehicle.reference_area_m2),
+                           drag_coefficient=float(vehicle.drag_coefficient))
+    assert staged.liftoff_mass_kg == pytest.approx(float(vehicle.liftoff_mass_kg), rel=1e-15)
+    planet = Planet(float(scenario.mu_km3_s2), R_EARTH_KM, OMEGA_EARTH_RAD_S,
+                    scenario.atmosphere)
+    site = LaunchSite(latitude_deg=-1.0, longitude_deg=136.0, azimuth_deg=90.0,
+                      v0_kms=float(scenario.v0_kms), gamma0_deg=float(scenario.gamma0_deg))
+    got = fly_staged(staged, site=site, planet=planet, rtol=TOL, atol=TOL)
+    assert EARTH.rotation_rad_s == OMEGA_EARTH_RAD_S
+    # fly's phases: burn 1, coast 1, burn 2, coast 2, burn 3, final coast; the staged ones
+    # are the first five.
+    ends = flight.phase_end
+    t_end = np.asarray(flight.phase_end_t_s)
+    np.testing.assert_allclose(np.asarray(got.t_s[1:]), t_end[:5], rtol=1e-13)
+    for p in range(5):
+        want = np.asarray(jax.tree.map(lambda a, p=p: a[p], ends).to_cartesian(
+            t_end[p], OMEGA_EARTH_RAD_S))[1:]
+        y = np.asarray(got.y_end[p])
+        assert np.max(np.abs(y[0:3] - want[0:3])) <= 1e-9 * np.linalg.norm(want[0:3])
+        assert np.max(np.abs(y[3:6] - want[3:6])) <= 1e-9 * np.linalg.norm(want[3:6])
+        assert y[6] == pytest.approx(want[6], rel=1e-13)
+
+
+def test_the_sweep_refuses_a_staged_vehicle():
+    spec = ref.two_stage()
+    vehicle = vehicle_of(spec)[0]
+    with pytest.raises(ValueError, match="the sweep is the study's motor x coast tool") as info:
+        aj.sweep(coast1_s=[0.0], vehicle=vehicle)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_batched_flights_match_scipy_member_by_member(name):
+    """`fly_staged_batch` of three attitudes (and, for the core, two cutoffs): each member
+    against the scipy integration to 1e-9, and a member alone equal to it in the batch."""
+    from ascent_jax.batch import fly_staged_batch
+
+    spec = CASES[name][0]()
+    vehicle, site, planet = vehicle_of(spec)
+    programs = [ref.pitch_program(spec, 4, pitch_start_deg=a) for a in (89.0, 87.0, 85.0)]
+    attitude = Attitude(np.stack([p for p, _ in programs]), np.stack([h for _, h in programs]))
+    plan = staged_plan(vehicle)
+    free = np.tile(plan.x_nominal, (3, 1))
+    if plan.names:
+        upper = np.where(np.isfinite(plan.x_upper), plan.x_upper, 2.0 * free[1])
+        free[1] = 0.9 * free[1] + 0.1 * upper
+    batch = fly_staged_batch(vehicle, StagedDesign(free=free, attitude=attitude), sites=site,
+                             planet=planet, rtol=TOL, atol=TOL)
+    assert np.all(np.asarray(batch.status) == 0)
+    for k in range(3):
+        member = dict(spec)
+        member["stages"] = [dict(s) for s in spec["stages"]]
+        for name_, value in zip(plan.names, free[k], strict=True):
+            stage = int(name_.split("[")[1].rstrip("]")) - 1
+            key = "cutoff" if name_.startswith("cutoff") else "coast_before_s"
+            member["stages"][stage][key] = float(value)
+        expected = ref.fly(member, attitude={"pitch_deg": programs[k][0],
+                                             "heading_deg": programs[k][1]}, rtol=TOL)["y"]
+        y = np.asarray(batch.y_final[k])
+        scale = np.array([*[np.linalg.norm(expected[:3])] * 3,
+                          *[np.linalg.norm(expected[3:6])] * 3, expected[6]])
+        np.testing.assert_array_less(np.abs(y - expected) / scale, 1e-9)
+    alone = fly_staged_batch(vehicle, StagedDesign(free=free[2:], attitude=Attitude(
+        attitude.pitch_deg[2:], attitude.heading_deg[2:])), sites=site, planet=planet,
+        rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(np.asarray(alone.y_final[0]), np.asarray(batch.y_final[2]),
+                               rtol=1e-13)

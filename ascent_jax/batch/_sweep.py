@@ -519,6 +519,11 @@ def sweep(
 
     Never raises on a numerical failure: each flight has its own `status`.
     """
+    if vehicle is not None and not isinstance(vehicle, Vehicle):
+        raise ValueError(f"vehicle = {type(vehicle).__name__}: the sweep is the study's motor x "
+                         "coast tool and flies only its three-stage Vehicle; fly a staged "
+                         "vehicle with fly_staged or solve_ascent (docs/model.md, \"Planet and "
+                         "staged vehicles\")")
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
     catalogue = load_catalogue() if catalogue is None else catalogue

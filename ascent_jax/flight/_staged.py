@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from .._util import is_concrete, numeric_repr
+from .._util import check_range, is_concrete, numeric_repr
 from ..model import (
     EARTH,
     Attitude,
@@ -148,6 +148,7 @@ def fly_staged(
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     plan = staged_plan(vehicle)
     free = plan.x_nominal if design.free is None else design.free
+    check_range("design.free", free)  # a concrete value: finite (tracers pass)
     attitude = design.attitude
     n_p = plan.n_phases
     if attitude is None:

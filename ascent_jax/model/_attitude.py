@@ -22,8 +22,8 @@ __all__ = ["Attitude", "attitude_angles_rad", "attitude_of", "local_basis", "thr
 
 class Attitude(eqx.Module):
     """Knots of the thrust's pitch and heading, deg, each of shape (P, K): P phases, K ≥ 2
-    knots per phase at s = 0, 1/(K−1), ..., 1. Pitch in [−90, 90]; heading any finite
-    angle."""
+    knots per phase at s = 0, 1/(K−1), ..., 1 (with leading axes for a batch, `fly_staged_batch`).
+    Pitch in [−90, 90]; heading any finite angle."""
 
     pitch_deg: Float[Array, "n_phases n_knots"]
     heading_deg: Float[Array, "n_phases n_knots"]
@@ -34,9 +34,9 @@ class Attitude(eqx.Module):
 
     def __check_init__(self):
         p, h = self.pitch_deg, self.heading_deg
-        if np.ndim(p) != 2 or np.shape(p)[1] < 2:
+        if np.ndim(p) < 2 or np.shape(p)[-1] < 2:
             raise ValueError(f"attitude.pitch_deg has shape {np.shape(p)}; expected (phases, "
-                             "knots) with at least 2 knots per phase")
+                             "knots) with at least 2 knots per phase (or a batch of them)")
         if np.shape(h) != np.shape(p):
             raise ValueError(f"attitude.heading_deg has shape {np.shape(h)} but "
                              f"attitude.pitch_deg has {np.shape(p)}; give both per knot")
@@ -54,7 +54,7 @@ class Attitude(eqx.Module):
 
     @property
     def n_knots(self) -> int:
-        return int(np.shape(self.pitch_deg)[1])
+        return int(np.shape(self.pitch_deg)[-1])
 
     @classmethod
     def constant(cls, n_phases: int, n_knots: int, pitch_deg, heading_deg) -> "Attitude":

@@ -1,0 +1,76 @@
+"""Betts' Delta III: `solve_ascent` against YAPSS (pseudospectral collocation with IPOPT, the
+`yapss` benchmark extra), in one run (docs/model.md, "Optimal ascent of a staged vehicle").
+
+Run: python -m pytest benchmarks/test_bench_delta_iii.py --benchmark-only -s
+(CI: --benchmark-disable). The ratio test prints both warm times and their ratio.
+
+- ascent_jax: examples/delta_iii.toml at its defaults (7 knots per phase, rtol 1e-9); cold is
+  the first call in the process (tracing and compiling both programs), warm a later call.
+- YAPSS 0.2: its own example, `yapss.examples.delta_iii_ascent.setup()` then `solve()`, print
+  level 0; warm is a second solve of a fresh setup in the same process (its CasADi functions
+  are built again by each setup, so its "warm" still pays that).
+"""
+
+import time
+from pathlib import Path
+
+import pytest
+
+from ascent_jax.design import solve_ascent
+from ascent_jax.io import load_staged_config
+
+from timing import timed
+
+CONFIG = Path(__file__).resolve().parent.parent / "examples" / "delta_iii.toml"
+PUBLISHED_KG = 7529.712287
+
+
+def _ascent():
+    cfg = load_staged_config(CONFIG)
+    return solve_ascent(cfg.vehicle, cfg.target, site=cfg.site, planet=cfg.planet,
+                        n_knots=cfg.n_knots)
+
+
+def _yapss():
+    yapss_example = pytest.importorskip("yapss.examples.delta_iii_ascent")
+    problem = yapss_example.setup()
+    problem.ipopt_options.print_level = 0
+    return problem.solve()
+
+
+def test_bench_delta_iii_warm(benchmark):
+    _ascent()
+    best, _ = timed(benchmark, _ascent, rounds=3)
+    res = _ascent()
+    assert res.converged and abs(res.final_mass_kg / PUBLISHED_KG - 1) < 5e-4
+    benchmark.extra_info.update(best_s=best, solve_s=res.wall_s)
+
+
+def test_bench_yapss_delta_iii(benchmark):
+    best, _ = timed(benchmark, _yapss, rounds=3)
+    sol = _yapss()
+    assert abs(sol.objective / PUBLISHED_KG - 1) < 1e-6
+    benchmark.extra_info.update(best_s=best)
+
+
+def test_bench_delta_iii_against_yapss(benchmark):
+    """Both warm, best of three each, in this process: the ratio the README quotes."""
+    start = time.perf_counter()
+    first = _ascent()
+    cold = time.perf_counter() - start
+    ours = min(_timed_call(_ascent) for _ in range(3))
+    _yapss()
+    theirs = min(_timed_call(_yapss) for _ in range(3))
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    benchmark.extra_info.update(ascent_jax_cold_s=cold, ascent_jax_warm_s=ours,
+                                yapss_warm_s=theirs, ratio=ours / theirs,
+                                ascent_jax_kg=first.final_mass_kg)
+    print(f"\nDelta III: ascent_jax cold {cold:.2f} s, warm {ours:.3f} s "
+          f"({first.final_mass_kg:.4f} kg); YAPSS warm {theirs:.3f} s; ratio "
+          f"{ours / theirs:.2f}")
+
+
+def _timed_call(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
