@@ -15,11 +15,10 @@ import time
 from pathlib import Path
 
 import pytest
+from timing import timed
 
 from ascent_jax.design import solve_ascent
 from ascent_jax.io import load_staged_config
-
-from timing import timed
 
 CONFIG = Path(__file__).resolve().parent.parent / "examples" / "delta_iii.toml"
 PUBLISHED_KG = 7529.712287
@@ -54,13 +53,16 @@ def test_bench_yapss_delta_iii(benchmark):
 
 
 def test_bench_delta_iii_against_yapss(benchmark):
-    """Both warm, best of three each, in this process: the ratio the README quotes."""
+    """Both warm, best of five each, in this process: the ratio the README quotes."""
+    from ascent_jax.design import _ascent as programs
+
+    programs._PROGRAMS.clear()  # the first call compiles again: the user's cold latency
     start = time.perf_counter()
     first = _ascent()
     cold = time.perf_counter() - start
-    ours = min(_timed_call(_ascent) for _ in range(3))
+    ours = min(_timed_call(_ascent) for _ in range(5))
     _yapss()
-    theirs = min(_timed_call(_yapss) for _ in range(3))
+    theirs = min(_timed_call(_yapss) for _ in range(5))
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
     benchmark.extra_info.update(ascent_jax_cold_s=cold, ascent_jax_warm_s=ours,
                                 yapss_warm_s=theirs, ratio=ours / theirs,

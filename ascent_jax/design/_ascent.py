@@ -11,6 +11,7 @@ orbit, and SLSQP then maximises the mass on it.
 import dataclasses
 import time
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -76,19 +77,30 @@ class _Layout(eqx.Module):
 
 
 def _programs(vehicle, layout, target, rtol):
-    """(values and Jacobian, flight) of z, site and planet, to be compiled: the objective and
-    the constraints with their Jacobian (reverse mode: one pass per output, a handful, where
-    forward mode would carry one tangent per variable), and the flight of z with samples."""
+    """(values and Jacobian, flight) of z, site and planet, to be compiled. The objective is
+    the final mass, which with constant-thrust engines follows from the phase plan alone
+    (`StagedPlan.final_mass_kg`), so only the constraints need the flight; their Jacobian is
+    reverse mode, one pass per constraint (a handful), where forward mode would carry one
+    tangent per variable."""
+    plan = staged_plan(vehicle)
 
-    def values(z, site, planet):
+    def objective(z):
+        return -plan.final_mass_kg(layout.to_design(z).free) / plan.liftoff_mass_kg * 100.0
+
+    def constraints(z, site, planet):
+        # Every step kept for the reverse pass (a few hundred states of 7 numbers): none is
+        # recomputed, where the default binomial checkpoints recompute most of them.
         flight = fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
-                            atol=rtol, max_steps=MAX_STEPS)
-        mass = flight.final_mass_kg / vehicle.liftoff_mass_kg * 100.0
-        return jnp.concatenate([jnp.reshape(-mass, (1,)),
-                                target.residuals(flight.y_final, planet.mu_km3_s2)])
+                            atol=rtol, max_steps=MAX_STEPS,
+                            adjoint=diffrax.RecursiveCheckpointAdjoint(checkpoints=MAX_STEPS))
+        return target.residuals(flight.y_final, planet.mu_km3_s2)
 
     def with_jacobian(z, site, planet):
-        return values(z, site, planet), jax.jacrev(values)(z, site, planet)
+        values = jnp.concatenate([jnp.reshape(objective(z), (1,)),
+                                  constraints(z, site, planet)])
+        jacobian = jnp.concatenate([jax.grad(objective)(z)[None, :],
+                                    jax.jacrev(constraints)(z, site, planet)])
+        return values, jacobian
 
     def flight(z, site, planet):
         return fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
@@ -122,6 +134,7 @@ def solve_ascent(
     feasible_first: bool = True,
     maximize: bool = True,
     free_bounds=None,
+    lsq_tol: float = 1e-6,
 ) -> AscentResult:
     """The largest final mass of `vehicle` that reaches `target` from `site` on `planet`:
     direct shooting with SLSQP over the attitude knots (n_knots per phase) and the free coasts
@@ -176,7 +189,7 @@ def solve_ascent(
         from scipy.optimize import least_squares
 
         fit = least_squares(lambda z: evaluate(z)[0][1:], z0, jac=lambda z: evaluate(z)[1][1:],
-                            bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10,
+                            bounds=(lo, hi), method="trf", xtol=lsq_tol, ftol=lsq_tol,
                             max_nfev=100)
         z0 = fit.x
     if not maximize:

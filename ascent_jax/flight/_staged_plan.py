@@ -67,6 +67,14 @@ class StagedPlan:
         """The mass (kg) dropped at the end of each phase for the free values x."""
         return jnp.asarray(self.drop_base_kg) + jnp.asarray(self.drop_map) @ self.clamp(x)
 
+    def final_mass_kg(self, x: Float[Array, "..."]) -> Float[Array, ""]:
+        """The mass at the end of the flight (kg) for the free values x: the liftoff mass less
+        every phase's propellant and every drop before the last phase's end. Exact: with
+        constant-thrust engines the mass history does not depend on the path."""
+        tau = self.durations_s(x)
+        drops = self.drops_kg(x)[:-1]
+        return self.liftoff_mass_kg - jnp.sum(jnp.asarray(self.mdot_kgs) * tau) - jnp.sum(drops)
+
     def clamp(self, x):
         x = jnp.asarray(x, dtype=float).reshape(len(self.names))
         return jnp.clip(x, self.x_lower, self.x_upper)
