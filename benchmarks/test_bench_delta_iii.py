@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from timing import timed
 
-from ascent_jax.design import solve_ascent
+from ascent_jax.design import AscentSolver, clear_ascent_programs, solve_ascent
 from ascent_jax.io import load_staged_config
 
 CONFIG = Path(__file__).resolve().parent.parent / "examples" / "delta_iii.toml"
@@ -27,7 +27,7 @@ PUBLISHED_KG = 7529.712287
 def _ascent():
     cfg = load_staged_config(CONFIG)
     return solve_ascent(cfg.vehicle, cfg.target, site=cfg.site, planet=cfg.planet,
-                        n_knots=cfg.n_knots)
+                        solver=AscentSolver(n_knots=cfg.n_knots))
 
 
 def _yapss():
@@ -54,9 +54,7 @@ def test_bench_yapss_delta_iii(benchmark):
 
 def test_bench_delta_iii_against_yapss(benchmark):
     """Both warm, best of five each, in this process: the ratio the README quotes."""
-    from ascent_jax.design import _ascent as programs
-
-    programs._PROGRAMS.clear()  # the first call compiles again: the user's cold latency
+    clear_ascent_programs()  # the first call compiles again: the user's cold latency
     start = time.perf_counter()
     first = _ascent()
     cold = time.perf_counter() - start

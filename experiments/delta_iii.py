@@ -22,7 +22,7 @@ import numpy as np
 
 import ascent_jax  # noqa: F401  (float64)
 from ascent_jax.cli import ScriptParser, run_script
-from ascent_jax.design import ascent_guess, solve_ascent
+from ascent_jax.design import AscentSolver, ascent_guess, solve_ascent
 from ascent_jax.flight import fly_staged
 from ascent_jax.io import OutputFolder, load_staged_config, provenance
 from ascent_jax.plotting import plot_staged_ascent
@@ -76,7 +76,7 @@ def _run(args, out) -> int:
           "knots per phase (the first run compiles for about 10 s) ...", flush=True)
     guess = ascent_guess(cfg.vehicle, n_knots)
     res = solve_ascent(cfg.vehicle, cfg.target, site=cfg.site, planet=cfg.planet, guess=guess,
-                       n_knots=n_knots)
+                       solver=AscentSolver(n_knots=n_knots))
     tau = np.diff(np.asarray(res.flight.t_s))
     n_dense = int(math.ceil(float(np.max(tau)) / CONTROL_SPACING_S)) + 1
     dense = jax.jit(lambda d: fly_staged(cfg.vehicle, d, site=cfg.site, planet=cfg.planet,

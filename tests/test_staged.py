@@ -338,3 +338,29 @@ def test_batched_flights_match_scipy_member_by_member(name):
         rtol=TOL, atol=TOL)
     np.testing.assert_allclose(np.asarray(alone.y_final[0]), np.asarray(batch.y_final[2]),
                                rtol=1e-13)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(n_knots=1), "n_knots = 1 is outside the valid range [2, inf)"),
+    (dict(rtol=0.0), "rtol = 0.0 is outside the valid range (0, 1)"),
+    (dict(pitch_bounds_deg=(10.0, -10.0)), "pitch_bounds_deg = (10.0, -10.0)"),
+])
+def test_bad_solver_settings_are_refused(kwargs, message):
+    from ascent_jax.design import AscentSolver
+
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")
+                       .replace("[", r"\[")):
+        AscentSolver(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(e=1.2), "target.e = 1.2 is outside the valid range [0, 1)"),
+    (dict(a_km=-1.0), "target.a_km = -1.0 is outside the valid range (0, inf)"),
+    (dict(), "target constrains nothing"),
+])
+def test_bad_targets_are_refused(kwargs, message):
+    from ascent_jax.model import ElementTarget
+
+    with pytest.raises(ValueError) as info:
+        ElementTarget(**kwargs)
+    assert message in str(info.value)

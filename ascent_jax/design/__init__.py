@@ -3,7 +3,9 @@ the projected optax optimiser, the largest-payload problem, and grains designed 
 profile."""
 
 from ._ascent import AscentResult as AscentResult
+from ._ascent import AscentSolver as AscentSolver
 from ._ascent import ascent_guess as ascent_guess
+from ._ascent import clear_ascent_programs as clear_ascent_programs
 from ._ascent import solve_ascent as solve_ascent
 from ._grain import GrainFit as GrainFit
 from ._grain import GrainFitStatus as GrainFitStatus
@@ -40,10 +42,11 @@ from ._space import free_mask as free_mask
 
 __all__ = [
     "DESIGN_VARIABLES", "EXTRA_VARIABLES", "LIMIT_NAMES", "METHODS", "NONFINITE_OBJECTIVE",
-    "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "AscentResult", "CatalogueScreen", "DesignBounds",
-    "DesignSpace", "GrainFit", "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult",
-    "OptimizeStop", "PayloadResult", "PayloadStop", "apsis_residual_km", "ascent_guess",
-    "bates_stack", "catalogue_screen", "delta_v_budget", "design_bounds", "design_objective",
-    "design_space", "fit_grain", "free_mask", "kn_at_pressure", "maximize_payload",
-    "objective_and_gradient", "optimize_design", "payload_space", "solve_ascent",
+    "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "AscentResult", "AscentSolver", "CatalogueScreen",
+    "DesignBounds", "DesignSpace", "GrainFit", "GrainFitStatus", "Limits", "ObjectiveTerms",
+    "OptimizeResult", "OptimizeStop", "PayloadResult", "PayloadStop", "apsis_residual_km",
+    "ascent_guess", "bates_stack", "catalogue_screen", "clear_ascent_programs", "delta_v_budget",
+    "design_bounds", "design_objective", "design_space", "fit_grain", "free_mask",
+    "kn_at_pressure", "maximize_payload", "objective_and_gradient", "optimize_design",
+    "payload_space", "solve_ascent",
 ]

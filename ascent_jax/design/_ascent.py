@@ -20,7 +20,8 @@ import numpy as np
 from ..flight import StagedDesign, StagedFlight, fly_staged, staged_plan
 from ..model import EARTH, Attitude, ElementTarget, LaunchSite, Planet, StagedVehicle
 
-__all__ = ["AscentResult", "ascent_guess", "solve_ascent"]
+__all__ = ["AscentResult", "AscentSolver", "ascent_guess", "clear_ascent_programs",
+           "solve_ascent"]
 
 @dataclasses.dataclass(frozen=True)
 class AscentResult:
@@ -119,6 +120,34 @@ MAX_STEPS = 4096
 dives through the planet would take every step allowed, at the cost of all the tangents."""
 
 
+@dataclasses.dataclass(frozen=True)
+class AscentSolver:
+    """How `solve_ascent` works. n_knots: attitude knots per phase (≥ 2). rtol: the flights'
+    tolerance (rtol = atol). tol: SLSQP's ftol on the scaled objective. lsq_tol: the
+    least-squares pass's xtol and ftol. max_iter: SLSQP's iterations at most. pitch_bounds_deg:
+    the knots' pitch range. feasible_first: run the least-squares pass before SLSQP."""
+
+    n_knots: int = 7
+    rtol: float = 1e-9
+    tol: float = 1e-9
+    lsq_tol: float = 1e-6
+    max_iter: int = 500
+    pitch_bounds_deg: tuple[float, float] = (-90.0, 90.0)
+    feasible_first: bool = True
+
+    def __post_init__(self):
+        if not (isinstance(self.n_knots, int) and self.n_knots >= 2):
+            raise ValueError(f"n_knots = {self.n_knots!r} is outside the valid range [2, inf)")
+        for name in ("rtol", "tol", "lsq_tol"):
+            if not 0 < getattr(self, name) < 1:
+                raise ValueError(f"{name} = {getattr(self, name)!r} is outside the valid range "
+                                 "(0, 1)")
+        lo, hi = self.pitch_bounds_deg
+        if not -90.0 <= lo < hi <= 90.0:
+            raise ValueError(f"pitch_bounds_deg = {self.pitch_bounds_deg!r}: valid (lo, hi) with "
+                             "-90 <= lo < hi <= 90")
+
+
 def solve_ascent(
     vehicle: StagedVehicle,
     target: ElementTarget,
@@ -126,43 +155,79 @@ def solve_ascent(
     site: LaunchSite | None = None,
     planet: Planet = EARTH,
     guess: StagedDesign | None = None,
-    n_knots: int = 7,
-    rtol: float = 1e-9,
-    tol: float = 1e-9,
-    max_iter: int = 500,
-    pitch_bounds_deg: tuple[float, float] = (-90.0, 90.0),
-    feasible_first: bool = True,
+    solver: AscentSolver | None = None,
     maximize: bool = True,
     free_bounds=None,
-    lsq_tol: float = 1e-6,
 ) -> AscentResult:
     """The largest final mass of `vehicle` that reaches `target` from `site` on `planet`:
-    direct shooting with SLSQP over the attitude knots (n_knots per phase) and the free coasts
-    and cutoffs, from `guess` (default `ascent_guess`). Bounds: the pitch within
-    `pitch_bounds_deg`, the free values within their ranges (`StagedPlan.x_lower/x_upper`).
-    With maximize=False only the least-squares pass runs: the orbit is sought, the mass not
-    maximised (`converged`: the misses are below 1e-8).
-    free_bounds: a (lo, hi) pair (s) per free value, within its range, to narrow it (e.g. to pin
-    a cutoff)."""
-    from scipy.optimize import minimize
+    direct shooting over the attitude knots and the free coasts and cutoffs, from `guess`
+    (default `ascent_guess`), least squares to the orbit and then SLSQP (`AscentSolver`).
+    Bounds: the knots' pitch, the free values within their ranges (`StagedPlan.x_lower` and
+    `x_upper`), narrowed by `free_bounds`, a (lo, hi) pair (s) per free value (to pin a
+    cutoff, say). With maximize=False only the least-squares pass runs: the orbit is sought,
+    the mass not maximised (`converged`: the misses are below 1e-8)."""
+    from scipy.optimize import least_squares, minimize
 
+    solver = AscentSolver() if solver is None else solver
+    if not (maximize or solver.feasible_first):
+        raise ValueError("maximize = False with feasible_first = False leaves nothing to do")
     site = LaunchSite() if site is None else site
-    guess = ascent_guess(vehicle, n_knots) if guess is None else guess
+    guess = ascent_guess(vehicle, solver.n_knots) if guess is None else guess
     plan = staged_plan(vehicle)
     layout = _Layout(plan.n_phases, guess.attitude.n_knots, len(plan.names))
-    key = (vehicle, layout, target, float(rtol))
-    compile_s = 0.0
     site, planet = jax.tree.map(lambda x: jnp.asarray(x, dtype=float), (site, planet))
-    programs = _PROGRAMS.get(key)
     z0 = layout.to_vector(guess)
-    if programs is None:
-        start = time.perf_counter()
-        programs = tuple(f.lower(z0, site, planet).compile()
-                         for f in _programs(vehicle, layout, target, rtol))
-        compile_s = time.perf_counter() - start
-        _PROGRAMS[key] = programs
-    program, fly_final = programs
+    (program, fly_final), compile_s = _compiled(vehicle, layout, target, solver.rtol, z0, site,
+                                                planet)
     start = time.perf_counter()
+    evaluate = _evaluator(program, site, planet)
+    bounds = _bounds(plan, layout, solver, free_bounds)
+    lo, hi = (np.array([np.inf * sign if b[i] is None else b[i] for b in bounds])
+              for i, sign in ((0, -1), (1, 1)))
+    z0 = np.clip(z0, lo, hi)
+    if solver.feasible_first:
+        # The constraints' linearisation is poor far from the orbit; reach it first by least
+        # squares on the misses alone.
+        fit = least_squares(lambda z: evaluate(z)[0][1:], z0, jac=lambda z: evaluate(z)[1][1:],
+                            bounds=(lo, hi), method="trf", xtol=solver.lsq_tol,
+                            ftol=solver.lsq_tol, max_nfev=100)
+        z0 = fit.x
+    if not maximize:
+        return _result(layout, fly_final(z0, site, planet), z0, evaluate, start, compile_s,
+                       converged=bool(np.max(np.abs(evaluate(z0)[0][1:])) < 1e-8),
+                       message=str(fit.message), iterations=int(fit.nfev))
+    result = minimize(lambda z: evaluate(z)[0][0], z0, jac=lambda z: evaluate(z)[1][0],
+                      method="SLSQP", bounds=bounds,
+                      constraints=[dict(type="eq", fun=lambda z: evaluate(z)[0][1:],
+                                        jac=lambda z: evaluate(z)[1][1:])],
+                      options=dict(maxiter=solver.max_iter, ftol=solver.tol))
+    return _result(layout, fly_final(result.x, site, planet), result.x, evaluate, start,
+                   compile_s, converged=bool(result.success), message=str(result.message),
+                   iterations=int(result.nit))
+
+
+def _compiled(vehicle, layout, target, rtol, z0, site, planet):
+    """The compiled programs of this problem, from the store or compiled now, and the seconds
+    compiling took (0 from the store)."""
+    key = (vehicle, layout, target, float(rtol))
+    if key in _PROGRAMS:
+        return _PROGRAMS[key], 0.0
+    start = time.perf_counter()
+    programs = tuple(f.lower(z0, site, planet).compile()
+                     for f in _programs(vehicle, layout, target, rtol))
+    _PROGRAMS[key] = programs
+    return programs, time.perf_counter() - start
+
+
+def clear_ascent_programs() -> None:
+    """Forget every compiled ascent program, so that the next solve compiles again (a cold
+    start, as in a new process)."""
+    _PROGRAMS.clear()
+
+
+def _evaluator(program, site, planet):
+    """z -> (values, Jacobian) as NumPy arrays, evaluated once per distinct z (the solvers
+    ask for the values and the Jacobian at the same point separately)."""
     cache = {}
 
     def evaluate(z):
@@ -173,37 +238,20 @@ def solve_ascent(
             cache[k] = (np.asarray(out), np.asarray(jac))
         return cache[k]
 
+    return evaluate
+
+
+def _bounds(plan, layout, solver, free_bounds) -> list:
+    """SLSQP's (lo, hi) per scaled variable: the pitch knots, the free headings, the free
+    values in their ranges (narrowed by free_bounds)."""
     n = layout.n_phases * layout.n_knots
     free = list(zip(plan.x_lower, plan.x_upper, strict=True))
     if free_bounds is not None:
         free = [(max(lo, a), min(hi, b)) for (lo, hi), (a, b) in
                 zip(free, free_bounds, strict=True)]
-    bounds = ([(pitch_bounds_deg[0] / 10, pitch_bounds_deg[1] / 10)] * n + [(None, None)] * n
-              + [(lo / 100, None if not np.isfinite(hi) else hi / 100) for lo, hi in free])
-    lo = np.array([-np.inf if b[0] is None else b[0] for b in bounds])
-    hi = np.array([np.inf if b[1] is None else b[1] for b in bounds])
-    z0 = np.clip(z0, lo, hi)
-    if feasible_first:
-        # The constraints' linearisation is poor far from the orbit; reach it first by least
-        # squares on the misses alone (the objective is smooth along the way).
-        from scipy.optimize import least_squares
-
-        fit = least_squares(lambda z: evaluate(z)[0][1:], z0, jac=lambda z: evaluate(z)[1][1:],
-                            bounds=(lo, hi), method="trf", xtol=lsq_tol, ftol=lsq_tol,
-                            max_nfev=100)
-        z0 = fit.x
-    if not maximize:
-        return _result(layout, fly_final(z0, site, planet), z0, evaluate, start, compile_s,
-                       converged=bool(np.max(np.abs(evaluate(z0)[0][1:])) < 1e-8),
-                       message=str(fit.message), iterations=int(fit.nfev))
-    result = minimize(lambda z: evaluate(z)[0][0], z0, jac=lambda z: evaluate(z)[1][0],
-                      method="SLSQP", bounds=bounds,
-                      constraints=[dict(type="eq", fun=lambda z: evaluate(z)[0][1:],
-                                        jac=lambda z: evaluate(z)[1][1:])],
-                      options=dict(maxiter=max_iter, ftol=tol))
-    return _result(layout, fly_final(result.x, site, planet), result.x, evaluate, start,
-                   compile_s, converged=bool(result.success), message=str(result.message),
-                   iterations=int(result.nit))
+    pitch = tuple(b / 10 for b in solver.pitch_bounds_deg)
+    return ([pitch] * n + [(None, None)] * n
+            + [(lo / 100, None if not np.isfinite(hi) else hi / 100) for lo, hi in free])
 
 
 def _result(layout, flight, z, evaluate, start, compile_s, **how) -> AscentResult:
