@@ -70,13 +70,23 @@ def _engines(spec):
         if coast < 0.0:
             raise ValueError("negative coast")
         ign = t + coast
-        prop, mdot = float(st["propellant_kg"]), float(st["mdot_kgs"])
+        curve = st.get("curve")
+        if curve is not None:
+            # A thrust curve: thrust and mass flow linear between knots from the ignition;
+            # it burns to its last knot, and what it burns is the trapezoid of its flow.
+            ct = np.asarray(curve["t_s"], dtype=float)
+            burnt = float(np.trapezoid(curve["mdot_kgs"], ct))
+            prop, mdot = float(st["propellant_kg"]), burnt / float(ct[-1])
+        else:
+            prop, mdot = float(st["propellant_kg"]), float(st["mdot_kgs"])
         burnout = prop / mdot if mdot > 0.0 else math.inf
+        if curve is not None:
+            burnout = float(ct[-1])
         cut = st.get("cutoff")
         if cut is None or cut == "burnout":
             if not math.isfinite(burnout):
                 raise ValueError(f"stage {k}: no mass flow and no cutoff")
-            dur, unburnt = burnout, 0.0
+            dur, unburnt = burnout, (prop - burnt if curve is not None else 0.0)
         else:
             dur = float(cut)
             if not 0.0 < dur <= burnout * (1.0 + 1e-15) + 1e-12:
@@ -84,8 +94,9 @@ def _engines(spec):
             unburnt = prop - mdot * dur
         end = ign + dur
         drop = float(st["structure_kg"]) + unburnt if k < n else 0.0
-        engines.append(dict(ign=ign, end=end, thrust=float(st["thrust_kN"]), mdot=mdot,
-                            drop=drop, stage=k, is_stage=True))
+        engines.append(dict(ign=ign, end=end, thrust=0.0 if curve else float(st["thrust_kN"]),
+                            mdot=0.0 if curve else mdot, drop=drop, stage=k, is_stage=True,
+                            curve=curve))
         for b in st.get("boosters", []):
             c = int(b["count"])
             b_ign = ign + float(b["ignition_s"])
@@ -115,8 +126,9 @@ def phases(spec):
         drop = sum(e["drop"] for e in engines if _close(e["end"], b))
         stage = max(k for k, t in enumerate(ignitions, start=1) if t <= a + EVENT_TOL_S)
         kind = "burn" if on else "coast"
+        curves = [(e["ign"], e["curve"]) for e in on if e.get("curve") is not None]
         table.append(dict(t0_s=a, t1_s=b, thrust_kN=thrust, mdot_kgs=mdot, drop_kg=drop,
-                          stage=stage, kind=kind))
+                          stage=stage, kind=kind, curve=curves[0] if curves else None))
     return table
 
 
@@ -158,8 +170,9 @@ def initial_state(spec):
 
 # ----------------------------------------------------------------------------- dynamics
 
-def _make_rhs(spec, thrust, mdot, direction):
-    """direction(t, r, v_rel) -> unit thrust vector (3-tuple)."""
+def _make_rhs(spec, thrust, mdot, direction, curve=None):
+    """direction(t, r, v_rel) -> unit thrust vector (3-tuple). curve: None or (ignition time,
+    {"t_s", "thrust_kN", "mdot_kgs"}), added to the constant thrust and flow."""
     pl = spec["planet"]
     mu, R, w = float(pl["mu_km3_s2"]), float(pl["radius_km"]), float(pl["rotation_rad_s"])
     rho0, H = float(pl["rho0_kgm3"]), float(pl["scale_height_km"])
@@ -167,6 +180,11 @@ def _make_rhs(spec, thrust, mdot, direction):
 
     def rhs(t, y):
         rx, ry, rz, vx, vy, vz, m = y.tolist()
+        f, q = thrust, mdot
+        if curve is not None:
+            ign, c = curve
+            f = f + float(np.interp(t - ign, c["t_s"], c["thrust_kN"], left=0.0, right=0.0))
+            q = q + float(np.interp(t - ign, c["t_s"], c["mdot_kgs"], left=0.0, right=0.0))
         r = math.sqrt(rx * rx + ry * ry + rz * rz)
         g = -mu / (r * r * r)
         ax, ay, az = g * rx, g * ry, g * rz
@@ -177,13 +195,13 @@ def _make_rhs(spec, thrust, mdot, direction):
             ax -= d * wx
             ay -= d * wy
             az -= d * wz
-        if thrust != 0.0:
+        if f != 0.0:
             ux, uy, uz = direction(t, (rx, ry, rz), (wx, wy, wz), vr)
-            a = thrust / m
+            a = f / m
             ax += a * ux
             ay += a * uy
             az += a * uz
-        return np.array([vx, vy, vz, ax, ay, az, -mdot])
+        return np.array([vx, vy, vz, ax, ay, az, -q])
 
     return rhs
 
@@ -258,8 +276,14 @@ def fly(spec, *, attitude, rtol=1e-12, atol=None):
                          _pitch_heading(tk[j], tk[j + 1], P_deg[p, j], P_deg[p, j + 1],
                                         H_deg[p, j], H_deg[p, j + 1]))
                         for j in range(K - 1)]
+        if ph.get("curve") is not None:
+            ign, c = ph["curve"]
+            cuts = [ign + float(tc) for tc in c["t_s"] if t0 < ign + float(tc) < t1]
+            segs = [(max(ta, x0), min(tb, x1), d) for ta, tb, d in segs
+                    for x0, x1 in zip([t0, *cuts], [*cuts, t1], strict=True)
+                    if min(tb, x1) > max(ta, x0)]
         for ta, tb, direction in segs:
-            rhs = _make_rhs(spec, ph["thrust_kN"], ph["mdot_kgs"], direction)
+            rhs = _make_rhs(spec, ph["thrust_kN"], ph["mdot_kgs"], direction, ph.get("curve"))
             sol = solve_ivp(rhs, (ta, tb), y, method="DOP853", rtol=rtol, atol=atol)
             if not sol.success:
                 raise RuntimeError(f"phase {p}: {sol.message}")
@@ -446,3 +470,21 @@ if __name__ == "__main__":
           f"angular momentum drift "
           f"{max(np.linalg.norm(x - h[0]) for x in h) / np.linalg.norm(h[0]):.2e}; "
           f"mass {res['y'][6]} (expect 700 - 100 = 600); wall {time.perf_counter() - tic:.2f} s")
+
+
+def curve_stage(*, v0_kms=0.01, gamma0_deg=89.0):
+    """A two-stage vehicle whose first stage is a solid motor's thrust curve (thrust and mass
+    flow linear between knots, 9,000 kg of propellant over 150 s), the second a liquid stage
+    with a free cutoff, from latitude 5 deg on the turning Earth (no pressure thrust: the
+    curve's exit area is 0)."""
+    t = [0.0, 5.0, 60.0, 140.0, 150.0]
+    thrust = [0.0, 200.0, 190.0, 150.0, 0.0]
+    area = float(np.trapezoid(thrust, t))
+    mdot = [9000.0 * f / area for f in thrust]
+    spec = two_stage(v0_kms=v0_kms, gamma0_deg=gamma0_deg)
+    spec["site"]["latitude_deg"] = 5.0
+    spec["stages"][0] = dict(propellant_kg=9000.0, structure_kg=950.0,
+                             curve=dict(t_s=t, thrust_kN=thrust, mdot_kgs=mdot),
+                             cutoff=None, coast_before_s=0.0, boosters=[])
+    spec["stages"][1]["cutoff"] = 250.0
+    return spec

@@ -341,3 +341,64 @@ def test_study_loader_refuses_a_staged_file():
         f"{DELTA_III}: [[stage]] tables describe a staged vehicle, which the study's "
         "three-stage commands do not fly; load it with load_staged_config (docs/model.md, "
         '"Planet and staged vehicles")')
+
+
+MOTOR_FILE = Path(__file__).resolve().parent.parent / "examples" / "motors" / "stage2_curve.eng"
+
+
+def test_a_stage_flies_a_motor_file(tmp_path):
+    """`motor = "FILE.eng"`: the stage's propellant and thrust come from the file, flown as
+    it burns; the flight's final mass is the plan's, and the file's burn time bounds it."""
+    import jax
+
+    from ascent_jax.flight import StagedDesign, fly_staged
+    from ascent_jax.model import Attitude
+    from ascent_jax.model.motors import load_motor
+
+    path = tmp_path / "curve.toml"
+    path.write_text(f"""
+[vehicle]
+payload_kg = 50.0
+[site]
+latitude_deg = 0.0
+[[stage]]
+propellant_kg = 9318.4
+structure_kg = 2329.6
+isp_s = 250.0
+mdot_kgs = 380.0
+[[stage]]
+structure_kg = 192.0
+motor = "{MOTOR_FILE}"
+coast_before_s = 30.0
+""")
+    cfg = load_staged_config(path)
+    stage = cfg.vehicle.stages[1]
+    table = load_motor(MOTOR_FILE).table()
+    assert stage.motor is not None
+    assert stage.propellant_kg == pytest.approx(float(table.propellant_kg), rel=1e-12)
+    assert stage.engine.burn_s == pytest.approx(float(table.t_s[-1]), rel=1e-12)
+    plan = staged_plan(cfg.vehicle)
+    attitude = Attitude.constant(plan.n_phases, 3, 60.0, 90.0)
+    flight = jax.jit(lambda d: fly_staged(cfg.vehicle, d, site=cfg.site, planet=cfg.planet))(
+        StagedDesign(attitude=attitude))
+    assert int(flight.status) == 0
+    assert float(flight.final_mass_kg) == pytest.approx(
+        float(plan.final_mass_kg(plan.x_nominal)), rel=1e-9)
+    assert cfg.record["stage"][1]["motor"] == str(MOTOR_FILE)
+
+
+def test_a_free_cutoff_on_a_motor_file_is_refused(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(f"""
+[vehicle]
+payload_kg = 50.0
+[[stage]]
+structure_kg = 192.0
+motor = "{MOTOR_FILE}"
+cutoff = "free"
+""")
+    with pytest.raises(ValueError) as info:
+        load_staged_config(path)
+    message = str(info.value)
+    assert "[stage 1] cutoff = 'free' needs a liquid engine" in message
+    assert "\n" not in message

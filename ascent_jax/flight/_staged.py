@@ -25,12 +25,14 @@ from ..model import (
     StagedVehicle,
     Status,
     air_velocity,
+    ambient_pressure_Pa,
     attitude_angles_rad,
     classical_elements,
     inertial_equations_of_motion,
     solve_status,
     thrust_direction,
 )
+from ..model.motors import mdot_at, thrust_at
 from ._staged_plan import staged_plan
 
 __all__ = ["StagedDesign", "StagedFlight", "fly_staged"]
@@ -81,8 +83,16 @@ def _direction(y, s, pitch_row, heading_row, planet, gravity_turn: bool):
 
 
 def _vector_field(s, y, args):
-    tau, thrust, mdot, pitch_row, heading_row, planet, vehicle, gravity_turn = args
+    tau, thrust, mdot, pitch_row, heading_row, planet, vehicle, gravity_turn, motor = args
     u = _direction(y, s, pitch_row, heading_row, planet, gravity_turn)
+    if motor is not None:
+        # The stage's motor table at its own time since ignition, less the pressure thrust of
+        # the ambient air (docs/model.md, "Motors in flight").
+        table, offset = motor
+        t = offset + tau * s
+        h = jnp.sqrt(jnp.sum(y[0:3] * y[0:3])) - planet.radius_km
+        thrust = thrust + 1e-3 * thrust_at(table, t, ambient_pressure_Pa(planet.atmosphere, h))
+        mdot = mdot + mdot_at(table, t)
     return tau * inertial_equations_of_motion(y, thrust, mdot, u, planet, vehicle)
 
 
@@ -97,16 +107,27 @@ class _Solve(eqx.Module):
     gravity_turn: bool = eqx.field(static=True)
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()
 
+    def _step_ts(self, tau, motor):
+        """The normalised times a step must land on, where the vector field has a kink: the
+        attitude's knots and a motor table's (the times outside the phase clipped to its
+        ends)."""
+        knots = [] if self.gravity_turn else [jnp.linspace(0.0, 1.0, self.n_knots)]
+        if motor is not None:
+            table, offset = motor
+            knots.append(jnp.clip((table.t_s - offset) / jnp.where(tau > 0, tau, 1.0), 0.0,
+                                  1.0))
+        return jnp.sort(jnp.concatenate(knots)) if knots else None
+
     def phase(self, y, row):
-        tau, thrust, mdot, drop, pitch_row, heading_row = row
+        tau, thrust, mdot, drop, pitch_row, heading_row, motor = row
         controller = diffrax.ClipStepSizeController(
             diffrax.PIDController(rtol=self.rtol, atol=self.atol),
-            step_ts=None if self.gravity_turn else np.linspace(0.0, 1.0, self.n_knots))
+            step_ts=self._step_ts(tau, motor))
         subs = [diffrax.SubSaveAt(t1=True)]
         if self.n_save:
             subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, self.n_save)))
         args = (tau, thrust, mdot, pitch_row, heading_row, self.planet, self.vehicle,
-                self.gravity_turn)
+                self.gravity_turn, motor)
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(_vector_field), diffrax.Dopri8(), 0.0, 1.0, None, y, args=args,
             saveat=diffrax.SaveAt(subs=subs), stepsize_controller=controller,
@@ -171,7 +192,10 @@ def fly_staged(
                    n_save=int(n_save), max_steps=int(max_steps),
                    gravity_turn=attitude is None, adjoint=adjoint)
     y0 = site.initial_state(planet, plan.liftoff_mass_kg)
-    rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading)
+    motor = (None if plan.tables is None
+             else (plan.tables, jnp.asarray(plan.table_offset_s)))
+    rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading,
+            motor)
     y_final, (y_end, statuses, samples) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0, rows)
     failed = statuses != Status.OK
     status = jnp.where(jnp.any(failed), statuses[jnp.argmax(failed)], Status.OK)

@@ -16,11 +16,14 @@ matrices. Every driver of a staged flight reads its phases from `StagedPlan`.
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
 from ..model import StagedVehicle
+from ..model.motors import MotorTable
+from ._phases import padded_table
 
 __all__ = ["StagedPlan", "staged_plan"]
 
@@ -54,6 +57,14 @@ class StagedPlan:
     x_upper: np.ndarray
     names: tuple[str, ...]
     liftoff_mass_kg: float
+    tables: object = None
+    """Where a stage flies a motor table: each phase's `MotorTable` stacked (fields (P, K)), the
+    burning stage's in its phases and a zero table elsewhere; thrust_kN and mdot_kgs then hold
+    the rest (constant engines). None: every engine has constant thrust."""
+    table_offset_s: np.ndarray | None = None
+    """(P,) each phase's start after its stage's ignition: where in its table it begins."""
+    motor_burnt_kg: float = 0.0
+    """The propellant the motor tables burn in all, kg."""
 
     @property
     def n_phases(self) -> int:
@@ -73,7 +84,8 @@ class StagedPlan:
         constant-thrust engines the mass history does not depend on the path."""
         tau = self.durations_s(x)
         drops = self.drops_kg(x)[:-1]
-        return self.liftoff_mass_kg - jnp.sum(jnp.asarray(self.mdot_kgs) * tau) - jnp.sum(drops)
+        return (self.liftoff_mass_kg - self.motor_burnt_kg
+                - jnp.sum(jnp.asarray(self.mdot_kgs) * tau) - jnp.sum(drops))
 
     def clamp(self, x):
         x = jnp.asarray(x, dtype=float).reshape(len(self.names))
@@ -106,8 +118,11 @@ def _burn_segments(stage):
     for t0, t1 in zip(times[:-1], times[1:], strict=True):
         mid = 0.5 * (t0 + t1)
         active = [g for g in stage.boosters if g.ignition_s <= mid < g.burnout_s]
-        thrust = stage.engine.thrust_kN + sum(g.count * g.engine.thrust_kN for g in active)
-        mdot = stage.engine.mdot_kgs + sum(g.count * g.engine.mdot_kgs for g in active)
+        # A motor table's own thrust and flow are added in flight (`StagedPlan.tables`).
+        core = stage.motor is None
+        thrust = core * stage.engine.thrust_kN + sum(g.count * g.engine.thrust_kN
+                                                     for g in active)
+        mdot = core * stage.engine.mdot_kgs + sum(g.count * g.engine.mdot_kgs for g in active)
         drop = sum(g.count * g.structure_kg for g in stage.boosters
                    if abs(g.burnout_s - t1) <= 1e-12 * max(1.0, t1))
         out.append((t0, t1, thrust, mdot, drop))
@@ -118,6 +133,7 @@ def staged_plan(vehicle: StagedVehicle) -> StagedPlan:
     """The phase plan of `vehicle` (see the module docstring)."""
     names, nominal, lower, upper = [], [], [], []
     rows = []  # (stage, coast, thrust, mdot, base duration, {free: coef}, base drop, {free: coef})
+    motors = []  # (the phase's motor table or None, its start after the stage's ignition)
     n = vehicle.n_stages
     for k, stage in enumerate(vehicle.stages, start=1):
         if k > 1 and stage.coast_before_s > 0.0:
@@ -126,6 +142,7 @@ def staged_plan(vehicle: StagedVehicle) -> StagedPlan:
             lower.append(0.0)
             upper.append(np.inf)
             rows.append((k - 1, True, 0.0, 0.0, 0.0, {len(names) - 1: 1.0}, 0.0, {}))
+            motors.append((None, 0.0))
         segments = _burn_segments(stage)
         free = None
         if stage.cutoff == "free":
@@ -148,6 +165,7 @@ def staged_plan(vehicle: StagedVehicle) -> StagedPlan:
                         drop -= unburnt - stage.propellant_kg
                         drop_map = {free: -stage.engine.mdot_kgs}
             rows.append((k, False, thrust, mdot, duration, duration_map, drop, drop_map))
+            motors.append((stage.motor, t0))
     f = len(names)
 
     def matrix(index):
@@ -164,4 +182,16 @@ def staged_plan(vehicle: StagedVehicle) -> StagedPlan:
         drop_base_kg=np.array([r[6] for r in rows]), drop_map=matrix(7),
         x_nominal=np.array(nominal, dtype=float), x_lower=np.array(lower, dtype=float),
         x_upper=np.array(upper, dtype=float), names=tuple(names),
-        liftoff_mass_kg=vehicle.liftoff_mass_kg)
+        liftoff_mass_kg=vehicle.liftoff_mass_kg, **_tables(motors, vehicle))
+
+
+def _tables(motors, vehicle) -> dict:
+    """The plan's motor-table fields (see StagedPlan.tables), empty without a motor."""
+    if all(table is None for table, _ in motors):
+        return {}
+    zero = MotorTable(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2), np.zeros(2), 0.0, 0.0)
+    each = [zero if table is None else table for table, _ in motors]
+    k = max(t.t_s.shape[-1] for t in each)
+    tables = jax.tree.map(lambda *a: jnp.stack(a), *[padded_table(t, k) for t in each])
+    return dict(tables=tables, table_offset_s=np.array([t0 for _, t0 in motors]),
+                motor_burnt_kg=sum(s.burnt_kg for s in vehicle.stages if s.motor is not None))

@@ -142,7 +142,9 @@ def load_staged_config(path: str | os.PathLike) -> StagedConfig:
     catalogue = load_catalogue()
     tables = _stage_tables(data, name)
     vehicle_values = _vehicle_values(data.get("vehicle", {}), name)
-    built = [_stage(n, table, name, catalogue) for n, table in enumerate(tables, start=1)]
+    folder = os.path.dirname(os.path.abspath(name))
+    built = [_stage(n, table, name, catalogue, folder)
+             for n, table in enumerate(tables, start=1)]
     try:
         vehicle = StagedVehicle([stage for stage, _ in built], **vehicle_values)
     except ValueError as err:
@@ -282,9 +284,9 @@ def _engine(label: str, values: dict, name: str, catalogue: Catalogue):
 def _require(label: str, values: dict, keys: tuple, what: str, name: str) -> None:
     for key in keys:
         if key not in values:
-            raise ValueError(f"{name}: {label} {key} is missing; {what} needs "
-                             f"{', '.join(keys[:-1])} and {keys[-1]}, and an engine "
-                             f"({_ENGINE_HELP})")
+            needs = keys[0] if len(keys) == 1 else f"{', '.join(keys[:-1])} and {keys[-1]}"
+            raise ValueError(f"{name}: {label} {key} is missing; {what} needs {needs}, and an "
+                             f"engine ({_ENGINE_HELP})")
 
 
 def _engine_record(engine, motor, values) -> dict:
@@ -316,14 +318,47 @@ def _booster(n: int, m: int, table, name: str, catalogue: Catalogue):
     return group, record
 
 
-def _stage(n: int, table: dict, name: str, catalogue: Catalogue):
+MOTOR_FILES = (".eng", ".csv", ".ric", ".toml")
+"""A stage's `motor` with one of these endings is a motor file (relative to the config's
+folder), flown as it burns; otherwise a catalogue code."""
+
+
+def _is_file(motor) -> bool:
+    return isinstance(motor, str) and motor.lower().endswith(MOTOR_FILES)
+
+
+def _motor_file(label: str, values: dict, name: str, folder: str):
+    """(the engine's keyword arguments, the file as given) of a stage whose motor is a file:
+    its table, which sets the propellant and the engine."""
+    from ..model.motors import load_motor
+
+    given = [k for k in ENGINE_KEYS if k in values]
+    if given:
+        raise ValueError(f"{name}: {label} motor = {_toml_value(values['motor'])} gives the "
+                         f"engine, and so does {', '.join(given)}; give one or the other")
+    path = os.path.join(folder, values["motor"])
+    try:
+        table = load_motor(path).table()
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{name}: {label} motor = {_toml_value(values['motor'])}: "
+                         f"{' '.join(str(err).split())}") from None
+    return {"motor": table}, values["motor"]
+
+
+def _stage(n: int, table: dict, name: str, catalogue: Catalogue, folder: str = "."):
     label = f"[stage {n}]"
     if not table:
         raise ValueError(f"{name}: {label} is empty; give propellant_kg, structure_kg and an "
                          f"engine ({_ENGINE_HELP})")
     values = _values(label, "stage", table, name, tables=("boosters",))
-    _require(label, values, ("propellant_kg", "structure_kg"), "every stage", name)
-    engine, motor = _engine(label, values, name, catalogue)
+    from_file = _is_file(values.get("motor"))
+    _require(label, values, ("structure_kg",) if from_file else ("propellant_kg",
+                                                                  "structure_kg"),
+             "every stage", name)
+    if from_file:
+        engine, motor = _motor_file(label, values, name, folder)
+    else:
+        engine, motor = _engine(label, values, name, catalogue)
     cutoff = values.get("cutoff", "burnout")
     if motor and cutoff == "free":
         raise ValueError(f"{name}: {label} cutoff = 'free' needs a liquid engine; motor = "
@@ -337,7 +372,7 @@ def _stage(n: int, table: dict, name: str, catalogue: Catalogue):
                          "[[stage]]")
     built = [_booster(n, m, g, name, catalogue) for m, g in enumerate(groups, start=1)]
     try:
-        stage = Stage(values["propellant_kg"], values["structure_kg"], **engine, cutoff=cutoff,
+        stage = Stage(values.get("propellant_kg"), values["structure_kg"], **engine, cutoff=cutoff,
                       cutoff_s=values.get("cutoff_s"),
                       coast_before_s=values.get("coast_before_s", 0.0),
                       boosters=[g for g, _ in built], where=f"stage[{n}]")

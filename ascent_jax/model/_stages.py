@@ -17,8 +17,9 @@ import math
 
 import equinox as eqx
 
-from ._constants import G0_KMS2
+from ._constants import G0_KMS2, G0_MS2
 from ._parameters import check_field
+from .motors import MotorTable, expended_mass, total_impulse
 
 __all__ = ["MAX_STAGES", "BoosterGroup", "Engine", "Stage", "StagedVehicle"]
 
@@ -43,6 +44,16 @@ class Engine(eqx.Module):
     isp_s: float = eqx.field(static=True)
     mdot_kgs: float = eqx.field(static=True)
     burn_s: float = eqx.field(static=True)
+
+    @classmethod
+    def of_table(cls, table: MotorTable) -> "Engine":
+        """The averages of a motor that really burns: its burn time, the propellant it burns
+        over it, and its vacuum total impulse over that propellant."""
+        burn = float(table.t_s[-1] - table.t_s[0])
+        burnt = float(expended_mass(table))
+        impulse_Ns = float(total_impulse(table))
+        return cls(thrust_kN=impulse_Ns / burn / 1e3, isp_s=impulse_Ns / (burnt * G0_MS2),
+                   mdot_kgs=burnt / burn, burn_s=burn)
 
     @classmethod
     def resolve(cls, where: str, propellant_kg: float, *, thrust_kN=None, isp_s=None,
@@ -122,7 +133,9 @@ class BoosterGroup(eqx.Module):
 
 class Stage(eqx.Module):
     """One stage: `propellant_kg`, `structure_kg`, an engine given by two of thrust_kN, isp_s,
-    mdot_kgs and burn_s, a `cutoff` ("burnout", or "free": the burn ends at a design time, at
+    mdot_kgs and burn_s, or a `motor` (a `MotorTable`: a thrust curve or a grain that really
+    burns; its propellant is the stage's, and its thrust and mass flow follow the table), a
+    `cutoff` ("burnout", or "free": the burn ends at a design time, at
     most the burnout, and the unburnt propellant stays on board), `coast_before_s` (s, the
     nominal coast before ignition; stage 1 has none) and its booster groups."""
 
@@ -133,16 +146,28 @@ class Stage(eqx.Module):
     cutoff_s: float = eqx.field(static=True, default=0.0)
     coast_before_s: float = eqx.field(static=True, default=0.0)
     boosters: tuple[BoosterGroup, ...] = ()
+    motor: MotorTable | None = None
+    burnt_kg: float = eqx.field(static=True, default=0.0)
+    """The propellant the stage burns to its burnout, kg: all of it, or what its motor table
+    burns (a grain may leave a sliver)."""
 
     def __init__(self, propellant_kg, structure_kg, *, thrust_kN=None, isp_s=None,
                  mdot_kgs=None, burn_s=None, cutoff="burnout", cutoff_s=None,
-                 coast_before_s=0.0, boosters=(), where="stage"):
-        self.propellant_kg = _number(f"{where}.propellant_kg", propellant_kg)
+                 coast_before_s=0.0, boosters=(), motor=None, where="stage"):
         self.structure_kg = _number(f"{where}.structure_kg", structure_kg)
-        check_field("propellant_kg", self.propellant_kg, f"{where}.propellant_kg")
         check_field("structure_kg", self.structure_kg, f"{where}.structure_kg")
-        self.engine = Engine.resolve(where, self.propellant_kg, thrust_kN=thrust_kN,
-                                     isp_s=isp_s, mdot_kgs=mdot_kgs, burn_s=burn_s)
+        self.motor = motor
+        if motor is not None:
+            self._take_motor(motor, propellant_kg, cutoff, where,
+                             dict(thrust_kN=thrust_kN, isp_s=isp_s, mdot_kgs=mdot_kgs,
+                                  burn_s=burn_s))
+        else:
+            self.propellant_kg = _number(f"{where}.propellant_kg", propellant_kg)
+            check_field("propellant_kg", self.propellant_kg, f"{where}.propellant_kg")
+            self.engine = Engine.resolve(where, self.propellant_kg, thrust_kN=thrust_kN,
+                                         isp_s=isp_s, mdot_kgs=mdot_kgs, burn_s=burn_s)
+        self.burnt_kg = (self.propellant_kg if motor is None
+                         else float(expended_mass(motor)))
         if cutoff not in ("burnout", "free"):
             raise ValueError(f"{where}.cutoff = {cutoff!r} is not one of ('burnout', 'free')")
         self.cutoff = cutoff
@@ -167,6 +192,26 @@ class Stage(eqx.Module):
                 raise ValueError(f"{where}.boosters[{j}] burns out at {group.burnout_s:g} s, "
                                  f"after its stage's end at {end:g} s; valid range of its "
                                  f"burnout: (0, {end:g}] s after the stage's ignition")
+
+    def _take_motor(self, motor, propellant_kg, cutoff, where, engine_keys):
+        if not isinstance(motor, MotorTable):
+            raise ValueError(f"{where}.motor = {type(motor).__name__} is not a MotorTable (a "
+                             "motor's .table(), e.g. of model.motors.load_motor(path))")
+        given = sorted(k for k, v in engine_keys.items() if v is not None)
+        if given:
+            raise ValueError(f"{where} gives {given} and a motor; the motor's table sets the "
+                             "engine: give one or the other")
+        if cutoff == "free":
+            raise ValueError(f"{where}.cutoff = 'free' needs a liquid engine; a motor table is "
+                             "a solid motor, which burns to depletion")
+        loaded = float(motor.propellant_kg)
+        if propellant_kg is not None and not math.isclose(_number(
+                f"{where}.propellant_kg", propellant_kg), loaded, rel_tol=1e-9):
+            raise ValueError(f"{where}.propellant_kg = {propellant_kg:g} disagrees with its "
+                             f"motor's {loaded:g} kg; leave it out to take the motor's")
+        self.propellant_kg = loaded
+        check_field("propellant_kg", self.propellant_kg, f"{where}.propellant_kg")
+        self.engine = Engine.of_table(motor)
 
     @property
     def mass_kg(self) -> float:
