@@ -232,7 +232,11 @@ def test_fly_from_a_site_writes_its_ground_track(capsys, tmp_path):
     assert json.loads((tmp_path / "flight.json").read_text()) == record
     assert (tmp_path / "ground_track.png").stat().st_size > 10_000
     rows = (tmp_path / "trajectory.csv").read_text().splitlines()
-    assert rows[0].split(",")[6:8] == ["latitude_deg", "longitude_deg"] and len(rows) > 300
+    header = rows[0].split(",")
+    assert header[:4] == ["t_s", "x_km", "r_km", "h_km"]
+    assert header[7:9] == ["latitude_deg", "longitude_deg"] and len(rows) > 300
+    r_km, h_km = (float(v) for v in rows[-1].split(",")[2:4])
+    assert r_km - h_km == pytest.approx(aj.R_EARTH_KM, rel=1e-14)
 
 
 def test_config_scenario_takes_the_site(tmp_path):

@@ -184,11 +184,12 @@ def _write_out(out, record, design, config, scenario) -> list[str]:
     dense = fly(design, config.vehicle, scenario, n_save=61)
     traj = dense.trajectory.flat()
     rows = zip(*(np.asarray(a) for a in (
-        traj.t_s, traj.state.x_km, traj.state.r_km - R_EARTH_KM, traj.state.V_kms,
+        traj.t_s, traj.state.x_km, traj.state.r_km, traj.state.r_km - R_EARTH_KM,
+        traj.state.V_kms,
         np.rad2deg(traj.state.gamma_rad), traj.state.m_kg,
         np.rad2deg(traj.state.latitude_rad), np.rad2deg(traj.state.longitude_rad),
         traj.thrust_kN)), strict=True)
-    out.write_csv("trajectory.csv", ("t_s", "x_km", "h_km", "V_kms", "gamma_deg", "m_kg",
+    out.write_csv("trajectory.csv", ("t_s", "x_km", "r_km", "h_km", "V_kms", "gamma_deg", "m_kg",
                                      "latitude_deg", "longitude_deg", "thrust_kN"),
                   ([repr(float(v)) for v in row] for row in rows))
     with out.open("ground_track.png") as fh:
@@ -228,7 +229,10 @@ def register(sub) -> None:
                         "failed flight), reached_target and warnings (a list of strings)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="also write DIR/flight.json (the JSON object), trajectory.csv (dense "
-                        "samples) and ground_track.png (latitude against longitude)")
+                        "samples: t_s, x_km, r_km (radius, the name calibrate's observations "
+                        "use), h_km, V_kms and gamma_deg (inertial, as in the JSON), m_kg, "
+                        "latitude_deg, longitude_deg, thrust_kN) and ground_track.png "
+                        "(latitude against longitude)")
     add_site_options(p)
     add_quiet_option(p)
     p.set_defaults(func=_cmd_fly)
