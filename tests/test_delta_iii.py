@@ -112,3 +112,27 @@ def test_experiment_writes_result_control_and_figure(tmp_path):
         assert t[phase == p][-1] == pytest.approx(t[phase == p + 1][0], abs=1e-9)
     assert t[-1] == pytest.approx(result["tf_s"], rel=1e-12)
     assert (tmp_path / "d" / "ascent.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_a_subset_of_elements_two_stage_to_a_circular_orbit():
+    """Any subset of the elements: a two-stage vehicle with a free second-stage cutoff to a
+    300 km circular orbit by (rp, ra) alone; the optimum re-flown by scipy meets both to
+    1e-6 relative, and its final mass is the plan's at its cutoff."""
+    spec = ref.two_stage()
+    spec["stages"][1]["cutoff"] = 260.0
+    vehicle, site, planet = vehicle_of(spec)
+    radius = spec["planet"]["radius_km"] + 300.0
+    res = solve_ascent(vehicle, ElementTarget(rp_km=radius, ra_km=radius), site=site,
+                       planet=planet)
+    assert res.converged, res.message
+    cutoff = float(np.asarray(res.design.free)[0])
+    spec["stages"][1]["cutoff"] = cutoff
+    y = ref.fly(spec, attitude={"pitch_deg": np.asarray(res.design.attitude.pitch_deg),
+                                "heading_deg": np.asarray(res.design.attitude.heading_deg)},
+                rtol=1e-12)["y"]
+    el = classical_elements(y[0:3], y[3:6], spec["planet"]["mu_km3_s2"])
+    a, e = float(el.a_km), float(el.e)
+    assert a * (1 - e) == pytest.approx(radius, rel=1e-6)
+    assert a * (1 + e) == pytest.approx(radius, rel=1e-6)
+    assert y[6] == pytest.approx(300.0 + 250.0 + 7.5 * (270.0 - cutoff), rel=1e-9)
