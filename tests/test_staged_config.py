@@ -402,3 +402,26 @@ cutoff = "free"
     message = str(info.value)
     assert "[stage 1] cutoff = 'free' needs a liquid engine" in message
     assert "\n" not in message
+
+
+def test_a_booster_motor_file_is_refused(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(f"""
+[vehicle]
+payload_kg = 50.0
+[[stage]]
+propellant_kg = 1000.0
+structure_kg = 100.0
+isp_s = 250.0
+mdot_kgs = 10.0
+[[stage.boosters]]
+count = 2
+propellant_kg = 100.0
+structure_kg = 10.0
+motor = "{MOTOR_FILE}"
+""")
+    with pytest.raises(ValueError) as info:
+        load_staged_config(path)
+    assert "[stage 1 boosters 1] motor =" in str(info.value)
+    assert "boosters burn at constant thrust" in str(info.value)
+    assert "\n" not in str(info.value)

@@ -5,10 +5,14 @@ solver's knots in one TOML.
     [vehicle]           payload_kg (required), reference_area_m2, drag_coefficient
     [[stage]]           bottom first, 1 to 6: propellant_kg, structure_kg (required), the
                         engine as two of thrust_kN, isp_s, mdot_kgs and burn_s, or as
-                        motor = "<catalogue code>"; cutoff ("burnout" | "free"), cutoff_s
+                        motor = "<catalogue code>" or motor = "<file>.eng" (.csv, .ric,
+                        .toml: a motor that really burns, relative to the TOML's folder,
+                        whose propellant is the stage's; propellant_kg may then be left
+                        out); cutoff ("burnout" | "free"), cutoff_s
                         (with "free"), coast_before_s (from stage 2 on)
-    [[stage.boosters]]  count, propellant_kg, structure_kg (required), the engine as above,
-                        ignition_s (s after the stage's ignition)
+    [[stage.boosters]]  count, propellant_kg, structure_kg (required), the engine as above
+                        (a catalogue code, not a file), ignition_s (s after the stage's
+                        ignition)
     [planet]            mu_km3_s2, radius_km, rotation_rad_s, rho0_kgm3, scale_height_km
     [site]              latitude_deg, longitude_deg, azimuth_deg, v0_kms, gamma0_deg,
                         altitude_km
@@ -305,6 +309,10 @@ def _booster(n: int, m: int, table, name: str, catalogue: Catalogue):
     values = _values(label, "boosters", table, name)
     _require(label, values, ("count", "propellant_kg", "structure_kg"), "a booster group",
              name)
+    if _is_file(values.get("motor")):
+        raise ValueError(f"{name}: {label} motor = {_toml_value(values['motor'])}: boosters "
+                         "burn at constant thrust; give a catalogue code or two of thrust_kN, "
+                         "isp_s, mdot_kgs and burn_s (a motor file is for a [[stage]])")
     engine, motor = _engine(label, values, name, catalogue)
     try:
         group = BoosterGroup(values["count"], values["propellant_kg"], values["structure_kg"],
