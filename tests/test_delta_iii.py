@@ -136,3 +136,36 @@ def test_a_subset_of_elements_two_stage_to_a_circular_orbit():
     assert a * (1 - e) == pytest.approx(radius, rel=1e-6)
     assert a * (1 + e) == pytest.approx(radius, rel=1e-6)
     assert y[6] == pytest.approx(300.0 + 250.0 + 7.5 * (270.0 - cutoff), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_the_largest_payload_matches_a_scan():
+    """objective="payload": the largest payload the Delta III takes to the orbit burns stage 2
+    out; a brute-force check: with 10 kg less payload the orbit is reached by least squares
+    alone, with 10 kg more it is not."""
+    from pathlib import Path
+
+    from ascent_jax.io import load_staged_config
+    from ascent_jax.model import StagedVehicle
+
+    cfg = load_staged_config(Path(__file__).resolve().parent.parent / "examples"
+                             / "delta_iii.toml")
+    res = solve_ascent(cfg.vehicle, cfg.target, site=cfg.site, planet=cfg.planet,
+                       objective="payload")
+    assert res.converged, res.message
+    payload = res.payload_kg
+    assert float(np.asarray(res.design.free)[0]) == pytest.approx(700.0, abs=1e-6)
+    assert res.final_mass_kg == pytest.approx(payload + 2480.0, rel=1e-12)
+    assert payload > 4164.0 + 800.0  # more than the spare propellant of the mass optimum
+    v = cfg.vehicle
+    for shift, reachable in ((-10.0, True), (+10.0, False)):
+        vehicle = StagedVehicle(v.stages, payload + shift,
+                                reference_area_m2=v.reference_area_m2,
+                                drag_coefficient=v.drag_coefficient)
+        guess = StagedDesign(free=np.array([700.0]), attitude=res.design.attitude)
+        found = solve_ascent(vehicle, cfg.target, site=cfg.site, planet=cfg.planet,
+                             guess=guess, maximize=False, free_bounds=[(700.0 - 1e-6, 700.0)])
+        if reachable:
+            assert found.max_residual < 1e-6, found.max_residual
+        else:
+            assert found.max_residual > 1e-4, found.max_residual

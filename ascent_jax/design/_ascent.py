@@ -43,6 +43,11 @@ class AscentResult:
     def final_mass_kg(self) -> float:
         return float(self.flight.final_mass_kg)
 
+    @property
+    def payload_kg(self) -> float | None:
+        """The payload found with objective="payload" (None with the vehicle's own)."""
+        return None if self.design.payload_kg is None else float(self.design.payload_kg)
+
 
 def ascent_guess(vehicle: StagedVehicle, n_knots: int, *, pitch_start_deg=89.0,
                  pitch_end_deg=0.0, heading_deg=90.0) -> StagedDesign:
@@ -58,23 +63,28 @@ def ascent_guess(vehicle: StagedVehicle, n_knots: int, *, pitch_start_deg=89.0,
 
 
 class _Layout(eqx.Module):
-    """The solver's vector z ↔ a StagedDesign: the knots (deg / 10) then the free values
-    (s / 100), so that every variable is of order one."""
+    """The solver's vector z ↔ a StagedDesign: the knots (deg / 10), the free values
+    (s / 100), and, when the payload is free, the payload (t), so that every variable is of
+    order one."""
 
     n_phases: int = eqx.field(static=True)
     n_knots: int = eqx.field(static=True)
     n_free: int = eqx.field(static=True)
+    payload: bool = eqx.field(static=True, default=False)
 
     def to_design(self, z) -> StagedDesign:
         n = self.n_phases * self.n_knots
         pitch = 10.0 * z[:n].reshape(self.n_phases, self.n_knots)
         heading = 10.0 * z[n:2 * n].reshape(self.n_phases, self.n_knots)
-        return StagedDesign(free=100.0 * z[2 * n:], attitude=Attitude(pitch, heading))
+        free = 100.0 * z[2 * n:2 * n + self.n_free]
+        return StagedDesign(free=free, attitude=Attitude(pitch, heading),
+                            payload_kg=1000.0 * z[-1] if self.payload else None)
 
-    def to_vector(self, design: StagedDesign) -> np.ndarray:
+    def to_vector(self, design: StagedDesign, payload_kg: float) -> np.ndarray:
         a = design.attitude
+        payload = [payload_kg / 1000.0] if self.payload else []
         return np.concatenate([np.ravel(a.pitch_deg) / 10.0, np.ravel(a.heading_deg) / 10.0,
-                               np.asarray(design.free, dtype=float) / 100.0])
+                               np.asarray(design.free, dtype=float) / 100.0, payload])
 
 
 def _programs(vehicle, layout, target, rtol):
@@ -86,7 +96,10 @@ def _programs(vehicle, layout, target, rtol):
     plan = staged_plan(vehicle)
 
     def objective(z):
-        return -plan.final_mass_kg(layout.to_design(z).free) / plan.liftoff_mass_kg * 100.0
+        design = layout.to_design(z)
+        if layout.payload:
+            return -design.payload_kg / plan.liftoff_mass_kg * 100.0
+        return -plan.final_mass_kg(design.free) / plan.liftoff_mass_kg * 100.0
 
     def constraints(z, site, planet):
         # Every step kept for the reverse pass (a few hundred states of 7 numbers): none is
@@ -111,6 +124,9 @@ def _programs(vehicle, layout, target, rtol):
 
 
 _PROGRAMS: dict = {}
+
+OBJECTIVES = ("final_mass", "payload")
+"""What `solve_ascent` maximises."""
 
 N_SAMPLES = 33
 """Samples per phase of the optimum's flight (`StagedFlight.y_samples`)."""
@@ -158,6 +174,7 @@ def solve_ascent(
     solver: AscentSolver | None = None,
     maximize: bool = True,
     free_bounds=None,
+    objective: str = "final_mass",
 ) -> AscentResult:
     """The largest final mass of `vehicle` that reaches `target` from `site` on `planet`:
     direct shooting over the attitude knots and the free coasts and cutoffs, from `guess`
@@ -165,18 +182,24 @@ def solve_ascent(
     Bounds: the knots' pitch, the free values within their ranges (`StagedPlan.x_lower` and
     `x_upper`), narrowed by `free_bounds`, a (lo, hi) pair (s) per free value (to pin a
     cutoff, say). With maximize=False only the least-squares pass runs: the orbit is sought,
-    the mass not maximised (`converged`: the misses are below 1e-8)."""
+    the mass not maximised (`converged`: the misses are below 1e-8). objective: "final_mass"
+    (the vehicle's payload fixed) or "payload" (the payload free, from the vehicle's: the
+    largest that reaches the target; the result's `design.payload_kg`)."""
     from scipy.optimize import least_squares, minimize
 
     solver = AscentSolver() if solver is None else solver
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective = {objective!r} is not one of {OBJECTIVES}")
     if not (maximize or solver.feasible_first):
         raise ValueError("maximize = False with feasible_first = False leaves nothing to do")
     site = LaunchSite() if site is None else site
     guess = ascent_guess(vehicle, solver.n_knots) if guess is None else guess
     plan = staged_plan(vehicle)
-    layout = _Layout(plan.n_phases, guess.attitude.n_knots, len(plan.names))
+    layout = _Layout(plan.n_phases, guess.attitude.n_knots, len(plan.names),
+                     payload=objective == "payload")
     site, planet = jax.tree.map(lambda x: jnp.asarray(x, dtype=float), (site, planet))
-    z0 = layout.to_vector(guess)
+    z0 = layout.to_vector(guess, vehicle.payload_kg if guess.payload_kg is None
+                          else float(guess.payload_kg))
     (program, fly_final), compile_s = _compiled(vehicle, layout, target, solver.rtol, z0, site,
                                                 planet)
     start = time.perf_counter()
@@ -250,8 +273,10 @@ def _bounds(plan, layout, solver, free_bounds) -> list:
         free = [(max(lo, a), min(hi, b)) for (lo, hi), (a, b) in
                 zip(free, free_bounds, strict=True)]
     pitch = tuple(b / 10 for b in solver.pitch_bounds_deg)
+    payload = [(1e-6, None)] if layout.payload else []  # t: more than a gram
     return ([pitch] * n + [(None, None)] * n
-            + [(lo / 100, None if not np.isfinite(hi) else hi / 100) for lo, hi in free])
+            + [(lo / 100, None if not np.isfinite(hi) else hi / 100) for lo, hi in free]
+            + payload)
 
 
 def _result(layout, flight, z, evaluate, start, compile_s, **how) -> AscentResult:

@@ -27,6 +27,7 @@ from ..model import (
     air_velocity,
     ambient_pressure_Pa,
     attitude_angles_rad,
+    check_field,
     classical_elements,
     inertial_equations_of_motion,
     solve_status,
@@ -40,11 +41,12 @@ __all__ = ["StagedDesign", "StagedFlight", "fly_staged"]
 
 class StagedDesign(eqx.Module):
     """What a design varies in a staged flight: `free`, the coasts and free cutoffs in the
-    order of `StagedPlan.names` (s; None: the vehicle's own), and the `attitude` (None: thrust
-    along the air-relative velocity)."""
+    order of `StagedPlan.names` (s; None: the vehicle's own), the `attitude` (None: thrust
+    along the air-relative velocity) and the `payload_kg` (None: the vehicle's own)."""
 
     free: Float[Array, "..."] | None = None
     attitude: Attitude | None = None
+    payload_kg: Float[Array, ""] | None = None
 
 
 class StagedFlight(eqx.Module):
@@ -191,7 +193,11 @@ def fly_staged(
                    atol=jnp.asarray(atol, dtype=float), n_knots=int(pitch.shape[1]),
                    n_save=int(n_save), max_steps=int(max_steps),
                    gravity_turn=attitude is None, adjoint=adjoint)
-    y0 = site.initial_state(planet, plan.liftoff_mass_kg)
+    # The payload rides to the end: a change of it shifts every mass by the same amount.
+    extra = 0.0 if design.payload_kg is None else design.payload_kg - vehicle.payload_kg
+    if design.payload_kg is not None:
+        check_field("payload_kg", design.payload_kg, "design.payload_kg")
+    y0 = site.initial_state(planet, plan.liftoff_mass_kg + extra)
     motor = (None if plan.tables is None
              else (plan.tables, jnp.asarray(plan.table_offset_s)))
     rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading,
