@@ -270,22 +270,27 @@ def load_config(path: str | os.PathLike | None = None) -> Config:
     if path is None:
         return _build({}, name="(defaults)", folder=os.getcwd(), path=None)
     name = os.fspath(path)
+    data = read_toml(name, "a configuration",
+                     " (see `python -m ascent_jax config --print`)")
+    folder = os.path.dirname(os.path.abspath(name))
+    return _build(data, name=name, folder=folder, path=name)
+
+
+def read_toml(name: str, kind: str, hint: str = "") -> dict:
+    """The TOML file `name` as a dict; one ValueError line naming the file otherwise (`kind`:
+    what the file should be, e.g. "a configuration"; `hint`: where to look, appended)."""
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        with open(name, "rb") as fh:
+            return tomllib.load(fh)
     except OSError as err:
         raise ValueError(f"{name}: cannot read the configuration ({err.strerror or err})") \
             from None
     except UnicodeDecodeError:
-        raise ValueError(f"{name}: not a UTF-8 text file; a configuration is TOML (see "
-                         "`python -m ascent_jax config --print`)") from None
+        raise ValueError(f"{name}: not a UTF-8 text file; {kind} is TOML{hint}") from None
     except tomllib.TOMLDecodeError as err:
         raise ValueError(_syntax_error(name, err)) from None
     except RecursionError:
-        raise ValueError(f"{name}: nested too deeply to be a configuration (see `python -m "
-                         "ascent_jax config --print`)") from None
-    folder = os.path.dirname(os.path.abspath(name))
-    return _build(data, name=name, folder=folder, path=name)
+        raise ValueError(f"{name}: nested too deeply to be a configuration{hint}") from None
 
 
 def default_config_toml() -> str:

@@ -32,7 +32,6 @@ import dataclasses
 import inspect
 import os
 import re
-import tomllib
 
 from .._util import check_count
 from ..model import (
@@ -50,7 +49,7 @@ from ..model import (
     domain_of,
     load_catalogue,
 )
-from ._config import _finite_float, _is_number, _shown, _suggest, _syntax_error, _toml_value
+from ._config import _finite_float, _is_number, _shown, _suggest, _toml_value, read_toml
 
 __all__ = ["StagedConfig", "load_staged_config"]
 
@@ -174,19 +173,7 @@ def load_staged_config(path: str | os.PathLike) -> StagedConfig:
 # ---- reading ---------------------------------------------------------------------------------
 
 def _read(name: str) -> dict:
-    try:
-        with open(name, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as err:
-        raise ValueError(f"{name}: cannot read the configuration ({err.strerror or err})") \
-            from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{name}: not a UTF-8 text file; a staged-vehicle configuration is "
-                         "TOML") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(_syntax_error(name, err)) from None
-    except RecursionError:
-        raise ValueError(f"{name}: nested too deeply to be a configuration") from None
+    return read_toml(name, "a staged-vehicle configuration")
 
 
 def _check_sections(data: dict, name: str) -> None:
