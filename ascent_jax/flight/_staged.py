@@ -202,7 +202,7 @@ def fly_staged(
              else (plan.tables, jnp.asarray(plan.table_offset_s)))
     rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading,
             motor)
-    y_final, (y_end, statuses, samples) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0, rows)
+    _, (y_end, statuses, samples) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0, rows)
     failed = statuses != Status.OK
     status = jnp.where(jnp.any(failed), statuses[jnp.argmax(failed)], Status.OK)
     t_s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(tau)])
