@@ -11,6 +11,12 @@ Reads the problem from a config file (default examples/delta_iii.toml) and write
   apart and on both sides of every phase boundary (phases 1-4; x through the launch site at
   t = 0, z along the Earth's axis);
 - ascent.png: altitude, speed, mass and the steering angles against time.
+
+With --monte-carlo N it then flies N dispersed copies of the optimum open loop (the same
+cutoff and attitude program; docs/model.md, "Dispersions of a staged vehicle") and writes:
+- dispersion.json: the insertion probability with its Wilson 95 % interval, the dispersions,
+  the tolerances and the 50/95/99th percentiles of each element's miss;
+- samples.csv: sample, every dispersed parameter, status, inserted, the five elements.
 """
 
 import math
@@ -21,10 +27,12 @@ import jax
 import numpy as np
 
 import ascent_jax  # noqa: F401  (float64)
+from ascent_jax.batch import default_staged_dispersions, load_dispersions, staged_monte_carlo
 from ascent_jax.cli import ScriptParser, run_script
 from ascent_jax.design import AscentSolver, ascent_guess, solve_ascent
 from ascent_jax.flight import fly_staged
 from ascent_jax.io import OutputFolder, load_staged_config, provenance
+from ascent_jax.model import STAGED_PARAMETERS
 from ascent_jax.plotting import plot_staged_ascent
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -43,15 +51,31 @@ def parse_args(argv=None):
                    help="output directory (default: results/delta_iii)")
     p.add_argument("--knots", type=int, default=None, metavar="K",
                    help="attitude knots per phase (default: the config's [solver] n_knots)")
+    p.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                   help="then fly N dispersed copies of the optimum open loop (default 0: none)")
+    p.add_argument("--seed", type=int, default=0, help="the dispersions' random seed (0)")
+    p.add_argument("--dispersions", default=None, metavar="FILE",
+                   help="a dispersion TOML of the staged parameters (isp_scale1, "
+                        "structure2_kg, drag_coefficient, density_scale, ...; default: "
+                        "docs/model.md's, 'Dispersions of a staged vehicle')")
     args = p.parse_args(argv)
     if args.knots is not None and args.knots < 2:
         p.error(f"--knots = {args.knots} is outside the valid range [2, inf)")
+    if not 0 <= args.monte_carlo <= 10_000_000:
+        p.error(f"--monte-carlo = {args.monte_carlo} is outside the valid range [0, 10000000]")
+    if not 0 <= args.seed < 2**63:
+        p.error(f"--seed = {args.seed} is outside the valid range [0, 2**63 - 1]")
     try:
         args.problem = load_staged_config(args.config)
     except (OSError, ValueError) as err:
         p.error(str(err))
     if args.problem.target is None:
         p.error(f"--config = {args.config} has no [target]; the ascent needs an orbit to reach")
+    try:
+        args.spec = (default_staged_dispersions(args.problem.vehicle) if args.dispersions is None
+                     else load_dispersions(args.dispersions, STAGED_PARAMETERS))
+    except (OSError, ValueError) as err:
+        p.error(str(err))
     return args
 
 
@@ -101,16 +125,57 @@ def _run(args, out) -> int:
     with out.open("ascent.png") as fh:
         plot_staged_ascent(dense, cfg.planet, fh, title=f"Delta III ascent: final mass "
                            f"{document['final_mass_kg']:.3f} kg")
-    path = out.write_json("result.json", document)
     print(f"final mass {document['final_mass_kg']:.4f} kg ({document['relative_to_published']:+.2e}"
           f" against the published {PUBLISHED_FINAL_MASS_KG} kg), tf {document['tf_s']:.3f} s; "
           f"a {document['a_km']:.3f} km, e {document['e']:.7f}, i "
           f"{document['inclination_deg']:.5f}, raan {document['raan_deg']:.5f}, argp "
           f"{document['argp_deg']:.5f} deg")
     print(f"{'converged' if res.converged else 'NOT converged: ' + res.message} in "
-          f"{res.iterations} iterations; solve {res.wall_s:.2f} s, compile {res.compile_s:.1f} s;"
-          f" wrote {path}, control.csv and ascent.png")
+          f"{res.iterations} iterations; solve {res.wall_s:.2f} s, compile {res.compile_s:.1f} s",
+          flush=True)
+    if args.monte_carlo:
+        document["dispersion"] = _dispersion(args, cfg, res.design, out)
+    path = out.write_json("result.json", document)
+    print(f"wrote {path}, control.csv, ascent.png"
+          f"{', dispersion.json and samples.csv' if args.monte_carlo else ''}")
     return 0 if res.converged else 1
+
+
+def _dispersion(args, cfg, design, out) -> dict:
+    """Fly the dispersed copies, write dispersion.json and samples.csv, and return the
+    summary for result.json."""
+    n = args.monte_carlo
+
+    def progress(done, total):
+        print(f"  {done}/{total} dispersed flights", flush=True)
+
+    print(f"flying {n} dispersed copies open loop (seed {args.seed}) ...", flush=True)
+    mc = staged_monte_carlo(cfg.vehicle, design, cfg.target, args.spec, n=n, seed=args.seed,
+                            site=cfg.site, planet=cfg.planet, progress=progress)
+    lo, hi = mc.interval
+    el = mc.flight.elements
+    elements = dict(a_km=np.asarray(el.a_km), e=np.asarray(el.e),
+                    inclination_deg=np.rad2deg(np.asarray(el.inclination_rad)),
+                    raan_deg=np.rad2deg(np.asarray(el.raan_rad)),
+                    argp_deg=np.rad2deg(np.asarray(el.argp_rad)))
+    names = list(mc.samples)
+    status = np.asarray(mc.flight.status)
+    rows = [(i, *(float(mc.samples[k][i]) for k in names), int(status[i]),
+             int(mc.inserted[i]), *(float(v[i]) for v in elements.values())) for i in range(n)]
+    out.write_csv("samples.csv", ("sample", *names, "status", "inserted", *elements), rows)
+    summary = dict(n=n, seed=args.seed, probability=mc.probability, interval=[lo, hi])
+    out.write_json("dispersion.json", dict(
+        **summary,
+        open_loop=True, dispersions=mc.dispersions.as_dict(),
+        tolerances={k: mc.tolerances[k] for k in cfg.target.names},
+        miss_percentiles={k: dict(zip(("p50", "p95", "p99"),
+                                      np.percentile(np.abs(v), [50, 95, 99]).tolist(),
+                                      strict=True))
+                          for k, v in mc.misses.items()},
+        wall_s=mc.wall_s, model='docs/model.md, "Dispersions of a staged vehicle"'))
+    print(f"inserted {int(np.sum(mc.inserted))} of {n} open loop: P = {mc.probability:.4f} "
+          f"(95 % {lo:.4f} .. {hi:.4f}) in {mc.wall_s:.2f} s")
+    return summary
 
 
 if __name__ == "__main__":

@@ -82,8 +82,10 @@ def test_no_earlier_cutoff_reaches_the_orbit(optimum):
 
 @pytest.mark.slow
 def test_experiment_writes_result_control_and_figure(tmp_path):
-    """`python experiments/delta_iii.py --out D` as a user runs it: result.json's keys and
-    values, control.csv at most 0.5 s apart with both sides of every phase boundary."""
+    """`python experiments/delta_iii.py --out D --monte-carlo 300` as a user runs it:
+    result.json's keys and values, control.csv at most 0.5 s apart with both sides of every
+    phase boundary; samples.csv's inserted column recomputed from its own elements and
+    dispersion.json's tolerances, and its mean the reported probability."""
     import csv
     import importlib.util
     import json
@@ -93,7 +95,7 @@ def test_experiment_writes_result_control_and_figure(tmp_path):
     spec = importlib.util.spec_from_file_location("delta_iii", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert module.main(["--out", str(tmp_path / "d")]) == 0
+    assert module.main(["--out", str(tmp_path / "d"), "--monte-carlo", "300"]) == 0
     result = json.loads((tmp_path / "d" / "result.json").read_text())
     for key in ("final_mass_kg", "tf_s", "a_km", "e", "inclination_deg", "raan_deg",
                 "argp_deg", "wall_s", "compile_s"):
@@ -112,6 +114,21 @@ def test_experiment_writes_result_control_and_figure(tmp_path):
         assert t[phase == p][-1] == pytest.approx(t[phase == p + 1][0], abs=1e-9)
     assert t[-1] == pytest.approx(result["tf_s"], rel=1e-12)
     assert (tmp_path / "d" / "ascent.png").stat().st_size > 10_000
+    dispersion = json.loads((tmp_path / "d" / "dispersion.json").read_text())
+    with open(tmp_path / "d" / "samples.csv") as fh:
+        samples = list(csv.DictReader(fh))
+    assert len(samples) == dispersion["n"] == result["dispersion"]["n"] == 300
+    want = dict(a_km=24361.14, e=0.7308, inclination_deg=28.5, raan_deg=269.8, argp_deg=130.5)
+    for row in samples:
+        within = all(abs((float(row[k]) - v + 180.0) % 360.0 - 180.0 if k.endswith("p_deg")
+                         or k == "raan_deg" else float(row[k]) - v)
+                     <= dispersion["tolerances"][k] for k, v in want.items())
+        assert int(row["inserted"]) == int(within and int(row["status"]) == 0)
+    inserted = np.mean([int(r["inserted"]) for r in samples])
+    assert dispersion["probability"] == pytest.approx(inserted, abs=1e-15)
+    assert dispersion["interval"][0] <= inserted <= dispersion["interval"][1]
+    assert {"isp_scale1", "isp_scale2", "structure1_kg", "structure2_kg", "drag_coefficient",
+            "density_scale"} <= set(samples[0])
 
 
 @pytest.mark.slow

@@ -18,6 +18,9 @@ from ._monte_carlo import monte_carlo as monte_carlo
 from ._monte_carlo import sample_members as sample_members
 from ._monte_carlo import wilson_interval as wilson_interval
 from ._staged import fly_staged_batch as fly_staged_batch
+from ._staged_monte_carlo import StagedMonteCarloResult as StagedMonteCarloResult
+from ._staged_monte_carlo import default_staged_dispersions as default_staged_dispersions
+from ._staged_monte_carlo import staged_monte_carlo as staged_monte_carlo
 from ._sweep import MAX_GRID_POINTS as MAX_GRID_POINTS
 from ._sweep import MAX_SWEEP_FLIGHTS as MAX_SWEEP_FLIGHTS
 from ._sweep import SweepResult as SweepResult
@@ -28,7 +31,8 @@ from ._sweep import sweep as sweep
 __all__ = [
     "DEFAULT_DISPERSIONS", "MAX_GRID_POINTS", "MAX_SAMPLES", "MAX_SWEEP_FLIGHTS", "SEED_MAX",
     "BatchFlight", "BatchTiming", "Dispersions", "KernelOptions", "MonteCarloResult", "Normal",
-    "SweepResult", "SweepTiming", "TruncatedNormal", "Uniform", "coast_grid", "fly_batch",
-    "fly_staged_batch", "load_dispersions", "monte_carlo", "sample_members", "sweep",
+    "StagedMonteCarloResult", "SweepResult", "SweepTiming", "TruncatedNormal", "Uniform",
+    "coast_grid", "default_staged_dispersions", "fly_batch", "fly_staged_batch",
+    "load_dispersions", "monte_carlo", "sample_members", "staged_monte_carlo", "sweep",
     "wilson_interval",
 ]

@@ -1,7 +1,7 @@
 """Dispersions: a declarative spec of how each named parameter varies, and its sampler.
 
-A spec maps parameter names (`ascent_jax.PARAMETER_NAMES`) to distributions around the nominal
-value of that parameter:
+A spec maps parameter names (`ascent_jax.PARAMETER_NAMES`, or a staged vehicle's
+`STAGED_PARAMETERS`) to distributions around the nominal value of that parameter:
 
 - `Normal(sigma)`: nominal + σ z, z ~ N(0, 1);
 - `TruncatedNormal(sigma, lower, upper)`: the same, z restricted to [lower/σ, upper/σ]
@@ -15,7 +15,7 @@ parameter's physical domain by more than a 1e-9 chance (six standard deviations)
 use a truncated normal there.
 
 Sampling is reproducible sample by sample. Sample i uses the key `fold_in(key, i)` and, for
-the parameter at position j of `PARAMETER_NAMES`, `fold_in(fold_in(key, i), j)`. The samples are
+the parameter at position j of its registry, `fold_in(fold_in(key, i), j)`. The samples are
 drawn in fixed blocks of `SAMPLE_BLOCK` indices by one compiled function, so sample i is the
 same bits whatever n, the chunk size or the device count: the samples of n = 2,000 are the
 first 2,000 of n = 100,000.
@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._util import short_number
-from ..model import PARAMETER_NAMES, PARAMETERS, parameter
+from ..model import PARAMETERS, parameter
 from ..runtime import memo
 
 __all__ = ["DEFAULT_DISPERSIONS", "Dispersions", "Normal", "SAMPLE_BLOCK", "TruncatedNormal",
@@ -146,19 +146,27 @@ _KINDS = {"normal": Normal, "truncated_normal": TruncatedNormal, "uniform": Unif
 
 
 class Dispersions(Mapping):
-    """An immutable mapping parameter name → distribution (see the module docstring)."""
+    """An immutable mapping parameter name → distribution (see the module docstring).
 
-    def __init__(self, spec: Mapping):
+    `registry` names the parameters a spec may vary, in sample order: the study's
+    `PARAMETERS` (default) or a staged vehicle's `STAGED_PARAMETERS`."""
+
+    def __init__(self, spec: Mapping, registry: Mapping | None = None):
+        self.registry = PARAMETERS if registry is None else registry
         items = {}
         for name, dist in spec.items():
-            parameter(name)
+            if registry is None:
+                parameter(name)
+            elif name not in self.registry:
+                raise ValueError(f"parameter {name!r} is unknown; valid names: "
+                                 f"{', '.join(self.registry)}")
             if not isinstance(dist, Normal | TruncatedNormal | Uniform):
                 raise ValueError(f"{name} = {dist!r} is not a Normal, TruncatedNormal or "
                                  "Uniform")
             dist.check(name)
             items[name] = dist
         # Canonical order, so that a spec means the same whatever order it was written in.
-        self._items = {n: items[n] for n in PARAMETER_NAMES if n in items}
+        self._items = {n: items[n] for n in self.registry if n in items}
 
     def __getitem__(self, name):
         return self._items[name]
@@ -179,7 +187,7 @@ class Dispersions(Mapping):
     def check_domain(self, nominals: Mapping[str, float]) -> None:
         """Refuse a spec that can take a parameter out of its physical domain."""
         for name, dist in self._items.items():
-            p = PARAMETERS[name]
+            p = self.registry[name]
             nom = float(np.min(nominals[name])), float(np.max(nominals[name]))
             lo, hi = dist.span()
             scale = (abs(nom[0]), abs(nom[1])) if dist.relative else (1.0, 1.0)
@@ -207,7 +215,7 @@ DEFAULT_DISPERSIONS = Dispersions({
 # TOML
 
 
-def load_dispersions(path) -> Dispersions:
+def load_dispersions(path, registry: Mapping | None = None) -> Dispersions:
     """A Dispersions spec from a TOML file: one table per parameter, e.g.
 
         [isp1_s]
@@ -215,8 +223,10 @@ def load_dispersions(path) -> Dispersions:
         sigma = 0.005
         relative = true              # σ and bounds as fractions of the nominal value
 
-    ValueError (one line, naming the file and the field) on anything else.
+    ValueError (one line, naming the file and the field) on anything else. `registry`: as
+    for `Dispersions`.
     """
+    known = PARAMETERS if registry is None else registry
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
@@ -228,9 +238,9 @@ def load_dispersions(path) -> Dispersions:
         raise ValueError(f"{path}: nested too deeply to be a dispersion file") from None
     spec = {}
     for name, table in data.items():
-        if name not in PARAMETERS:
+        if name not in known:
             raise ValueError(f"{path}: [{name}] is not a parameter; valid names: "
-                             f"{', '.join(PARAMETER_NAMES)}")
+                             f"{', '.join(known)}")
         if not isinstance(table, dict):
             raise ValueError(f"{path}: {name} must be a table ([{name}] with a distribution)")
         table = dict(table)
@@ -259,7 +269,7 @@ def load_dispersions(path) -> Dispersions:
             raise ValueError(f"{path}: {err}") from None
     if not spec:
         raise ValueError(f"{path}: no dispersions; give at least one [parameter] table")
-    return Dispersions(spec)
+    return Dispersions(spec, registry)
 
 
 def dispersions_toml(spec: Dispersions) -> str:
@@ -356,11 +366,12 @@ def draw_deviations(spec: Dispersions, seed: int, start: int, stop: int,
     from ._engine import compiled
 
     names = list(spec)
+    order = list(spec.registry)
     codes = []
-    a = np.zeros(len(PARAMETER_NAMES))
-    b = np.zeros(len(PARAMETER_NAMES))
+    a = np.zeros(len(order))
+    b = np.zeros(len(order))
     for name in names:
-        d, j = spec[name], PARAMETER_NAMES.index(name)
+        d, j = spec[name], order.index(name)
         if isinstance(d, Normal):
             codes.append((j, 0))
         elif isinstance(d, TruncatedNormal):

@@ -29,6 +29,7 @@ from ._phases import padded_table as padded_table
 from ._phases import phase_plan as phase_plan
 from ._phases import stage_of_phase as stage_of_phase
 from ._staged import StagedDesign as StagedDesign
+from ._staged import StagedDeviation as StagedDeviation
 from ._staged import StagedFlight as StagedFlight
 from ._staged import fly_staged as fly_staged
 from ._staged_plan import StagedPlan as StagedPlan
@@ -38,8 +39,8 @@ from ._warnings import phase_warnings as phase_warnings
 __all__ = [
     "BURN_PHASES", "CARTESIAN", "COAST_PHASES", "FLY_KEYS", "IMPACT_RADIUS_KM", "N_PHASES",
     "PHASES", "PHASE_STAGE", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "StagedDesign",
-    "StagedFlight", "StagedPlan", "Trajectory", "constant_burn", "drop_structure", "flown_vehicle",
-    "fly", "fly_staged", "form_of", "hermite_argmax", "hermite_max", "inputs_finite",
-    "liftoff_thrust_to_weight", "padded_table", "phase_plan", "phase_samples", "phase_warnings",
-    "stage_of_phase", "staged_plan",
+    "StagedDeviation", "StagedFlight", "StagedPlan", "Trajectory", "constant_burn",
+    "drop_structure", "flown_vehicle", "fly", "fly_staged", "form_of", "hermite_argmax",
+    "hermite_max", "inputs_finite", "liftoff_thrust_to_weight", "padded_table", "phase_plan",
+    "phase_samples", "phase_warnings", "stage_of_phase", "staged_plan",
 ]

@@ -36,7 +36,7 @@ from ..model import (
 from ..model.motors import mdot_at, thrust_at
 from ._staged_plan import staged_plan
 
-__all__ = ["StagedDesign", "StagedFlight", "fly_staged"]
+__all__ = ["StagedDesign", "StagedDeviation", "StagedFlight", "fly_staged"]
 
 
 class StagedDesign(eqx.Module):
@@ -47,6 +47,44 @@ class StagedDesign(eqx.Module):
     free: Float[Array, "..."] | None = None
     attitude: Attitude | None = None
     payload_kg: Float[Array, ""] | None = None
+
+
+class StagedDeviation(eqx.Module):
+    """How one flown vehicle differs from its nominal data (a dispersion's draw), as values:
+    one compiled flight serves every draw.
+
+    isp_scale: (S,) a factor on each stage's specific impulse at its mass flow, so on the
+        thrust of every engine of the stage (its boosters' and a motor table's included);
+        None: 1.
+    structure_kg: (S,) kg added to each stage's structure; it is dropped with the stage (the
+        last stage's rides to the end); None: 0.
+    drag_coefficient: the flown C_D; None: the vehicle's.
+    """
+
+    isp_scale: Float[Array, " n_stages"] | None = None
+    structure_kg: Float[Array, " n_stages"] | None = None
+    drag_coefficient: Float[Array, ""] | None = None
+
+    def check(self, n_stages: int) -> None:
+        """Refuse a deviation of the wrong shape or, where concrete, outside its domain."""
+        for name in ("isp_scale", "structure_kg"):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (n_stages,):
+                raise ValueError(f"deviation.{name} has shape {np.shape(value)}; the vehicle "
+                                 f"has {n_stages} stages, give one value per stage")
+        if self.isp_scale is not None:
+            check_range("deviation.isp_scale", self.isp_scale, 0.0, lo_open=True)
+        if self.structure_kg is not None:
+            check_range("deviation.structure_kg", self.structure_kg)
+        if self.drag_coefficient is not None and is_concrete(self.drag_coefficient):
+            check_field("drag_coefficient", self.drag_coefficient, "deviation.drag_coefficient")
+
+
+class _Aero(eqx.Module):
+    """The flown drag data (the vehicle's reference area, a C_D that may be a value)."""
+
+    reference_area_m2: Float[Array, ""]
+    drag_coefficient: Float[Array, ""]
 
 
 class StagedFlight(eqx.Module):
@@ -85,7 +123,7 @@ def _direction(y, s, pitch_row, heading_row, planet, gravity_turn: bool):
 
 
 def _vector_field(s, y, args):
-    tau, thrust, mdot, pitch_row, heading_row, planet, vehicle, gravity_turn, motor = args
+    tau, thrust, mdot, pitch_row, heading_row, planet, vehicle, gravity_turn, motor, factor = args
     u = _direction(y, s, pitch_row, heading_row, planet, gravity_turn)
     if motor is not None:
         # The stage's motor table at its own time since ignition, less the pressure thrust of
@@ -95,12 +133,14 @@ def _vector_field(s, y, args):
         h = jnp.sqrt(jnp.sum(y[0:3] * y[0:3])) - planet.radius_km
         thrust = thrust + 1e-3 * thrust_at(table, t, ambient_pressure_Pa(planet.atmosphere, h))
         mdot = mdot + mdot_at(table, t)
+    if factor is not None:
+        thrust = factor * thrust
     return tau * inertial_equations_of_motion(y, thrust, mdot, u, planet, vehicle)
 
 
 class _Solve(eqx.Module):
     planet: Planet
-    vehicle: StagedVehicle
+    vehicle: StagedVehicle | _Aero
     rtol: Float[Array, ""]
     atol: Float[Array, ""]
     n_knots: int = eqx.field(static=True)
@@ -121,7 +161,7 @@ class _Solve(eqx.Module):
         return jnp.sort(jnp.concatenate(knots)) if knots else None
 
     def phase(self, y, row):
-        tau, thrust, mdot, drop, pitch_row, heading_row, motor = row
+        tau, thrust, mdot, drop, pitch_row, heading_row, motor, factor = row
         controller = diffrax.ClipStepSizeController(
             diffrax.PIDController(rtol=self.rtol, atol=self.atol),
             step_ts=self._step_ts(tau, motor))
@@ -129,7 +169,7 @@ class _Solve(eqx.Module):
         if self.n_save:
             subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, self.n_save)))
         args = (tau, thrust, mdot, pitch_row, heading_row, self.planet, self.vehicle,
-                self.gravity_turn, motor)
+                self.gravity_turn, motor, factor)
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(_vector_field), diffrax.Dopri8(), 0.0, 1.0, None, y, args=args,
             saveat=diffrax.SaveAt(subs=subs), stepsize_controller=controller,
@@ -147,6 +187,32 @@ class _Solve(eqx.Module):
         return y_next, (y_end, status, samples)
 
 
+def _structure_drops(plan, n_stages: int) -> np.ndarray:
+    """(P, S): 1 where phase p ends with the drop of stage k's structure (its last burn phase,
+    for every stage but the last, which rides to the end)."""
+    out = np.zeros((plan.n_phases, n_stages))
+    for k in range(1, n_stages):
+        last = max(p for p in range(plan.n_phases) if plan.stage[p] == k and not plan.coast[p])
+        out[last, k - 1] = 1.0
+    return out
+
+
+def _deviate(plan, vehicle, deviation):
+    """(each phase's thrust factor or None, the drag data flown, the liftoff mass kg) of the
+    vehicle under `deviation`."""
+    factor = None
+    if deviation.isp_scale is not None:
+        factor = jnp.asarray(deviation.isp_scale, dtype=float)[np.asarray(plan.stage) - 1]
+    flown = vehicle
+    if deviation.drag_coefficient is not None:
+        flown = _Aero(jnp.asarray(vehicle.reference_area_m2, dtype=float),
+                      jnp.asarray(deviation.drag_coefficient, dtype=float))
+    liftoff = plan.liftoff_mass_kg
+    if deviation.structure_kg is not None:
+        liftoff = liftoff + jnp.sum(jnp.asarray(deviation.structure_kg, dtype=float))
+    return factor, flown, liftoff
+
+
 def fly_staged(
     vehicle: StagedVehicle,
     design: StagedDesign | None = None,
@@ -158,12 +224,14 @@ def fly_staged(
     n_save: int = 0,
     max_steps: int = 16384,
     adjoint: diffrax.AbstractAdjoint | None = None,
+    deviation: StagedDeviation | None = None,
 ) -> StagedFlight:
     """Fly `vehicle` (a StagedVehicle; its plan is built here) with a `StagedDesign` from
     `site` on `planet`; differentiable with respect to every array of the design, site and
     planet. rtol and atol are the solver's tolerances (values: every tolerance runs the same
     program). n_save > 0 also samples each phase at n_save points. A failed phase sets the
-    status; later phases still run from its (frozen) state but do not clear it."""
+    status; later phases still run from its (frozen) state but do not clear it. `deviation`
+    flies the vehicle as a dispersion drew it (None: as given)."""
     if not isinstance(vehicle, StagedVehicle):
         raise ValueError(f"vehicle = {type(vehicle).__name__} is not a StagedVehicle")
     design = StagedDesign() if design is None else design
@@ -189,7 +257,13 @@ def fly_staged(
     drops = plan.drops_kg(free)
     # The last phase ends the flight: its end state is the final one, nothing dropped.
     drops = drops.at[-1].set(0.0)
-    solve = _Solve(planet=planet, vehicle=vehicle, rtol=jnp.asarray(rtol, dtype=float),
+    deviation = StagedDeviation() if deviation is None else deviation
+    deviation.check(vehicle.n_stages)
+    factor, flown, liftoff = _deviate(plan, vehicle, deviation)
+    if deviation.structure_kg is not None:
+        drops = drops + jnp.asarray(_structure_drops(plan, vehicle.n_stages)) @ jnp.asarray(
+            deviation.structure_kg, dtype=float)
+    solve = _Solve(planet=planet, vehicle=flown, rtol=jnp.asarray(rtol, dtype=float),
                    atol=jnp.asarray(atol, dtype=float), n_knots=int(pitch.shape[1]),
                    n_save=int(n_save), max_steps=int(max_steps),
                    gravity_turn=attitude is None, adjoint=adjoint)
@@ -197,11 +271,11 @@ def fly_staged(
     extra = 0.0 if design.payload_kg is None else design.payload_kg - vehicle.payload_kg
     if design.payload_kg is not None:
         check_field("payload_kg", design.payload_kg, "design.payload_kg")
-    y0 = site.initial_state(planet, plan.liftoff_mass_kg + extra)
+    y0 = site.initial_state(planet, liftoff + extra)
     motor = (None if plan.tables is None
              else (plan.tables, jnp.asarray(plan.table_offset_s)))
     rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading,
-            motor)
+            motor, factor)
     _, (y_end, statuses, samples) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0, rows)
     failed = statuses != Status.OK
     status = jnp.where(jnp.any(failed), statuses[jnp.argmax(failed)], Status.OK)

@@ -57,6 +57,7 @@ from ._parameters import FIELDS as FIELDS
 from ._parameters import GRAIN_PARAMETERS as GRAIN_PARAMETERS
 from ._parameters import PARAMETER_NAMES as PARAMETER_NAMES
 from ._parameters import PARAMETERS as PARAMETERS
+from ._parameters import STAGED_PARAMETERS as STAGED_PARAMETERS
 from ._parameters import Parameter as Parameter
 from ._parameters import check_field as check_field
 from ._parameters import domain_of as domain_of
@@ -82,13 +83,17 @@ from ._status import status_name as status_name
 from ._steering import MAX_STEERING_DEG as MAX_STEERING_DEG
 from ._steering import Steering as Steering
 from ._target import ELEMENT_NAMES as ELEMENT_NAMES
+from ._target import ELEMENT_TOLERANCES as ELEMENT_TOLERANCES
 from ._target import INJECTION as INJECTION
 from ._target import REACH_RA_TOL_KM as REACH_RA_TOL_KM
 from ._target import REACH_RP_MIN_KM as REACH_RP_MIN_KM
 from ._target import TARGET as TARGET
 from ._target import ElementTarget as ElementTarget
 from ._target import OrbitTarget as OrbitTarget
+from ._target import element_misses as element_misses
+from ._target import element_tolerances as element_tolerances
 from ._target import reached as reached
+from ._target import reached_elements as reached_elements
 from ._target import reached_target as reached_target
 from ._vehicle import PAYLOAD_READINGS as PAYLOAD_READINGS
 from ._vehicle import RATIO_RANGES as RATIO_RANGES
@@ -97,22 +102,23 @@ from ._vehicle import StageRatios as StageRatios
 from ._vehicle import Vehicle as Vehicle
 
 __all__ = [
-    "EARTH", "ELEMENT_NAMES", "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2", "GRAIN_PARAMETERS",
-    "INJECTION", "ISP_RANGE_S", "MAX_STAGES", "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S",
-    "P0_PA", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS", "RATIO_RANGES",
-    "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM", "TARGET", "V_FLOOR_KMS", "Attitude",
-    "BoosterGroup", "Catalogue", "ClassicalElements", "Conic", "Design", "ElementTarget", "Engine",
-    "ExponentialAtmosphere", "FunctionAtmosphere", "LaunchSite", "MassRatioWarning", "Motor",
-    "OrbitTarget", "OrbitalElements", "Parameter", "Planet", "Scenario", "Stage", "StageRatios",
-    "StagedVehicle", "State", "Status", "Steering", "USStandardAtmosphere1976",
-    "UnknownMotorError", "Vehicle", "air_velocity", "ambient_pressure_Pa", "attitude_angles_rad",
-    "attitude_of", "cartesian_equations_of_motion", "cartesian_phase_vector_field", "check_field",
-    "classical_elements", "density_kgm3", "domain_of", "drag_kN", "dynamic_pressure_kPa",
-    "dynamic_pressure_of_density_kPa", "equations_of_motion", "gravity", "great_circle",
+    "EARTH", "ELEMENT_NAMES", "ELEMENT_TOLERANCES", "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2",
+    "GRAIN_PARAMETERS", "INJECTION", "ISP_RANGE_S", "MAX_STAGES", "MAX_STEERING_DEG", "MU_KM3_S2",
+    "OMEGA_EARTH_RAD_S", "P0_PA", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS",
+    "RATIO_RANGES", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM", "STAGED_PARAMETERS",
+    "TARGET", "V_FLOOR_KMS", "Attitude", "BoosterGroup", "Catalogue", "ClassicalElements", "Conic",
+    "Design", "ElementTarget", "Engine", "ExponentialAtmosphere", "FunctionAtmosphere",
+    "LaunchSite", "MassRatioWarning", "Motor", "OrbitTarget", "OrbitalElements", "Parameter",
+    "Planet", "Scenario", "Stage", "StageRatios", "StagedVehicle", "State", "Status", "Steering",
+    "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle", "air_velocity",
+    "ambient_pressure_Pa", "attitude_angles_rad", "attitude_of", "cartesian_equations_of_motion",
+    "cartesian_phase_vector_field", "check_field", "classical_elements", "density_kgm3",
+    "domain_of", "drag_kN", "dynamic_pressure_kPa", "dynamic_pressure_of_density_kPa",
+    "element_misses", "element_tolerances", "equations_of_motion", "gravity", "great_circle",
     "inclination_rad", "inertial_equations_of_motion", "load_catalogue", "local_basis", "nominal",
     "orbit_of", "orbital_elements", "parameter", "phase_thrust", "phase_vector_field",
-    "polar_equations_of_motion", "reached", "reached_target", "relative_velocity",
-    "require_constant_thrust", "set_values", "solve_status", "specific_forces",
-    "state_from_elements", "static_atmosphere", "status_name", "steered_forces", "steering_angle",
-    "thrust_direction",
+    "polar_equations_of_motion", "reached", "reached_elements", "reached_target",
+    "relative_velocity", "require_constant_thrust", "set_values", "solve_status",
+    "specific_forces", "state_from_elements", "static_atmosphere", "status_name", "steered_forces",
+    "steering_angle", "thrust_direction",
 ]

@@ -301,7 +301,7 @@ def inertial_equations_of_motion(y, thrust_kN, mdot_kgs, direction, planet, vehi
     r = jnp.sqrt(r2)
     v_rel = air_velocity(r_vec, v_vec, planet.rotation_rad_s)
     speed = jnp.sqrt(jnp.sum(v_rel * v_rel))
-    rho_kg_km3 = planet.atmosphere(r - planet.radius_km) * 1e9
+    rho_kg_km3 = planet.density_kgm3(r - planet.radius_km) * 1e9
     drag_over_speed = (0.5 * rho_kg_km3 * speed * vehicle.reference_area_m2 * 1e-6
                        * vehicle.drag_coefficient)
     accel = (-(planet.mu_km3_s2 / (r2 * r)) * r_vec + (thrust_kN / m) * direction

@@ -44,8 +44,8 @@ from ._atmosphere import ExponentialAtmosphere
 from ._catalogue import ISP_RANGE_S
 from ._constants import R_EARTH_KM
 
-__all__ = ["FIELDS", "GRAIN_PARAMETERS", "PARAMETERS", "PARAMETER_NAMES", "Parameter",
-           "check_field", "domain_of", "nominal", "parameter", "set_values"]
+__all__ = ["FIELDS", "GRAIN_PARAMETERS", "PARAMETERS", "PARAMETER_NAMES", "STAGED_PARAMETERS",
+           "Parameter", "check_field", "domain_of", "nominal", "parameter", "set_values"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -225,6 +225,38 @@ def check_field(field: str, value, label: str | None = None) -> None:
 GRAIN_PARAMETERS: tuple[str, ...] = tuple(p.name for p in _ALL if p.tree == "grain")
 """The factors on a grain stage's motor (a GrainMotor's propellant and nozzle): only
 `monte_carlo`, given the stage's grain, disperses them (its table is simulated again)."""
+
+MAX_STAGES = 6
+"""The most stages a `StagedVehicle` has (model/_stages.py reads it from here)."""
+
+
+def _moved(like, tree, path, index=None, **kw):
+    """The registered parameter `like`, homed in a staged flight's `tree` at `path`."""
+    return dataclasses.replace(PARAMETERS[like], tree=tree, path=path, index=index, **kw)
+
+
+def _staged_stage(prefix, like, tree, path):
+    return [_moved(like, tree, path, n - 1, name=f"{prefix[0]}{n}{prefix[1]}",
+                   description=f"{PARAMETERS[like].description.rsplit(',', 1)[0]}, stage {n}")
+            for n in range(1, MAX_STAGES + 1)]
+
+
+STAGED_PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
+    # isp_scale{k}: on every engine of stage k (its boosters and a motor table included).
+    *_staged_stage(("isp_scale", ""), "isp_scale1", "deviation", ("isp_scale",)),
+    *_staged_stage(("structure", "_kg"), "structure1_kg", "deviation", ("structure_kg",)),
+    _moved("payload_kg", "design", ("payload_kg",)),
+    _moved("drag_coefficient", "deviation", ("drag_coefficient",)),
+    _moved("density_scale", "planet", ("density_scale",)),
+    _moved("gamma0_deg", "site", ("gamma0_deg",)),
+    _moved("v0_kms", "site", ("v0_kms",), lower_open=False),
+    _moved("azimuth_deg", "site", ("azimuth_deg",)),
+    _moved("latitude_deg", "site", ("latitude_deg",)),
+]}
+"""The parameters a staged vehicle's dispersions vary (`staged_monte_carlo`), in sample order
+(a draw of parameter j uses `fold_in(key_i, j)`, j its position here). Their homes: the
+`StagedDeviation` (isp_scale{k} a factor, structure{k}_kg the stage's structure), the
+`StagedDesign` (payload_kg), the `Planet` (density_scale) and the `LaunchSite`."""
 
 
 def _get_leaf(trees, p: Parameter):

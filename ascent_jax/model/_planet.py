@@ -28,22 +28,32 @@ class Planet(eqx.Module):
         non-rotating planet). The air turns with the planet.
     atmosphere: density ρ(h) in kg/m³ of the altitude in km (default `ExponentialAtmosphere()`,
         ρ0 = 1.225 kg/m³, H = 7.2 km).
+    density_scale: a factor on the atmosphere's density, ≥ 0 (default 1; a dispersion's
+        density error). The ambient pressure a motor sees is the atmosphere's own.
     """
 
     mu_km3_s2: Float[Array, ""] = MU_KM3_S2
     radius_km: Float[Array, ""] = R_EARTH_KM
     rotation_rad_s: Float[Array, ""] = OMEGA_EARTH_RAD_S
     atmosphere: eqx.Module = ExponentialAtmosphere()
+    density_scale: Float[Array, ""] = 1.0
 
     def __check_init__(self):
         if not callable(self.atmosphere):
             raise ValueError(f"planet.atmosphere = {self.atmosphere!r} is not an atmosphere "
                              "model (a callable h_km -> kg/m³, e.g. ExponentialAtmosphere())")
-        if not is_concrete((self.mu_km3_s2, self.radius_km, self.rotation_rad_s)):
+        if not is_concrete((self.mu_km3_s2, self.radius_km, self.rotation_rad_s,
+                            self.density_scale)):
             return
         check_field("mu_km3_s2", self.mu_km3_s2, "planet.mu_km3_s2")
         check_field("radius_km", self.radius_km, "planet.radius_km")
         check_field("earth_rotation_rad_s", self.rotation_rad_s, "planet.rotation_rad_s")
+        check_field("density_scale", self.density_scale, "planet.density_scale")
+
+    def density_kgm3(self, h_km):
+        """Air density ρ(h), kg/m³, at altitude `h_km` (km): the atmosphere times
+        `density_scale`."""
+        return self.density_scale * self.atmosphere(h_km)
 
     def __repr__(self) -> str:
         return numeric_repr(self)

@@ -18,13 +18,10 @@ import math
 import equinox as eqx
 
 from ._constants import G0_KMS2, G0_MS2
-from ._parameters import check_field
+from ._parameters import MAX_STAGES, check_field
 from .motors import MotorTable, expended_mass, total_impulse
 
 __all__ = ["MAX_STAGES", "BoosterGroup", "Engine", "Stage", "StagedVehicle"]
-
-MAX_STAGES = 6
-"""A staged vehicle has 1 to this many stages."""
 
 
 def _number(field: str, value) -> float:

@@ -16,12 +16,15 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._util import as_float_numpy, check_range
 from ._constants import MU_KM3_S2, R_EARTH_KM
-from ._orbit import classical_elements
+from ._orbit import ClassicalElements, classical_elements
 from ._status import Status
 
-__all__ = ["ELEMENT_NAMES", "INJECTION", "REACH_INCLINATION_TOL_DEG", "REACH_RA_TOL_KM",
-           "REACH_RP_MIN_KM", "TARGET", "ElementTarget", "InjectionState", "OrbitTarget",
-           "reached", "reached_target"]
+__all__ = [
+    "ELEMENT_NAMES", "ELEMENT_TOLERANCES", "INJECTION", "REACH_INCLINATION_TOL_DEG",
+    "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "TARGET", "ElementTarget", "InjectionState",
+    "OrbitTarget", "element_misses", "element_tolerances", "reached", "reached_elements",
+    "reached_target",
+]
 
 REACH_RA_TOL_KM = 1.0
 """Reach criterion: |ra − ra*| ≤ 1 km ..."""
@@ -216,3 +219,58 @@ def _target_vectors(target: ElementTarget, mu):
     w_hat = np.array([so * si, -co * si, ci])
     h = jnp.sqrt(mu * target.a_km * (1.0 - target.e ** 2))
     return h * w_hat, p_hat, q_hat
+
+
+ELEMENT_TOLERANCES: dict[str, float] = {
+    "a_km": 10.0, "e": 1e-3, "inclination_deg": 0.1, "raan_deg": 0.1, "argp_deg": 0.5,
+    "rp_km": 10.0, "ra_km": 10.0}
+"""The default insertion tolerance on each element of an `ElementTarget` (km, dimensionless,
+deg): a dispersed staged flight is inserted when every element the target constrains is within
+its tolerance (`reached_elements`)."""
+
+
+def element_tolerances(given=None) -> dict[str, float]:
+    """`ELEMENT_TOLERANCES` with the entries of `given` replaced; ValueError naming a name that
+    is not an element or a tolerance that is not a positive finite number."""
+    out = dict(ELEMENT_TOLERANCES)
+    for name, value in (given or {}).items():
+        if name not in out:
+            raise ValueError(f"tolerances[{name!r}] is not an element; valid names: "
+                             f"{', '.join(ELEMENT_NAMES)}")
+        if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                np.isfinite(value) and value > 0):
+            raise ValueError(f"tolerances[{name!r}] = {value!r} is outside the valid range "
+                             "(0, inf)")
+        out[name] = float(value)
+    return out
+
+
+def element_misses(elements: ClassicalElements, target: ElementTarget) -> dict[str, np.ndarray]:
+    """Each element the target constrains, as the flown orbit misses it: km for a, rp, ra;
+    dimensionless for e; deg for the angles, Ω and ω on the circle (in [−180, 180))."""
+    a = np.asarray(elements.a_km, dtype=float)
+    e = np.asarray(elements.e, dtype=float)
+    got = dict(a_km=a, e=e, inclination_deg=np.rad2deg(np.asarray(elements.inclination_rad)),
+               raan_deg=np.rad2deg(np.asarray(elements.raan_rad)),
+               argp_deg=np.rad2deg(np.asarray(elements.argp_rad)),
+               rp_km=a * (1.0 - e), ra_km=a * (1.0 + e))
+    out = {}
+    for name in target.names:
+        d = got[name] - getattr(target, name)
+        if name in ("raan_deg", "argp_deg"):
+            d = (d + 180.0) % 360.0 - 180.0
+        out[name] = d
+    return out
+
+
+def reached_elements(status, elements: ClassicalElements, target: ElementTarget,
+                     tolerances=None) -> np.ndarray:
+    """True where a flight ended OK on a bound orbit whose every constrained element is within
+    its tolerance of the target's (`element_tolerances(tolerances)`)."""
+    tol = element_tolerances(tolerances)
+    e = np.asarray(elements.e, dtype=float)
+    ok = (np.asarray(status) == Status.OK) & np.isfinite(e) & (e < 1.0) & (
+        np.asarray(elements.a_km) > 0)
+    for name, miss in element_misses(elements, target).items():
+        ok &= np.isfinite(miss) & (np.abs(miss) <= tol[name])
+    return ok
