@@ -375,3 +375,49 @@ def test_bad_targets_are_refused(kwargs, message):
     with pytest.raises(ValueError) as info:
         ElementTarget(**kwargs)
     assert message in str(info.value)
+
+
+@pytest.mark.parametrize("with_motor", [False, True])
+def test_the_study_phase_plan_is_the_staged_plan(with_motor):
+    """The study's six-phase plan (`phase_plan`, traced, for the batched drivers) and the
+    staged plan of the same vehicle (`staged_plan`) are two forms of one phase semantics: the
+    same durations, mass flow, thrust (or motor table) and drops at every boundary but the
+    last (the study drops stage 3's structure before its final coast; a staged flight ends at
+    the last stage's end, so nothing is dropped there)."""
+    from ascent_jax.flight import phase_plan
+
+    spec = ref.curve_stage()["stages"][0]["curve"]
+    table = MotorTable(np.asarray(spec["t_s"]), 1e3 * np.asarray(spec["thrust_kN"]),
+                       np.asarray(spec["mdot_kgs"]), np.zeros(len(spec["t_s"])), 0.0,
+                       ref.curve_stage()["stages"][0]["propellant_kg"])
+    motors = (table, "2B", "3C") if with_motor else ("1D", "2B", "3C")
+    design = aj.Design.from_motors(motors, coast1_s=40.0, coast2_s=75.0)
+    vehicle = aj.Vehicle.from_shares(payload_kg=50.0)
+    scenario = aj.Scenario(t_final_s=5000.0)
+    study = phase_plan(design, vehicle, scenario)
+    flown = aj.flight.flown_vehicle(design, vehicle)
+    stages = []
+    for k in range(3):
+        engine = (dict(motor=table) if with_motor and k == 0 else
+                  dict(isp_s=float(design.isp_s[k]), mdot_kgs=float(design.mdot_kgs[k])))
+        stages.append(Stage(None if "motor" in engine else float(flown.propellant_kg[k]),
+                            float(vehicle.structure_kg[k]), **engine,
+                            coast_before_s=0.0 if k == 0 else float(design.coast_s[k - 1])))
+    staged = staged_plan(StagedVehicle(stages, 50.0))
+    x = staged.x_nominal
+    assert staged.stage == (1, 1, 2, 2, 3) and staged.coast == (False, True, False, True, False)
+    np.testing.assert_allclose(np.asarray(staged.durations_s(x)),
+                               np.asarray(study.duration_s[:5]), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(staged.drops_kg(x))[:4],
+                               np.asarray(study.drop_kg[:4]), rtol=1e-14, atol=1e-9)
+    burns = [0, 2, 4]
+    constant = [p for p in burns if not (with_motor and p == 0)]
+    np.testing.assert_allclose(staged.mdot_kgs[constant], np.asarray(study.mdot_kgs)[constant],
+                               rtol=1e-14)
+    np.testing.assert_allclose(staged.thrust_kN[constant],
+                               np.asarray(study.thrust_kN)[constant], rtol=1e-14)
+    if with_motor:
+        np.testing.assert_array_equal(np.asarray(staged.tables.t_s[0][:len(spec["t_s"])]),
+                                      np.asarray(table.t_s))
+        np.testing.assert_allclose(np.asarray(staged.tables.thrust_N[0][:len(spec["t_s"])]),
+                                   np.asarray(study.tables.thrust_N[0][:len(spec["t_s"])]))
