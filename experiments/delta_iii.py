@@ -5,15 +5,18 @@ periapsis, with the largest final mass (docs/model.md, "Planet and staged vehicl
 "Optimal ascent of a staged vehicle").
 
 Reads the problem from a config file (default examples/delta_iii.toml) and writes into --out:
-- result.json: final_mass_kg, tf_s, a_km, e, inclination_deg, raan_deg, argp_deg, wall_s
-  (the solve, compiled), compile_s, and how the solve went;
+- result.json: final_mass_kg, tf_s, a_km, e, inclination_deg, raan_deg, argp_deg, the loads'
+  peaks (max_q_kPa, max_axial_g and when), wall_s (the solve, compiled), compile_s, and how
+  the solve went;
 - control.csv: t_s, phase, ux, uy, uz: the inertial unit thrust direction flown, at most 0.5 s
   apart and on both sides of every phase boundary (phases 1-4; x through the launch site at
   t = 0, z along the Earth's axis);
 - ascent.png: altitude, speed, mass and the steering angles against time.
 
-With --monte-carlo N it then flies N dispersed copies of the optimum open loop (the same
-cutoff and attitude program; docs/model.md, "Dispersions of a staged vehicle") and writes:
+--max-q KPA and --max-axial G limit every phase's peak dynamic pressure and axial load
+(docs/model.md, "Loads of a staged vehicle"). With --monte-carlo N it then flies N dispersed
+copies of the optimum open loop (the same cutoff and attitude program; docs/model.md,
+"Dispersions of a staged vehicle") and writes:
 - dispersion.json: the insertion probability with its Wilson 95 % interval, the dispersions,
   the tolerances and the 50/95/99th percentiles of each element's miss;
 - samples.csv: sample, every dispersed parameter, status, inserted, the five elements.
@@ -51,6 +54,10 @@ def parse_args(argv=None):
                    help="output directory (default: results/delta_iii)")
     p.add_argument("--knots", type=int, default=None, metavar="K",
                    help="attitude knots per phase (default: the config's [solver] n_knots)")
+    p.add_argument("--max-q", type=float, default=None, metavar="KPA",
+                   help="limit every phase's peak dynamic pressure, kPa (default: none)")
+    p.add_argument("--max-axial", type=float, default=None, metavar="G",
+                   help="limit every phase's peak axial load, g0 (default: none)")
     p.add_argument("--monte-carlo", type=int, default=0, metavar="N",
                    help="then fly N dispersed copies of the optimum open loop (default 0: none)")
     p.add_argument("--seed", type=int, default=0, help="the dispersions' random seed (0)")
@@ -61,6 +68,9 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if args.knots is not None and args.knots < 2:
         p.error(f"--knots = {args.knots} is outside the valid range [2, inf)")
+    for flag, value in (("--max-q", args.max_q), ("--max-axial", args.max_axial)):
+        if value is not None and not 0 < value < math.inf:
+            p.error(f"{flag} = {value:g} is outside the valid range (0, inf)")
     if not 0 <= args.monte_carlo <= 10_000_000:
         p.error(f"--monte-carlo = {args.monte_carlo} is outside the valid range [0, 10000000]")
     if not 0 <= args.seed < 2**63:
@@ -100,17 +110,23 @@ def _run(args, out) -> int:
           "knots per phase (the first run compiles for about 10 s) ...", flush=True)
     guess = ascent_guess(cfg.vehicle, n_knots)
     res = solve_ascent(cfg.vehicle, cfg.target, site=cfg.site, planet=cfg.planet, guess=guess,
-                       solver=AscentSolver(n_knots=n_knots))
+                       solver=AscentSolver(n_knots=n_knots, max_q_kPa=args.max_q,
+                                           max_axial_g=args.max_axial))
     tau = np.diff(np.asarray(res.flight.t_s))
     n_dense = int(math.ceil(float(np.max(tau)) / CONTROL_SPACING_S)) + 1
     dense = jax.jit(lambda d: fly_staged(cfg.vehicle, d, site=cfg.site, planet=cfg.planet,
-                                         rtol=1e-12, atol=1e-12, n_save=n_dense))(res.design)
+                                         rtol=1e-12, atol=1e-12, n_save=n_dense,
+                                         n_peak=65))(res.design)
     el = dense.elements
     document = dict(
         final_mass_kg=float(dense.final_mass_kg), tf_s=float(dense.t_s[-1]),
         a_km=float(el.a_km), e=float(el.e),
         inclination_deg=float(np.rad2deg(el.inclination_rad)),
         raan_deg=float(np.rad2deg(el.raan_rad)), argp_deg=float(np.rad2deg(el.argp_rad)),
+        max_q_kPa=float(dense.loads.max_q_kPa), max_q_t_s=float(dense.loads.max_q_t_s),
+        max_axial_g=float(dense.loads.max_axial_g),
+        max_axial_t_s=float(dense.loads.max_axial_t_s),
+        limits=dict(max_q_kPa=args.max_q, max_axial_g=args.max_axial),
         wall_s=res.wall_s, compile_s=res.compile_s, converged=res.converged,
         message=res.message, iterations=res.iterations, max_residual=res.max_residual,
         n_knots=n_knots, cutoff_s=np.asarray(res.design.free).tolist(),
@@ -129,7 +145,9 @@ def _run(args, out) -> int:
           f" against the published {PUBLISHED_FINAL_MASS_KG} kg), tf {document['tf_s']:.3f} s; "
           f"a {document['a_km']:.3f} km, e {document['e']:.7f}, i "
           f"{document['inclination_deg']:.5f}, raan {document['raan_deg']:.5f}, argp "
-          f"{document['argp_deg']:.5f} deg")
+          f"{document['argp_deg']:.5f} deg; max q {document['max_q_kPa']:.2f} kPa at "
+          f"{document['max_q_t_s']:.1f} s, max axial {document['max_axial_g']:.3f} g0 at "
+          f"{document['max_axial_t_s']:.1f} s")
     print(f"{'converged' if res.converged else 'NOT converged: ' + res.message} in "
           f"{res.iterations} iterations; solve {res.wall_s:.2f} s, compile {res.compile_s:.1f} s",
           flush=True)

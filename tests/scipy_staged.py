@@ -23,7 +23,7 @@ interpolated; the integration restarts at every phase boundary and every knot.
 Public functions:
     phases(spec) -> list[dict]
     initial_state(spec) -> np.ndarray (7,)
-    fly(spec, *, attitude, rtol=1e-12, atol=None) -> dict
+    fly(spec, *, attitude, rtol=1e-12, atol=None, loads=False) -> dict
     pitch_program(spec, K, *, pitch_start_deg=89.0, pitch_end_deg=0.0, heading_deg=90.0)
     two_stage(), four_stage(), core_with_boosters(*, v0_kms=0.0, gamma0_deg=90.0)
     coast_only()   (vacuum, no thrust, no rotation: the energy-conservation check)
@@ -206,6 +206,38 @@ def _make_rhs(spec, thrust, mdot, direction, curve=None):
     return rhs
 
 
+G0_KMS2 = 9.80665e-3
+
+
+def _make_loads(spec, thrust, direction, curve=None):
+    """(t, y) -> (q kPa, axial acceleration in g0): q = 0.5 rho V_rel^2 and the sensed
+    acceleration along the air-relative velocity, (T u.v_rel/V_rel - D)/m."""
+    pl = spec["planet"]
+    R, w = float(pl["radius_km"]), float(pl["rotation_rad_s"])
+    rho0, H = float(pl["rho0_kgm3"]), float(pl["scale_height_km"])
+    area, cd = float(spec["reference_area_m2"]), float(spec["drag_coefficient"])
+
+    def loads(t, y):
+        rx, ry, rz, vx, vy, vz, m = (float(x) for x in y)
+        f = thrust
+        if curve is not None:
+            ign, c = curve
+            f = f + float(np.interp(t - ign, c["t_s"], c["thrust_kN"], left=0.0, right=0.0))
+        r = math.sqrt(rx * rx + ry * ry + rz * rz)
+        wx, wy, wz = vx + w * ry, vy - w * rx, vz
+        vr = math.sqrt(wx * wx + wy * wy + wz * wz)
+        rho = rho0 * math.exp(-(r - R) / H)  # kg/m^3
+        q_kpa = 0.5 * rho * vr * vr * 1e3  # (km/s)^2 = 1e6 (m/s)^2; Pa -> kPa
+        drag_kn = q_kpa * area * cd  # kPa m^2 = kN
+        along = 0.0
+        if f != 0.0 and vr > 0.0:
+            ux, uy, uz = direction(t, (rx, ry, rz), (wx, wy, wz), vr)
+            along = f * (ux * wx + uy * wy + uz * wz) / vr
+        return q_kpa, (along - drag_kn) / m / G0_KMS2
+
+    return loads
+
+
 def _gravity_turn(t, r, vrel, vr):
     if vr == 0.0:
         raise ValueError("gravity turn with zero air-relative speed (give the site v0_kms > 0)")
@@ -232,7 +264,7 @@ def _pitch_heading(ta, tb, pa, pb, ha, hb):
     return direction
 
 
-def fly(spec, *, attitude, rtol=1e-12, atol=None):
+def fly(spec, *, attitude, rtol=1e-12, atol=None, loads=False):
     """Integrate the flight phase by phase (DOP853, restarting at every phase boundary and,
     for pitch/heading steering, at every knot), applying the drops between phases.
 
@@ -240,7 +272,10 @@ def fly(spec, *, attitude, rtol=1e-12, atol=None):
     atol: None for rtol * (R, R, R, 10, 10, 10, m0), else a number or a 7-vector.
     Returns a dict: y (7,) final state, t (final time), y0, phase_end_states (list of (7,)
     before each phase's drop), phase_start_states (after the previous drop), phases (the
-    table), nfev, min_altitude_km (the least altitude at any restart point)."""
+    table), nfev, min_altitude_km (the least altitude at any restart point). With loads=True
+    also max_q_kPa, max_q_t_s, max_axial_g, max_axial_t_s: the largest of q and the axial
+    load on a dense grid of the solver's dense output (2001 points a segment, ends included,
+    the thrust of a burn's own phase at its end)."""
     table = phases(spec)
     y = initial_state(spec)
     y0 = y.copy()
@@ -259,6 +294,7 @@ def fly(spec, *, attitude, rtol=1e-12, atol=None):
                              f"{P_deg.shape} and {H_deg.shape}")
     ends, starts, nfev = [], [], 0
     min_h = np.linalg.norm(y[:3]) - R
+    peak = dict(max_q_kPa=-np.inf, max_q_t_s=0.0, max_axial_g=-np.inf, max_axial_t_s=0.0)
     for p, ph in enumerate(table):
         t0, t1 = ph["t0_s"], ph["t1_s"]
         starts.append(y.copy())
@@ -284,10 +320,19 @@ def fly(spec, *, attitude, rtol=1e-12, atol=None):
                     if min(tb, x1) > max(ta, x0)]
         for ta, tb, direction in segs:
             rhs = _make_rhs(spec, ph["thrust_kN"], ph["mdot_kgs"], direction, ph.get("curve"))
-            sol = solve_ivp(rhs, (ta, tb), y, method="DOP853", rtol=rtol, atol=atol)
+            sol = solve_ivp(rhs, (ta, tb), y, method="DOP853", rtol=rtol, atol=atol,
+                            dense_output=loads)
             if not sol.success:
                 raise RuntimeError(f"phase {p}: {sol.message}")
             nfev += sol.nfev
+            if loads:
+                at = _make_loads(spec, ph["thrust_kN"], direction, ph.get("curve"))
+                for t in np.linspace(ta, tb, 2001):
+                    q, axial = at(t, sol.y[:, -1] if t == tb else sol.sol(t))
+                    if q > peak["max_q_kPa"]:
+                        peak.update(max_q_kPa=q, max_q_t_s=float(t))
+                    if axial > peak["max_axial_g"]:
+                        peak.update(max_axial_g=axial, max_axial_t_s=float(t))
             y = sol.y[:, -1].copy()
             min_h = min(min_h, float(np.min(np.linalg.norm(sol.y[:3], axis=0))) - R)
         ends.append(y.copy())
@@ -295,7 +340,8 @@ def fly(spec, *, attitude, rtol=1e-12, atol=None):
         y[6] -= ph["drop_kg"]
     # the last phase drops nothing: y is the final state
     return dict(y=ends[-1].copy(), t=table[-1]["t1_s"], y0=y0, phase_end_states=ends,
-                phase_start_states=starts, phases=table, nfev=nfev, min_altitude_km=min_h)
+                phase_start_states=starts, phases=table, nfev=nfev, min_altitude_km=min_h,
+                **(peak if loads else {}))
 
 
 # ----------------------------------------------------------------------------- examples

@@ -87,12 +87,13 @@ class _Layout(eqx.Module):
                                np.asarray(design.free, dtype=float) / 100.0, payload])
 
 
-def _programs(vehicle, layout, target, rtol):
-    """(values and Jacobian, flight) of z, site and planet, to be compiled. The objective is
-    the final mass, which with constant-thrust engines follows from the phase plan alone
-    (`StagedPlan.final_mass_kg`), so only the constraints need the flight; their Jacobian is
-    reverse mode, one pass per constraint (a handful), where forward mode would carry one
-    tangent per variable."""
+def _programs(vehicle, layout, target, rtol, n_peak, limited):
+    """(values and Jacobian, flight) of z, site, planet and the limits (q kPa, axial g0), to
+    be compiled. The objective is the final mass, which with constant-thrust engines follows
+    from the phase plan alone (`StagedPlan.final_mass_kg`), so only the constraints need the
+    flight; their Jacobian is reverse mode, one pass per constraint (a handful), where forward
+    mode would carry one tangent per variable. With `limited`, the constraints also hold each
+    phase's peak q and axial load over its limit, less 1 (an absent limit is inf: −1)."""
     plan = staged_plan(vehicle)
 
     def objective(z):
@@ -101,24 +102,30 @@ def _programs(vehicle, layout, target, rtol):
             return -design.payload_kg / plan.liftoff_mass_kg * 100.0
         return -plan.final_mass_kg(design.free) / plan.liftoff_mass_kg * 100.0
 
-    def constraints(z, site, planet):
+    def constraints(z, site, planet, caps):
         # Every step kept for the reverse pass (a few hundred states of 7 numbers): none is
         # recomputed, where the default binomial checkpoints recompute most of them.
         flight = fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
-                            atol=rtol, max_steps=MAX_STEPS,
+                            atol=rtol, max_steps=MAX_STEPS, n_peak=n_peak if limited else 0,
                             adjoint=diffrax.RecursiveCheckpointAdjoint(checkpoints=MAX_STEPS))
-        return target.residuals(flight.y_final, planet.mu_km3_s2)
+        misses = target.residuals(flight.y_final, planet.mu_km3_s2)
+        if not limited:
+            return misses
+        loads = flight.loads
+        return jnp.concatenate([misses, loads.q_kPa / caps[0] - 1.0,
+                                loads.axial_g / caps[1] - 1.0])
 
-    def with_jacobian(z, site, planet):
+    def with_jacobian(z, site, planet, caps):
         values = jnp.concatenate([jnp.reshape(objective(z), (1,)),
-                                  constraints(z, site, planet)])
+                                  constraints(z, site, planet, caps)])
         jacobian = jnp.concatenate([jax.grad(objective)(z)[None, :],
-                                    jax.jacrev(constraints)(z, site, planet)])
+                                    jax.jacrev(constraints)(z, site, planet, caps)])
         return values, jacobian
 
-    def flight(z, site, planet):
+    def flight(z, site, planet, caps):
+        # Loads only where limited: their sampler would add a third to the cold compile.
         return fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
-                          atol=rtol, n_save=N_SAMPLES)
+                          atol=rtol, n_save=N_SAMPLES, n_peak=n_peak if limited else 0)
 
     return jax.jit(with_jacobian), jax.jit(flight)
 
@@ -150,6 +157,18 @@ class AscentSolver:
     max_iter: int = 500
     pitch_bounds_deg: tuple[float, float] = (-90.0, 90.0)
     feasible_first: bool = True
+    max_q_kPa: float | None = None
+    max_axial_g: float | None = None
+    n_peak: int = 65
+
+    @property
+    def limited(self) -> bool:
+        return self.max_q_kPa is not None or self.max_axial_g is not None
+
+    def caps(self) -> np.ndarray:
+        """(q kPa, axial g0) limits, inf where absent."""
+        return np.array([np.inf if v is None else float(v)
+                         for v in (self.max_q_kPa, self.max_axial_g)])
 
     def __post_init__(self):
         if not (isinstance(self.n_knots, int) and self.n_knots >= 2):
@@ -158,6 +177,13 @@ class AscentSolver:
             if not 0 < getattr(self, name) < 1:
                 raise ValueError(f"{name} = {getattr(self, name)!r} is outside the valid range "
                                  "(0, 1)")
+        for name in ("max_q_kPa", "max_axial_g"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(
+                    value, int | float) or not 0 < value < np.inf):
+                raise ValueError(f"{name} = {value!r} is outside the valid range (0, inf)")
+        if not (isinstance(self.n_peak, int) and self.n_peak >= 2):
+            raise ValueError(f"n_peak = {self.n_peak!r} is outside the valid range [2, inf)")
         lo, hi = self.pitch_bounds_deg
         if not -90.0 <= lo < hi <= 90.0:
             raise ValueError(f"pitch_bounds_deg = {self.pitch_bounds_deg!r}: valid (lo, hi) with "
@@ -200,10 +226,17 @@ def solve_ascent(
     site, planet = jax.tree.map(lambda x: jnp.asarray(x, dtype=float), (site, planet))
     z0 = layout.to_vector(guess, vehicle.payload_kg if guess.payload_kg is None
                           else float(guess.payload_kg))
-    (program, fly_final), compile_s = _compiled(vehicle, layout, target, solver.rtol, z0, site,
-                                                planet)
+    caps = jnp.asarray(solver.caps())
+    (program, fly_final), compile_s = _compiled(vehicle, layout, target, solver, z0, site,
+                                                planet, caps)
     start = time.perf_counter()
-    evaluate = _evaluator(program, site, planet)
+    evaluate = _evaluator(program, site, planet, caps)
+    # The rows of the values: the objective, the orbit's misses, then (with limits) each
+    # phase's q and axial load over its limit less 1; an absent limit's rows are left out.
+    n_limit = 2 * plan.n_phases if solver.limited else 0
+    eq = slice(1, 1 + len(target.names))  # one miss per constrained element (five: h and e)
+    active = np.repeat(np.isfinite(np.asarray(caps)), plan.n_phases) if n_limit else []
+    ineq = np.arange(eq.stop, eq.stop + n_limit)[active]
     bounds = _bounds(plan, layout, solver, free_bounds)
     lo, hi = (np.array([np.inf * sign if b[i] is None else b[i] for b in bounds])
               for i, sign in ((0, -1), (1, 1)))
@@ -211,33 +244,39 @@ def solve_ascent(
     if solver.feasible_first:
         # The constraints' linearisation is poor far from the orbit; reach it first by least
         # squares on the misses alone.
-        fit = least_squares(lambda z: evaluate(z)[0][1:], z0, jac=lambda z: evaluate(z)[1][1:],
+        fit = least_squares(lambda z: evaluate(z)[0][eq], z0, jac=lambda z: evaluate(z)[1][eq],
                             bounds=(lo, hi), method="trf", xtol=solver.lsq_tol,
                             ftol=solver.lsq_tol, max_nfev=100)
         z0 = fit.x
     if not maximize:
-        return _result(layout, fly_final(z0, site, planet), z0, evaluate, start, compile_s,
-                       converged=bool(np.max(np.abs(evaluate(z0)[0][1:])) < 1e-8),
+        return _result(layout, fly_final(z0, site, planet, caps), z0, evaluate, eq, start,
+                       compile_s, converged=bool(np.max(np.abs(evaluate(z0)[0][eq])) < 1e-8),
                        message=str(fit.message), iterations=int(fit.nfev))
     result = minimize(lambda z: evaluate(z)[0][0], z0, jac=lambda z: evaluate(z)[1][0],
                       method="SLSQP", bounds=bounds,
-                      constraints=[dict(type="eq", fun=lambda z: evaluate(z)[0][1:],
-                                        jac=lambda z: evaluate(z)[1][1:])],
+                      constraints=[dict(type="eq", fun=lambda z: evaluate(z)[0][eq],
+                                        jac=lambda z: evaluate(z)[1][eq]),
+                                   # SLSQP's inequalities are fun(z) ≥ 0.
+                                   *([dict(type="ineq", fun=lambda z: -evaluate(z)[0][ineq],
+                                           jac=lambda z: -evaluate(z)[1][ineq])]
+                                     if len(ineq) else [])],
                       options=dict(maxiter=solver.max_iter, ftol=solver.tol))
-    return _result(layout, fly_final(result.x, site, planet), result.x, evaluate, start,
-                   compile_s, converged=bool(result.success), message=str(result.message),
+    return _result(layout, fly_final(result.x, site, planet, caps), result.x, evaluate, eq,
+                   start, compile_s, converged=bool(result.success), message=str(result.message),
                    iterations=int(result.nit))
 
 
-def _compiled(vehicle, layout, target, rtol, z0, site, planet):
+def _compiled(vehicle, layout, target, solver, z0, site, planet, caps):
     """The compiled programs of this problem, from the store or compiled now, and the seconds
-    compiling took (0 from the store)."""
-    key = (vehicle, layout, target, float(rtol))
+    compiling took (0 from the store). The limits' values are arguments: whether there are
+    any, not what they are, makes a new program."""
+    key = (vehicle, layout, target, float(solver.rtol), solver.n_peak, solver.limited)
     if key in _PROGRAMS:
         return _PROGRAMS[key], 0.0
     start = time.perf_counter()
-    programs = tuple(f.lower(z0, site, planet).compile()
-                     for f in _programs(vehicle, layout, target, rtol))
+    programs = tuple(f.lower(z0, site, planet, caps).compile()
+                     for f in _programs(vehicle, layout, target, solver.rtol, solver.n_peak,
+                                        solver.limited))
     _PROGRAMS[key] = programs
     return programs, time.perf_counter() - start
 
@@ -248,7 +287,7 @@ def clear_ascent_programs() -> None:
     _PROGRAMS.clear()
 
 
-def _evaluator(program, site, planet):
+def _evaluator(program, site, planet, caps):
     """z -> (values, Jacobian) as NumPy arrays, evaluated once per distinct z (the solvers
     ask for the values and the Jacobian at the same point separately)."""
     cache = {}
@@ -257,7 +296,7 @@ def _evaluator(program, site, planet):
         k = z.tobytes()
         if k not in cache:
             cache.clear()
-            out, jac = program(z, site, planet)
+            out, jac = program(z, site, planet, caps)
             cache[k] = (np.asarray(out), np.asarray(jac))
         return cache[k]
 
@@ -279,7 +318,7 @@ def _bounds(plan, layout, solver, free_bounds) -> list:
             + payload)
 
 
-def _result(layout, flight, z, evaluate, start, compile_s, **how) -> AscentResult:
+def _result(layout, flight, z, evaluate, eq, start, compile_s, **how) -> AscentResult:
     return AscentResult(design=layout.to_design(jnp.asarray(z)), flight=flight,
-                        max_residual=float(np.max(np.abs(evaluate(z)[0][1:]))),
+                        max_residual=float(np.max(np.abs(evaluate(z)[0][eq]))),
                         wall_s=time.perf_counter() - start, compile_s=compile_s, **how)

@@ -31,6 +31,7 @@ from ._phases import stage_of_phase as stage_of_phase
 from ._staged import StagedDesign as StagedDesign
 from ._staged import StagedDeviation as StagedDeviation
 from ._staged import StagedFlight as StagedFlight
+from ._staged import StagedLoads as StagedLoads
 from ._staged import fly_staged as fly_staged
 from ._staged_plan import StagedPlan as StagedPlan
 from ._staged_plan import staged_plan as staged_plan
@@ -39,7 +40,7 @@ from ._warnings import phase_warnings as phase_warnings
 __all__ = [
     "BURN_PHASES", "CARTESIAN", "COAST_PHASES", "FLY_KEYS", "IMPACT_RADIUS_KM", "N_PHASES",
     "PHASES", "PHASE_STAGE", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "StagedDesign",
-    "StagedDeviation", "StagedFlight", "StagedPlan", "Trajectory", "constant_burn",
+    "StagedDeviation", "StagedFlight", "StagedLoads", "StagedPlan", "Trajectory", "constant_burn",
     "drop_structure", "flown_vehicle", "fly", "fly_staged", "form_of", "hermite_argmax",
     "hermite_max", "inputs_finite", "liftoff_thrust_to_weight", "padded_table", "phase_plan",
     "phase_samples", "phase_warnings", "stage_of_phase", "staged_plan",

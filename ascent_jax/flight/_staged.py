@@ -30,13 +30,15 @@ from ..model import (
     check_field,
     classical_elements,
     inertial_equations_of_motion,
+    inertial_loads,
     solve_status,
     thrust_direction,
 )
 from ..model.motors import mdot_at, thrust_at
+from ._peaks import hermite_argmax
 from ._staged_plan import staged_plan
 
-__all__ = ["StagedDesign", "StagedDeviation", "StagedFlight", "fly_staged"]
+__all__ = ["StagedDesign", "StagedDeviation", "StagedFlight", "StagedLoads", "fly_staged"]
 
 
 class StagedDesign(eqx.Module):
@@ -87,6 +89,42 @@ class _Aero(eqx.Module):
     drag_coefficient: Float[Array, ""]
 
 
+class StagedLoads(eqx.Module):
+    """The loads' peaks of each phase of a staged flight (docs/model.md, "Loads of a staged
+    vehicle"): q_kPa (P,) the dynamic pressure ½ ρ V_rel², q_t_s (P,) when (s); axial_g (P,)
+    the axial load (T u·v̂_rel − D)/m in g0, axial_t_s (P,) when."""
+
+    q_kPa: Float[Array, "... n_phases"]
+    q_t_s: Float[Array, "... n_phases"]
+    axial_g: Float[Array, "... n_phases"]
+    axial_t_s: Float[Array, "... n_phases"]
+
+    @property
+    def max_q_kPa(self):
+        return jnp.max(self.q_kPa, axis=-1)
+
+    @property
+    def max_q_t_s(self):
+        return _at_peak(self.q_kPa, self.q_t_s)
+
+    @property
+    def max_axial_g(self):
+        return jnp.max(self.axial_g, axis=-1)
+
+    @property
+    def max_axial_t_s(self):
+        return _at_peak(self.axial_g, self.axial_t_s)
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
+
+def _at_peak(values, times):
+    """The time (..,) of the largest of each row of `values` (..., P)."""
+    i = jnp.argmax(values, axis=-1)[..., None]
+    return jnp.take_along_axis(times, i, axis=-1)[..., 0]
+
+
 class StagedFlight(eqx.Module):
     """A staged flight's result.
 
@@ -94,7 +132,8 @@ class StagedFlight(eqx.Module):
     m kg) before the mass dropped there. y_final: (7,) the end of the flight. status: a
     `Status`. elements: the final state's `ClassicalElements`. t_samples, y_samples,
     direction_samples: (P, n) times, states and unit thrust directions at n points uniform in
-    each phase (both ends included), when asked for (n_save > 0), else None.
+    each phase (both ends included), when asked for (n_save > 0), else None. loads: the
+    `StagedLoads`, when asked for (n_peak ≥ 2), else None.
     """
 
     t_s: Float[Array, "..."]
@@ -105,6 +144,7 @@ class StagedFlight(eqx.Module):
     t_samples: Float[Array, "n_phases n"] | None = None
     y_samples: Float[Array, "n_phases n 7"] | None = None
     direction_samples: Float[Array, "n_phases n 3"] | None = None
+    loads: StagedLoads | None = None
 
     @property
     def final_mass_kg(self):
@@ -122,12 +162,12 @@ def _direction(y, s, pitch_row, heading_row, planet, gravity_turn: bool):
     return thrust_direction(pitch, heading, y[0:3])
 
 
-def _vector_field(s, y, args):
-    tau, thrust, mdot, pitch_row, heading_row, planet, vehicle, gravity_turn, motor, factor = args
-    u = _direction(y, s, pitch_row, heading_row, planet, gravity_turn)
+def _thrust_and_flow(s, y, args):
+    """(thrust kN, mass flow kg/s) of a phase at normalised time s: its constant engines and
+    its stage's motor table at the table's own time since ignition, less the pressure thrust of
+    the ambient air (docs/model.md, "Motors in flight"), times a dispersion's Isp factor."""
+    tau, thrust, mdot, _, _, planet, _, _, motor, factor = args
     if motor is not None:
-        # The stage's motor table at its own time since ignition, less the pressure thrust of
-        # the ambient air (docs/model.md, "Motors in flight").
         table, offset = motor
         t = offset + tau * s
         h = jnp.sqrt(jnp.sum(y[0:3] * y[0:3])) - planet.radius_km
@@ -135,7 +175,30 @@ def _vector_field(s, y, args):
         mdot = mdot + mdot_at(table, t)
     if factor is not None:
         thrust = factor * thrust
+    return thrust, mdot
+
+
+def _vector_field(s, y, args):
+    tau, _, _, pitch_row, heading_row, planet, vehicle, gravity_turn, _, _ = args
+    u = _direction(y, s, pitch_row, heading_row, planet, gravity_turn)
+    thrust, mdot = _thrust_and_flow(s, y, args)
     return tau * inertial_equations_of_motion(y, thrust, mdot, u, planet, vehicle)
+
+
+def _load_samples(s, y, args):
+    """(2, 2): q (kPa) and the axial load (g0) at normalised time s, and their rates d/ds
+    along the solution (forward mode along the vector field, so the attitude's and a motor
+    table's own motion count), for `sampled_peak`."""
+    _, _, _, pitch_row, heading_row, planet, vehicle, gravity_turn, _, _ = args
+
+    def values(s_, y_):
+        u = _direction(y_, s_, pitch_row, heading_row, planet, gravity_turn)
+        thrust, _ = _thrust_and_flow(s_, y_, args)
+        return jnp.stack(inertial_loads(y_, thrust, u, planet, vehicle))
+
+    dy = _vector_field(s, y, args)
+    v, rates = jax.jvp(values, (s, y), (jnp.ones_like(s), dy))
+    return jnp.stack([v, rates], axis=-1)
 
 
 class _Solve(eqx.Module):
@@ -145,6 +208,7 @@ class _Solve(eqx.Module):
     atol: Float[Array, ""]
     n_knots: int = eqx.field(static=True)
     n_save: int = eqx.field(static=True)
+    n_peak: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
     gravity_turn: bool = eqx.field(static=True)
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()
@@ -168,6 +232,9 @@ class _Solve(eqx.Module):
         subs = [diffrax.SubSaveAt(t1=True)]
         if self.n_save:
             subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, self.n_save)))
+        if self.n_peak:
+            s_peak = self._peak_ts(tau, motor)
+            subs.append(diffrax.SubSaveAt(ts=s_peak, fn=_load_samples))
         args = (tau, thrust, mdot, pitch_row, heading_row, self.planet, self.vehicle,
                 self.gravity_turn, motor, factor)
         sol = diffrax.diffeqsolve(
@@ -183,8 +250,53 @@ class _Solve(eqx.Module):
             dirs = jax.vmap(lambda yy, ss: _direction(yy, ss, pitch_row, heading_row,
                                                       self.planet, self.gravity_turn))(ys, s)
             samples = (ys, dirs)
+        peaks = ()
+        if self.n_peak:
+            peaks = _peaks(s_peak, sol.ys[-1])
         y_next = y_end.at[6].add(-drop)
-        return y_next, (y_end, status, samples)
+        return y_next, (y_end, status, samples, peaks)
+
+    def _peak_ts(self, tau, motor):
+        """The normalised times of the loads' samples: n_peak uniform ones and every knot
+        (`_step_ts`), where the thrust and the attitude kink."""
+        uniform = jnp.linspace(0.0, 1.0, self.n_peak)
+        knots = self._step_ts(tau, motor)
+        return uniform if knots is None else jnp.sort(jnp.concatenate([uniform, knots]))
+
+
+def _peaks(s, saved):
+    """Each load's peak in a phase and where (normalised time), from its samples at times s.
+    q is C¹ (the thrust and its direction are continuous): the largest of the cubic Hermite
+    pieces between neighbouring samples. The axial load follows the thrust, which kinks at a
+    motor table's knots and the attitude's, where a Hermite piece would overshoot: the largest
+    sample, every knot and the phase's end (a burnout, where it peaks) among them."""
+    ok = jnp.isfinite(saved[:, 0, 0]) & jnp.isfinite(saved[:, 0, 1])
+    q = jnp.where(ok, saved[:, 0, 0], -jnp.inf)
+    rate = jnp.where(ok, saved[:, 0, 1], 0.0)
+    h = jnp.diff(s)
+    piece, theta = hermite_argmax(jnp.where(ok, q, 0.0)[:-1], jnp.where(ok, q, 0.0)[1:],
+                                  rate[:-1] * h, rate[1:] * h)
+    piece = jnp.where(ok[:-1] & ok[1:], piece, jnp.maximum(q[:-1], q[1:]))
+    theta = jnp.where(ok[:-1] & ok[1:], theta, jnp.where(q[1:] > q[:-1], 1.0, 0.0))
+    i = jnp.argmax(piece)
+    axial = saved[:, 1, 0]
+    j = jnp.argmax(jnp.where(jnp.isfinite(axial), axial, -jnp.inf))
+    return (piece[i], s[i] + theta[i] * h[i]), (axial[j], s[j])
+
+
+def _attitude_rows(attitude, site, n_p: int):
+    """(pitch, heading) knot rows (P, K) deg of the attitude; zeros for a gravity turn, which
+    needs a launch speed."""
+    if attitude is None:
+        if is_concrete(site.v0_kms) and not np.all(np.asarray(site.v0_kms) > 0):
+            raise ValueError("site.v0_kms = 0 with no attitude: a gravity turn thrusts along the "
+                             "air-relative velocity, which needs a launch speed > 0; give an "
+                             "Attitude or a launch speed")
+        return jnp.zeros((n_p, 2)), jnp.zeros((n_p, 2))
+    if attitude.pitch_deg.shape[0] != n_p:
+        raise ValueError(f"attitude has {attitude.pitch_deg.shape[0]} phases of knots but "
+                         f"the vehicle flies {n_p} phases; give one row per phase")
+    return attitude.pitch_deg, attitude.heading_deg
 
 
 def _structure_drops(plan, n_stages: int) -> np.ndarray:
@@ -222,6 +334,7 @@ def fly_staged(
     rtol: float = 1e-10,
     atol: float = 1e-10,
     n_save: int = 0,
+    n_peak: int = 0,
     max_steps: int = 16384,
     adjoint: diffrax.AbstractAdjoint | None = None,
     deviation: StagedDeviation | None = None,
@@ -229,11 +342,15 @@ def fly_staged(
     """Fly `vehicle` (a StagedVehicle; its plan is built here) with a `StagedDesign` from
     `site` on `planet`; differentiable with respect to every array of the design, site and
     planet. rtol and atol are the solver's tolerances (values: every tolerance runs the same
-    program). n_save > 0 also samples each phase at n_save points. A failed phase sets the
+    program). n_save > 0 also samples each phase at n_save points; n_peak ≥ 2 finds the loads'
+    peaks (`StagedFlight.loads`) from n_peak samples a phase. A failed phase sets the
     status; later phases still run from its (frozen) state but do not clear it. `deviation`
     flies the vehicle as a dispersion drew it (None: as given)."""
     if not isinstance(vehicle, StagedVehicle):
         raise ValueError(f"vehicle = {type(vehicle).__name__} is not a StagedVehicle")
+    if isinstance(n_peak, bool) or not isinstance(n_peak, int) or n_peak < 0 or n_peak == 1:
+        raise ValueError(f"n_peak = {n_peak!r} is outside the valid range: 0 (no loads) or "
+                         "[2, inf)")
     design = StagedDesign() if design is None else design
     site = LaunchSite() if site is None else site
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
@@ -241,18 +358,7 @@ def fly_staged(
     free = plan.x_nominal if design.free is None else design.free
     check_range("design.free", free)  # a concrete value: finite (tracers pass)
     attitude = design.attitude
-    n_p = plan.n_phases
-    if attitude is None:
-        if is_concrete(site.v0_kms) and not np.all(np.asarray(site.v0_kms) > 0):
-            raise ValueError("site.v0_kms = 0 with no attitude: a gravity turn thrusts along the "
-                             "air-relative velocity, which needs a launch speed > 0; give an "
-                             "Attitude or a launch speed")
-        pitch = heading = jnp.zeros((n_p, 2))
-    else:
-        if attitude.pitch_deg.shape[0] != n_p:
-            raise ValueError(f"attitude has {attitude.pitch_deg.shape[0]} phases of knots but "
-                             f"the vehicle flies {n_p} phases; give one row per phase")
-        pitch, heading = attitude.pitch_deg, attitude.heading_deg
+    pitch, heading = _attitude_rows(attitude, site, plan.n_phases)
     tau = plan.durations_s(free)
     drops = plan.drops_kg(free)
     # The last phase ends the flight: its end state is the final one, nothing dropped.
@@ -265,7 +371,7 @@ def fly_staged(
             deviation.structure_kg, dtype=float)
     solve = _Solve(planet=planet, vehicle=flown, rtol=jnp.asarray(rtol, dtype=float),
                    atol=jnp.asarray(atol, dtype=float), n_knots=int(pitch.shape[1]),
-                   n_save=int(n_save), max_steps=int(max_steps),
+                   n_save=int(n_save), n_peak=int(n_peak), max_steps=int(max_steps),
                    gravity_turn=attitude is None, adjoint=adjoint)
     # The payload rides to the end: a change of it shifts every mass by the same amount.
     extra = 0.0 if design.payload_kg is None else design.payload_kg - vehicle.payload_kg
@@ -276,7 +382,8 @@ def fly_staged(
              else (plan.tables, jnp.asarray(plan.table_offset_s)))
     rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading,
             motor, factor)
-    _, (y_end, statuses, samples) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0, rows)
+    _, (y_end, statuses, samples, peaks) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0,
+                                                        rows)
     failed = statuses != Status.OK
     status = jnp.where(jnp.any(failed), statuses[jnp.argmax(failed)], Status.OK)
     t_s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(tau)])
@@ -285,6 +392,10 @@ def fly_staged(
         s = jnp.linspace(0.0, 1.0, n_save)
         extra = dict(t_samples=t_s[:-1, None] + tau[:, None] * s[None, :], y_samples=samples[0],
                      direction_samples=samples[1])
+    if n_peak:
+        (q, q_at), (axial, axial_at) = peaks
+        extra["loads"] = StagedLoads(q_kPa=q, q_t_s=t_s[:-1] + tau * q_at, axial_g=axial,
+                                     axial_t_s=t_s[:-1] + tau * axial_at)
     y_last = y_end[-1]
     return StagedFlight(t_s=t_s, y_end=y_end, y_final=y_last, status=status.astype(jnp.int32),
                         elements=classical_elements(y_last[0:3], y_last[3:6], planet.mu_km3_s2),

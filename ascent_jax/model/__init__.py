@@ -38,6 +38,7 @@ from ._dynamics import dynamic_pressure_of_density_kPa as dynamic_pressure_of_de
 from ._dynamics import equations_of_motion as equations_of_motion
 from ._dynamics import gravity as gravity
 from ._dynamics import inertial_equations_of_motion as inertial_equations_of_motion
+from ._dynamics import inertial_loads as inertial_loads
 from ._dynamics import phase_thrust as phase_thrust
 from ._dynamics import phase_vector_field as phase_vector_field
 from ._dynamics import polar_equations_of_motion as polar_equations_of_motion
@@ -115,10 +116,10 @@ __all__ = [
     "cartesian_phase_vector_field", "check_field", "classical_elements", "density_kgm3",
     "domain_of", "drag_kN", "dynamic_pressure_kPa", "dynamic_pressure_of_density_kPa",
     "element_misses", "element_tolerances", "equations_of_motion", "gravity", "great_circle",
-    "inclination_rad", "inertial_equations_of_motion", "load_catalogue", "local_basis", "nominal",
-    "orbit_of", "orbital_elements", "parameter", "phase_thrust", "phase_vector_field",
-    "polar_equations_of_motion", "reached", "reached_elements", "reached_target",
-    "relative_velocity", "require_constant_thrust", "set_values", "solve_status",
+    "inclination_rad", "inertial_equations_of_motion", "inertial_loads", "load_catalogue",
+    "local_basis", "nominal", "orbit_of", "orbital_elements", "parameter", "phase_thrust",
+    "phase_vector_field", "polar_equations_of_motion", "reached", "reached_elements",
+    "reached_target", "relative_velocity", "require_constant_thrust", "set_values", "solve_status",
     "specific_forces", "state_from_elements", "static_atmosphere", "status_name", "steered_forces",
     "steering_angle", "thrust_direction",
 ]

@@ -25,27 +25,15 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._atmosphere import ambient_pressure_Pa
-from ._constants import R_EARTH_KM
+from ._constants import G0_KMS2, R_EARTH_KM
 from .motors._table import MotorTable, mdot_at, thrust_at
 
 __all__ = [
-    "V_FLOOR_KMS",
-    "air_velocity",
-    "cartesian_equations_of_motion",
-    "cartesian_phase_vector_field",
-    "density_kgm3",
-    "drag_kN",
-    "dynamic_pressure_kPa",
-    "dynamic_pressure_of_density_kPa",
-    "equations_of_motion",
-    "gravity",
-    "inertial_equations_of_motion",
-    "phase_thrust",
-    "phase_vector_field",
-    "polar_equations_of_motion",
-    "specific_forces",
-    "steered_forces",
-    "steering_angle",
+    "V_FLOOR_KMS", "air_velocity", "cartesian_equations_of_motion", "cartesian_phase_vector_field",
+    "density_kgm3", "drag_kN", "dynamic_pressure_kPa", "dynamic_pressure_of_density_kPa",
+    "equations_of_motion", "gravity", "inertial_equations_of_motion", "inertial_loads",
+    "phase_thrust", "phase_vector_field", "polar_equations_of_motion", "specific_forces",
+    "steered_forces", "steering_angle",
 ]
 
 # Below this speed (km/s, i.e. 1 µm/s) the g/V term of γ̇ (and the thrust direction v/V of the
@@ -56,7 +44,8 @@ V_FLOOR_KMS = 1e-9
 
 
 def density_kgm3(h_km: Float[ArrayLike, "..."], scenario) -> Float[Array, "..."]:
-    """Air density ρ(h), kg/m³: the scenario's atmosphere times its `density_scale`."""
+    """Air density ρ(h), kg/m³: the scenario's (or a `Planet`'s) atmosphere times its
+    `density_scale`."""
     return scenario.density_scale * scenario.atmosphere(h_km)
 
 
@@ -301,9 +290,25 @@ def inertial_equations_of_motion(y, thrust_kN, mdot_kgs, direction, planet, vehi
     r = jnp.sqrt(r2)
     v_rel = air_velocity(r_vec, v_vec, planet.rotation_rad_s)
     speed = jnp.sqrt(jnp.sum(v_rel * v_rel))
-    rho_kg_km3 = planet.density_kgm3(r - planet.radius_km) * 1e9
+    rho_kg_km3 = density_kgm3(r - planet.radius_km, planet) * 1e9
     drag_over_speed = (0.5 * rho_kg_km3 * speed * vehicle.reference_area_m2 * 1e-6
                        * vehicle.drag_coefficient)
     accel = (-(planet.mu_km3_s2 / (r2 * r)) * r_vec + (thrust_kN / m) * direction
              - (drag_over_speed / m) * v_rel)
     return jnp.concatenate([v_vec, accel, jnp.reshape(-mdot_kgs + 0.0 * m, (1,))])
+
+
+def inertial_loads(y, thrust_kN, direction, planet, vehicle):
+    """(q kPa, axial acceleration in g0) of a staged vehicle's inertial state y = (r, v, m)
+    with the thrust T (kN) along `direction`: q = ½ ρ V_rel² and the sensed acceleration along
+    the air-relative velocity, (T u·v̂_rel − D)/m, as the study's (T cos δ − D)/m. At rest in
+    the air (V_rel = 0, a launch from the pad) the thrust counts whole."""
+    r_vec, v_vec, m = y[0:3], y[3:6], y[6]
+    h = jnp.sqrt(jnp.sum(r_vec * r_vec)) - planet.radius_km
+    v_rel = air_velocity(r_vec, v_vec, planet.rotation_rad_s)
+    speed = jnp.sqrt(jnp.sum(v_rel * v_rel))
+    moving = speed > 0
+    along = jnp.where(moving, thrust_kN * (direction @ v_rel) / jnp.where(moving, speed, 1.0),
+                      thrust_kN)
+    q = dynamic_pressure_kPa(h, speed, planet)
+    return q, (along - drag_kN(h, speed, vehicle, planet)) / m / G0_KMS2

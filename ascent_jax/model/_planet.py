@@ -29,7 +29,8 @@ class Planet(eqx.Module):
     atmosphere: density ρ(h) in kg/m³ of the altitude in km (default `ExponentialAtmosphere()`,
         ρ0 = 1.225 kg/m³, H = 7.2 km).
     density_scale: a factor on the atmosphere's density, ≥ 0 (default 1; a dispersion's
-        density error). The ambient pressure a motor sees is the atmosphere's own.
+        density error), as the study's `Scenario.density_scale` (`density_kgm3` takes either).
+        The ambient pressure a motor sees is the atmosphere's own.
     """
 
     mu_km3_s2: Float[Array, ""] = MU_KM3_S2
@@ -49,11 +50,6 @@ class Planet(eqx.Module):
         check_field("radius_km", self.radius_km, "planet.radius_km")
         check_field("earth_rotation_rad_s", self.rotation_rad_s, "planet.rotation_rad_s")
         check_field("density_scale", self.density_scale, "planet.density_scale")
-
-    def density_kgm3(self, h_km):
-        """Air density ρ(h), kg/m³, at altitude `h_km` (km): the atmosphere times
-        `density_scale`."""
-        return self.density_scale * self.atmosphere(h_km)
 
     def __repr__(self) -> str:
         return numeric_repr(self)
