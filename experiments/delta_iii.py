@@ -19,7 +19,8 @@ copies of the optimum open loop (the same cutoff and attitude program; docs/mode
 "Dispersions of a staged vehicle") and writes:
 - dispersion.json: the insertion probability with its Wilson 95 % interval, the dispersions,
   the tolerances and the 50/95/99th percentiles of each element's miss;
-- samples.csv: sample, every dispersed parameter, status, inserted, the five elements.
+- samples.csv: sample, every dispersed parameter, status, inserted, the five elements;
+- dispersion.png: each element's miss, the tolerance band shaded.
 """
 
 import math
@@ -36,7 +37,7 @@ from ascent_jax.design import AscentSolver, ascent_guess, solve_ascent
 from ascent_jax.flight import fly_staged
 from ascent_jax.io import OutputFolder, load_staged_config, provenance
 from ascent_jax.model import STAGED_PARAMETERS
-from ascent_jax.plotting import plot_staged_ascent
+from ascent_jax.plotting import plot_staged_ascent, plot_staged_dispersion
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "examples" / "delta_iii.toml"
@@ -155,7 +156,7 @@ def _run(args, out) -> int:
         document["dispersion"] = _dispersion(args, cfg, res.design, out)
     path = out.write_json("result.json", document)
     print(f"wrote {path}, control.csv, ascent.png"
-          f"{', dispersion.json and samples.csv' if args.monte_carlo else ''}")
+          f"{', dispersion.json, samples.csv and dispersion.png' if args.monte_carlo else ''}")
     return 0 if res.converged else 1
 
 
@@ -181,6 +182,9 @@ def _dispersion(args, cfg, design, out) -> dict:
     rows = [(i, *(float(mc.samples[k][i]) for k in names), int(status[i]),
              int(mc.inserted[i]), *(float(v[i]) for v in elements.values())) for i in range(n)]
     out.write_csv("samples.csv", ("sample", *names, "status", "inserted", *elements), rows)
+    with out.open("dispersion.png") as fh:
+        plot_staged_dispersion(mc, fh, title=f"Delta III, {n} dispersed copies open loop: "
+                               f"P(insert) = {mc.probability:.4f}")
     summary = dict(n=n, seed=args.seed, probability=mc.probability, interval=[lo, hi])
     out.write_json("dispersion.json", dict(
         **summary,

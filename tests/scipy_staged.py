@@ -233,6 +233,8 @@ def _make_loads(spec, thrust, direction, curve=None):
         if f != 0.0 and vr > 0.0:
             ux, uy, uz = direction(t, (rx, ry, rz), (wx, wy, wz), vr)
             along = f * (ux * wx + uy * wy + uz * wz) / vr
+        elif vr == 0.0:
+            along = f  # at rest in the air (on the pad) the whole thrust counts
         return q_kpa, (along - drag_kn) / m / G0_KMS2
 
     return loads
@@ -522,9 +524,11 @@ def curve_stage(*, v0_kms=0.01, gamma0_deg=89.0):
     """A two-stage vehicle whose first stage is a solid motor's thrust curve (thrust and mass
     flow linear between knots, 9,000 kg of propellant over 150 s), the second a liquid stage
     with a free cutoff, from latitude 5 deg on the turning Earth (no pressure thrust: the
-    curve's exit area is 0)."""
+    curve's exit area is 0). The curve starts above the liftoff weight (about 120 kN): from 0
+    it would sink back below the ground while it builds up, which a flight with the ground
+    (`fly_staged`) ends as an impact."""
     t = [0.0, 5.0, 60.0, 140.0, 150.0]
-    thrust = [0.0, 200.0, 190.0, 150.0, 0.0]
+    thrust = [150.0, 200.0, 190.0, 150.0, 0.0]
     area = float(np.trapezoid(thrust, t))
     mdot = [9000.0 * f / area for f in thrust]
     spec = two_stage(v0_kms=v0_kms, gamma0_deg=gamma0_deg)

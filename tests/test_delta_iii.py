@@ -114,6 +114,7 @@ def test_experiment_writes_result_control_and_figure(tmp_path):
         assert t[phase == p][-1] == pytest.approx(t[phase == p + 1][0], abs=1e-9)
     assert t[-1] == pytest.approx(result["tf_s"], rel=1e-12)
     assert (tmp_path / "d" / "ascent.png").stat().st_size > 10_000
+    assert (tmp_path / "d" / "dispersion.png").stat().st_size > 10_000
     dispersion = json.loads((tmp_path / "d" / "dispersion.json").read_text())
     with open(tmp_path / "d" / "samples.csv") as fh:
         samples = list(csv.DictReader(fh))

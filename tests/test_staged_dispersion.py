@@ -210,3 +210,108 @@ def test_bad_deviations_are_refused():
         Planet(density_scale=-1.0)
     with pytest.raises(ValueError, match="site.v0_kms"):
         LaunchSite(v0_kms=-1.0)
+
+
+def test_a_copy_too_weak_to_climb_strikes_the_ground():
+    """A copy at 20 % of the Isp cannot climb: it ends IMPACT where it strikes (radius
+    R − 1e-6 km), at the time scipy's own event finds on the reference's equations (1e-8 s),
+    its later phases of no duration; its partner in the batch flies on, as it does alone."""
+    from scipy.integrate import solve_ivp
+
+    vehicle, design, site, planet = _two_stage()
+    spec = ref.two_stage()
+    dev = StagedDeviation(isp_scale=np.array([[1.0, 1.0], [0.2, 1.0]]))
+    batch = fly_staged_batch(vehicle, design, deviations=dev, sites=site, planet=planet,
+                             rtol=TOL, atol=TOL)
+    status = np.asarray(batch.status)
+    assert status[0] == aj.model.Status.OK and status[1] == aj.model.Status.IMPACT
+    y = np.asarray(batch.y_final[1])
+    radius = spec["planet"]["radius_km"]
+    assert np.linalg.norm(y[:3]) == pytest.approx(radius - 1e-6, abs=1e-9)
+    t = np.asarray(batch.t_s[1])
+    assert t[2] == t[1]  # the second phase never ran
+    # The reference's equations with the scaled thrust, to the same event.
+    member = _dispersed_spec(spec, [0.2, 1.0], [0.0, 0.0], spec["drag_coefficient"], 1.0,
+                             spec["payload_kg"])
+    pitch, heading = (np.asarray(a) for a in (design.attitude.pitch_deg,
+                                              design.attitude.heading_deg))
+    knot_s = ref.phases(member)[0]["t1_s"] / (pitch.shape[1] - 1)
+    phase = ref.phases(member)[0]
+    rhs = ref._make_rhs(member, phase["thrust_kN"], phase["mdot_kgs"],
+                        ref._pitch_heading(0.0, knot_s, pitch[0, 0], pitch[0, 1],
+                                           heading[0, 0], heading[0, 1]))
+
+    def ground(_, yy):
+        return np.linalg.norm(yy[:3]) - (radius - 1e-6)
+
+    ground.terminal, ground.direction = True, -1
+    sol = solve_ivp(rhs, (0.0, knot_s), ref.initial_state(member), method="DOP853",
+                    rtol=TOL, atol=TOL, events=ground)
+    assert sol.t_events[0].size == 1 and sol.t_events[0][0] < knot_s
+    # Both find the root on their solver's dense interpolant, each good to about 1e-12 of the
+    # state: 1e-8 s (measured 1.1e-9 s).
+    assert t[1] == pytest.approx(sol.t_events[0][0], abs=1e-8)
+    alone = fly_staged(vehicle, design, site=site, planet=planet, rtol=TOL, atol=TOL,
+                       deviation=StagedDeviation(isp_scale=np.array([1.0, 1.0])))
+    np.testing.assert_allclose(np.asarray(batch.y_final[0]), np.asarray(alone.y_final),
+                               rtol=1e-11)
+
+
+def test_a_batch_checks_its_values_and_compiles_once():
+    """A batch refuses a deviation out of its domain, naming it (under vmap no check would see
+    it), and a new value of a one-for-all input (the latitude) compiles nothing."""
+    vehicle, design, site, planet = _two_stage()
+    with pytest.raises(ValueError, match=r"deviation.drag_coefficient = \[-3\.\] is outside the "
+                                         r"valid range \[0, inf\)"):
+        fly_staged_batch(vehicle, design, sites=site, planet=planet,
+                         deviations=StagedDeviation(drag_coefficient=np.array([0.5, -3.0])))
+    with pytest.raises(ValueError, match=r"deviation.isp_scale has shape \(2,\); .* and member"):
+        fly_staged_batch(vehicle, design, sites=site, planet=planet,
+                         deviations=StagedDeviation(isp_scale=np.ones(2)))
+    compiles = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda e, _s, **_k: compiles.append(e)
+        if e == "/jax/core/compile/backend_compile_duration" else None)
+    kw = dict(latitude_deg=float(site.latitude_deg), longitude_deg=float(site.longitude_deg),
+              azimuth_deg=float(site.azimuth_deg), v0_kms=float(site.v0_kms),
+              gamma0_deg=float(site.gamma0_deg))
+    dev = StagedDeviation(isp_scale=np.ones((2, 2)))
+    first = fly_staged_batch(vehicle, design, planet=planet, sites=LaunchSite(**kw),
+                             deviations=dev)
+    before = len(compiles)
+    kw["latitude_deg"] += 1.0
+    second = fly_staged_batch(vehicle, design, planet=planet, sites=LaunchSite(**kw),
+                              deviations=dev)
+    assert len(compiles) == before
+    assert not np.allclose(np.asarray(first.y_final), np.asarray(second.y_final))
+
+
+def test_an_isp_factor_scales_a_motors_vacuum_thrust_not_the_airs_pressure():
+    """A motor table with an exit area: the Isp factor f flies as the same table with f times
+    its vacuum thrust (the pressure loss p_a A_e unscaled), to 1e-11."""
+    from ascent_jax.model import Stage, StagedVehicle
+    from ascent_jax.model.motors import MotorTable
+
+    spec = ref.curve_stage()
+    c = spec["stages"][0]["curve"]
+    t = np.asarray(c["t_s"])
+
+    def vehicle(scale):
+        table = MotorTable(t, 1e3 * scale * np.asarray(c["thrust_kN"]), np.asarray(c["mdot_kgs"]),
+                           np.ones(len(t)), 0.05, spec["stages"][0]["propellant_kg"])
+        second = spec["stages"][1]
+        return StagedVehicle([Stage(None, spec["stages"][0]["structure_kg"], motor=table),
+                              Stage(second["propellant_kg"], second["structure_kg"],
+                                    thrust_kN=second["thrust_kN"],
+                                    mdot_kgs=second["mdot_kgs"])],
+                             spec["payload_kg"], reference_area_m2=spec["reference_area_m2"],
+                             drag_coefficient=spec["drag_coefficient"])
+
+    _, site, planet = vehicle_of(spec)
+    pitch, heading = ref.pitch_program(spec, 4, pitch_start_deg=88.0)
+    design = StagedDesign(attitude=Attitude(pitch, heading))
+    scaled = fly_staged(vehicle(1.0), design, site=site, planet=planet, rtol=TOL, atol=TOL,
+                        deviation=StagedDeviation(isp_scale=np.array([1.03, 1.0])))
+    rebuilt = fly_staged(vehicle(1.03), design, site=site, planet=planet, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(np.asarray(scaled.y_final), np.asarray(rebuilt.y_final),
+                               rtol=1e-11)

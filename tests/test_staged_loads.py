@@ -79,10 +79,10 @@ def test_bad_load_settings_are_refused():
 @pytest.mark.slow
 def test_delta_iii_under_a_q_limit():
     """The Delta III with q ≤ 45 kPa (its free optimum peaks at 61 kPa): the optimum meets the
-    limit, re-flown by scipy at rtol 1e-12 with a dense evaluation (45 kPa to 2e-6) and the five
-    elements; it carries less mass than the free optimum. Optimality by a scan: with the
-    cutoff pinned 1 s earlier the orbit is reachable, but not within the limit; pinned 1 s
-    later it is, with less mass."""
+    limit, re-flown by scipy at rtol 1e-12 with a dense evaluation (at most 45 kPa + 2e-6) and
+    the five elements (a to 0.1 km, e to 1e-5, the angles to 0.001°); it carries less mass
+    than the free optimum. Optimality by a scan: with the cutoff pinned 1 s earlier the orbit
+    is reachable, but not within the limit; pinned 1 s later it is, with less mass."""
     from .test_delta_iii import TARGET
 
     spec = ref.core_with_boosters()
@@ -104,6 +104,9 @@ def test_delta_iii_under_a_q_limit():
                                      spec["planet"]["mu_km3_s2"])
     assert float(el.a_km) == pytest.approx(TARGET.a_km, abs=0.1)
     assert float(el.e) == pytest.approx(TARGET.e, abs=1e-5)
+    for got, want in ((el.inclination_rad, TARGET.inclination_deg),
+                      (el.raan_rad, TARGET.raan_deg), (el.argp_rad, TARGET.argp_deg)):
+        assert float(np.rad2deg(got)) == pytest.approx(want, abs=1e-3)
     # The limit costs propellant: the free optimum cuts off 1.7 s earlier. Pinned 1 s earlier
     # than the limited optimum, the orbit is still reachable without the limit (least squares
     # alone), but no steering reaches it within the limit (SLSQP, 60 iterations); pinned 1 s

@@ -7,9 +7,9 @@ Every member's adaptive solve takes its own steps (the loop runs until the slowe
 its chunk is done, the others masked), so a member's result does not depend on its partners,
 and a failure is that member's status.
 
-The vehicle fixes the phase plan, so it is part of the program; everything else is a value.
-One program per vehicle (equal vehicles share it), tolerance pair and batch structure is kept
-(`runtime.memo`), so a second call with new values compiles nothing.
+The vehicle fixes the phase plan, so it is part of the program; everything else is a value
+(the tolerances too). One program per vehicle (equal vehicles share it), batch structure and
+chunk size is kept (`runtime.memo`), so a second call with new values compiles nothing.
 """
 
 import equinox as eqx
@@ -106,9 +106,14 @@ def fly_staged_batch(
                      None if attitude is None or np.ndim(attitude.pitch_deg) == 2
                      else attitude))
     designs = _as_batch(designs, n, len(staged_plan(vehicle).names))
-    batched = (designs, deviations, sites, planet)
-    axes = (_axes(designs, True), _axes(deviations, True), _axes(sites, True),
-            _axes(planet, True))
+    # Under vmap every value is a tracer, which no range check sees: check them here.
+    deviations.check(vehicle.n_stages, (n,))
+    # Every leaf an array: a Python float would be a static constant of the program, and a new
+    # value (another latitude, say) a new compile.
+    batched = jax.tree.map(lambda x: jnp.asarray(x, dtype=float) if isinstance(x, float | int)
+                           and not isinstance(x, bool) else x,
+                           (designs, deviations, sites, planet))
+    axes = tuple(_axes(tree, True) for tree in batched)
     run = _program(vehicle, rtol, atol, axes)
     tol = jnp.asarray([rtol, atol], dtype=float)
     mesh = mesh_of(devices)

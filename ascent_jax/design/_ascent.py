@@ -270,7 +270,8 @@ def _compiled(vehicle, layout, target, solver, z0, site, planet, caps):
     """The compiled programs of this problem, from the store or compiled now, and the seconds
     compiling took (0 from the store). The limits' values are arguments: whether there are
     any, not what they are, makes a new program."""
-    key = (vehicle, layout, target, float(solver.rtol), solver.n_peak, solver.limited)
+    key = (vehicle, layout, target, float(solver.rtol),
+           solver.n_peak if solver.limited else 0, solver.limited)
     if key in _PROGRAMS:
         return _PROGRAMS[key], 0.0
     start = time.perf_counter()

@@ -13,6 +13,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optimistix as optx
 from jaxtyping import Array, Float, Int
 
 from .._util import check_range, is_concrete, numeric_repr
@@ -35,6 +36,7 @@ from ..model import (
     thrust_direction,
 )
 from ..model.motors import mdot_at, thrust_at
+from ._forms import IMPACT_MARGIN_KM
 from ._peaks import hermite_argmax
 from ._staged_plan import staged_plan
 
@@ -56,8 +58,8 @@ class StagedDeviation(eqx.Module):
     one compiled flight serves every draw.
 
     isp_scale: (S,) a factor on each stage's specific impulse at its mass flow, so on the
-        thrust of every engine of the stage (its boosters' and a motor table's included);
-        None: 1.
+        vacuum thrust of every engine of the stage (its boosters' and a motor table's included;
+        a motor's pressure loss p_a A_e is the air's, not scaled); None: 1.
     structure_kg: (S,) kg added to each stage's structure; it is dropped with the stage (the
         last stage's rides to the end); None: 0.
     drag_coefficient: the flown C_D; None: the vehicle's.
@@ -67,13 +69,15 @@ class StagedDeviation(eqx.Module):
     structure_kg: Float[Array, " n_stages"] | None = None
     drag_coefficient: Float[Array, ""] | None = None
 
-    def check(self, n_stages: int) -> None:
-        """Refuse a deviation of the wrong shape or, where concrete, outside its domain."""
+    def check(self, n_stages: int, batch: tuple[int, ...] = ()) -> None:
+        """Refuse a deviation of the wrong shape (`batch` + (S,)) or, where concrete, outside
+        its domain."""
         for name in ("isp_scale", "structure_kg"):
             value = getattr(self, name)
-            if value is not None and np.shape(value) != (n_stages,):
+            if value is not None and np.shape(value) != (*batch, n_stages):
                 raise ValueError(f"deviation.{name} has shape {np.shape(value)}; the vehicle "
-                                 f"has {n_stages} stages, give one value per stage")
+                                 f"has {n_stages} stages, give one value per stage"
+                                 + (f" and member ({(*batch, n_stages)})" if batch else ""))
         if self.isp_scale is not None:
             check_range("deviation.isp_scale", self.isp_scale, 0.0, lo_open=True)
         if self.structure_kg is not None:
@@ -128,8 +132,9 @@ def _at_peak(values, times):
 class StagedFlight(eqx.Module):
     """A staged flight's result.
 
-    t_s: (P + 1,) the phase boundaries, s. y_end: (P, 7) each phase's end state (r km, v km/s,
-    m kg) before the mass dropped there. y_final: (7,) the end of the flight. status: a
+    t_s: (P + 1,) the phase boundaries as flown, s (after an impact, status IMPACT, the later
+    phases have no duration). y_end: (P, 7) each phase's end state (r km, v km/s, m kg) before
+    the mass dropped there. y_final: (7,) the end of the flight. status: a
     `Status`. elements: the final state's `ClassicalElements`. t_samples, y_samples,
     direction_samples: (P, n) times, states and unit thrust directions at n points uniform in
     each phase (both ends included), when asked for (n_save > 0), else None. loads: the
@@ -167,15 +172,19 @@ def _thrust_and_flow(s, y, args):
     its stage's motor table at the table's own time since ignition, less the pressure thrust of
     the ambient air (docs/model.md, "Motors in flight"), times a dispersion's Isp factor."""
     tau, thrust, mdot, _, _, planet, _, _, motor, factor = args
-    if motor is not None:
-        table, offset = motor
-        t = offset + tau * s
-        h = jnp.sqrt(jnp.sum(y[0:3] * y[0:3])) - planet.radius_km
-        thrust = thrust + 1e-3 * thrust_at(table, t, ambient_pressure_Pa(planet.atmosphere, h))
-        mdot = mdot + mdot_at(table, t)
-    if factor is not None:
-        thrust = factor * thrust
-    return thrust, mdot
+    if motor is None:
+        return (thrust if factor is None else factor * thrust), mdot
+    table, offset = motor
+    t = offset + tau * s
+    h = jnp.sqrt(jnp.sum(y[0:3] * y[0:3])) - planet.radius_km
+    delivered = thrust_at(table, t, ambient_pressure_Pa(planet.atmosphere, h))
+    mdot = mdot + mdot_at(table, t)
+    if factor is None:
+        return thrust + 1e-3 * delivered, mdot
+    # An Isp factor scales the exhaust's momentum, the vacuum thrust; the ambient air's
+    # pressure on the exit stays what it is.
+    vacuum = thrust_at(table, t)
+    return factor * (thrust + 1e-3 * vacuum) - 1e-3 * (vacuum - delivered), mdot
 
 
 def _vector_field(s, y, args):
@@ -183,6 +192,12 @@ def _vector_field(s, y, args):
     u = _direction(y, s, pitch_row, heading_row, planet, gravity_turn)
     thrust, mdot = _thrust_and_flow(s, y, args)
     return tau * inertial_equations_of_motion(y, thrust, mdot, u, planet, vehicle)
+
+
+def _below_ground(t, y, args, **kwargs):
+    """The impact event's condition: positive above the ground, km (the study's margin)."""
+    planet = args[5]
+    return jnp.sqrt(jnp.sum(y[0:3] * y[0:3])) - (planet.radius_km - IMPACT_MARGIN_KM)
 
 
 def _load_samples(s, y, args):
@@ -224,8 +239,12 @@ class _Solve(eqx.Module):
                                   1.0))
         return jnp.sort(jnp.concatenate(knots)) if knots else None
 
-    def phase(self, y, row):
+    def phase(self, carry, row):
+        """One phase from `carry` = (state, still flying). After an impact the later phases
+        have no duration: the state stays where the vehicle struck, nothing is dropped."""
+        y, alive = carry
         tau, thrust, mdot, drop, pitch_row, heading_row, motor, factor = row
+        tau = jnp.where(alive, tau, 0.0)
         controller = diffrax.ClipStepSizeController(
             diffrax.PIDController(rtol=self.rtol, atol=self.atol),
             step_ts=self._step_ts(tau, motor))
@@ -240,6 +259,7 @@ class _Solve(eqx.Module):
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(_vector_field), diffrax.Dopri8(), 0.0, 1.0, None, y, args=args,
             saveat=diffrax.SaveAt(subs=subs), stepsize_controller=controller,
+            event=diffrax.Event(_below_ground, root_finder=optx.Newton(rtol=1e-12, atol=1e-12)),
             adjoint=self.adjoint, max_steps=self.max_steps, throw=False)
         y_end = sol.ys[0][-1]
         status = solve_status(sol.result, y_end)
@@ -253,8 +273,10 @@ class _Solve(eqx.Module):
         peaks = ()
         if self.n_peak:
             peaks = _peaks(s_peak, sol.ys[-1])
-        y_next = y_end.at[6].add(-drop)
-        return y_next, (y_end, status, samples, peaks)
+        flying = alive & (status != Status.IMPACT)
+        y_next = y_end.at[6].add(-jnp.where(flying, drop, 0.0))
+        flown_s = tau * sol.ts[0][-1]
+        return (y_next, flying), (y_end, status, samples, peaks, tau, flown_s)
 
     def _peak_ts(self, tau, motor):
         """The normalised times of the loads' samples: n_peak uniform ones and every knot
@@ -279,8 +301,8 @@ def _peaks(s, saved):
     piece = jnp.where(ok[:-1] & ok[1:], piece, jnp.maximum(q[:-1], q[1:]))
     theta = jnp.where(ok[:-1] & ok[1:], theta, jnp.where(q[1:] > q[:-1], 1.0, 0.0))
     i = jnp.argmax(piece)
-    axial = saved[:, 1, 0]
-    j = jnp.argmax(jnp.where(jnp.isfinite(axial), axial, -jnp.inf))
+    axial = jnp.where(jnp.isfinite(saved[:, 1, 0]), saved[:, 1, 0], -jnp.inf)
+    j = jnp.argmax(axial)
     return (piece[i], s[i] + theta[i] * h[i]), (axial[j], s[j])
 
 
@@ -382,11 +404,11 @@ def fly_staged(
              else (plan.tables, jnp.asarray(plan.table_offset_s)))
     rows = (tau, jnp.asarray(plan.thrust_kN), jnp.asarray(plan.mdot_kgs), drops, pitch, heading,
             motor, factor)
-    _, (y_end, statuses, samples, peaks) = jax.lax.scan(lambda y, row: solve.phase(y, row), y0,
-                                                        rows)
+    _, (y_end, statuses, samples, peaks, tau, flown_s) = jax.lax.scan(
+        lambda carry, row: solve.phase(carry, row), (y0, jnp.array(True)), rows)
     failed = statuses != Status.OK
     status = jnp.where(jnp.any(failed), statuses[jnp.argmax(failed)], Status.OK)
-    t_s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(tau)])
+    t_s = jnp.concatenate([jnp.zeros(1), jnp.cumsum(flown_s)])
     extra = {}
     if n_save:
         s = jnp.linspace(0.0, 1.0, n_save)

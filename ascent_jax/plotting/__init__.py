@@ -4,6 +4,7 @@ Import as `import ascent_jax.plotting`; the core package does not import matplot
 """
 
 from ._ascent import plot_staged_ascent as plot_staged_ascent
+from ._ascent import plot_staged_dispersion as plot_staged_dispersion
 from ._calibration import plot_apsides_against_coast as plot_apsides_against_coast
 from ._calibration import plot_calibration_fit as plot_calibration_fit
 from ._calibration import plot_calibration_residuals as plot_calibration_residuals
@@ -39,7 +40,8 @@ __all__ = [
     "plot_apsis_histograms", "plot_axial_trade", "plot_calibration_fit",
     "plot_calibration_residuals", "plot_fan", "plot_grain_sections", "plot_grain_thrust",
     "plot_ground_track", "plot_loads", "plot_motor", "plot_objective_history",
-    "plot_payload_trade", "plot_staged_ascent", "plot_steering", "plot_thrust_time",
-    "plot_trajectory_against_reference", "reference_thrust", "reference_trajectory", "save",
-    "stage_trajectories", "thrust_profiles", "with_and_without_coast",
+    "plot_payload_trade", "plot_staged_ascent", "plot_staged_dispersion", "plot_steering",
+    "plot_thrust_time", "plot_trajectory_against_reference", "reference_thrust",
+    "reference_trajectory", "save", "stage_trajectories", "thrust_profiles",
+    "with_and_without_coast",
 ]

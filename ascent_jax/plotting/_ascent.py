@@ -1,5 +1,5 @@
-"""The optimal ascent of a staged vehicle: altitude, speed, mass and the steering angles
-against time, one panel each, phases marked."""
+"""A staged vehicle's figures: its optimal ascent (altitude, speed, mass and the steering
+angles against time, one panel each, phases marked) and its dispersions (each element's miss)."""
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -40,4 +40,39 @@ def plot_staged_ascent(flight, planet, path, *, title=None) -> str:
         ax.grid(True, alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("time (s)")
+    return save(fig, path)
+
+
+_UNITS = {"a_km": "km", "e": "", "inclination_deg": "deg", "raan_deg": "deg",
+          "argp_deg": "deg", "rp_km": "km", "ra_km": "km"}
+
+
+def plot_staged_dispersion(result, path, *, title=None) -> str:
+    """One histogram per element a staged Monte Carlo's target constrains (a
+    `StagedMonteCarloResult`): each copy's miss (flown − target, in the element's unit), the
+    tolerance band shaded, the inserted copies in green over the rest."""
+    names = list(result.misses)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.4 * len(names), 3.6),
+                             constrained_layout=True, squeeze=False)
+    inserted = np.asarray(result.inserted)
+    fig.suptitle(title or f"{result.n} dispersed copies: {int(inserted.sum())} inserted "
+                 f"(P = {result.probability:.4f})")
+    for ax, name in zip(axes[0], names, strict=True):
+        miss = np.asarray(result.misses[name], dtype=float)
+        ok = np.isfinite(miss)
+        tol = result.tolerances[name]
+        lo, hi = np.percentile(miss[ok], [0.5, 99.5]) if ok.any() else (-tol, tol)
+        lo, hi = min(lo, -1.5 * tol), max(hi, 1.5 * tol)
+        bins = np.linspace(lo, hi, 41)
+        ax.axvspan(-tol, tol, color="tab:green", alpha=0.15, lw=0)
+        ax.hist(np.clip(miss[ok & ~inserted], lo, hi), bins=bins, color="tab:gray",
+                label="missed")
+        ax.hist(np.clip(miss[ok & inserted], lo, hi), bins=bins, color="tab:green",
+                label="inserted")
+        unit = _UNITS[name]
+        ax.set_xlabel(f"{name.removesuffix('_' + unit) if unit else name} miss"
+                      f"{f' ({unit})' if unit else ''}")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("copies")
+    axes[0][0].legend(**LEGEND)
     return save(fig, path)
