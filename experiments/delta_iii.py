@@ -128,6 +128,7 @@ def _run(args, out) -> int:
         max_axial_g=float(dense.loads.max_axial_g),
         max_axial_t_s=float(dense.loads.max_axial_t_s),
         limits=dict(max_q_kPa=args.max_q, max_axial_g=args.max_axial),
+        min_altitude_km=res.min_altitude_km,
         wall_s=res.wall_s, compile_s=res.compile_s, converged=res.converged,
         message=res.message, iterations=res.iterations, max_residual=res.max_residual,
         n_knots=n_knots, cutoff_s=np.asarray(res.design.free).tolist(),

@@ -55,6 +55,8 @@ def test_scipy_reflight_meets_the_five_elements(optimum):
         assert abs(float(np.rad2deg(got)) - want) < 1e-3
     assert y[6] == pytest.approx(res.final_mass_kg, rel=1e-9)
     assert flown["min_altitude_km"] > -1e-6  # it never goes below the ground
+    # The optimum's own least sampled altitude: liftoff's, on the ground.
+    assert abs(res.min_altitude_km) < 1e-9
 
 
 def test_no_earlier_cutoff_reaches_the_orbit(optimum):

@@ -27,8 +27,8 @@ __all__ = ["AscentResult", "AscentSolver", "ascent_guess", "clear_ascent_program
 class AscentResult:
     """The optimum: `design` (a StagedDesign), `flight` (its StagedFlight, with samples),
     `converged`, the solver's `message` and `iterations`, the constraints' largest scaled miss
-    `max_residual`, `wall_s` (the solve, compiled) and `compile_s` (tracing and compiling, 0
-    when the program was already compiled)."""
+    `max_residual`, `wall_s` (the solve, compiled), `compile_s` (tracing and compiling, 0
+    when the program was already compiled) and `min_altitude_km`."""
 
     design: StagedDesign
     flight: StagedFlight
@@ -38,6 +38,9 @@ class AscentResult:
     max_residual: float
     wall_s: float
     compile_s: float
+    min_altitude_km: float = float("nan")
+    """The least altitude of the optimum's samples (33 a phase), km: below 0 the optimum
+    passes through the planet (the solve bounds no altitude; its flights have no ground)."""
 
     @property
     def final_mass_kg(self) -> float:
@@ -105,9 +108,12 @@ def _programs(vehicle, layout, target, rtol, n_peak, limited):
     def constraints(z, site, planet, caps):
         # Every step kept for the reverse pass (a few hundred states of 7 numbers): none is
         # recomputed, where the default binomial checkpoints recompute most of them.
+        # No ground event: an iterate on its way may pass below the ground, and the event
+        # would cost a sixth of every evaluation.
         flight = fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
                             atol=rtol, max_steps=MAX_STEPS, n_peak=n_peak if limited else 0,
-                            adjoint=diffrax.RecursiveCheckpointAdjoint(checkpoints=MAX_STEPS))
+                            adjoint=diffrax.RecursiveCheckpointAdjoint(checkpoints=MAX_STEPS),
+                            ground=False)
         misses = target.residuals(flight.y_final, planet.mu_km3_s2)
         if not limited:
             return misses
@@ -123,9 +129,11 @@ def _programs(vehicle, layout, target, rtol, n_peak, limited):
         return values, jacobian
 
     def flight(z, site, planet, caps):
-        # Loads only where limited: their sampler would add a third to the cold compile.
+        # Loads only where limited: their sampler would add a third to the cold compile. No
+        # ground event either (3 s of compile): the result reports the least sampled altitude.
         return fly_staged(vehicle, layout.to_design(z), site=site, planet=planet, rtol=rtol,
-                          atol=rtol, n_save=N_SAMPLES, n_peak=n_peak if limited else 0)
+                          atol=rtol, n_save=N_SAMPLES, n_peak=n_peak if limited else 0,
+                          ground=False)
 
     return jax.jit(with_jacobian), jax.jit(flight)
 
@@ -249,8 +257,8 @@ def solve_ascent(
                             ftol=solver.lsq_tol, max_nfev=100)
         z0 = fit.x
     if not maximize:
-        return _result(layout, fly_final(z0, site, planet, caps), z0, evaluate, eq, start,
-                       compile_s, converged=bool(np.max(np.abs(evaluate(z0)[0][eq])) < 1e-8),
+        return _result(layout, fly_final(z0, site, planet, caps), z0, evaluate, eq, planet,
+                       start, compile_s, converged=bool(np.max(np.abs(evaluate(z0)[0][eq])) < 1e-8),
                        message=str(fit.message), iterations=int(fit.nfev))
     result = minimize(lambda z: evaluate(z)[0][0], z0, jac=lambda z: evaluate(z)[1][0],
                       method="SLSQP", bounds=bounds,
@@ -262,8 +270,8 @@ def solve_ascent(
                                      if len(ineq) else [])],
                       options=dict(maxiter=solver.max_iter, ftol=solver.tol))
     return _result(layout, fly_final(result.x, site, planet, caps), result.x, evaluate, eq,
-                   start, compile_s, converged=bool(result.success), message=str(result.message),
-                   iterations=int(result.nit))
+                   planet, start, compile_s, converged=bool(result.success),
+                   message=str(result.message), iterations=int(result.nit))
 
 
 def _compiled(vehicle, layout, target, solver, z0, site, planet, caps):
@@ -319,7 +327,9 @@ def _bounds(plan, layout, solver, free_bounds) -> list:
             + payload)
 
 
-def _result(layout, flight, z, evaluate, eq, start, compile_s, **how) -> AscentResult:
+def _result(layout, flight, z, evaluate, eq, planet, start, compile_s, **how) -> AscentResult:
+    r = np.linalg.norm(np.asarray(flight.y_samples)[..., 0:3], axis=-1)
     return AscentResult(design=layout.to_design(jnp.asarray(z)), flight=flight,
+                        min_altitude_km=float(np.min(r) - float(planet.radius_km)),
                         max_residual=float(np.max(np.abs(evaluate(z)[0][eq]))),
                         wall_s=time.perf_counter() - start, compile_s=compile_s, **how)

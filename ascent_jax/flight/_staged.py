@@ -226,6 +226,7 @@ class _Solve(eqx.Module):
     n_peak: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
     gravity_turn: bool = eqx.field(static=True)
+    ground: bool = eqx.field(static=True, default=True)
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()
 
     def _step_ts(self, tau, motor):
@@ -259,7 +260,8 @@ class _Solve(eqx.Module):
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(_vector_field), diffrax.Dopri8(), 0.0, 1.0, None, y, args=args,
             saveat=diffrax.SaveAt(subs=subs), stepsize_controller=controller,
-            event=diffrax.Event(_below_ground, root_finder=optx.Newton(rtol=1e-12, atol=1e-12)),
+            event=(diffrax.Event(_below_ground, root_finder=optx.Newton(rtol=1e-12, atol=1e-12))
+                   if self.ground else None),
             adjoint=self.adjoint, max_steps=self.max_steps, throw=False)
         y_end = sol.ys[0][-1]
         status = solve_status(sol.result, y_end)
@@ -360,6 +362,7 @@ def fly_staged(
     max_steps: int = 16384,
     adjoint: diffrax.AbstractAdjoint | None = None,
     deviation: StagedDeviation | None = None,
+    ground: bool = True,
 ) -> StagedFlight:
     """Fly `vehicle` (a StagedVehicle; its plan is built here) with a `StagedDesign` from
     `site` on `planet`; differentiable with respect to every array of the design, site and
@@ -367,7 +370,9 @@ def fly_staged(
     program). n_save > 0 also samples each phase at n_save points; n_peak ≥ 2 finds the loads'
     peaks (`StagedFlight.loads`) from n_peak samples a phase. A failed phase sets the
     status; later phases still run from its (frozen) state but do not clear it. `deviation`
-    flies the vehicle as a dispersion drew it (None: as given)."""
+    flies the vehicle as a dispersion drew it (None: as given). ground=False flies on through
+    the planet instead of ending at the ground (an optimiser's iterates may pass below it on
+    their way; the event costs about a sixth of a flight's time)."""
     if not isinstance(vehicle, StagedVehicle):
         raise ValueError(f"vehicle = {type(vehicle).__name__} is not a StagedVehicle")
     if isinstance(n_peak, bool) or not isinstance(n_peak, int) or n_peak < 0 or n_peak == 1:
@@ -394,7 +399,7 @@ def fly_staged(
     solve = _Solve(planet=planet, vehicle=flown, rtol=jnp.asarray(rtol, dtype=float),
                    atol=jnp.asarray(atol, dtype=float), n_knots=int(pitch.shape[1]),
                    n_save=int(n_save), n_peak=int(n_peak), max_steps=int(max_steps),
-                   gravity_turn=attitude is None, adjoint=adjoint)
+                   gravity_turn=attitude is None, ground=bool(ground), adjoint=adjoint)
     # The payload rides to the end: a change of it shifts every mass by the same amount.
     extra = 0.0 if design.payload_kg is None else design.payload_kg - vehicle.payload_kg
     if design.payload_kg is not None:
