@@ -73,8 +73,25 @@ def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-@dataclasses.dataclass(frozen=True)
-class MonteCarloResult:
+class InsertionTally:
+    """The insertion probability of a Monte Carlo result with fields `n` and `inserted` (n,),
+    and its Wilson 95 % interval: one home for both, the study's and a staged vehicle's."""
+
+    def __repr__(self) -> str:
+        return numeric_repr(self)
+
+    @property
+    def probability(self) -> float:
+        return float(np.mean(self.inserted)) if self.n else 0.0
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """Wilson 95 % interval of the insertion probability."""
+        return wilson_interval(int(np.sum(self.inserted)), self.n)
+
+
+@dataclasses.dataclass(frozen=True, repr=False)
+class MonteCarloResult(InsertionTally):
     """The outcome of `monte_carlo`.
 
     samples: parameter name → values (n,): every DESIGN_COLUMNS entry and every dispersed one.
@@ -94,18 +111,6 @@ class MonteCarloResult:
     wall_s: float
     stopped_early: bool
     n_requested: int
-
-    def __repr__(self) -> str:
-        return numeric_repr(self)
-
-    @property
-    def probability(self) -> float:
-        return float(np.mean(self.inserted)) if self.n else 0.0
-
-    @property
-    def interval(self) -> tuple[float, float]:
-        """Wilson 95 % interval of the insertion probability."""
-        return wilson_interval(int(np.sum(self.inserted)), self.n)
 
     def percentiles(self) -> dict:
         """Percentiles (PERCENTILES, nearest rank, so that an unbound orbit's ra = inf is a

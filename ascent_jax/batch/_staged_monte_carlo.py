@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from .._util import check_count, numeric_repr
+from .._util import check_count
 from ..flight import StagedDesign, StagedDeviation, StagedFlight
 from ..model import (
     EARTH,
@@ -29,7 +29,7 @@ from ..model import (
     reached_elements,
 )
 from ._dispersions import Dispersions, Normal, TruncatedNormal, sample_values
-from ._monte_carlo import MAX_SAMPLES, SEED_MAX, wilson_interval
+from ._monte_carlo import MAX_SAMPLES, SEED_MAX, InsertionTally
 from ._staged import fly_staged_batch
 
 __all__ = ["StagedMonteCarloResult", "default_staged_dispersions", "staged_monte_carlo"]
@@ -38,8 +38,8 @@ _SITE_FIELDS = ("latitude_deg", "longitude_deg", "azimuth_deg", "v0_kms", "gamma
                 "altitude_km")
 
 
-@dataclasses.dataclass(frozen=True)
-class StagedMonteCarloResult:
+@dataclasses.dataclass(frozen=True, repr=False)
+class StagedMonteCarloResult(InsertionTally):
     """The outcome of `staged_monte_carlo`.
 
     samples: parameter name → values (n,), for every dispersed parameter.
@@ -58,18 +58,6 @@ class StagedMonteCarloResult:
     target: ElementTarget
     tolerances: dict
     wall_s: float
-
-    def __repr__(self) -> str:
-        return numeric_repr(self)
-
-    @property
-    def probability(self) -> float:
-        return float(np.mean(self.inserted)) if self.n else 0.0
-
-    @property
-    def interval(self) -> tuple[float, float]:
-        """Wilson 95 % interval of the insertion probability."""
-        return wilson_interval(int(np.sum(self.inserted)), self.n)
 
 
 def default_staged_dispersions(vehicle: StagedVehicle) -> Dispersions:
