@@ -57,13 +57,13 @@ def _as_batch(designs: StagedDesign, n: int, n_free: int) -> StagedDesign:
     return StagedDesign(free=free, attitude=attitude, payload_kg=payload)
 
 
-def _axes(tree, batched: bool):
-    """vmap axes of a tree: 0 on every array leaf with a leading member axis (batched), else
-    None."""
-    return jax.tree.map(lambda x: 0 if batched and np.ndim(x) > 0 else None, tree)
+def _axes(tree):
+    """vmap axes of a tree: 0 on every array leaf (it has the member axis), None on a scalar
+    (one for all)."""
+    return jax.tree.map(lambda x: 0 if np.ndim(x) > 0 else None, tree)
 
 
-def _program(vehicle, rtol, atol, axes):
+def _program(vehicle, axes):
     """The compiled batch of `vehicle` for the vmap axes `axes` (memoised by value)."""
     def build():
         @eqx.filter_jit
@@ -113,8 +113,8 @@ def fly_staged_batch(
     batched = jax.tree.map(lambda x: jnp.asarray(x, dtype=float) if isinstance(x, float | int)
                            and not isinstance(x, bool) else x,
                            (designs, deviations, sites, planet))
-    axes = tuple(_axes(tree, True) for tree in batched)
-    run = _program(vehicle, rtol, atol, axes)
+    axes = tuple(_axes(tree) for tree in batched)
+    run = _program(vehicle, axes)
     tol = jnp.asarray([rtol, atol], dtype=float)
     mesh = mesh_of(devices)
     n_dev = mesh.devices.size
