@@ -92,6 +92,8 @@ else:
     from .model import PARAMETERS as PARAMETERS
     from .model import Parameter as Parameter
     from .model import Steering as Steering
+    from .model import Guidance as Guidance
+    from .model import Ignition as Ignition
     from .model import OMEGA_EARTH_RAD_S as OMEGA_EARTH_RAD_S
     from .model import relative_velocity as relative_velocity
 
@@ -196,25 +198,24 @@ else:
 __all__ = [
     "BURN_PHASES", "CALIBRATION_PARAMETERS", "COAST_PHASES", "DEFAULT_DISPERSIONS",
     "DESIGN_VARIABLES", "EXTRA_VARIABLES", "G0_KMS2", "INJECTION", "LIMIT_NAMES", "METHODS",
-    "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_FREE",
-    "PHASES", "RATIO_RANGES", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM",
-    "STUDY_PICKS", "TARGET", "BVPSolution", "BVPStatus", "BVPTrajectory", "BatchFlight",
-    "BatchTiming", "CalibrationResult", "Catalogue", "CatalogueScreen", "Config", "Conic",
-    "Design", "DesignBounds", "DesignSpace", "Dispersions", "ExponentialAtmosphere",
-    "FitStatus", "Flight", "GrainFit", "GrainFitStatus", "KernelOptions", "Limits", "Loads",
-    "MassRatioWarning", "MonteCarloResult", "Motor", "Normal", "ObjectiveTerms",
-    "Observations", "OptimizeResult", "OptimizeStop", "OrbitTarget", "OrbitalElements",
-    "Parameter", "PayloadResult", "PayloadStop", "PhasePlan", "ReferenceFlight", "Scenario",
-    "SelectionResult", "StageRatios", "State", "Status", "Steering", "StudyRow",
-    "SweepResult", "SweepTiming", "Trajectory", "TruncatedNormal", "USStandardAtmosphere1976",
-    "Uniform", "UnknownMotorError", "Vehicle", "apsis_residual_km", "bates_stack",
-    "bvp_status_name", "calibrate", "catalogue_mean_isp", "catalogue_screen", "coast_grid",
-    "default_config_toml", "delta_v_budget", "density_kgm3", "design_bounds",
-    "design_objective", "design_space", "drag_kN", "equations_of_motion", "fit_grain",
-    "fitted_flights", "fly", "fly_batch", "liftoff_thrust_to_weight", "load_catalogue",
-    "load_config", "load_dispersions", "load_observations", "maximize_payload", "monte_carlo",
-    "objective_and_gradient", "optimize_design", "orbital_elements", "payload_space",
-    "phase_plan", "phase_warnings", "printed_sigma", "reached", "reached_target",
+    "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_FREE", "PHASES",
+    "RATIO_RANGES", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM", "STUDY_PICKS", "TARGET",
+    "BVPSolution", "BVPStatus", "BVPTrajectory", "BatchFlight", "BatchTiming", "CalibrationResult",
+    "Catalogue", "CatalogueScreen", "Config", "Conic", "Design", "DesignBounds", "DesignSpace",
+    "Dispersions", "ExponentialAtmosphere", "FitStatus", "Flight", "GrainFit", "GrainFitStatus",
+    "Guidance", "Ignition", "KernelOptions", "Limits", "Loads", "MassRatioWarning",
+    "MonteCarloResult", "Motor", "Normal", "ObjectiveTerms", "Observations", "OptimizeResult",
+    "OptimizeStop", "OrbitTarget", "OrbitalElements", "Parameter", "PayloadResult", "PayloadStop",
+    "PhasePlan", "ReferenceFlight", "Scenario", "SelectionResult", "StageRatios", "State",
+    "Status", "Steering", "StudyRow", "SweepResult", "SweepTiming", "Trajectory",
+    "TruncatedNormal", "USStandardAtmosphere1976", "Uniform", "UnknownMotorError", "Vehicle",
+    "apsis_residual_km", "bates_stack", "bvp_status_name", "calibrate", "catalogue_mean_isp",
+    "catalogue_screen", "coast_grid", "default_config_toml", "delta_v_budget", "density_kgm3",
+    "design_bounds", "design_objective", "design_space", "drag_kN", "equations_of_motion",
+    "fit_grain", "fitted_flights", "fly", "fly_batch", "liftoff_thrust_to_weight",
+    "load_catalogue", "load_config", "load_dispersions", "load_observations", "maximize_payload",
+    "monte_carlo", "objective_and_gradient", "optimize_design", "orbital_elements",
+    "payload_space", "phase_plan", "phase_warnings", "printed_sigma", "reached", "reached_target",
     "reference_flight", "relative_velocity", "select_motors", "solve_reference",
     "solve_reference_for_gamma0", "specific_forces", "state_from_elements", "status_name",
     "study_table6", "sweep", "trajectory_distance", "use_all_cores", "use_compilation_cache",

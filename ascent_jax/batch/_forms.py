@@ -100,6 +100,15 @@ class KernelForm:
             return y[2]
         return (y[1] * y[4] + y[2] * y[5] + y[3] * y[6]) / self.radius(y)
 
+    def radial_horizontal(self, y):
+        """(r km, radial speed km/s, horizontal speed km/s), inertial (an ignition trigger's
+        inputs, as `flight.Form.radial_horizontal`)."""
+        if self.name == "polar":
+            return y[1], y[2], y[3]
+        v_r = self.radial_rate(y)
+        v2 = y[4] * y[4] + y[5] * y[5] + y[6] * y[6]
+        return self.radius(y), v_r, jnp.sqrt(jnp.maximum(v2 - v_r * v_r, 0.0))
+
     # ---- the error as (x, r, V, γ, m) ------------------------------------------------------
 
     def speed_angle(self, y, scenario):

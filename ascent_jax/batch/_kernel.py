@@ -39,8 +39,10 @@ from ..flight import (
     PHASE_STAGE,
     PhasePlan,
     drop_structure,
+    entry_duration,
     hermite_argmax,
     hermite_max,
+    phase_triggers,
 )
 from ..model import (
     G0_KMS2,
@@ -48,6 +50,7 @@ from ..model import (
     Status,
     ambient_pressure_Pa,
     dynamic_pressure_of_density_kPa,
+    trigger_margin,
 )
 from ._forms import KernelForm
 from ._window import KernelMotors, last_knot
@@ -62,6 +65,8 @@ _N_STAGES = 13  # b_sol and b_error vanish on the 14th (FSAL) stage, so it is ne
 
 # The impact is located to this distance from that level, km (1 µm).
 _IMPACT_TOL_KM = 1e-9
+# An ignition trigger is located to this time from its margin's zero (|g| ≤ it · |ġ|), s.
+_TRIGGER_TOL_S = 1e-11
 _STAGE_OF = np.asarray(PHASE_STAGE, np.int32)  # past the last phase: the last stage
 
 _GUESS = 0.01
@@ -217,6 +222,12 @@ class Member(eqx.Module):
     max_q_t: Array
     max_axial: Array
     max_axial_t: Array
+    firing: Array | None = None
+    """A guided member's ignition trigger is being located (None unguided); trig_h, trig_g,
+    trig_gd: the step, the trigger's margin and its rate at the trial step that crossed zero."""
+    trig_h: Array | None = None
+    trig_g: Array | None = None
+    trig_gd: Array | None = None
 
     def replace(self, **changes) -> "Member":
         return dataclasses.replace(self, **changes)
@@ -293,9 +304,11 @@ def init_member(form: KernelForm, start: Start, plan: PhasePlan, vehicle, scenar
         scenario=scenario, air=form.air(y, scenario),
         **{k: jnp.asarray(v, float) for k, v in zip(LOAD_KEYS, start.loads0, strict=True)},
     )
+    if scenario.guidance is not None:
+        c = c.replace(firing=no, trig_h=zero, trig_g=zero, trig_gd=zero)
     c = _freeze(c, c.status != Status.RUNNING, c.y, c.t_start)
     # Enter the first phase that has a length (phases of zero length end where they start).
-    c = _enter(c, c.phase - 1, c.y, c.t_start, member_active(c), motors)
+    c = _enter(form, c, c.phase - 1, c.y, c.t_start, member_active(c), motors)
     # The loads at the start, with the thrust of the phase it enters (an ignition's jump).
     win = _window(c, motors)
     q, _, ax, _ = _loads_at(form, c, c.air, c.y[form.mass_index], c.t_start,
@@ -357,11 +370,33 @@ def _loads_at(form: KernelForm, c: Member, air, m, t, push):
     return q, q_dot, a_along / G0_KMS2, axial_dot / G0_KMS2
 
 
-def _first_step(c: Member, p_new):
+def _durations(form: KernelForm, c: Member, y, t):
+    """The duration of each phase were it entered at (y, t), s (6,): the plan's, or for a guided
+    flight its triggers' (`flight.entry_duration`)."""
+    if c.scenario.guidance is None:
+        return c.plan.duration_s
+    return entry_duration(c.plan.duration_s, phase_triggers(c.scenario.guidance),
+                          form.radial_horizontal(y), t, c.scenario)
+
+
+def _margin(form: KernelForm, c: Member, y):
+    """(g, ġ): the current phase's trigger margin at y and its rate along the flight (units of
+    `model.trigger_margin` and per s; g = 1 in a phase without a trigger)."""
+    triggers = phase_triggers(c.scenario.guidance)
+    code, value = _pick_int(triggers.code, c.phase), _pick(triggers.value, c.phase)
+
+    def g(z):
+        return trigger_margin(code, value, *form.radial_horizontal(z), c.scenario.mu_km3_s2)
+
+    rate = form.rhs(y, c.thrust, c.mdot, c.vehicle, c.scenario)
+    return jax.jvp(g, (y,), (rate,))
+
+
+def _first_step(c: Member, p_new, durations):
     """Upper bound of the first step of phase p_new, normalised: the last physical step carried
     over (a short burn after a long coast is then one step), at most H_MAX_FIRST of the phase.
     `_rk_step` lowers it further to Hairer's starting guess."""
-    tau_new = _pick(c.plan.duration_s, p_new)
+    tau_new = _pick(durations, p_new)
     carried = c.h * c.tau / jnp.where(tau_new > 0, tau_new, 1.0)
     # At liftoff there is no previous step (tau = 0): Hairer's guess alone.
     return jnp.where(c.tau > 0, jnp.clip(carried, 1e-12, H_MAX_FIRST), H_MAX_FIRST)
@@ -380,14 +415,16 @@ def _freeze(c: Member, stop, y, t) -> Member:
                      y=tuple(jnp.where(stop, a, b) for a, b in zip(y, c.y, strict=True)))
 
 
-def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
+def _enter(form: KernelForm, c: Member, p_done, y, t, go,
+           motors: KernelMotors | None) -> Member:
     """Where `go`: the flight is at (y, t) after phase `p_done` (structure dropped). Enter the
     next phase with a length; the zero-length phases in between end at (y, t). After the last
     phase, or where the next is at or past `stop_phase`, the member is OK and keeps the step
     and duration of the phase it finished. A phase that burns a table starts at its entry
     knot."""
     ids = jnp.arange(N_PHASES, dtype=jnp.int32)
-    ahead = (ids > p_done) & (c.plan.duration_s > 0.0)
+    durations = _durations(form, c, y, t)
+    ahead = (ids > p_done) & (durations > 0.0)
     p_new = jnp.where(jnp.any(ahead), jnp.argmax(ahead).astype(jnp.int32), N_PHASES)
     skipped = ((ids > p_done) & (ids < p_new) & go)
     ends = jnp.where(skipped[:, None], jnp.stack(y)[None, :], c.ends)
@@ -407,8 +444,8 @@ def _enter(c: Member, p_done, y, t, go, motors: KernelMotors | None) -> Member:
                                       c.table_phase),
                       stage=sel(jnp.asarray(_STAGE_OF)[jnp.minimum(p_new, N_PHASES - 1)], c.stage))
     return c.replace(ends=ends, ends_t=ends_t, status=status, phase=sel(p_new, c.phase),
-                     s=sel(0.0, c.s), h=sel(_first_step(c, p_new), c.h),
-                     first=go | c.first, tau=sel(_pick(c.plan.duration_s, p_new), c.tau),
+                     s=sel(0.0, c.s), h=sel(_first_step(c, p_new, durations), c.h),
+                     first=go | c.first, tau=sel(_pick(durations, p_new), c.tau),
                      thrust=sel(_pick(c.plan.thrust_kN, p_new), c.thrust),
                      mdot=sel(_pick(c.plan.mdot_kgs, p_new), c.mdot))
 
@@ -442,21 +479,40 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
     win = _window(c, motors)
     # A table phase's step ends at its window's end at the latest (`_window`).
     reach = 1.0 if win is None else jnp.where(c.table_phase, jnp.minimum(win.end, 1.0), 1.0)
-    h = jnp.where(loc, h_loc, jnp.minimum(c.h, reach - s))
+    h = jnp.minimum(c.h, reach - s)
+    guided = c.scenario.guidance is not None
+    fire = jnp.array(False)
+    if guided:
+        # Locating an ignition trigger: the same re-stepping as an impact's, on its margin.
+        fire = c.firing
+        g0, gd0 = _margin(form, c, y)
+        h_fire = _hermite_crossing(g0, c.trig_g, c.trig_h * ta * gd0,
+                                   c.trig_h * ta * c.trig_gd, 0.0) * c.trig_h
+        h = jnp.where(fire, h_fire, h)
+    h = jnp.where(loc, h_loc, h)
     t_at = None if c.scenario.steering is None else (
         lambda node, hh: c.t_start + ta * (s + node * hh))
     y_new, err, h = _rk_step(form, y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
-                             c.first & ~loc, rtol, atol, t_at, win, s, c.table_phase)
+                             c.first & ~loc & ~fire, rtol, atol, t_at, win, s, c.table_phase)
     r_new, vr_new = form.radius(y_new), form.radial_rate(y_new)
 
     err_norm = _error_norm(form, y, y_new, err, c.scenario, rtol, atol)
     finite = jnp.all(jnp.isfinite(jnp.stack(y_new))) & jnp.isfinite(err_norm)
-    # While locating an impact the steps are shorter than one already accepted.
-    ok = active & finite & ((err_norm <= 1.0) | loc)
+    # While locating an impact or a trigger the steps are shorter than one already accepted.
+    ok = active & finite & ((err_norm <= 1.0) | loc | fire)
     crossed = ok & (r_new < IMPACT_RADIUS_KM)
     hit = ok & loc & ((jnp.abs(r_new - IMPACT_RADIUS_KM) <= _IMPACT_TOL_KM)
                       | (crossed & (h <= _H_MIN)))
-    take = ok & ~crossed & ~hit  # an ordinary accepted step (or an advance while locating)
+    # The ground comes first: a trigger crossed on the way to an impact is not an ignition.
+    fired = trig_hi = jnp.array(False)
+    if guided:
+        g1, gd1 = _margin(form, c, y_new)
+        trig_crossed = ok & ~loc & ~crossed & (g1 <= 0.0)
+        fired = ok & fire & ~crossed & ((jnp.abs(g1) <= _TRIGGER_TOL_S * jnp.abs(gd1))
+                                        | (trig_crossed & (h <= _H_MIN)))
+        trig_hi = trig_crossed & ~fired
+    # An ordinary accepted step (or an advance while locating)
+    take = ok & ~crossed & ~hit & ~trig_hi
 
     # I-controller, as diffrax's PIDController with its defaults for Dopri8 (error order 9,
     # safety 0.9; a kept step never shrinks the next one, a rejected one shrinks it by ≥ 0.9).
@@ -477,10 +533,18 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
     s_new = s + h
     if win is not None:
         # A step to the window's end lands on its knot exactly, so that the knot is passed.
-        s_new = jnp.where(~loc & (h >= reach - s), reach, s_new)
+        s_new = jnp.where(~loc & ~fire & (h >= reach - s), reach, s_new)
     s_acc = jnp.where(moved, s_new, s)
     locating = (loc | crossed) & ~hit
-    c = c.replace(y=y_acc, s=s_acc, h=jnp.where(take & ~loc, h_next, jnp.where(ok, c.h, h_next)),
+    firing = (fire | trig_hi) & ~fired & ~locating
+    if guided:
+        c = c.replace(firing=firing,
+                      trig_h=jnp.where(trig_hi, h, jnp.where(take & fire, c.trig_h - h,
+                                                             c.trig_h)),
+                      trig_g=jnp.where(trig_hi, g1, c.trig_g),
+                      trig_gd=jnp.where(trig_hi, gd1, c.trig_gd))
+    controlled = take & ~loc & ~fire
+    c = c.replace(y=y_acc, s=s_acc, h=jnp.where(controlled, h_next, jnp.where(ok, c.h, h_next)),
                   peak_r=peak, steps=steps, locating=locating, bracket_h=h_hi,
                   first=c.first & ~ok, bracket_r=jnp.where(new_hi, r_new, c.bracket_r),
                   bracket_vr=jnp.where(new_hi, vr_new, c.bracket_vr),
@@ -496,17 +560,18 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
     status = jnp.where(hit, Status.IMPACT, jnp.where(bad, Status.NONFINITE, c.status))
     c = c.replace(status=status.astype(jnp.int32))
 
-    # The end of the phase: record it, drop the stage's structure, enter the next phase.
-    done = take & ~locating & (s_acc >= 1.0 - 1e-12)
+    # The end of the phase (or an ignition's trigger): record it, drop the stage's structure,
+    # enter the next phase.
+    done = (take & ~locating & ~firing & (s_acc >= 1.0 - 1e-12)) | (fired & ~locating)
     ids = jnp.arange(N_PHASES, dtype=jnp.int32)
-    t_end = c.t_start + ta
+    t_end = c.t_start + (jnp.where(fired, ta * s_acc, ta) if guided else ta)
     at_p = (ids == c.phase) & done
     c = c.replace(ends=jnp.where(at_p[:, None], jnp.stack(y_acc)[None, :], c.ends),
                   ends_t=jnp.where(at_p, t_end, c.ends_t))
     k = form.mass_index
     y_drop = (y_acc[:k] + (drop_structure(y_acc[k], _pick(c.plan.drop_kg, c.phase), True),)
               + y_acc[k + 1:])
-    return _enter(c, c.phase, y_drop, t_end, done, motors)
+    return _enter(form, c, c.phase, y_drop, t_end, done, motors)
 
 
 def _track_loads(c: Member, form: KernelForm, win, y, y_new, s, h, moved) -> Member:

@@ -526,6 +526,10 @@ def sweep(
                          "staged vehicles\")")
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
+    if scenario.guidance is not None:
+        # The sweep flies the shared prefix up to coast 1 once and its fixed coasts after it.
+        raise ValueError("scenario.guidance: the sweep flies the design's fixed coasts; fly a "
+                         "guided grid with fly_batch instead")
     catalogue = load_catalogue() if catalogue is None else catalogue
     c1 = _grid("coast1_s", coast1_s, np.arange(301, dtype=float))
     c2 = _grid("coast2_s", coast2_s, None)

@@ -82,8 +82,13 @@ def _design_from_file(path, study):
     return d, dict(design_file=os.path.abspath(path), study=study)
 
 
-def sample_rows(result):
-    """samples.csv rows: the sampled parameters (sample-table names), then the outcomes."""
+IGNITION_COLUMNS = ("ignition2_s", "ignition3_s")
+"""samples.csv's last columns in a guided run: the realised ignition times of stages 2 and 3."""
+
+
+def sample_rows(result, ignitions: bool = False):
+    """samples.csv rows: the sampled parameters (sample-table names), then the outcomes, and
+    where `ignitions` (a guided run) the realised ignition times (IGNITION_COLUMNS)."""
     import numpy as np
 
     from ..model import status_name
@@ -95,6 +100,8 @@ def sample_rows(result):
             o.ra_km]
     tail = [np.rad2deg(np.asarray(o.inclination_rad)), f.loads.max_q_kPa, f.loads.max_q_t_s,
             f.loads.max_axial_g, f.loads.max_axial_t_s]
+    if ignitions:
+        tail += [f.phase_end_t_s[:, 1], f.phase_end_t_s[:, 3]]
     for i in range(result.n):
         yield ([repr(float(p[i])) for p in params] + [names[int(f.status[i])]]
                + [repr(float(c[i])) for c in outs] + [str(bool(result.inserted[i])).lower()]
@@ -163,7 +170,10 @@ def _cmd_dispersion(args) -> int:
             plot_ground_track(fan, fh, inserted=result.inserted[:k],
                               site=(float(scenario.latitude_deg), float(scenario.longitude_deg)),
                               title=f"ground tracks of the first {k} samples")
-        out.write_csv("samples.csv", [*result.samples, *OUTCOME_COLUMNS], sample_rows(result))
+        guided = scenario.guidance is not None
+        out.write_csv("samples.csv", [*result.samples, *OUTCOME_COLUMNS,
+                                      *(IGNITION_COLUMNS if guided else ())],
+                      sample_rows(result, ignitions=guided))
         summary = dict(result.summary(), design=dict(
             isp_s=np.asarray(design.isp_s).tolist(), mdot_kgs=np.asarray(design.mdot_kgs).tolist(),
             coast_s=np.asarray(design.coast_s).tolist(), **source),
@@ -172,6 +182,8 @@ def _cmd_dispersion(args) -> int:
                       azimuth_deg=float(scenario.azimuth_deg),
                       earth_rotation_rad_s=scenario.earth_rotation_rad_s),
             config=config.record(), rtol=args.rtol, model="docs/model.md")
+        if guided:
+            summary["guidance"] = scenario.guidance.record()
         path = out.write_json("summary.json", summary)
     print(f"wrote {path}, samples.csv and figures")
     return 0

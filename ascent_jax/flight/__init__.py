@@ -20,13 +20,16 @@ from ._phases import N_PHASES as N_PHASES
 from ._phases import PHASE_STAGE as PHASE_STAGE
 from ._phases import PHASES as PHASES
 from ._phases import PhasePlan as PhasePlan
+from ._phases import PhaseTriggers as PhaseTriggers
 from ._phases import constant_burn as constant_burn
 from ._phases import drop_structure as drop_structure
+from ._phases import entry_duration as entry_duration
 from ._phases import flown_vehicle as flown_vehicle
 from ._phases import inputs_finite as inputs_finite
 from ._phases import liftoff_thrust_to_weight as liftoff_thrust_to_weight
 from ._phases import padded_table as padded_table
 from ._phases import phase_plan as phase_plan
+from ._phases import phase_triggers as phase_triggers
 from ._phases import stage_of_phase as stage_of_phase
 from ._staged import StagedDesign as StagedDesign
 from ._staged import StagedDeviation as StagedDeviation
@@ -39,9 +42,10 @@ from ._warnings import phase_warnings as phase_warnings
 
 __all__ = [
     "BURN_PHASES", "CARTESIAN", "COAST_PHASES", "FLY_KEYS", "IMPACT_RADIUS_KM", "N_PHASES",
-    "PHASES", "PHASE_STAGE", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "StagedDesign",
-    "StagedDeviation", "StagedFlight", "StagedLoads", "StagedPlan", "Trajectory", "constant_burn",
-    "drop_structure", "flown_vehicle", "fly", "fly_staged", "form_of", "hermite_argmax",
-    "hermite_max", "inputs_finite", "liftoff_thrust_to_weight", "padded_table", "phase_plan",
-    "phase_samples", "phase_warnings", "stage_of_phase", "staged_plan",
+    "PHASES", "PHASE_STAGE", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "PhaseTriggers",
+    "StagedDesign", "StagedDeviation", "StagedFlight", "StagedLoads", "StagedPlan", "Trajectory",
+    "constant_burn", "drop_structure", "entry_duration", "flown_vehicle", "fly", "fly_staged",
+    "form_of", "hermite_argmax", "hermite_max", "inputs_finite", "liftoff_thrust_to_weight",
+    "padded_table", "phase_plan", "phase_samples", "phase_triggers", "phase_warnings",
+    "stage_of_phase", "staged_plan",
 ]

@@ -47,13 +47,22 @@ from ..model import (
     solve_status,
     status_name,
     steering_angle,
+    trigger_margin,
 )
 from ..model.motors import MotorTable
 from ..runtime import persistent_jit, release_if_crowded
 from ._forms import Form, form_of
 from ._limits import loads, phase_samples_and_rates
 from ._peaks import sampled_peak
-from ._phases import drop_structure, flown_vehicle, inputs_finite, phase_plan
+from ._phases import (
+    COAST_PHASES,
+    drop_structure,
+    entry_duration,
+    flown_vehicle,
+    inputs_finite,
+    phase_plan,
+    phase_triggers,
+)
 
 FLY_KEYS = ("status", "t_s", "x_km", "r_km", "V_kms", "gamma_deg", "m_kg",
             "a_km", "e", "rp_km", "ra_km", "inclination_deg", "V_rel_kms", "gamma_rel_deg",
@@ -143,6 +152,12 @@ class Flight(eqx.Module):
     @property
     def ok(self) -> Array:
         return self.status == Status.OK
+
+    @property
+    def ignition_t_s(self) -> Array:
+        """The realised ignition times of stages 2 and 3, shape (..., 2), s: the ends of coast 1
+        and coast 2 (a flight that stopped before an ignition gives the time it stopped)."""
+        return self.phase_end_t_s[..., list(COAST_PHASES)]
 
     def record(self) -> dict:
         """Plain data (keys FLY_KEYS): the status name, the final state (γ in degrees) and the
@@ -287,9 +302,10 @@ def _first_step(tau):
     return jax.lax.stop_gradient(jnp.where(long, _FIRST_STEP_S / safe, _FIRST_STEP))
 
 
-def _phase_status(sol, stopped, status, y_end):
-    """The flight's status after a phase: kept if it had already stopped, else from the solve."""
-    return jnp.where(stopped, status, solve_status(sol.result, y_end)).astype(jnp.int32)
+def _phase_status(result, stopped, status, y_end, ignition=None):
+    """The flight's status after a phase: kept if it had already stopped, else from the solve's
+    result (`ignition`: where an ignition trigger ended it, `solve_status`)."""
+    return jnp.where(stopped, status, solve_status(result, y_end, ignition)).astype(jnp.int32)
 
 
 def _controller(cfg: _Solver, thrust, tau):
@@ -304,11 +320,35 @@ def _controller(cfg: _Solver, thrust, tau):
     return diffrax.ClipStepSizeController(cfg.controller, step_ts=knots)
 
 
+# The ignition trigger's time is located to this, in the coast's normalised time (with Newton's
+# quadratic convergence the last step's error is far below it): 6e-10 s for a 600 s coast.
+_TRIGGER_TOL = 1e-12
+
+
+def _guided_event(cfg: _Solver, triggers):
+    """The event of a guided flight's phase: the ground impact, and the phase's ignition trigger
+    (its margin falling through zero; a phase without one never fires)."""
+    form, mu = cfg.form, cfg.scenario.mu_km3_s2
+
+    def trigger(t, y, args, **kwargs):
+        return trigger_margin(triggers.code, triggers.value,
+                              *form.radial_horizontal(form.flat(y)), mu)
+
+    return diffrax.Event((form.impact_condition, trigger), direction=(None, False),
+                         root_finder=optx.Newton(rtol=_TRIGGER_TOL, atol=_TRIGGER_TOL))
+
+
 def _phase(cfg: _Solver, carry, params):
     """One phase: solve it from `carry` = (state, time, stopped, status), drop the structure at
-    its end; returns the next carry and the phase's `_PhaseEnd`."""
+    its end; returns the next carry and the phase's `_PhaseEnd`. A guided flight's params end
+    with the phase's `PhaseTriggers`."""
     y, t, stopped, status = carry
-    tau, thrust, mdot, drop = params
+    tau, thrust, mdot, drop = params[:4]
+    triggers = params[4] if len(params) > 4 else None
+    event = cfg.event
+    if triggers is not None:
+        tau = entry_duration(tau, triggers, cfg.form.radial_horizontal(y), t, cfg.scenario)
+        event = _guided_event(cfg, triggers)
     # A stopped flight (impact, failure) stays frozen: zero duration, zero derivative.
     tau_eff = jnp.where(stopped, 0.0, tau)
     subs = list(cfg.subs)
@@ -323,7 +363,7 @@ def _phase(cfg: _Solver, carry, params):
         form.tree(y),
         args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario, t),
         saveat=diffrax.SaveAt(subs=subs), stepsize_controller=_controller(cfg, thrust, tau_eff),
-        adjoint=cfg.adjoint, event=cfg.event, max_steps=cfg.max_steps, throw=False,
+        adjoint=cfg.adjoint, event=event, max_steps=cfg.max_steps, throw=False,
     )
     saved = [form.flat(ys) for ys in sol.ys]
     # A stopped flight's state is its input, whatever the zero-length solve made of it (with a
@@ -331,7 +371,9 @@ def _phase(cfg: _Solver, carry, params):
     y_end = jnp.where(stopped, y, saved[0][-1])
     s_end = sol.ts[0][-1]
     t_end = jnp.where(stopped, t, t + tau_eff * s_end)
-    new_status = _phase_status(sol, stopped, status, y_end)
+    # An ignition ends the coast; only the ground event is an impact.
+    ignition = None if triggers is None else sol.event_mask[1]
+    new_status = _phase_status(sol.result, stopped, status, y_end, ignition)
     stopped_now = stopped | (new_status != Status.OK)
     # The structure is dropped at burnout; never after an impact or failure.
     k = form.mass_index
@@ -493,6 +535,8 @@ def _fly(design, vehicle, scenario, *, rtol, atol, max_steps, n_save, n_peak, t_
             jnp.where(bad_input, Status.NONFINITE, Status.OK).astype(jnp.int32))
     thrust = plan.thrust_kN if plan.tables is None else plan.tables
     params = (plan.duration_s, thrust, plan.mdot_kgs, plan.drop_kg)
+    if scenario.guidance is not None:
+        params = (*params, phase_triggers(scenario.guidance))
     (_, t_last, _, status), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p), init, params)
 
     form = cfg.form

@@ -124,6 +124,15 @@ class Form:
         return (y[..., 1] * y[..., 4] + y[..., 2] * y[..., 5] + y[..., 3] * y[..., 6]) / \
             self.radius(y)
 
+    def radial_horizontal(self, y):
+        """(r km, radial speed km/s, horizontal speed km/s), inertial, of flat state vectors
+        (..., size): what an ignition trigger's Keplerian prediction needs."""
+        if self.name == "planar":
+            return y[..., 1], y[..., 2] * jnp.sin(y[..., 3]), y[..., 2] * jnp.cos(y[..., 3])
+        v_r = self.radial_rate(y)
+        v2 = y[..., 4] ** 2 + y[..., 5] ** 2 + y[..., 6] ** 2
+        return self.radius(y), v_r, jnp.sqrt(jnp.maximum(v2 - v_r * v_r, 0.0))
+
     def radius_speed_angle(self, y):
         """(r km, V km/s, γ rad), inertial, of flat state vectors (..., size): what the orbit
         needs, without the place on the globe."""

@@ -8,15 +8,25 @@ Every integrator takes its phases, burn indices and impact level from here.
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float, Int
 
-from ..model import G0_KMS2, MU_KM3_S2, R_EARTH_KM, Design, Scenario, Vehicle
+from ..model import (
+    G0_KMS2,
+    MU_KM3_S2,
+    R_EARTH_KM,
+    Design,
+    Guidance,
+    Scenario,
+    Vehicle,
+    trigger_margin,
+)
 from ..model.motors import KNOT_FIELDS, ConstantMotor, MotorTable, expended_mass, total_impulse
 from ._forms import IMPACT_MARGIN_KM
 
 __all__ = ["BURN_PHASES", "COAST_PHASES", "IMPACT_RADIUS_KM", "N_PHASES", "PHASES",
-           "PHASE_STAGE", "PhasePlan", "constant_burn", "drop_structure", "flown_vehicle",
-           "inputs_finite", "liftoff_thrust_to_weight", "phase_plan", "stage_of_phase"]
+           "PHASE_STAGE", "PhasePlan", "PhaseTriggers", "constant_burn", "drop_structure",
+           "entry_duration", "flown_vehicle", "inputs_finite", "liftoff_thrust_to_weight",
+           "phase_plan", "phase_triggers", "stage_of_phase"]
 
 PHASES: tuple[str, ...] = ("burn1", "coast1", "burn2", "coast2", "burn3", "coast_final")
 """Names of the six flight phases, in flight order."""
@@ -157,6 +167,49 @@ def phase_plan(design: Design, vehicle: Vehicle, scenario: Scenario) -> PhasePla
         mdot_kgs=_interleave([design.mdot_kgs[n] for n in stages], (zero, zero), zero),
         drop_kg=_interleave([vehicle.structure_kg[n] for n in stages], (zero, zero), zero),
     )
+
+
+class PhaseTriggers(eqx.Module):
+    """The ignition triggers of a guided flight, per phase, each of shape (6,) in the order of
+    PHASES (docs/model.md, "Ignition triggers"). A phase whose `code` is not 0 (a coast before
+    an ignition, `model.TRIGGERS`) lasts until its trigger's margin falls to zero, at most
+    `max_coast_s`; the `final` phase lasts until t_final; every other phase keeps the plan's
+    duration."""
+
+    code: Int[Array, "6"]
+    value: Float[Array, "6"]
+    """The trigger's value in its margin's units (s, rad, km)."""
+    max_coast_s: Float[Array, "6"]
+    final: Bool[Array, "6"]
+
+
+def phase_triggers(guidance: Guidance) -> PhaseTriggers:
+    """The per-phase triggers of `guidance`'s two ignitions (coast 1 ends at stage 2's, coast 2
+    at stage 3's)."""
+    zero = jnp.zeros(())
+    ignitions = (guidance.ignition2, guidance.ignition3)
+    # A batch driver may carry the code as a float leaf: it is an exact small integer.
+    code = _interleave([jnp.zeros((), jnp.int32)] * 3,
+                       [jnp.asarray(i.code).astype(jnp.int32) for i in ignitions],
+                       jnp.zeros((), jnp.int32))
+    value = _interleave([zero] * 3, [i.margin_value() for i in ignitions], zero)
+    cap = _interleave([zero] * 3, [i.max_coast_s for i in ignitions], zero)
+    final = jnp.arange(N_PHASES) == N_PHASES - 1
+    return PhaseTriggers(code=code, value=value, max_coast_s=cap, final=final)
+
+
+def entry_duration(duration_s, triggers: PhaseTriggers, state_rvh, t_s, scenario: Scenario):
+    """The duration (s) of a guided flight's phase entered at time t_s from the inertial state
+    state_rvh = (r km, v_r km/s, v_h km/s) (`Form.radial_horizontal`); elementwise, so a (6,)
+    plan and triggers give every phase's duration were it entered there (a phase of zero length
+    ends where it starts, so the next one is entered at the same state).
+
+    A triggered coast lasts max_coast_s (its solve stops at the trigger), or 0 when its margin
+    is already ≤ 0; the final coast lasts until t_final; other phases keep `duration_s`."""
+    margin = trigger_margin(triggers.code, triggers.value, *state_rvh, scenario.mu_km3_s2)
+    coast = jnp.where(margin > 0, triggers.max_coast_s, 0.0)
+    final = jnp.maximum(scenario.t_final_s - t_s, 0.0)
+    return jnp.where(triggers.code > 0, coast, jnp.where(triggers.final, final, duration_s))
 
 
 def drop_structure(mass_kg, drop_kg, dropped):

@@ -36,8 +36,11 @@ from ..model import (
     PAYLOAD_READINGS,
     R_EARTH_KM,
     TARGET,
+    TRIGGERS,
     Catalogue,
     ExponentialAtmosphere,
+    Guidance,
+    Ignition,
     OrbitTarget,
     Scenario,
     USStandardAtmosphere1976,
@@ -179,6 +182,20 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
              "deg, + toward the vertical: the steering angle at each knot, linear between",
              "Steering and limits"),
     ),
+    "guidance": tuple(
+        key for n in (2, 3) for key in (
+            _Key(f"ignition{n}", "choice", None, " | ".join(f'"{t}"' for t in TRIGGERS),
+                 f"how stage {n} ignites: " + " | ".join(f'"{t}"' for t in TRIGGERS)
+                 + " (absent or \"coast\": after the design's fixed coast)",
+                 "Ignition triggers", TRIGGERS),
+            _Key(f"ignition{n}_value", "number", None,
+                 "s >= 0 (apoapsis_lead), deg in (-90, 90) (flight_path_angle), km > 0 "
+                 "(altitude)",
+                 f"the trigger's value: s before the predicted apoapsis, the flight-path angle "
+                 f"(deg) or the altitude (km) at which stage {n} ignites", "Ignition triggers"),
+            _Key(f"ignition{n}_max_coast_s", "number", None, "(0, inf) s",
+                 f"s: the longest coast before stage {n} (a trigger not met by then ignites it "
+                 "there; default 600)", "Ignition triggers"))),
 }
 
 _SECTION_TITLES = {
@@ -189,6 +206,7 @@ _SECTION_TITLES = {
     "steering": "A steering program of the thrust, delta(t), during the burns (Steering).",
     "motors": "The motors `fly` flies when no --motors, --isp or --mdot is given "
               "(Design.from_motors).",
+    "guidance": "Ignition of stages 2 and 3 on the vehicle's own state (Guidance).",
 }
 
 # Library argument names that differ from the file's keys (for error messages).
@@ -441,6 +459,26 @@ def _steering(values: dict, name: str) -> dict:
         raise ValueError(f"{name}: [steering] {err}") from None
 
 
+def _guidance(values: dict, name: str) -> dict:
+    """{"guidance": Guidance} of a [guidance] section (empty without one)."""
+    if not values:
+        return {}
+    ignitions = {}
+    for n in (2, 3):
+        trigger = values.get(f"ignition{n}", "coast")
+        value = values.get(f"ignition{n}_value")
+        if trigger != "coast" and value is None:
+            raise ValueError(f"{name}: [guidance] ignition{n}_value is missing; the trigger "
+                             f"{trigger!r} needs its value")
+        try:
+            ignitions[f"ignition{n}"] = Ignition(
+                trigger, 0.0 if value is None else value,
+                max_coast_s=values.get(f"ignition{n}_max_coast_s", 600.0))
+        except ValueError as err:
+            raise ValueError(f"{name}: [guidance] ignition{n}: {err}") from None
+    return {"guidance": Guidance(**ignitions)}
+
+
 def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
     _check_layout(data, name)
     given = frozenset(f"{s}.{k}" for s, table in data.items() for k in table)
@@ -468,6 +506,7 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
     kw = {k: sc[k] for k in ("v0_kms", "gamma0_deg", "t_final_s", "latitude_deg",
                              "longitude_deg", "azimuth_deg", "earth_rotation_rad_s") if k in sc}
     kw.update(_steering(values["steering"], name))
+    kw.update(_guidance(values["guidance"], name))
     try:
         if atmosphere == "us1976":
             kw["atmosphere"] = USStandardAtmosphere1976()

@@ -11,6 +11,7 @@ from .._util import check_batch_shapes, check_choice, check_range, is_concrete
 from ._atmosphere import ExponentialAtmosphere, FunctionAtmosphere
 from ._constants import MU_KM3_S2, OMEGA_EARTH_RAD_S, R_EARTH_KM
 from ._frames import basis
+from ._guidance import Guidance
 from ._parameters import check_field, domain_of
 from ._state import State
 from ._steering import Steering
@@ -60,6 +61,8 @@ class Scenario(eqx.Module):
         3-D ones on a rotating Earth), "planar" (only with ω = 0) or "cartesian" (always 3-D,
         e.g. to check the two against each other).
     steering: a `Steering` program δ(t) of the thrust (None: the gravity turn, δ = 0).
+    guidance: a `Guidance` (the ignition triggers of stages 2 and 3; None: the design's fixed
+        coasts, the default).
     """
 
     v0_kms: Float[Array, ""] = 0.01
@@ -76,6 +79,7 @@ class Scenario(eqx.Module):
     earth_rotation_rad_s: float = eqx.field(static=True, default=0.0, converter=_rotation_rate)
     equations: Literal["auto", "planar", "cartesian"] = eqx.field(static=True, default="auto")
     steering: Steering | None = None
+    guidance: Guidance | None = None
 
     @property
     def cartesian(self) -> bool:
@@ -89,6 +93,8 @@ class Scenario(eqx.Module):
         if self.steering is not None and not isinstance(self.steering, Steering):
             raise ValueError(f"steering = {self.steering!r} is not a Steering (knot times "
                              "t_s and angles angle_deg) or None")
+        if self.guidance is not None and not isinstance(self.guidance, Guidance):
+            raise ValueError(f"guidance = {self.guidance!r} is not a Guidance or None")
         if self.equations == "planar" and self.earth_rotation_rad_s != 0.0:
             raise ValueError(f"equations = 'planar' needs earth_rotation_rad_s = 0, not "
                              f"{self.earth_rotation_rad_s!r}: a turning Earth takes the flight "

@@ -35,14 +35,18 @@ def status_name(status) -> str:
     return enum_name(Status, status)
 
 
-def solve_status(result, y_end):
+def solve_status(result, y_end, ignition=None):
     """The Status of one diffrax solve (int32, batched like `result`): NONFINITE when the end
     state `y_end` (last axis: the state) holds a non-finite value, whatever the solver said;
     MAX_STEPS when it ran out of steps; IMPACT when the ground event stopped it; SOLVER_FAILED
-    on any other failure; OK otherwise."""
+    on any other failure; OK otherwise. `ignition`: where the solve's other event, an ignition
+    trigger, stopped it (its `event_mask` entry): that is an ordinary end, OK."""
     impact = result == diffrax.RESULTS.event_occurred
+    if ignition is not None:
+        impact = impact & ~ignition
     steps_out = result == diffrax.RESULTS.max_steps_reached
-    other = ~(impact | steps_out | (result == diffrax.RESULTS.successful))
+    other = ~(impact | steps_out | (result == diffrax.RESULTS.successful)
+              | (result == diffrax.RESULTS.event_occurred))
     nonfinite = ~jnp.all(jnp.isfinite(y_end), axis=-1)
     return jnp.select([nonfinite, steps_out, other, impact],
                       [Status.NONFINITE, Status.MAX_STEPS, Status.SOLVER_FAILED, Status.IMPACT],
