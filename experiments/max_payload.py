@@ -496,8 +496,8 @@ def _summary(records, target, scenario):
              f"target orbit: rp = {rp:.2f} km ({rp - aj.R_EARTH_KM:g} km), ra = {ra:.2f} km "
              f"({ra - aj.R_EARTH_KM:g} km); every optimum re-flown by fly at rtol 1e-12 and "
              "judged by the reach criterion:",
-             f"status ok, |ra - {ra:.2f} km| <= {aj.REACH_RA_TOL_KM:g} km, rp >= "
-             f"{aj.REACH_RP_MIN_KM:g} km (docs/model.md, \"Target orbit\")", "",
+             f"status ok, |ra - {ra:.2f} km| <= {float(target.ra_tol_km):g} km, rp >= "
+             f"{float(target.rp_min_km):g} km (docs/model.md, \"Target orbit\")", "",
              f"{'study':<6}{'payload kg':>11}{'gamma0':>8}{'Isp (s)':>22}{'mdot (kg/s)':>24}"
              f"{'coasts (s)':>16}{'stages (kg)':>22}{'reached':>9}{'dm/dra kg/km':>14}"
              f"{'wall s':>8}"]
@@ -537,7 +537,7 @@ def _run(args, out) -> int:
     result = dict(
         target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km),
                     inclination_deg=cfg.target.inclination_deg),
-        criterion=dict(status="ok", ra_tol_km=aj.REACH_RA_TOL_KM, rp_min_km=aj.REACH_RP_MIN_KM),
+        criterion=cfg.target.criterion(),
         constraint="the flight ends in the target orbit (rp, ra) = (rp*, ra*); the reach "
                    "criterion then holds with its slack unused (docs/model.md, Payload)",
         provenance=provenance(cfg.catalogue, rtol=1e-12, optimiser_rtol=1e-10),

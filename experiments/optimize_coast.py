@@ -27,8 +27,6 @@ import numpy as np
 import ascent_jax as aj
 from ascent_jax import (
     METHODS,
-    REACH_RA_TOL_KM,
-    REACH_RP_MIN_KM,
     Design,
     Status,
     apsis_residual_km,
@@ -222,7 +220,7 @@ def write_figures(out, plans, results, flights):
 def print_summary(records, target, path, wall_s):
     print(f"\ntarget orbit rp {float(target.rp_km):.2f} km, ra {float(target.ra_km):.2f} km; "
           f"reached when the status is ok, |ra − {float(target.ra_km):.2f}| ≤ "
-          f"{REACH_RA_TOL_KM:g} km and rp ≥ {REACH_RP_MIN_KM:g} km (docs/model.md, "
+          f"{float(target.ra_tol_km):g} km and rp ≥ {float(target.rp_min_km):g} km (docs/model.md, "
           "\"Target orbit\")")
     print(f"\n{'study':<6}{'Isp (s)':<22}{'mdot (kg/s)':<24}{'t_c1,t_c2 (s)':<16}"
           f"{'rp (km)':>10}{'ra (km)':>10}{'|ρ| km':>9}{'reached':>9}{'iter':>6}"
@@ -272,7 +270,8 @@ def _run(args, out) -> int:
     write_figures(out, plans, results, flights)
     document = dict(
         target=dict(rp_km=float(cfg.target.rp_km), ra_km=float(cfg.target.ra_km)),
-        criterion=dict(ra_tol_km=REACH_RA_TOL_KM, rp_min_km=REACH_RP_MIN_KM,
+        criterion=dict(ra_tol_km=float(cfg.target.ra_tol_km),
+                       rp_min_km=float(cfg.target.rp_min_km),
                        status="ok", model="docs/model.md, \"Target orbit\""),
         provenance=provenance(cfg.catalogue, rtol=CONFIRM_RTOL, optimiser_rtol=OPTIMISER_RTOL),
         config=cfg.record(), studies=records)

@@ -255,3 +255,4 @@ def test_guided_dispersion_cli_writes_ignition_columns(tmp_path, capsys):
     assert np.ptp(t3) > 0.1
     t2 = np.array([float(r["ignition2_s"]) for r in rows])
     assert np.all(t3 > t2)
+

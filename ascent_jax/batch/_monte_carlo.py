@@ -23,8 +23,6 @@ from .._util import check_count, check_range, json_number, numeric_repr
 from ..flight import BURN_PHASES
 from ..model import (
     PARAMETERS,
-    REACH_RA_TOL_KM,
-    REACH_RP_MIN_KM,
     TARGET,
     Design,
     OrbitTarget,
@@ -143,7 +141,7 @@ class MonteCarloResult(InsertionTally):
             ci_low=low, ci_high=high, ci_level=0.95, wall_s=self.wall_s,
             compile_s=self.compile_s, run_s=self.run_s, statuses=self.status_counts(),
             target=dict(rp_km=float(self.target.rp_km), ra_km=float(self.target.ra_km)),
-            criterion=dict(status="ok", ra_tol_km=REACH_RA_TOL_KM, rp_min_km=REACH_RP_MIN_KM),
+            criterion=self.target.criterion(),
             percentiles=self.percentiles(), dispersions=self.dispersions.as_dict())
 
 

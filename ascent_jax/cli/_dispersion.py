@@ -121,7 +121,6 @@ def _cmd_dispersion(args) -> int:
     )
     from ..flight import fly
     from ..io import OutputFolder
-    from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM
     from ..plotting import plot_apsides, plot_apsis_histograms, plot_fan, plot_ground_track
 
     integer("--n", args.n, 1, MAX_SAMPLES)
@@ -151,9 +150,7 @@ def _cmd_dispersion(args) -> int:
         print(f"insertion probability {result.probability:.4f} (95 % Wilson interval "
               f"{low:.4f} .. {high:.4f}), {int(result.inserted.sum())} of {result.n} samples; "
               f"statuses {result.status_counts()}")
-        print(f"reach criterion: status ok, |ra − {float(config.target.ra_km):g} km| ≤ "
-              f"{REACH_RA_TOL_KM:g} km, rp ≥ {REACH_RP_MIN_KM:g} km (docs/model.md, Target "
-              "orbit)")
+        print(config.target.criterion_text())
         print(site_text(scenario))
         k = min(FAN_SAMPLES, result.n)
         # After the samples' progress bar: the figures' flights compile a program of their own.

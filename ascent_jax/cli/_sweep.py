@@ -100,7 +100,7 @@ def verdict_lines(result, target, best: int = 5) -> list[str]:
     best coasts (flights with status ok)."""
     import numpy as np
 
-    from ..model import REACH_RA_TOL_KM, REACH_RP_MIN_KM, Status, reached
+    from ..model import Status, reached
 
     status = np.asarray(result.status)
     rp, ra = np.asarray(result.orbit.rp_km, dtype=float), np.asarray(result.orbit.ra_km,
@@ -108,7 +108,8 @@ def verdict_lines(result, target, best: int = 5) -> list[str]:
     hit = reached(status, rp, ra, target)
     n = len(result)
     lines = [f"reach the target (status ok, |ra − {float(target.ra_km):g} km| ≤ "
-             f"{REACH_RA_TOL_KM:g} km, rp ≥ {REACH_RP_MIN_KM:g} km): {int(hit.sum())} of {n} "
+             f"{float(target.ra_tol_km):g} km, rp ≥ {float(target.rp_min_km):g} km): "
+             f"{int(hit.sum())} of {n} "
              "flights"]
     score = np.where((status == int(Status.OK)) & np.isfinite(rp), rp, -np.inf)
     combos = {}

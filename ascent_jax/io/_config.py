@@ -167,6 +167,14 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
         _Key("inclination_deg", "number", None, "[0, 180], or leave it out for any plane",
              "deg, in [0, 180]: the target orbit's inclination (absent: any plane), e.g. 10.0",
              "Target orbit"),
+        _Key("ra_tol_km", "number", float(TARGET.ra_tol_km), "(0, inf)",
+             "km, > 0: the reach criterion's tolerance on |ra - ra*|", "Target orbit"),
+        _Key("rp_min_km", "number", float(TARGET.rp_min_km), f"({R_EARTH_KM:g}, inf)",
+             "km, > R_E: the reach criterion's least periapsis radius (about 99 km altitude)",
+             "Target orbit"),
+        _Key("inclination_tol_deg", "number", float(TARGET.inclination_tol_deg), "(0, 180]",
+             "deg: the reach criterion's tolerance on |i - i*| (with an inclination)",
+             "Target orbit"),
     ),
     "motors": tuple(
         _Key(f"stage{n}", "path", "", 'a catalogue code (e.g. "1D"), a motor file, or ""',
@@ -538,7 +546,9 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
         try:
             target = OrbitTarget(rp_km=tg.get("rp_km", float(TARGET.rp_km)),
                                  ra_km=tg.get("ra_km", float(TARGET.ra_km)),
-                                 inclination_deg=tg.get("inclination_deg"))
+                                 inclination_deg=tg.get("inclination_deg"),
+                                 **{k: tg[k] for k in ("ra_tol_km", "rp_min_km",
+                                                       "inclination_tol_deg") if k in tg})
         except ValueError as err:
             raise _library_error(name, "target", err) from None
     else:

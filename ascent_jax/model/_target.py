@@ -37,14 +37,24 @@ REACH_INCLINATION_TOL_DEG = 0.1
 class OrbitTarget(eqx.Module):
     """A target orbit by its apsis radii, km, both above the Earth's surface (R_E), and
     optionally its inclination, deg in [0, 180] (None: any plane). The inclination is a plain
-    number: it decides the length of the design residual."""
+    number: it decides the length of the design residual.
+
+    The reach criterion's tolerances (docs/model.md, "Target orbit") travel with it:
+    ra_tol_km (> 0; default 1 km) on |ra − ra*|, rp_min_km (> R_E; default 6477 km) the least
+    periapsis radius, inclination_tol_deg (in (0, 180]; default 0.1°) on |i − i*|. They are
+    plain numbers, used only where flights are judged."""
 
     rp_km: Float[Array, ""]
     ra_km: Float[Array, ""]
     inclination_deg: float | None = eqx.field(static=True)
+    ra_tol_km: Float[Array, ""]
+    rp_min_km: Float[Array, ""]
+    inclination_tol_deg: Float[Array, ""]
 
     def __init__(self, rp_km: Float[ArrayLike, ""], ra_km: Float[ArrayLike, ""],
-                 inclination_deg: float | None = None):
+                 inclination_deg: float | None = None, *,
+                 ra_tol_km: float = REACH_RA_TOL_KM, rp_min_km: float = REACH_RP_MIN_KM,
+                 inclination_tol_deg: float = REACH_INCLINATION_TOL_DEG):
         # NumPy for plain numbers, so that building one (TARGET at import) does not start a
         # JAX backend: the command line chooses the number of host devices first.
         self.rp_km = rp_km if isinstance(rp_km, jax.Array) else as_float_numpy("rp_km", rp_km)
@@ -53,12 +63,36 @@ class OrbitTarget(eqx.Module):
             check_range("inclination_deg", inclination_deg, 0.0, 180.0)
             inclination_deg = float(inclination_deg)
         self.inclination_deg = inclination_deg
+        # Values, not static fields: a target passed to a compiled design problem compiles
+        # nothing new for another tolerance (only the judging, in NumPy, reads them).
+        for name, value, lo, hi in (("ra_tol_km", ra_tol_km, 0.0, np.inf),
+                                    ("rp_min_km", rp_min_km, R_EARTH_KM, np.inf),
+                                    ("inclination_tol_deg", inclination_tol_deg, 0.0, 180.0)):
+            check_range(name, value, lo, hi, lo_open=True)
+            setattr(self, name, value if isinstance(value, jax.Array)
+                    else as_float_numpy(name, value))
 
     def __check_init__(self):
         if isinstance(self.rp_km, jax.core.Tracer) or isinstance(self.ra_km, jax.core.Tracer):
             return
         check_range("rp_km", self.rp_km, R_EARTH_KM, np.inf, lo_open=True)
         check_range("ra_km", self.ra_km, float(self.rp_km))
+
+    def criterion(self) -> dict:
+        """The reach criterion it judges by, as plain data (for result files)."""
+        out = dict(status="ok", ra_tol_km=float(self.ra_tol_km),
+                   rp_min_km=float(self.rp_min_km))
+        if self.inclination_deg is not None:
+            out["inclination_tol_deg"] = float(self.inclination_tol_deg)
+        return out
+
+    def criterion_text(self) -> str:
+        """One line: the reach criterion in words, with the model section it is defined in."""
+        inc = ("" if self.inclination_deg is None else
+               f", |i − {self.inclination_deg:g}°| ≤ {float(self.inclination_tol_deg):g}°")
+        return (f"reach criterion: status ok, |ra − {float(self.ra_km):g} km| ≤ "
+                f"{float(self.ra_tol_km):g} km, rp ≥ {float(self.rp_min_km):g} km{inc} "
+                "(docs/model.md, Target orbit)")
 
     @property
     def n_residuals(self) -> int:
@@ -83,7 +117,12 @@ class OrbitTarget(eqx.Module):
 
     def __repr__(self) -> str:
         inc = "" if self.inclination_deg is None else f", inclination_deg={self.inclination_deg:g}"
-        return f"OrbitTarget(rp_km={float(self.rp_km):.6g}, ra_km={float(self.ra_km):.6g}{inc})"
+        tols = "".join(f", {name}={float(getattr(self, name)):g}" for name, default in (
+            ("ra_tol_km", REACH_RA_TOL_KM), ("rp_min_km", REACH_RP_MIN_KM),
+            ("inclination_tol_deg", REACH_INCLINATION_TOL_DEG))
+            if float(getattr(self, name)) != default)
+        return (f"OrbitTarget(rp_km={float(self.rp_km):.6g}, ra_km={float(self.ra_km):.6g}{inc}"
+                f"{tols})")
 
 
 TARGET = OrbitTarget(rp_km=R_EARTH_KM + 100.0, ra_km=R_EARTH_KM + 200.0)
@@ -106,11 +145,14 @@ INJECTION = InjectionState(r_km=float(TARGET.ra_km), V_kms=7.75439, gamma_rad=0.
 
 
 def reached(status, rp_km, ra_km, target: OrbitTarget = TARGET, *,
-            ra_tol_km: float = REACH_RA_TOL_KM, rp_min_km: float = REACH_RP_MIN_KM,
+            ra_tol_km: float | None = None, rp_min_km: float | None = None,
             inclination_rad=None):
     """The reach criterion elementwise (NumPy): status OK, bound (finite ra),
-    |ra − ra*| ≤ ra_tol_km and rp ≥ rp_min_km; for a target with an inclination, also
-    |i − i*| ≤ REACH_INCLINATION_TOL_DEG (`inclination_rad` is then required)."""
+    |ra − ra*| ≤ ra_tol_km and rp ≥ rp_min_km (default: the target's); for a target with an
+    inclination, also |i − i*| ≤ its inclination_tol_deg (`inclination_rad` is then
+    required)."""
+    ra_tol_km = float(target.ra_tol_km) if ra_tol_km is None else ra_tol_km
+    rp_min_km = float(target.rp_min_km) if rp_min_km is None else rp_min_km
     ra = np.asarray(ra_km, dtype=float)
     ok = ((np.asarray(status) == int(Status.OK)) & np.isfinite(ra)
           & (np.abs(ra - float(target.ra_km)) <= ra_tol_km)
@@ -120,13 +162,13 @@ def reached(status, rp_km, ra_km, target: OrbitTarget = TARGET, *,
             raise ValueError("the target has an inclination; give the flights' "
                              "inclination_rad to judge them")
         inc = np.rad2deg(np.asarray(inclination_rad, dtype=float))
-        ok = ok & (np.abs(inc - target.inclination_deg) <= REACH_INCLINATION_TOL_DEG)
+        ok = ok & (np.abs(inc - target.inclination_deg) <= float(target.inclination_tol_deg))
     return ok
 
 
 def reached_target(flight, target: OrbitTarget = TARGET, *,
-                   ra_tol_km: float = REACH_RA_TOL_KM,
-                   rp_min_km: float = REACH_RP_MIN_KM) -> bool:
+                   ra_tol_km: float | None = None,
+                   rp_min_km: float | None = None) -> bool:
     """The reach criterion for one Flight (see the module docstring)."""
     return bool(reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
                         ra_tol_km=ra_tol_km, rp_min_km=rp_min_km,

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ..model import R_EARTH_KM, REACH_RA_TOL_KM, REACH_RP_MIN_KM
+from ..model import R_EARTH_KM
 from ._style import altitude_km, new_figure, save
 
 
@@ -14,10 +14,11 @@ def _apsides(result):
 
 
 def _box(ax, target, **kw):
-    ra_lo = float(target.ra_km) - REACH_RA_TOL_KM - R_EARTH_KM
-    ra_hi = float(target.ra_km) + REACH_RA_TOL_KM - R_EARTH_KM
-    rp_lo = REACH_RP_MIN_KM - R_EARTH_KM
-    rp_hi = min(float(target.ra_km) + REACH_RA_TOL_KM, ra_hi + R_EARTH_KM) - R_EARTH_KM
+    tol = float(target.ra_tol_km)
+    ra_lo = float(target.ra_km) - tol - R_EARTH_KM
+    ra_hi = float(target.ra_km) + tol - R_EARTH_KM
+    rp_lo = float(target.rp_min_km) - R_EARTH_KM
+    rp_hi = min(float(target.ra_km) + tol, ra_hi + R_EARTH_KM) - R_EARTH_KM
     ax.fill_between([ra_lo, ra_hi], rp_lo, rp_hi, color="tab:green", alpha=0.25, lw=0, **kw)
     ax.plot([ra_lo, ra_hi, ra_hi, ra_lo, ra_lo], [rp_lo, rp_lo, rp_hi, rp_hi, rp_lo],
             color="tab:green", lw=1.0)
@@ -59,9 +60,10 @@ def plot_apsides(result, path) -> str:
     h_rp, h_ra = altitude_km(rp), altitude_km(ra)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
     ra_c = float(result.target.ra_km) - R_EARTH_KM
+    rp_floor = float(result.target.rp_min_km) - R_EARTH_KM
     views = ((axes[0], _central(h_ra), _central(h_rp), "central 99 % of the samples"),
-             (axes[1], (ra_c - 5.0, ra_c + 5.0), (REACH_RP_MIN_KM - R_EARTH_KM - 40.0,
-                                                  ra_c + 5.0), "zoom on the reach box"))
+             (axes[1], (ra_c - 5.0, ra_c + 5.0), (rp_floor - 40.0, ra_c + 5.0),
+              "zoom on the reach box"))
     for ax, xlim, ylim, title in views:
         miss = ok & ~ins
         ax.scatter(h_ra[miss], h_rp[miss], s=1, color="tab:gray", alpha=0.4, rasterized=True,
@@ -100,11 +102,12 @@ def plot_apsis_histograms(result, path) -> str:
         ax.set_xlabel(label)
         ax.grid(True, alpha=0.3)
     a1.set_ylabel("samples")
-    a1.axvline(REACH_RP_MIN_KM, color="k", ls="--", lw=1, label=f"rp ≥ {REACH_RP_MIN_KM:g} km")
+    rp_min, tol = float(result.target.rp_min_km), float(result.target.ra_tol_km)
+    a1.axvline(rp_min, color="k", ls="--", lw=1, label=f"rp ≥ {rp_min:g} km")
     ra_t = float(result.target.ra_km)
-    for x in (ra_t - REACH_RA_TOL_KM, ra_t + REACH_RA_TOL_KM):
+    for x in (ra_t - tol, ra_t + tol):
         a2.axvline(x, color="k", ls="--", lw=1)
-    a2.plot([], [], color="k", ls="--", lw=1, label=f"ra* ± {REACH_RA_TOL_KM:g} km "
+    a2.plot([], [], color="k", ls="--", lw=1, label=f"ra* ± {tol:g} km "
             f"({ra_t:g} km)")
     a1.legend(fontsize=8)
     a2.legend(fontsize=8)
