@@ -54,7 +54,8 @@ def test_reproduction_without_reference_json_quotes_no_burnouts(tmp_path, monkey
 
 
 @pytest.mark.parametrize("name", ["calibrate_study", "reproduce_study", "optimize_coast",
-                                  "max_payload", "reference_trajectory", "design_grains"])
+                                  "max_payload", "reference_trajectory", "design_grains",
+                                  "guided_insertion"])
 def test_experiments_import(name, monkeypatch):
     """Each experiment's imports resolve against the package's layers (calibrate_study once
     imported fitted_flights from the design layer, where it does not live)."""
@@ -216,3 +217,28 @@ def test_max_payload_p1_alone_writes_its_study_and_the_result(tmp_path, monkeypa
     assert "P1 (1 of 1): reusing study_P1.json" in capsys.readouterr().err
     assert (out / "study_P1.json").read_text() == text
     assert json.loads((out / "result.json").read_text())["reused"] == ["P1"]
+
+
+@pytest.mark.slow
+def test_guided_insertion_writes_both_runs(tmp_path, monkeypatch, capsys):
+    """A small guided_insertion run, solved and flown for real: both runs on the same samples,
+    the guided one far more often in orbit, and its files."""
+    import csv
+
+    out = tmp_path / "gi"
+    exp = _experiment("guided_insertion", monkeypatch)
+    assert exp.main(["--n", "64", "--seed", "2", "--out", str(out)]) == 0
+    capsys.readouterr()
+    result = json.loads((out / "result.json").read_text())
+    for name in ("guided", "unguided"):
+        run = result[name]
+        assert run["n"] == 64 and set(run) >= {"probability", "interval", "wall_s", "rp_km_p01",
+                                               "rp_km_p99", "ra_km_p01", "ra_km_p99"}
+    assert result["guided"]["probability"] > result["unguided"]["probability"] + 0.5
+    assert result["design"]["payload_kg"] == pytest.approx(result["p1_payload_kg"] - 15.0)
+    assert result["guidance"]["steer"] == [2, 3]
+    samples = list(csv.DictReader(open(out / "samples.csv")))
+    assert len(samples) == 64 and {"ignition2_s", "ignition3_s"} <= set(samples[0])
+    controls = list(csv.DictReader(open(out / "controls.csv")))
+    assert {r["sample"] for r in controls} == {str(i) for i in range(64)}
+    assert (out / "apsides.png").stat().st_size > 10_000

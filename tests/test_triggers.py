@@ -176,6 +176,7 @@ def test_bad_ignition_names_the_field(trigger, value):
         Ignition(trigger, value)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ignition", [Ignition("flight_path_angle", 20.0),
                                       Ignition("altitude", 200.0),
                                       Ignition("apoapsis_lead", 30.0, max_coast_s=900.0)])

@@ -436,6 +436,20 @@ def _end_states(ends, ends_t, scenario):
     return final, phase_end, orbit_of(final, scenario.mu_km3_s2)
 
 
+def check_kernel_steering(scenario) -> None:
+    """ValueError where the batched kernel cannot fly a scenario's steering: closed-loop steering
+    (`monte_carlo` flies it with `fly`) or a recorded `CycleSteering` (fly it with `fly`)."""
+    from ..model import CycleSteering
+
+    if scenario.guidance is not None and scenario.guidance.steer:
+        raise ValueError(f"scenario.guidance.steer = {scenario.guidance.steer}: the batched "
+                         "kernel does not steer in guidance cycles yet; fly each member with "
+                         "fly (jax.vmap(fly)), or run monte_carlo, which does")
+    if isinstance(scenario.steering, CycleSteering):
+        raise ValueError("scenario.steering is a CycleSteering (a guided flight's record): the "
+                         "batched kernel does not step onto its cycles; re-fly it with fly")
+
+
 def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFlight:
     """Assemble the kernel's member outputs (NumPy) into a BatchFlight; `scenario` has the
     members' fields (leading axis n, or shared)."""
@@ -486,6 +500,7 @@ def fly_batch(
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
+    check_kernel_steering(scenario)
     options = kernel_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
                              first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1

@@ -24,6 +24,7 @@ from ..flight import BURN_PHASES
 from ..model import (
     PARAMETERS,
     TARGET,
+    CycleSteering,
     Design,
     OrbitTarget,
     Scenario,
@@ -34,7 +35,7 @@ from ..model import (
     static_atmosphere,
     status_name,
 )
-from . import _engine
+from . import _engine, _guided
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 from ._grains import check_grains, compile_dispersed, dispersed_tables, grain_stages
 
@@ -209,6 +210,12 @@ def monte_carlo(
     if not grain_stages(spec):
         design, motors = _engine.split_shared_motors(design)
         shared = _engine.Shared(motors=motors)
+    if isinstance(scenario.steering, CycleSteering):
+        _engine.check_kernel_steering(scenario)
+    if scenario.guidance is not None and scenario.guidance.steer:
+        return _steered(design, vehicle, scenario, spec, noms, grains, target, n=n, seed=seed,
+                        rtol=rtol, progress=progress, max_half_width=max_half_width,
+                        t_start=t_start)
     mesh = _engine.mesh_of(devices)
     size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
 
@@ -240,6 +247,29 @@ def monte_carlo(
                    n_requested=n,
                    compile_s=compile_s + sampler.get("compile_s", 0.0) + grains_compile_s,
                    run_s=run_s, t_start=t_start)
+
+
+def _steered(design, vehicle, scenario, spec, noms, grains, target, *, n, seed, rtol,
+             progress, max_half_width, t_start) -> MonteCarloResult:
+    """`monte_carlo` of a scenario whose guidance steers: every sample flown by `fly` in
+    vmapped chunks (`_guided`), with the same draws."""
+    if target.inclination_deg is not None:
+        raise ValueError(f"target.inclination_deg = {target.inclination_deg:g}: a steered "
+                         "flight's yaw turns its plane, which the planar equations do not "
+                         "follow, so its inclination cannot be judged; leave the target's "
+                         "inclination out")
+    if max_half_width is not None:
+        raise ValueError("max_half_width: a Monte Carlo whose guidance steers runs all n "
+                         "samples (its chunks are flown by fly); leave max_half_width None")
+    if design.motors is not None:
+        raise ValueError("scenario.guidance.steer: the guided law flies constant-thrust stages "
+                         "(its prediction knows a stage's thrust and mass flow); this design "
+                         "burns motor tables")
+    flight, values, compile_s, run_s = _guided.fly_steered_members(
+        lambda vals, k: _sampled(vals, design, vehicle, scenario, grains, k), spec, noms, seed,
+        n, design=design, vehicle=vehicle, scenario=scenario, rtol=rtol, progress=progress)
+    return _judged(flight, values, spec, noms, target, seed=seed, n_requested=n,
+                   compile_s=compile_s, run_s=run_s, t_start=t_start)
 
 
 _TABLE_SET = ("isp{}_s", "mdot{}_kgs", "isp_scale{}", "mdot_scale{}", "propellant{}_kg")
@@ -294,6 +324,15 @@ def _result(merged, drawn, spec, noms, design, vehicle, scenario, target, *, see
     values = {name: np.concatenate([dv[name] for dv in drawn])[:done] for name in spec}
     flight = _engine.flight_from_outputs(
         merged, _members(values, design, vehicle, scenario, done), None)
+    return _judged(flight, values, spec, noms, target, seed=seed, n_requested=n_requested,
+                   compile_s=compile_s, run_s=run_s, t_start=t_start)
+
+
+def _judged(flight, values, spec, noms, target, *, seed, n_requested, compile_s, run_s,
+            t_start) -> MonteCarloResult:
+    """The MonteCarloResult of the flown samples `flight` (a BatchFlight) with their drawn
+    `values`, judged by the target's criterion."""
+    done = len(flight)
     samples = {name: np.full(done, noms[name]) for name in DESIGN_COLUMNS} | values
     samples = {name: samples[name] for name in PARAMETERS if name in samples}
     return MonteCarloResult(

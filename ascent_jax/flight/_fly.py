@@ -14,7 +14,7 @@ The state vector is the scenario's form (`_forms`): planar on a non-rotating Ear
 3-D on a rotating one; the result is a `State` either way.
 """
 
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import diffrax
 import equinox as eqx
@@ -35,12 +35,14 @@ from .._util import (
 )
 from ..model import (
     R_EARTH_KM,
+    CycleSteering,
     Design,
     OrbitalElements,
     Scenario,
     State,
     Status,
     Vehicle,
+    burn_command,
     orbit_of,
     phase_thrust,
     relative_velocity,
@@ -51,6 +53,7 @@ from ..model import (
 )
 from ..model.motors import MotorTable
 from ..runtime import persistent_jit, release_if_crowded
+from ._cycles import empty_record, solve_cycles, steered_scenario, steered_windows
 from ._forms import Form, form_of
 from ._limits import loads, phase_samples_and_rates
 from ._peaks import sampled_peak
@@ -142,6 +145,10 @@ class Flight(eqx.Module):
     samples: State | None = None
     """The state at the times `t_samples_s` given to `fly`, shape (K,) (None if none)."""
     loads: Loads | None = None
+    controls: CycleSteering | None = None
+    """A steered guided flight's record: the commands of each cycle of its steered burns over
+    its open-loop steering (docs/model.md, "Closed-loop steering"); `fly` flies it as an
+    open-loop program. None unless the guidance steers."""
     earth_rotation_rad_s: float = eqx.field(static=True, default=0.0)
 
     _repr_names: ClassVar[dict] = {"status": status_name}
@@ -189,13 +196,12 @@ def _dense_loads(cfg: "_Solver", y, s, thrust, tau, t0):
 
 class _Solver(eqx.Module):
     """What every phase's diffeqsolve shares: the solver, its controller and impact event, the
-    saves (end, peak samples, dense samples) and the sample times."""
+    counts of its saves (peak samples, dense samples) and the sample times."""
 
     solver: diffrax.AbstractSolver
     adjoint: diffrax.AbstractAdjoint
     controller: diffrax.PIDController
     event: diffrax.Event
-    subs: list
     t_samples: Array | None
     vehicle: Vehicle
     scenario: Scenario
@@ -240,6 +246,27 @@ def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n
         raise ValueError(f"n_peak = {n_peak} is outside the valid range: 0 (no peak) or an "
                          "integer >= 3")
     check_count("n_save", n_save, 0)
+    _check_steering(design, scenario)
+
+
+def _check_steering(design, scenario) -> None:
+    """Closed-loop steering, and its records, fly the planar equations and constant-thrust
+    stages: its law predicts with them (docs/model.md, "Closed-loop steering")."""
+    steers = scenario.guidance is not None and scenario.guidance.steer
+    record = isinstance(scenario.steering, CycleSteering)
+    if not (steers or record):
+        return
+    what = "scenario.guidance.steer" if steers else "scenario.steering (a CycleSteering)"
+    if scenario.cartesian:
+        raise ValueError(f"{what}: closed-loop steering flies the planar equations of a "
+                         "non-rotating Earth; its yaw turns the trajectory plane, which they do "
+                         "not follow, and the Cartesian form does not take it yet")
+    if steers and design.motors is not None:
+        raise ValueError(f"{what}: the guidance law predicts a burn from its stage's constant "
+                         "thrust and mass flow; this design burns motor tables")
+    if steers and record:
+        raise ValueError(f"{what}: a recorded CycleSteering is flown open loop, without the "
+                         "guidance that steers; drop one of them")
 
 
 def _check_samples(t_samples_s) -> None:
@@ -266,11 +293,6 @@ def _check_samples(t_samples_s) -> None:
 def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_samples_s,
                  solver, adjoint) -> _Solver:
     form = form_of(scenario)
-    subs = [diffrax.SubSaveAt(t1=True)]
-    if n_peak:
-        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_peak)))
-    if n_save:
-        subs.append(diffrax.SubSaveAt(ts=jnp.linspace(0.0, 1.0, n_save)))
     t_samples = None if t_samples_s is None else jnp.atleast_1d(
         jnp.asarray(t_samples_s, dtype=float))
     return _Solver(
@@ -279,7 +301,7 @@ def _make_solver(vehicle, scenario, *, rtol, atol, max_steps, n_peak, n_save, t_
         controller=diffrax.PIDController(rtol=rtol, atol=atol, norm=form.norm),
         event=diffrax.Event(form.impact_condition,
                             root_finder=optx.Newton(rtol=rtol, atol=atol)),
-        subs=subs, t_samples=t_samples, vehicle=vehicle, scenario=scenario, form=form,
+        t_samples=t_samples, vehicle=vehicle, scenario=scenario, form=form,
         max_steps=max_steps, n_peak=n_peak, n_save=n_save)
 
 
@@ -308,72 +330,128 @@ def _phase_status(result, stopped, status, y_end, ignition=None):
     return jnp.where(stopped, status, solve_status(result, y_end, ignition)).astype(jnp.int32)
 
 
-def _controller(cfg: _Solver, thrust, tau):
+def _controller(cfg: _Solver, thrust, tau, t0, scenario):
     """The phase's step controller: a motor table's phase steps onto each knot, where its
     thrust and mass flow have kinks (a linear table) or second-derivative jumps (a cubic one).
     Why: a step across a kink is accurate to its error estimate, but the solution's derivative
     with respect to the knot's time (a grain's geometry moves every knot) is then 0.2 % off,
-    and the mass integral off by 1e-8."""
-    if not isinstance(thrust, MotorTable):
+    and the mass integral off by 1e-8. A recorded `CycleSteering` flown open loop steps onto
+    its cycle starts and window ends alike, where δ jumps."""
+    scale = jnp.where(tau > 0, tau, 1.0)
+    steps = []
+    if isinstance(thrust, MotorTable):
+        steps.append(jnp.clip(thrust.t_s / scale, 0.0, 1.0))
+    if isinstance(scenario.steering, CycleSteering) and scenario.guidance is None:
+        jumps = scenario.steering.jump_times()
+        steps.append(jnp.clip(jnp.where(jnp.isfinite(jumps), (jumps - t0) / scale, 1.0),
+                              0.0, 1.0))
+    if not steps:
         return cfg.controller
-    knots = jnp.clip(thrust.t_s / jnp.where(tau > 0, tau, 1.0), 0.0, 1.0)
-    return diffrax.ClipStepSizeController(cfg.controller, step_ts=knots)
+    return diffrax.ClipStepSizeController(cfg.controller, step_ts=jnp.sort(
+        jnp.concatenate(steps)))
 
 
-# The ignition trigger's time is located to this, in the coast's normalised time (with Newton's
-# quadratic convergence the last step's error is far below it): 6e-10 s for a 600 s coast.
-_TRIGGER_TOL = 1e-12
+# Newton's tolerance on an ignition trigger's time, in the coast's normalised time, and on its
+# margin's change: it stops once a step is below it (6e-8 s for a 600 s coast), and with its
+# quadratic convergence the time it returns is then off by about that step squared. Tighter,
+# the margin's own rounding (1e-13 s of a Keplerian time to apoapsis) can keep a batched
+# member from ever meeting the test.
+_TRIGGER_TOL = 1e-10
 
 
-def _guided_event(cfg: _Solver, triggers):
-    """The event of a guided flight's phase: the ground impact, and the phase's ignition trigger
-    (its margin falling through zero; a phase without one never fires)."""
+def _guided_event(cfg: _Solver, triggers, armed=True, ground=True):
+    """The event of a guided flight's phase: the ground impact (where `ground`), and the phase's
+    ignition trigger (its margin falling through zero; a phase without one never fires, nor one
+    not `armed`)."""
     form, mu = cfg.form, cfg.scenario.mu_km3_s2
 
-    def trigger(t, y, args, **kwargs):
-        return trigger_margin(triggers.code, triggers.value,
-                              *form.radial_horizontal(form.flat(y)), mu)
+    def impact(t, y, args, **kwargs):
+        return jnp.where(ground, form.impact_condition(t, y, args), 1.0)
 
-    return diffrax.Event((form.impact_condition, trigger), direction=(None, False),
+    def trigger(t, y, args, **kwargs):
+        margin = trigger_margin(triggers.code, triggers.value,
+                                *form.radial_horizontal(form.flat(y)), mu)
+        return jnp.where(armed, margin, 1.0)
+
+    return diffrax.Event((impact, trigger), direction=(None, False),
                          root_finder=optx.Newton(rtol=_TRIGGER_TOL, atol=_TRIGGER_TOL))
 
 
+class _Solved(NamedTuple):
+    """What a phase's solve (one diffeqsolve, or one per guidance cycle) leaves: the saved flat
+    states (the end state (1, size), then one array per grid of `ts_list`), the normalised time
+    it ended at, the solver's result, where an ignition trigger ended it (None without
+    triggers) and its accepted steps."""
+
+    saved: list
+    s_end: Array
+    result: diffrax.RESULTS
+    ignition: Array | None
+    steps: Array
+
+
+def _solve(cfg: _Solver, y, t0, tau, thrust, mdot, event, ts_list, scenario) -> _Solved:
+    """One diffeqsolve of a phase (or a cycle of one) of τ s from the flat state y at t0 s, in
+    its normalised time [0, 1], saving at the normalised times of each grid in `ts_list`."""
+    form = cfg.form
+    subs = [diffrax.SubSaveAt(t1=True)] + [diffrax.SubSaveAt(ts=ts) for ts in ts_list]
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(form.vector_field), cfg.solver, 0.0, 1.0, _first_step(tau),
+        form.tree(y), args=(tau, thrust, mdot, cfg.vehicle, scenario, t0),
+        saveat=diffrax.SaveAt(subs=subs), stepsize_controller=_controller(cfg, thrust, tau, t0,
+                                                                          scenario),
+        adjoint=cfg.adjoint, event=event, max_steps=cfg.max_steps, throw=False,
+    )
+    # An ignition ends the coast; only the ground event is an impact.
+    ignition = sol.event_mask[1] if isinstance(event.cond_fn, tuple) else None
+    return _Solved(saved=[form.flat(ys) for ys in sol.ys], s_end=sol.ts[0][-1],
+                   result=sol.result, ignition=ignition,
+                   steps=sol.stats["num_accepted_steps"])
+
+
 def _phase(cfg: _Solver, carry, params):
-    """One phase: solve it from `carry` = (state, time, stopped, status), drop the structure at
-    its end; returns the next carry and the phase's `_PhaseEnd`. A guided flight's params end
-    with the phase's `PhaseTriggers`."""
-    y, t, stopped, status = carry
+    """One phase: solve it from `carry` = (state, time, stopped, status[, program]), drop the
+    structure at its end; returns the next carry and the phase's `_PhaseEnd`. A guided flight's
+    params go on with the phase's `PhaseTriggers`; a steered one's with the phase's window
+    (`steered_windows`: 0 for stage 2's burn, 1 for stage 3's, −1 for a phase it does not
+    steer), and its carry holds the flight's `CycleSteering` record."""
+    y, t, stopped, status = carry[:4]
+    program = carry[4] if len(carry) > 4 else None
     tau, thrust, mdot, drop = params[:4]
     triggers = params[4] if len(params) > 4 else None
+    window = params[5] if len(params) > 5 else None
     event = cfg.event
     if triggers is not None:
         tau = entry_duration(tau, triggers, cfg.form.radial_horizontal(y), t, cfg.scenario)
         event = _guided_event(cfg, triggers)
     # A stopped flight (impact, failure) stays frozen: zero duration, zero derivative.
     tau_eff = jnp.where(stopped, 0.0, tau)
-    subs = list(cfg.subs)
+    ts_list = []
+    if cfg.n_peak:
+        ts_list.append(jnp.linspace(0.0, 1.0, cfg.n_peak))
+    if cfg.n_save:
+        ts_list.append(jnp.linspace(0.0, 1.0, cfg.n_save))
     if cfg.t_samples is not None:
         # The sample times in this phase's normalised time (clipped: the others are taken
         # from the phases that hold them).
-        s_obs = jnp.clip((cfg.t_samples - t) / jnp.where(tau_eff > 0, tau_eff, 1.0), 0.0, 1.0)
-        subs.append(diffrax.SubSaveAt(ts=s_obs))
+        ts_list.append(jnp.clip((cfg.t_samples - t) / jnp.where(tau_eff > 0, tau_eff, 1.0),
+                                0.0, 1.0))
+    if program is not None:
+        cfg = eqx.tree_at(lambda c: c.scenario, cfg, steered_scenario(cfg.scenario, program))
+    if window is None:
+        solved = _solve(cfg, y, t, tau_eff, thrust, mdot, event, ts_list, cfg.scenario)
+    else:
+        solved, program = _steered_solve(cfg, y, t, tau_eff, thrust, mdot, event, ts_list,
+                                         program, window, triggers)
+        cfg = eqx.tree_at(lambda c: c.scenario, cfg, steered_scenario(cfg.scenario, program))
     form = cfg.form
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(form.vector_field), cfg.solver, 0.0, 1.0, _first_step(tau_eff),
-        form.tree(y),
-        args=(tau_eff, thrust, mdot, cfg.vehicle, cfg.scenario, t),
-        saveat=diffrax.SaveAt(subs=subs), stepsize_controller=_controller(cfg, thrust, tau_eff),
-        adjoint=cfg.adjoint, event=event, max_steps=cfg.max_steps, throw=False,
-    )
-    saved = [form.flat(ys) for ys in sol.ys]
+    saved = solved.saved
     # A stopped flight's state is its input, whatever the zero-length solve made of it (with a
     # non-finite input, 0 · NaN).
     y_end = jnp.where(stopped, y, saved[0][-1])
-    s_end = sol.ts[0][-1]
+    s_end = solved.s_end
     t_end = jnp.where(stopped, t, t + tau_eff * s_end)
-    # An ignition ends the coast; only the ground event is an impact.
-    ignition = None if triggers is None else sol.event_mask[1]
-    new_status = _phase_status(sol.result, stopped, status, y_end, ignition)
+    new_status = _phase_status(solved.result, stopped, status, y_end, solved.ignition)
     stopped_now = stopped | (new_status != Status.OK)
     # The structure is dropped at burnout; never after an impact or failure.
     k = form.mass_index
@@ -396,7 +474,7 @@ def _phase(cfg: _Solver, carry, params):
         max_q, max_ax = jnp.where(stopped, lost, max_q), jnp.where(stopped, lost, max_ax)
     out = _PhaseEnd(y_end=y_end, t_end=t_end, peak=peak, max_q=max_q, max_q_t=max_q_t,
                     max_axial=max_ax, max_axial_t=max_ax_t,
-                    steps=sol.stats["num_accepted_steps"])
+                    steps=solved.steps)
     if cfg.t_samples is not None:
         obs = saved[-1]
         # After an impact inside this phase the solver saved nothing: the frozen state.
@@ -410,12 +488,48 @@ def _phase(cfg: _Solver, carry, params):
         dense = jnp.where(jnp.isfinite(dense), dense, y_end)
         s_at = jnp.minimum(grid, s_end)
         dense_thrust = jnp.where(burning, _thrust_at_samples(cfg, dense, s_at, thrust, mdot,
-                                                             tau_eff), 0.0)
+                                                             tau_eff, t), 0.0)
         out = eqx.tree_at(lambda o: (o.dense, o.dense_t, o.dense_thrust, o.dense_loads), out, (
             dense, t + tau_eff * s_at, dense_thrust,
             jax.vmap(lambda y, s, f: _dense_loads(cfg, y, s, f, tau_eff, t))(
                 dense, s_at, dense_thrust)), is_leaf=lambda x: x is None)
-    return (dropped, t_end, stopped_now, new_status), out
+    carry = (dropped, t_end, stopped_now, new_status)
+    return (carry if program is None else (*carry, program)), out
+
+
+def _steered_solve(cfg: _Solver, y, t, tau, thrust, mdot, event, ts_list, program, window,
+                   triggers):
+    """A steered burn's solve, one diffeqsolve per guidance cycle, each cycle's command from
+    the law (`model.burn_command`) at its start; returns the `_Solved` of the whole burn and the
+    program with this burn's commands recorded (`flight._cycles`)."""
+    guidance = cfg.scenario.guidance
+    aim = (guidance.ra_aim_km, guidance.rp_aim_km)
+
+    def law(y_k, t_k, remaining, start):
+        x, r, v, gamma, m = (y_k[..., i] for i in range(5))
+        polar = (x, r, v * jnp.sin(gamma), v * jnp.cos(gamma), m)
+        return burn_command(polar, t_k, start, remaining, thrust, mdot, cfg.vehicle,
+                            cfg.scenario, aim, final=window == 1)
+
+    def command(y_k, t_k, remaining, start):
+        # Only a steered burn pays for the law (one compiled body serves all six phases).
+        return jax.lax.cond(window >= 0, law, lambda *a: tuple(jnp.asarray(x, dtype=float)
+                                                                for x in a[3]),
+                            y_k, t_k, remaining, start)
+
+    def solve(y_k, t_k, tau_k, grids, prog, first):
+        # Empty cycles (a phase that is not steered runs in its first) watch for nothing: under
+        # vmap their masked steps could see a margin that starts on its root (a trigger's, in
+        # the cycles after it fired) change sign, and root-find on an interval of no length.
+        # The trigger is armed in the first cycle only (a coast, the one phase with one, is
+        # never steered).
+        armed = _guided_event(cfg, triggers, first & (tau_k > 0), tau_k > 0)
+        return _solve(cfg, y_k, t_k, tau_k, thrust, mdot, armed, grids,
+                      steered_scenario(cfg.scenario, prog))
+
+    return solve_cycles(solve, command, y, t, tau, ts_list, program, window,
+                        cycle_s=guidance.cycle_s, max_cycles=guidance.max_cycles,
+                        base=program.base, solved_type=_Solved)
 
 
 def _peak_samples(cfg: _Solver, ys, y_end, args):
@@ -434,11 +548,12 @@ def _peak_samples(cfg: _Solver, ys, y_end, args):
     return jnp.where(finite[:, None, None], out, jnp.nan)
 
 
-def _thrust_at_samples(cfg: _Solver, dense, s_at, thrust, mdot, tau):
-    """The thrust (kN) at flat states `dense` (n, size) at normalised times s_at (n,)."""
+def _thrust_at_samples(cfg: _Solver, dense, s_at, thrust, mdot, tau, t0):
+    """The thrust (kN, in the trajectory plane) at flat states `dense` (n, size) at normalised
+    times s_at (n,) of a phase that starts at t0 (s)."""
     def one(y, s):
         h = cfg.form.tree_air(cfg.form.tree(y), cfg.scenario)[0]
-        return phase_thrust(thrust, mdot, tau, s, h, cfg.scenario)[0]
+        return phase_thrust(thrust, mdot, tau, s, h, cfg.scenario, t0)[0]
 
     return jax.vmap(one)(dense, s_at)
 
@@ -530,14 +645,23 @@ def _fly(design, vehicle, scenario, *, rtol, atol, max_steps, n_save, n_peak, t_
     # A non-finite input (a NaN Isp, an inf drag coefficient) gives NONFINITE at t = 0 with the
     # launch state frozen, in every batch: the solver never sees it, so its step control cannot
     # turn it into a status that depends on the other members of a vmapped batch.
-    bad_input = ~inputs_finite(plan, y0, vehicle, scenario)
+    bad_input = ~_inputs_finite(plan, y0, vehicle, scenario)
     init = (y0, jnp.zeros(()), bad_input,
             jnp.where(bad_input, Status.NONFINITE, Status.OK).astype(jnp.int32))
     thrust = plan.thrust_kN if plan.tables is None else plan.tables
     params = (plan.duration_s, thrust, plan.mdot_kgs, plan.drop_kg)
-    if scenario.guidance is not None:
-        params = (*params, phase_triggers(scenario.guidance))
-    (_, t_last, _, status), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p), init, params)
+    guidance = scenario.guidance
+    if guidance is not None:
+        params = (*params, phase_triggers(guidance))
+    controls = None
+    if guidance is None or not guidance.steer:
+        (_, t_last, _, status), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p), init,
+                                                    params)
+    else:
+        init = (*init, empty_record(guidance.max_cycles, cfg.scenario.steering))
+        params = (*params, steered_windows(guidance))
+        (_, t_last, _, status, controls), ends = jax.lax.scan(lambda c, p: _phase(cfg, c, p),
+                                                              init, params)
 
     form = cfg.form
     final = form.to_state(ends.y_end[-1], t_last, scenario)
@@ -561,8 +685,21 @@ def _fly(design, vehicle, scenario, *, rtol, atol, max_steps, n_save, n_peak, t_
         samples=None if cfg.t_samples is None else _samples(cfg, ends, cfg.t_samples, y0,
                                                             t_last),
         loads=_flight_loads(ends),
+        controls=controls,
         earth_rotation_rad_s=scenario.earth_rotation_rad_s,
     )
+
+
+
+def _inputs_finite(plan, y0, vehicle, scenario):
+    """`inputs_finite` of the flight's inputs; a recorded CycleSteering's +inf times mark
+    cycles that did not happen, and are no bad input."""
+    steering = scenario.steering
+    if not isinstance(steering, CycleSteering):
+        return inputs_finite(plan, y0, vehicle, scenario)
+    plain = eqx.tree_at(lambda s: s.steering, scenario, steering.base,
+                        is_leaf=lambda x: x is None)
+    return inputs_finite(plan, y0, vehicle, plain) & steering.finite()
 
 
 def _flight_loads(ends: _PhaseEnd) -> Loads:

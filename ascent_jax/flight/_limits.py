@@ -28,7 +28,7 @@ def phase_samples(form, s, y, args):
     """(radius km, q kPa, axial g0) of the solver's state at normalised time s of a phase, for
     a diffrax `SubSaveAt(fn=...)`; args = (τ, thrust, ṁ, vehicle, scenario, t0)."""
     tau, thrust, mdot, vehicle, scenario, t0 = args
-    thrust, _ = phase_thrust(thrust, mdot, tau, s, form.tree_air(y, scenario)[0], scenario)
+    thrust, _ = phase_thrust(thrust, mdot, tau, s, form.tree_air(y, scenario)[0], scenario, t0)
     q, axial = loads(form, y, thrust, steering_angle(scenario, t0, tau, s), vehicle, scenario)
     return jnp.stack([form.tree_radius(y), q, axial])
 

@@ -203,7 +203,18 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
                  f"(deg) or the altitude (km) at which stage {n} ignites", "Ignition triggers"),
             _Key(f"ignition{n}_max_coast_s", "number", None, "(0, inf) s",
                  f"s: the longest coast before stage {n} (a trigger not met by then ignites it "
-                 "there; default 600)", "Ignition triggers"))),
+                 "there; default 600)", "Ignition triggers"))) + (
+        _Key("steer", "numbers", None, "a list of stages from [2, 3]",
+             "the stages whose burns the guidance steers in closed loop, e.g. [2, 3] (absent: "
+             "open-loop steering)", "Closed-loop steering"),
+        _Key("cycle_s", "number", None, "(0, inf) s",
+             "s: the guidance's major cycle (default 1)", "Closed-loop steering"),
+        _Key("max_cycles", "number", None, "an integer >= 1",
+             "the most guidance cycles of one burn (default 4)", "Closed-loop steering"),
+        _Key("rp_aim_km", "number", None, "(R_E, ra*] km",
+             "km: the periapsis the last steered burn aims at (default: the middle of "
+             "[rp_min_km, ra_km] of [target])", "Closed-loop steering"),
+    ),
 }
 
 _SECTION_TITLES = {
@@ -467,8 +478,8 @@ def _steering(values: dict, name: str) -> dict:
         raise ValueError(f"{name}: [steering] {err}") from None
 
 
-def _guidance(values: dict, name: str) -> dict:
-    """{"guidance": Guidance} of a [guidance] section (empty without one)."""
+def _guidance(values: dict, name: str, target) -> dict:
+    """{"guidance": Guidance} of a [guidance] section (empty without one), aimed at `target`."""
     if not values:
         return {}
     ignitions = {}
@@ -484,7 +495,25 @@ def _guidance(values: dict, name: str) -> dict:
                 max_coast_s=values.get(f"ignition{n}_max_coast_s", 600.0))
         except ValueError as err:
             raise ValueError(f"{name}: [guidance] ignition{n}: {err}") from None
-    return {"guidance": Guidance(**ignitions)}
+    cycles = values.get("max_cycles", 4.0)
+    if cycles != int(cycles) or cycles < 1:
+        raise ValueError(f"{name}: [guidance] max_cycles = {_shown(cycles)} is not an integer "
+                         ">= 1")
+    steer = values.get("steer", ())
+    if any(s not in (2.0, 3.0) for s in steer):
+        raise ValueError(f"{name}: [guidance] steer = {[_shown(s) for s in steer]} names a "
+                         "stage outside [2, 3]; valid: a list of stages from [2, 3]")
+    try:
+        guidance = Guidance.for_target(target, **ignitions, steer=[int(s) for s in steer],
+                                       cycle_s=values.get("cycle_s", 1.0),
+                                       max_cycles=int(cycles))
+        if "rp_aim_km" in values:
+            guidance = Guidance(guidance.ignition2, guidance.ignition3, steer=guidance.steer,
+                                cycle_s=guidance.cycle_s, max_cycles=guidance.max_cycles,
+                                ra_aim_km=guidance.ra_aim_km, rp_aim_km=values["rp_aim_km"])
+    except ValueError as err:
+        raise ValueError(f"{name}: [guidance] {err}") from None
+    return {"guidance": guidance}
 
 
 def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
@@ -513,8 +542,20 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
         del settings["scenario"]["scale_height_km"]
     kw = {k: sc[k] for k in ("v0_kms", "gamma0_deg", "t_final_s", "latitude_deg",
                              "longitude_deg", "azimuth_deg", "earth_rotation_rad_s") if k in sc}
+    tg = values["target"]
+    if tg:
+        try:
+            target = OrbitTarget(rp_km=tg.get("rp_km", float(TARGET.rp_km)),
+                                 ra_km=tg.get("ra_km", float(TARGET.ra_km)),
+                                 inclination_deg=tg.get("inclination_deg"),
+                                 **{k: tg[k] for k in ("ra_tol_km", "rp_min_km",
+                                                       "inclination_tol_deg") if k in tg})
+        except ValueError as err:
+            raise _library_error(name, "target", err) from None
+    else:
+        target = TARGET
     kw.update(_steering(values["steering"], name))
-    kw.update(_guidance(values["guidance"], name))
+    kw.update(_guidance(values["guidance"], name, target))
     try:
         if atmosphere == "us1976":
             kw["atmosphere"] = USStandardAtmosphere1976()
@@ -541,18 +582,6 @@ def _build(data: dict, *, name: str, folder: str, path: str | None) -> Config:
     else:
         catalogue = load_catalogue()
 
-    tg = values["target"]
-    if tg:
-        try:
-            target = OrbitTarget(rp_km=tg.get("rp_km", float(TARGET.rp_km)),
-                                 ra_km=tg.get("ra_km", float(TARGET.ra_km)),
-                                 inclination_deg=tg.get("inclination_deg"),
-                                 **{k: tg[k] for k in ("ra_tol_km", "rp_min_km",
-                                                       "inclination_tol_deg") if k in tg})
-        except ValueError as err:
-            raise _library_error(name, "target", err) from None
-    else:
-        target = TARGET
 
     return Config(vehicle=vehicle, scenario=scenario, catalogue=catalogue, target=target,
                   path=path, settings=settings, given=given,

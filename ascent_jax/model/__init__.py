@@ -25,6 +25,7 @@ from ._constants import MU_KM3_S2 as MU_KM3_S2
 from ._constants import OMEGA_EARTH_RAD_S as OMEGA_EARTH_RAD_S
 from ._constants import P0_PA as P0_PA
 from ._constants import R_EARTH_KM as R_EARTH_KM
+from ._cycles import CycleSteering as CycleSteering
 from ._design import Design as Design
 from ._design import require_constant_thrust as require_constant_thrust
 from ._dynamics import V_FLOOR_KMS as V_FLOOR_KMS
@@ -47,10 +48,15 @@ from ._dynamics import steered_forces as steered_forces
 from ._dynamics import steering_angle as steering_angle
 from ._frames import great_circle as great_circle
 from ._frames import inclination_rad as inclination_rad
+from ._guidance import STEERABLE_STAGES as STEERABLE_STAGES
 from ._guidance import TRIGGERS as TRIGGERS
 from ._guidance import Guidance as Guidance
 from ._guidance import Ignition as Ignition
 from ._guidance import trigger_margin as trigger_margin
+from ._guidance_law import GUIDANCE_WEIGHT_RA as GUIDANCE_WEIGHT_RA
+from ._guidance_law import burn_command as burn_command
+from ._guidance_law import predict_burn as predict_burn
+from ._guidance_law import predicted_apsides as predicted_apsides
 from ._orbit import ClassicalElements as ClassicalElements
 from ._orbit import Conic as Conic
 from ._orbit import OrbitalElements as OrbitalElements
@@ -108,23 +114,24 @@ from ._vehicle import Vehicle as Vehicle
 
 __all__ = [
     "EARTH", "ELEMENT_NAMES", "ELEMENT_TOLERANCES", "EQUATIONS", "FIELDS", "G0_KMS2", "G0_MS2",
-    "GRAIN_PARAMETERS", "INJECTION", "ISP_RANGE_S", "MAX_STAGES", "MAX_STEERING_DEG", "MU_KM3_S2",
-    "OMEGA_EARTH_RAD_S", "P0_PA", "PARAMETERS", "PARAMETER_NAMES", "PAYLOAD_READINGS",
-    "RATIO_RANGES", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM", "STAGED_PARAMETERS",
-    "TARGET", "TRIGGERS", "V_FLOOR_KMS", "Attitude", "BoosterGroup", "Catalogue",
-    "ClassicalElements", "Conic", "Design", "ElementTarget", "Engine", "ExponentialAtmosphere",
-    "FunctionAtmosphere", "Guidance", "Ignition", "LaunchSite", "MassRatioWarning", "Motor",
-    "OrbitTarget", "OrbitalElements", "Parameter", "Planet", "Scenario", "Stage", "StageRatios",
-    "StagedVehicle", "State", "Status", "Steering", "USStandardAtmosphere1976",
-    "UnknownMotorError", "Vehicle", "air_velocity", "ambient_pressure_Pa", "attitude_angles_rad",
-    "attitude_of", "cartesian_equations_of_motion", "cartesian_phase_vector_field", "check_field",
+    "GRAIN_PARAMETERS", "GUIDANCE_WEIGHT_RA", "INJECTION", "ISP_RANGE_S", "MAX_STAGES",
+    "MAX_STEERING_DEG", "MU_KM3_S2", "OMEGA_EARTH_RAD_S", "P0_PA", "PARAMETERS", "PARAMETER_NAMES",
+    "PAYLOAD_READINGS", "RATIO_RANGES", "REACH_RA_TOL_KM", "REACH_RP_MIN_KM", "R_EARTH_KM",
+    "STAGED_PARAMETERS", "STEERABLE_STAGES", "TARGET", "TRIGGERS", "V_FLOOR_KMS", "Attitude",
+    "BoosterGroup", "Catalogue", "ClassicalElements", "Conic", "CycleSteering", "Design",
+    "ElementTarget", "Engine", "ExponentialAtmosphere", "FunctionAtmosphere", "Guidance",
+    "Ignition", "LaunchSite", "MassRatioWarning", "Motor", "OrbitTarget", "OrbitalElements",
+    "Parameter", "Planet", "Scenario", "Stage", "StageRatios", "StagedVehicle", "State", "Status",
+    "Steering", "USStandardAtmosphere1976", "UnknownMotorError", "Vehicle", "air_velocity",
+    "ambient_pressure_Pa", "attitude_angles_rad", "attitude_of", "burn_command",
+    "cartesian_equations_of_motion", "cartesian_phase_vector_field", "check_field",
     "classical_elements", "density_kgm3", "domain_of", "drag_kN", "dynamic_pressure_kPa",
     "dynamic_pressure_of_density_kPa", "element_misses", "element_tolerances",
     "equations_of_motion", "gravity", "great_circle", "inclination_rad",
     "inertial_equations_of_motion", "inertial_loads", "load_catalogue", "local_basis", "nominal",
     "orbit_of", "orbital_elements", "parameter", "phase_thrust", "phase_vector_field",
-    "polar_equations_of_motion", "reached", "reached_elements", "reached_target",
-    "relative_velocity", "require_constant_thrust", "set_values", "solve_status",
-    "specific_forces", "state_from_elements", "static_atmosphere", "status_name", "steered_forces",
-    "steering_angle", "thrust_direction", "trigger_margin",
+    "polar_equations_of_motion", "predict_burn", "predicted_apsides", "reached",
+    "reached_elements", "reached_target", "relative_velocity", "require_constant_thrust",
+    "set_values", "solve_status", "specific_forces", "state_from_elements", "static_atmosphere",
+    "status_name", "steered_forces", "steering_angle", "thrust_direction", "trigger_margin",
 ]

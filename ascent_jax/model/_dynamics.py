@@ -187,16 +187,22 @@ def steering_angle(scenario, t0_s, tau_s, s):
     return scenario.steering.angle_rad(t0_s + tau_s * s)
 
 
-def phase_thrust(thrust, mdot_kgs, tau_s, s, h_km, scenario):
+def phase_thrust(thrust, mdot_kgs, tau_s, s, h_km, scenario, t0_s=None):
     """(thrust kN, propellant mass flow kg/s) at normalised time s of a phase of τ s, at
     altitude h (km): the phase's constants, or, where `thrust` is a `MotorTable` (a motor that
     really burns, docs/model.md "Motors in flight"), its values at τ·s after ignition, the
-    thrust less the pressure thrust of the ambient pressure at h (`mdot_kgs` is then unused)."""
-    if not isinstance(thrust, MotorTable):
-        return thrust, mdot_kgs
-    t = tau_s * s
-    p_amb = ambient_pressure_Pa(scenario.atmosphere, h_km)
-    return 1e-3 * thrust_at(thrust, t, p_amb), mdot_at(thrust, t)
+    thrust less the pressure thrust of the ambient pressure at h (`mdot_kgs` is then unused).
+    With the phase's start t0 (s) and a steering that yaws the thrust out of the trajectory
+    plane (a guided flight's `CycleSteering`), the thrust is its part in the plane, T cos ψ
+    (docs/model.md, "Closed-loop steering")."""
+    if isinstance(thrust, MotorTable):
+        t = tau_s * s
+        p_amb = ambient_pressure_Pa(scenario.atmosphere, h_km)
+        thrust, mdot_kgs = 1e-3 * thrust_at(thrust, t, p_amb), mdot_at(thrust, t)
+    factor = getattr(getattr(scenario, "steering", None), "thrust_factor", None)
+    if factor is not None and t0_s is not None:
+        thrust = thrust * factor(t0_s + tau_s * s)
+    return thrust, mdot_kgs
 
 
 def phase_vector_field(s, y, args):
@@ -206,7 +212,8 @@ def phase_vector_field(s, y, args):
     thrust may be a `MotorTable` (`phase_thrust`)."""
     tau, thrust, mdot, vehicle, scenario = args[:5]
     delta = steering_angle(scenario, args[5], tau, s) if len(args) > 5 else None
-    thrust, mdot = phase_thrust(thrust, mdot, tau, s, y[1] - R_EARTH_KM, scenario)
+    thrust, mdot = phase_thrust(thrust, mdot, tau, s, y[1] - R_EARTH_KM, scenario,
+                                args[5] if len(args) > 5 else None)
     return tau * equations_of_motion(y, thrust, mdot, vehicle, scenario, delta)
 
 

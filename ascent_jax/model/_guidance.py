@@ -26,7 +26,7 @@ from jaxtyping import Array, Float, Int
 from .._util import check_choice, check_range, is_concrete, numeric_repr
 from ._constants import R_EARTH_KM
 
-__all__ = ["TRIGGERS", "Guidance", "Ignition", "trigger_margin"]
+__all__ = ["STEERABLE_STAGES", "TRIGGERS", "Guidance", "Ignition", "trigger_margin"]
 
 TRIGGERS: tuple[str, ...] = ("coast", "apoapsis_lead", "flight_path_angle", "altitude")
 """Kinds of `Ignition`, in the order of their codes: "coast" is the design's fixed coast."""
@@ -83,29 +83,85 @@ class Ignition(eqx.Module):
                 f"max_coast_s={float(self.max_coast_s):g})")
 
 
+STEERABLE_STAGES = (2, 3)
+"""The stages whose burns closed-loop steering may guide."""
+
+
 class Guidance(eqx.Module):
-    """The closed-loop part of a flight (docs/model.md, "Ignition triggers").
+    """The closed-loop part of a flight (docs/model.md, "Ignition triggers" and "Closed-loop
+    steering").
 
     ignition2, ignition3: how stage 2 and stage 3 ignite (`Ignition`); None, or
         Ignition("coast"), keeps the design's fixed coast.
+    steer: the stages whose burns the guidance steers, a subset of STEERABLE_STAGES (static:
+        it shapes the flight; () leaves the steering open loop).
+    cycle_s: the major cycle, s (> 0; default 1): a command at ignition and every cycle_s.
+    max_cycles: the most cycles of one burn (static, ≥ 1; default 4); a longer burn holds the
+        last command to burnout.
+    ra_aim_km, rp_aim_km: the orbit the last steered burn aims at, km (default: the target's
+        apoapsis, and the middle of [rp_min, ra*] of the default criterion); an earlier steered
+        burn aims its coast's apoapsis at ra_aim_km. `Guidance.for_target(target, ...)` takes
+        both from a target and its criterion.
     """
 
     ignition2: Ignition
     ignition3: Ignition
+    cycle_s: Float[Array, ""]
+    ra_aim_km: Float[Array, ""]
+    rp_aim_km: Float[Array, ""]
+    steer: tuple[int, ...] = eqx.field(static=True)
+    max_cycles: int = eqx.field(static=True)
 
-    def __init__(self, ignition2: Ignition | None = None, ignition3: Ignition | None = None):
+    def __init__(self, ignition2: Ignition | None = None, ignition3: Ignition | None = None, *,
+                 steer=(), cycle_s=1.0, max_cycles: int = 4, ra_aim_km=None, rp_aim_km=None):
+        from ._target import TARGET
+
         for name, value in (("ignition2", ignition2), ("ignition3", ignition3)):
             if value is not None and not isinstance(value, Ignition):
                 raise ValueError(f"guidance.{name} = {value!r} is not an Ignition or None")
+        steer = tuple(sorted(set(int(s) for s in steer)))
+        if any(s not in STEERABLE_STAGES for s in steer):
+            raise ValueError(f"guidance.steer = {steer} names a stage outside "
+                             f"{STEERABLE_STAGES}; stage 1 flies its open-loop program")
+        if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
+            raise ValueError(f"guidance.max_cycles = {max_cycles!r} is not an integer >= 1")
+        if is_concrete(cycle_s):
+            check_range("guidance.cycle_s", cycle_s, 0.0, lo_open=True)
+        ra = float(TARGET.ra_km) if ra_aim_km is None else ra_aim_km
+        rp = 0.5 * (float(TARGET.rp_min_km) + float(TARGET.ra_km)) if rp_aim_km is None \
+            else rp_aim_km
+        if is_concrete(ra) and is_concrete(rp):
+            check_range("guidance.ra_aim_km", ra, R_EARTH_KM, lo_open=True)
+            check_range("guidance.rp_aim_km", rp, R_EARTH_KM, float(ra), lo_open=True)
         self.ignition2 = Ignition() if ignition2 is None else ignition2
         self.ignition3 = Ignition() if ignition3 is None else ignition3
+        self.steer = steer
+        self.cycle_s = jnp.asarray(cycle_s, dtype=float)
+        self.max_cycles = max_cycles
+        self.ra_aim_km = jnp.asarray(ra, dtype=float)
+        self.rp_aim_km = jnp.asarray(rp, dtype=float)
+
+    @classmethod
+    def for_target(cls, target, ignition2=None, ignition3=None, **kwargs) -> "Guidance":
+        """A Guidance aiming at `target` (an OrbitTarget): its apoapsis, and the middle of its
+        criterion's [rp_min, ra*] for the periapsis (the margin on both sides that a solid
+        stage's dispersed impulse needs)."""
+        ra = float(target.ra_km)
+        return cls(ignition2, ignition3, ra_aim_km=ra,
+                   rp_aim_km=0.5 * (float(target.rp_min_km) + ra), **kwargs)
 
     def record(self) -> dict:
-        return {"ignition2": self.ignition2.record(), "ignition3": self.ignition3.record()}
+        return {"ignition2": self.ignition2.record(), "ignition3": self.ignition3.record(),
+                "steer": list(self.steer), "cycle_s": float(self.cycle_s),
+                "max_cycles": self.max_cycles, "ra_aim_km": float(self.ra_aim_km),
+                "rp_aim_km": float(self.rp_aim_km)}
 
     def __repr__(self) -> str:
-        return numeric_repr(self) if not is_concrete(self) else (
-            f"Guidance(ignition2={self.ignition2!r}, ignition3={self.ignition3!r})")
+        if not is_concrete(self):
+            return numeric_repr(self)
+        steer = "" if not self.steer else (f", steer={self.steer}, cycle_s="
+                                           f"{float(self.cycle_s):g}")
+        return f"Guidance(ignition2={self.ignition2!r}, ignition3={self.ignition3!r}{steer})"
 
 
 def _time_to_apoapsis_s(r, v_r, v_h, mu):

@@ -10,6 +10,7 @@ from jaxtyping import Array, Float
 from .._util import check_batch_shapes, check_choice, check_range, is_concrete
 from ._atmosphere import ExponentialAtmosphere, FunctionAtmosphere
 from ._constants import MU_KM3_S2, OMEGA_EARTH_RAD_S, R_EARTH_KM
+from ._cycles import CycleSteering
 from ._frames import basis
 from ._guidance import Guidance
 from ._parameters import check_field, domain_of
@@ -60,7 +61,8 @@ class Scenario(eqx.Module):
     equations: "auto" (default: the planar equations on a non-rotating Earth, the Cartesian
         3-D ones on a rotating Earth), "planar" (only with ω = 0) or "cartesian" (always 3-D,
         e.g. to check the two against each other).
-    steering: a `Steering` program δ(t) of the thrust (None: the gravity turn, δ = 0).
+    steering: a `Steering` program δ(t) of the thrust (None: the gravity turn, δ = 0), or a
+        guided flight's recorded `CycleSteering`, flown open loop.
     guidance: a `Guidance` (the ignition triggers of stages 2 and 3; None: the design's fixed
         coasts, the default).
     """
@@ -78,7 +80,7 @@ class Scenario(eqx.Module):
     azimuth_deg: Float[Array, ""] = 90.0
     earth_rotation_rad_s: float = eqx.field(static=True, default=0.0, converter=_rotation_rate)
     equations: Literal["auto", "planar", "cartesian"] = eqx.field(static=True, default="auto")
-    steering: Steering | None = None
+    steering: Steering | CycleSteering | None = None
     guidance: Guidance | None = None
 
     @property
@@ -90,9 +92,10 @@ class Scenario(eqx.Module):
     def __check_init__(self):
         check_choice("downrange", self.downrange, ("flat", "round"))
         check_choice("equations", self.equations, EQUATIONS)
-        if self.steering is not None and not isinstance(self.steering, Steering):
+        if self.steering is not None and not isinstance(self.steering, Steering | CycleSteering):
             raise ValueError(f"steering = {self.steering!r} is not a Steering (knot times "
-                             "t_s and angles angle_deg) or None")
+                             "t_s and angles angle_deg), a CycleSteering (a guided flight's "
+                             "record) or None")
         if self.guidance is not None and not isinstance(self.guidance, Guidance):
             raise ValueError(f"guidance = {self.guidance!r} is not a Guidance or None")
         if self.equations == "planar" and self.earth_rotation_rad_s != 0.0:

@@ -16,6 +16,7 @@ from ._design import plot_thrust_time as plot_thrust_time
 from ._dispersion import plot_apsides as plot_apsides
 from ._dispersion import plot_apsis_histograms as plot_apsis_histograms
 from ._dispersion import plot_fan as plot_fan
+from ._dispersion import plot_guided_apsides as plot_guided_apsides
 from ._grain import plot_grain_sections as plot_grain_sections
 from ._grain import plot_grain_thrust as plot_grain_thrust
 from ._grain import plot_trajectory_against_reference as plot_trajectory_against_reference
@@ -39,9 +40,9 @@ __all__ = [
     "plot_altitude_downrange", "plot_apsides", "plot_apsides_against_coast",
     "plot_apsis_histograms", "plot_axial_trade", "plot_calibration_fit",
     "plot_calibration_residuals", "plot_fan", "plot_grain_sections", "plot_grain_thrust",
-    "plot_ground_track", "plot_loads", "plot_motor", "plot_objective_history",
-    "plot_payload_trade", "plot_staged_ascent", "plot_staged_dispersion", "plot_steering",
-    "plot_thrust_time", "plot_trajectory_against_reference", "reference_thrust",
+    "plot_ground_track", "plot_guided_apsides", "plot_loads", "plot_motor",
+    "plot_objective_history", "plot_payload_trade", "plot_staged_ascent", "plot_staged_dispersion",
+    "plot_steering", "plot_thrust_time", "plot_trajectory_against_reference", "reference_thrust",
     "reference_trajectory", "save", "stage_trajectories", "thrust_profiles",
     "with_and_without_coast",
 ]

@@ -142,3 +142,43 @@ def plot_fan(flights, inserted, path, *, target=None) -> str:
     ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=8)
     return save(fig, path)
+
+
+def plot_guided_apsides(runs: dict, path, title: str | None = None) -> str:
+    """Periapsis against apoapsis altitude of the samples of several Monte Carlo results of one
+    target (runs: label → MonteCarloResult, e.g. unguided and guided), with the reach box: all
+    of them (left) and a zoom on the box (right)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    colors = ("tab:gray", "tab:blue", "tab:orange", "tab:purple")
+    target = next(iter(runs.values())).target
+    ra_c = float(target.ra_km) - R_EARTH_KM
+    rp_floor = float(target.rp_min_km) - R_EARTH_KM
+    spans = []
+    for (label, result), color in zip(runs.items(), colors, strict=False):
+        rp, ra, ok = _apsides(result)
+        h_rp, h_ra = altitude_km(rp), altitude_km(ra)
+        spans.append((_central(h_ra), _central(h_rp)))
+        for ax in axes:
+            ax.scatter(h_ra[ok], h_rp[ok], s=1, color=color, alpha=0.35, rasterized=True,
+                       label=f"{label}: {100 * result.probability:.2f} % inserted")
+    lo_ra = min(s[0][0] for s in spans)
+    hi_ra = max(s[0][1] for s in spans)
+    lo_rp = min(s[1][0] for s in spans)
+    hi_rp = max(s[1][1] for s in spans)
+    views = ((axes[0], (lo_ra, hi_ra), (lo_rp, hi_rp), "central 99 % of each run"),
+             (axes[1], (ra_c - 3.0, ra_c + 3.0), (rp_floor - 40.0, ra_c + 5.0),
+              "zoom on the reach box"))
+    for ax, xlim, ylim, name in views:
+        _box(ax, target)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_title(name)
+        ax.set_xlabel("apoapsis altitude ra − R_E (km)")
+        ax.set_ylabel("periapsis altitude rp − R_E (km)")
+        ax.grid(True, alpha=0.3)
+    axes[1].legend(fontsize=8, loc="lower left", markerscale=6)
+    if title:
+        fig.suptitle(title)
+    return save(fig, path)
