@@ -45,6 +45,7 @@ def test_steered_flight_reaches_the_orbit_its_open_loop_twin_misses(guided):
     assert rows[2][1] == pytest.approx(float(guided.ignition_t_s[1]), abs=1e-12)
 
 
+@pytest.mark.slow
 def test_record_re_flies_the_guided_flight_open_loop(guided):
     """The record as an open-loop program (Scenario.steering), with the realised ignitions as
     fixed coasts: one solve per phase that steps onto the cycle starts, against the guided

@@ -26,7 +26,8 @@ def register(sub) -> None:
         "config", help="write the default configuration TOML, or check one",
         description="Configuration files hold the sections [vehicle], [scenario], "
                     "[catalogue], [target], [motors] (the motors fly and dispersion fly when "
-                    "none is given) and [steering] (a steering program of the thrust) that "
+                    "none is given), [steering] (a steering program of the thrust) and "
+                    "[guidance] (ignition triggers and closed-loop steering) that "
                     "fly, sweep, dispersion, calibrate, reference and the experiments take "
                     "with --config FILE.toml; each command's --help says which sections it "
                     "uses. `config --print > my.toml` writes the defaults, every key with its "

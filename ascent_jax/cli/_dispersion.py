@@ -249,6 +249,9 @@ def register(sub) -> None:
     add_config_option(p, "dispersion uses [vehicle], [scenario] and [steering] (the nominal "
                          "launch, the site, a steering program), [catalogue] (the codes of "
                          "--motors), [motors] (the design when no --motors, --isp/--mdot or "
-                         "--design is given) and [target] (the reach verdict).")
+                         "--design is given), [target] (the reach verdict and its "
+                         "tolerances) and [guidance] (ignition triggers and closed-loop "
+                         "steering: then ignition2_s, ignition3_s in samples.csv and, when "
+                         "it steers, controls.csv).")
     add_site_options(p)
     p.set_defaults(func=_cmd_dispersion)

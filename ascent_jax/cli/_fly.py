@@ -219,8 +219,8 @@ def register(sub) -> None:
     add_config_option(p, "fly uses every section: [vehicle], [scenario], [steering] (the "
                          "steering program it flies; without one, the gravity turn), "
                          "[catalogue] (the motor codes), [motors] (the motors it flies when no "
-                         "--motors, --isp or --mdot is given) and [target] (the reach "
-                         "verdict).")
+                         "--motors, --isp or --mdot is given), [target] (the reach verdict) "
+                         "and [guidance] (ignition triggers and closed-loop steering).")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: the final state and orbit (V and gamma "
                         "inertial; V_rel, gamma_rel to the ground; the inclination, the final "

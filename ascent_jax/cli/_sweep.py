@@ -187,6 +187,7 @@ def register(subparsers) -> None:
                          "site, a steering program), [catalogue] (the motors of "
                          "--stage1/2/3 and the default 'all'), and [target] for the printed "
                          "verdict only (the CSV holds the orbits, not a verdict); [motors] "
-                         "does not apply (the grid names the motors).")
+                         "does not apply (the grid names the motors), and [guidance] is "
+                         "refused (the sweep flies fixed coasts).")
     add_site_options(p)
     p.set_defaults(func=_cmd_sweep)
