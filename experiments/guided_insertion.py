@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 import ascent_jax as aj
+from ascent_jax.batch import CONTROL_COLUMNS
 from ascent_jax.cli import ScriptParser, run_script
 from ascent_jax.io import OutputFolder, provenance
 from ascent_jax.model import Guidance, Ignition, trigger_margin
@@ -34,7 +35,6 @@ STUDY_B = aj.Design([272.3286432953248, 256.2533361994807, 279.9937199588445],
                     [220.30767975317565, 625.6046081598739, 119.95316425361928],
                     [138.63762859837982, 130.64503510344122])
 """The study-(b) design P1 starts from (as in experiments/max_payload.py)."""
-CONTROL_SAMPLES = 1000
 OUTCOMES = ("status", "rp_km", "ra_km", "inserted", "ignition2_s", "ignition3_s")
 
 
@@ -91,17 +91,6 @@ def sample_rows(result):
                repr(float(ign[i, 0])), repr(float(ign[i, 1]))]
 
 
-def control_rows(result):
-    c = result.flight.controls
-    t, a, r, k = (np.asarray(x, dtype=float) for x in (c.t_s, c.angle_deg, c.rate_deg_s,
-                                                       c.in_plane))
-    yaw = np.rad2deg(np.arccos(np.clip(k, 0.0, 1.0)))
-    for i in range(result.n):
-        if i < CONTROL_SAMPLES or not result.inserted[i]:
-            for w, j in zip(*np.nonzero(np.isfinite(t[i])), strict=True):
-                yield [str(i), str(w + 2), *(repr(float(x[i, w, j])) for x in (t, a, r, yaw))]
-
-
 def main(argv=None) -> int:
     args = parse_args(argv)
     with OutputFolder(args.out, result="result.json") as out:
@@ -129,8 +118,7 @@ def _run(args, out) -> int:
               f"{r.interval[1]:.5f}) in {time.perf_counter() - t0:.1f} s", flush=True)
     guided = runs["guided"]
     out.write_csv("samples.csv", ("sample", *guided.samples, *OUTCOMES), sample_rows(guided))
-    out.write_csv("controls.csv", ("sample", "stage", "t_s", "angle_deg", "rate_deg_s",
-                                   "yaw_deg"), control_rows(guided))
+    out.write_csv("controls.csv", CONTROL_COLUMNS, guided.control_rows())
     with out.open("apsides.png") as fh:
         plot_guided_apsides(runs, fh, title=f"P1 less {args.margin:g} kg, {args.n:,} dispersed "
                             "samples: unguided and guided")

@@ -11,6 +11,8 @@ from ._engine import BatchFlight as BatchFlight
 from ._engine import BatchTiming as BatchTiming
 from ._engine import KernelOptions as KernelOptions
 from ._engine import fly_batch as fly_batch
+from ._monte_carlo import CONTROL_COLUMNS as CONTROL_COLUMNS
+from ._monte_carlo import CONTROL_SAMPLES as CONTROL_SAMPLES
 from ._monte_carlo import MAX_SAMPLES as MAX_SAMPLES
 from ._monte_carlo import SEED_MAX as SEED_MAX
 from ._monte_carlo import MonteCarloResult as MonteCarloResult
@@ -29,10 +31,10 @@ from ._sweep import coast_grid as coast_grid
 from ._sweep import sweep as sweep
 
 __all__ = [
-    "DEFAULT_DISPERSIONS", "MAX_GRID_POINTS", "MAX_SAMPLES", "MAX_SWEEP_FLIGHTS", "SEED_MAX",
-    "BatchFlight", "BatchTiming", "Dispersions", "KernelOptions", "MonteCarloResult", "Normal",
-    "StagedMonteCarloResult", "SweepResult", "SweepTiming", "TruncatedNormal", "Uniform",
-    "coast_grid", "default_staged_dispersions", "fly_batch", "fly_staged_batch",
-    "load_dispersions", "monte_carlo", "sample_members", "staged_monte_carlo", "sweep",
-    "wilson_interval",
+    "CONTROL_COLUMNS", "CONTROL_SAMPLES", "DEFAULT_DISPERSIONS", "MAX_GRID_POINTS", "MAX_SAMPLES",
+    "MAX_SWEEP_FLIGHTS", "SEED_MAX", "BatchFlight", "BatchTiming", "Dispersions", "KernelOptions",
+    "MonteCarloResult", "Normal", "StagedMonteCarloResult", "SweepResult", "SweepTiming",
+    "TruncatedNormal", "Uniform", "coast_grid", "default_staged_dispersions", "fly_batch",
+    "fly_staged_batch", "load_dispersions", "monte_carlo", "sample_members", "staged_monte_carlo",
+    "sweep", "wilson_interval",
 ]

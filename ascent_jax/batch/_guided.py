@@ -16,7 +16,6 @@ import numpy as np
 
 from .._util import close_at_end
 from ..flight import fly
-from ..model import Design, Scenario, Vehicle
 from . import _engine
 from ._dispersions import sample_values
 
@@ -42,12 +41,10 @@ def _to_batch(flight, n, timing) -> _engine.BatchFlight:
                                earth_rotation_rad_s=flight.earth_rotation_rad_s)
 
 
-def fly_steered_members(sampled, spec, noms, seed, n, *, design: Design, vehicle: Vehicle,
-                        scenario: Scenario, rtol: float, progress: bool = False):
+def fly_steered_members(sampled, spec, noms, seed, n, *, rtol: float, progress: bool = False):
     """Fly n dispersed samples of a steered flight: `sampled(values, n)` gives the members'
     (design, vehicle, scenario) of the drawn values (`monte_carlo`'s `_sampled`). Returns
     (BatchFlight, the drawn values by name, compile s, run s)."""
-    del design, vehicle, scenario
     size = min(GUIDED_CHUNK, 1 << max(int(np.ceil(np.log2(max(n, 1)))), 3))
     tol = jnp.asarray(float(rtol))
     flights, drawn, compile_s, run_s = [], [], 0.0, 0.0

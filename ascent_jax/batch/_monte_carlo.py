@@ -39,7 +39,10 @@ from . import _engine, _guided
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 from ._grains import check_grains, compile_dispersed, dispersed_tables, grain_stages
 
-__all__ = ["DESIGN_COLUMNS", "MonteCarloResult", "monte_carlo", "wilson_interval"]
+__all__ = [
+    "CONTROL_COLUMNS", "CONTROL_SAMPLES", "DESIGN_COLUMNS", "MonteCarloResult", "monte_carlo",
+    "wilson_interval",
+]
 
 DESIGN_COLUMNS = ("isp1_s", "isp2_s", "isp3_s", "mdot1_kgs", "mdot2_kgs", "mdot3_kgs",
                   "coast1_s", "coast2_s")
@@ -49,6 +52,12 @@ PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 """Percentile levels of the summary, %."""
 
 _Z95 = 1.959963984540054  # the 97.5 % quantile of N(0, 1)
+
+CONTROL_COLUMNS = ("sample", "stage", "t_s", "angle_deg", "rate_deg_s", "yaw_deg")
+"""controls.csv's columns: each guidance cycle of a steered sample (docs/model.md,
+"Closed-loop steering"; `MonteCarloResult.control_rows`)."""
+CONTROL_SAMPLES = 1000
+"""controls.csv holds every cycle of the first this many samples and of every failed one."""
 
 MAX_SAMPLES = 10_000_000
 """The most samples one run may draw: its results take about 500 bytes per sample (5 GB)."""
@@ -128,6 +137,21 @@ class MonteCarloResult(InsertionTally):
             q = np.percentile(np.asarray(values, dtype=float), PERCENTILES, method="nearest")
             out[name] = {f"p{p:g}": json_number(v) for p, v in zip(PERCENTILES, q, strict=True)}
         return out
+
+    def control_rows(self, first: int = CONTROL_SAMPLES):
+        """(sample, stage, t_s, angle_deg, rate_deg_s, yaw_deg) of every guidance cycle of the
+        first `first` samples and of every sample that did not reach the orbit, in sample
+        order: the rows of a steered run's controls.csv (CONTROL_COLUMNS); none unsteered."""
+        c = self.flight.controls
+        if c is None:
+            return
+        t, a, r, k = (np.asarray(x, dtype=float) for x in (c.t_s, c.angle_deg, c.rate_deg_s,
+                                                           c.in_plane))
+        yaw = np.rad2deg(np.arccos(np.clip(k, 0.0, 1.0)))
+        for i in range(self.n):
+            if i < first or not self.inserted[i]:
+                for w, j in zip(*np.nonzero(np.isfinite(t[i])), strict=True):
+                    yield (i, int(w) + 2, *(float(x[i, w, j]) for x in (t, a, r, yaw)))
 
     def status_counts(self) -> dict:
         names, counts = np.unique(self.flight.status, return_counts=True)
@@ -267,7 +291,7 @@ def _steered(design, vehicle, scenario, spec, noms, grains, target, *, n, seed, 
                          "burns motor tables")
     flight, values, compile_s, run_s = _guided.fly_steered_members(
         lambda vals, k: _sampled(vals, design, vehicle, scenario, grains, k), spec, noms, seed,
-        n, design=design, vehicle=vehicle, scenario=scenario, rtol=rtol, progress=progress)
+        n, rtol=rtol, progress=progress)
     return _judged(flight, values, spec, noms, target, seed=seed, n_requested=n,
                    compile_s=compile_s, run_s=run_s, t_start=t_start)
 

@@ -86,31 +86,6 @@ IGNITION_COLUMNS = ("ignition2_s", "ignition3_s")
 """samples.csv's last columns in a guided run: the realised ignition times of stages 2 and 3."""
 
 
-CONTROL_COLUMNS = ("sample", "stage", "t_s", "angle_deg", "rate_deg_s", "yaw_deg")
-"""controls.csv's columns: each guidance cycle of a steered sample (docs/model.md,
-"Closed-loop steering")."""
-CONTROL_SAMPLES = 1000
-"""controls.csv holds every cycle of the first this many samples and of every failed one."""
-
-
-def control_rows(result):
-    """controls.csv rows of a steered run: every cycle of the first CONTROL_SAMPLES samples and
-    of every sample that did not reach the orbit, in sample order."""
-    import numpy as np
-
-    c = result.flight.controls
-    t, a, r, k = (np.asarray(x, dtype=float) for x in (c.t_s, c.angle_deg, c.rate_deg_s,
-                                                       c.in_plane))
-    yaw = np.rad2deg(np.arccos(np.clip(k, 0.0, 1.0)))
-    for i in range(result.n):
-        if i >= CONTROL_SAMPLES and result.inserted[i]:
-            continue
-        for w in range(2):
-            for j in range(t.shape[-1]):
-                if np.isfinite(t[i, w, j]):
-                    yield [str(i), str(w + 2)] + [repr(float(x[i, w, j])) for x in (t, a, r, yaw)]
-
-
 def sample_rows(result, ignitions: bool = False):
     """samples.csv rows: the sampled parameters (sample-table names), then the outcomes, and
     where `ignitions` (a guided run) the realised ignition times (IGNITION_COLUMNS)."""
@@ -137,6 +112,7 @@ def _cmd_dispersion(args) -> int:
     import numpy as np
 
     from ..batch import (
+        CONTROL_COLUMNS,
         DEFAULT_DISPERSIONS,
         MAX_SAMPLES,
         SEED_MAX,
@@ -198,7 +174,7 @@ def _cmd_dispersion(args) -> int:
                       sample_rows(result, ignitions=guided))
         steered = guided and bool(scenario.guidance.steer)
         if steered:
-            out.write_csv("controls.csv", CONTROL_COLUMNS, control_rows(result))
+            out.write_csv("controls.csv", CONTROL_COLUMNS, result.control_rows())
         summary = dict(result.summary(), design=dict(
             isp_s=np.asarray(design.isp_s).tolist(), mdot_kgs=np.asarray(design.mdot_kgs).tolist(),
             coast_s=np.asarray(design.coast_s).tolist(), **source),
