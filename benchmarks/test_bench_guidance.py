@@ -1,10 +1,12 @@
-"""Ignition triggers in the batched Monte Carlo: 100,000 dispersed flights of the largest-payload
-design P1 (docs/model.md, "Payload"), unguided and with both upper stages igniting on their
-Keplerian apoapsis lead (docs/model.md, "Ignition triggers"), in the same run; the ratio goes
-to benchmarks/README.md. Under `--benchmark-disable` (CI) the batch shrinks so that the file
-only checks that it runs.
+"""Guidance in the batched Monte Carlo: 100,000 dispersed flights of the largest-payload design
+P1 (docs/model.md, "Payload"), unguided and guided, in the same run; the ratios go to
+benchmarks/README.md. Guided: both upper stages ignite on their Keplerian apoapsis lead
+(docs/model.md, "Ignition triggers"), and in the second benchmark also steer in guidance cycles
+with 15 kg of payload given up (docs/model.md, "Closed-loop steering"). Under
+`--benchmark-disable` (CI) the batch shrinks so that the file only checks that it runs.
 """
 
+import dataclasses
 import time
 
 import jax
@@ -42,17 +44,32 @@ def small(request):
 
 
 def test_bench_guided_monte_carlo_against_unguided(benchmark, small):
-    n = 2000 if small else 100_000
     lead2, lead3 = _nominal_leads()
-    guided = aj.Scenario(gamma0_deg=GAMMA0_DEG, guidance=Guidance(
-        ignition2=Ignition("apoapsis_lead", lead2), ignition3=Ignition("apoapsis_lead", lead3)))
+    guidance = Guidance(ignition2=Ignition("apoapsis_lead", lead2),
+                        ignition3=Ignition("apoapsis_lead", lead3))
+    _against_unguided(benchmark, small, guidance, VEHICLE)
+
+
+def test_bench_steered_monte_carlo_against_unguided(benchmark, small):
+    lead2, lead3 = _nominal_leads()
+    guidance = Guidance.for_target(aj.TARGET, Ignition("apoapsis_lead", lead2),
+                                   Ignition("apoapsis_lead", lead3), steer=(2, 3))
+    vehicle = dataclasses.replace(VEHICLE, payload_kg=VEHICLE.payload_kg - 15.0)
+    _against_unguided(benchmark, small, guidance, vehicle)
+
+
+def _against_unguided(benchmark, small, guidance, vehicle):
+    """Time monte_carlo unguided and with `guidance`, cold (the first call, compilation
+    included) and warm, on the same samples; print and record both."""
+    n = 2000 if small else 100_000
+    guided = aj.Scenario(gamma0_deg=GAMMA0_DEG, guidance=guidance)
     runs = {}
     # pytest-benchmark records one workload per test: the guided run; the baseline is timed the
     # same way beside it.
     timers = {"unguided": _timed_plain, "guided": lambda fn, k: timed(benchmark, fn, k)}
     for name, scenario in (("unguided", aj.Scenario(gamma0_deg=GAMMA0_DEG)), ("guided", guided)):
         def run(scenario=scenario):
-            return aj.monte_carlo(P1, n=n, seed=0, vehicle=VEHICLE, scenario=scenario)
+            return aj.monte_carlo(P1, n=n, seed=0, vehicle=vehicle, scenario=scenario)
 
         t0 = time.perf_counter()
         first = run()
@@ -62,7 +79,9 @@ def test_bench_guided_monte_carlo_against_unguided(benchmark, small):
                           warm_mean_s=mean, probability=first.probability,
                           interval=first.interval)
     ratio = runs["guided"]["warm_min_s"] / runs["unguided"]["warm_min_s"]
+    ratio_cold = runs["guided"]["cold_s"] / runs["unguided"]["cold_s"]
     benchmark.extra_info.update(flights=n, devices=len(jax.devices()), ratio_warm=ratio,
+                                ratio_cold=ratio_cold,
                                 **{f"{k}_{f}": v for k, r in runs.items() for f, v in r.items()
                                    if f != "interval"})
     for name, r in runs.items():
@@ -70,7 +89,7 @@ def test_bench_guided_monte_carlo_against_unguided(benchmark, small):
               f"{r['compile_s']:.2f} s), warm min {r['warm_min_s']:.3f} s, mean "
               f"{r['warm_mean_s']:.3f} s; insertion {r['probability']:.4f} "
               f"[{r['interval'][0]:.4f}, {r['interval'][1]:.4f}]")
-    print(f"guided / unguided, warm: {ratio:.2f}")
+    print(f"guided / unguided: warm {ratio:.2f}, cold {ratio_cold:.2f}")
 
 
 def _timed_plain(fn, rounds):

@@ -84,12 +84,54 @@ def test_cycle_steering_program():
                       end_s=np.array([3.0, 4.0]))
 
 
-def test_steering_refusals():
+ISP3 = np.array([316.0, 318.0, 320.0, 322.0, 319.0, 321.0, 317.5, 320.5])
+
+
+def _isp3_designs(isp3):
+    n = len(isp3)
+    return Design(np.stack([np.full(n, 320.0), np.full(n, 320.0), isp3], -1),
+                  np.tile(np.asarray(P1.mdot_kgs), (n, 1)), np.tile(np.asarray(P1.coast_s),
+                                                                   (n, 1)))
+
+
+def test_batched_kernel_steers_each_member_as_fly_does():
+    """The kernel's guidance cycles (steps end on each cycle's start, where the member waits
+    for its command) against `fly`'s one solve per cycle, for stage-3 Isp from 316 to 322 s."""
     scenario = Scenario(gamma0_deg=GAMMA0, guidance=GUIDANCE)
-    with pytest.raises(ValueError, match="batched kernel does not steer"):
-        aj.fly_batch(P1, VEHICLE, scenario)
+    batch = aj.fly_batch(_isp3_designs(ISP3), VEHICLE, scenario, rtol=TOL, atol=TOL)
+    assert batch.controls.t_s.shape == (len(ISP3), 2, GUIDANCE.max_cycles)
+    for i in (0, 3):
+        one = _fly(scenario, design=Design([320.0, 320.0, ISP3[i]], P1.mdot_kgs, P1.coast_s))
+        assert int(batch.status[i]) == int(one.status) == aj.Status.OK
+        for name in ("r_km", "V_kms", "m_kg"):
+            a, b = float(getattr(batch.final, name)[i]), float(getattr(one.final, name))
+            assert abs(a - b) <= 1e-9 * abs(b), name
+        np.testing.assert_allclose(batch.ignition_t_s[i], np.asarray(one.ignition_t_s),
+                                   rtol=0, atol=1e-7)
+        used = np.isfinite(np.asarray(one.controls.t_s))
+        np.testing.assert_array_equal(np.isfinite(batch.controls.t_s[i]), used)
+        np.testing.assert_allclose(batch.controls.t_s[i][used],
+                                   np.asarray(one.controls.t_s)[used], rtol=0, atol=1e-7)
+        for name in ("angle_deg", "rate_deg_s", "in_plane"):
+            np.testing.assert_allclose(getattr(batch.controls, name)[i][used],
+                                       np.asarray(getattr(one.controls, name))[used],
+                                       rtol=0, atol=1e-6, err_msg=name)
+    # Each member is its own flight, to the last bit, whatever its partners.
+    alone = aj.fly_batch(_isp3_designs(ISP3[3:4]), VEHICLE, scenario, rtol=TOL, atol=TOL)
+    np.testing.assert_array_equal(alone.phase_end.to_array()[0], batch.phase_end.to_array()[3])
+    np.testing.assert_array_equal(alone.controls.angle_deg[0], batch.controls.angle_deg[3])
+
+
+def test_steering_refusals():
     with pytest.raises(ValueError, match="planar"):
         aj.fly(P1, VEHICLE, Scenario(guidance=GUIDANCE, earth_rotation_rad_s=7.2921159e-5))
+    with pytest.raises(ValueError, match="planar"):
+        aj.fly_batch(P1, VEHICLE, Scenario(guidance=GUIDANCE, earth_rotation_rad_s=7.2921159e-5))
+    with pytest.raises(ValueError, match="re-fly it with fly"):
+        aj.fly_batch(P1, VEHICLE, Scenario(steering=CycleSteering(
+            t_s=np.array([[200.0], [np.inf]]), angle_deg=np.zeros((2, 1)),
+            rate_deg_s=np.zeros((2, 1)), in_plane=np.ones((2, 1)),
+            end_s=np.array([201.0, np.inf]))))
     with pytest.raises(ValueError, match="steer"):
         Guidance(steer=(1,))
     with pytest.raises(ValueError, match="max_cycles"):
@@ -100,10 +142,8 @@ def test_steering_refusals():
 def test_vmapped_steered_flights_are_each_their_own():
     import jax
 
-    isp3 = np.array([316.0, 318.0, 320.0, 322.0])
-    designs = Design(np.stack([np.full(4, 320.0), np.full(4, 320.0), isp3], -1),
-                     np.tile(np.asarray(P1.mdot_kgs), (4, 1)), np.tile(np.asarray(P1.coast_s),
-                                                                      (4, 1)))
+    isp3 = ISP3[:4]
+    designs = _isp3_designs(isp3)
     scenario = Scenario(gamma0_deg=GAMMA0, guidance=GUIDANCE)
     batch = jax.jit(jax.vmap(lambda d: aj.fly(d, VEHICLE, scenario, rtol=TOL, atol=TOL)))(
         designs)
@@ -152,5 +192,6 @@ def test_steered_monte_carlo_has_the_unguided_draws_and_fly_s_outcomes():
     import jax
 
     one = aj.fly(*jax.tree_util.tree_map(lambda a: a[0], (d, v, s)), rtol=1e-8, atol=1e-8)
-    np.testing.assert_allclose(mc.flight.orbit.rp_km[5], float(one.orbit.rp_km), rtol=1e-10)
+    # The batched kernel and fly, each at rtol = atol = 1e-8.
+    np.testing.assert_allclose(mc.flight.orbit.rp_km[5], float(one.orbit.rp_km), rtol=1e-8)
     assert mc.probability > plain.probability

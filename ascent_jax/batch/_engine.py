@@ -22,7 +22,16 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._util import close_at_end
-from ..flight import N_PHASES, Flight, Loads, flown_vehicle, form_of, inputs_finite, phase_plan
+from ..flight import (
+    N_PHASES,
+    Flight,
+    Loads,
+    check_steering,
+    flown_vehicle,
+    form_of,
+    inputs_finite,
+    phase_plan,
+)
 from ..model import R_EARTH_KM, Design, Scenario, Status, Vehicle, orbit_of, static_atmosphere
 from ..model.motors import KNOT_FIELDS
 from ..runtime import compile_ahead, memo, release_if_crowded
@@ -436,15 +445,13 @@ def _end_states(ends, ends_t, scenario):
     return final, phase_end, orbit_of(final, scenario.mu_km3_s2)
 
 
-def check_kernel_steering(scenario) -> None:
-    """ValueError where the batched kernel cannot fly a scenario's steering: closed-loop steering
-    (`monte_carlo` flies it with `fly`) or a recorded `CycleSteering` (fly it with `fly`)."""
+def check_kernel_steering(design, scenario) -> None:
+    """ValueError where a scenario's steering cannot fly: closed-loop steering of the Cartesian
+    form or of motor tables (`flight.check_steering`, as in `fly`), or a recorded
+    `CycleSteering`, which the batched kernel does not step onto (re-fly it with `fly`)."""
     from ..model import CycleSteering
 
-    if scenario.guidance is not None and scenario.guidance.steer:
-        raise ValueError(f"scenario.guidance.steer = {scenario.guidance.steer}: the batched "
-                         "kernel does not steer in guidance cycles yet; fly each member with "
-                         "fly (jax.vmap(fly)), or run monte_carlo, which does")
+    check_steering(design, scenario)
     if isinstance(scenario.steering, CycleSteering):
         raise ValueError("scenario.steering is a CycleSteering (a guided flight's record): the "
                          "batched kernel does not step onto its cycles; re-fly it with fly")
@@ -454,12 +461,17 @@ def flight_from_outputs(out, scenario, timing: BatchTiming | None) -> BatchFligh
     """Assemble the kernel's member outputs (NumPy) into a BatchFlight; `scenario` has the
     members' fields (leading axis n, or shared)."""
     final, phase_end, orbit = member_states(out["ends"], out["ends_t"], scenario)
+    controls = out.get("controls")
+    if controls is not None and scenario.steering is not None:
+        # The record's base: the open-loop steering outside its windows, as `fly` returns it.
+        controls = eqx.tree_at(lambda p: p.base, controls, scenario.steering,
+                               is_leaf=lambda x: x is None)
     return BatchFlight(
         status=out["status"].astype(np.int32), t_s=out["ends_t"][:, -1], final=final,
         orbit=orbit, phase_end_t_s=out["ends_t"], phase_end=phase_end,
         max_alt_km=out["peak_r"] - R_EARTH_KM, num_steps=out["steps"], trajectory=None,
         loads=Loads(*(out[k] for k in _kernel.LOAD_KEYS)),
-        iterations=out["iterations"], timing=timing,
+        iterations=out["iterations"], timing=timing, controls=controls,
         earth_rotation_rad_s=scenario.earth_rotation_rad_s)
 
 
@@ -500,7 +512,7 @@ def fly_batch(
     """
     vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
     scenario = Scenario() if scenario is None else static_atmosphere(scenario)
-    check_kernel_steering(scenario)
+    check_kernel_steering(design, scenario)
     options = kernel_options(rtol=rtol, atol=atol, max_steps=max_steps, chunk_size=chunk_size,
                              first_cap=first_cap, straggler_div=straggler_div)
     n = batch_size(design=design, vehicle=vehicle, scenario=scenario) or 1

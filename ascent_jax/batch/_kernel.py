@@ -38,17 +38,24 @@ from ..flight import (
     N_PHASES,
     PHASE_STAGE,
     PhasePlan,
+    cycle_end,
+    cycle_start,
     drop_structure,
+    empty_record,
     entry_duration,
     hermite_argmax,
     hermite_max,
     phase_triggers,
+    record_cycle,
+    steered_windows,
 )
 from ..model import (
     G0_KMS2,
     R_EARTH_KM,
+    CycleSteering,
     Status,
     ambient_pressure_Pa,
+    burn_command,
     dynamic_pressure_of_density_kPa,
     trigger_margin,
 )
@@ -92,7 +99,7 @@ def _combine(y, h, coeffs, ks):
 
 
 def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first, rtol, atol,
-             t_at=None, window=None, s=None, use_window=None):
+             t_at=None, window=None, s=None, use_window=None, steering=None):
     """One Dopri8 step of dy/ds = τ f(y) from y: (y_new, error, h).
 
     The step size is h (normalised time), except on the first step of a phase (`first`), where
@@ -101,20 +108,23 @@ def _rk_step(form: KernelForm, y, h, tau, thrust, mdot, vehicle, scenario, first
     in the asymptotic regime, and a first step many times the liftoff transient's time scale
     (V0/a ≈ 0.15 s) passes the test with an error 30× beyond the tolerance.
 
-    t_at(c) is the time (s) at stage node c of the step, for a steering program (None: none).
-    window: the phase's motor-table `Window` (None: constant thrust and mdot), evaluated at
-    the stage's normalised time s + c h and the ambient pressure at its altitude, where
-    `use_window` (else the constants).
+    t_at(c) is the time (s) at stage node c of the step, for the steering program `steering`
+    (None: none; a steered member's `_Commanded` also scales the thrust by its cos ψ). window:
+    the phase's motor-table `Window` (None: constant thrust and mdot), evaluated at the stage's
+    normalised time s + c h and the ambient pressure at its altitude, where `use_window` (else
+    the constants).
     """
 
     def f(z, c, h=h):
-        delta = None if t_at is None else scenario.steering.angle_rad(t_at(c, h))
+        delta = None if t_at is None else steering.angle_rad(t_at(c, h))
         push, flow = thrust, mdot
         if window is not None:
             p_amb = ambient_pressure_Pa(scenario.atmosphere, form.radius(z) - R_EARTH_KM)
             f_table, m_table = window.values(s + c * h, p_amb)
             push = jnp.where(use_window, f_table, thrust)
             flow = jnp.where(use_window, m_table, mdot)
+        if isinstance(steering, _Commanded):
+            push = push * steering.thrust_factor(t_at(c, h))
         return tuple(tau * d for d in form.rhs(z, push, flow, vehicle, scenario, delta))
 
     ks = [f(y, 0.0)]
@@ -228,6 +238,19 @@ class Member(eqx.Module):
     trig_h: Array | None = None
     trig_g: Array | None = None
     trig_gd: Array | None = None
+    program: CycleSteering | None = None
+    """A steered member's record of its commands so far (`CycleSteering` without its base: the
+    scenario's steering holds outside the windows); None unsteered. awaiting: the member waits
+    for the law's command before its next step (at a steered burn's ignition and at each
+    cycle's start). cycle: the index of that command within the burn. cycle_end: where the
+    current cycle ends, in the phase's normalised time (1: burnout). prev: (angle deg,
+    rate deg/s, cos ψ, t_k s) of the last command. seg_iter: step attempts at the last
+    command; the first rounds after a command count `first_cap` from there."""
+    awaiting: Array | None = None
+    cycle: Array | None = None
+    cycle_end: Array | None = None
+    prev: tuple | None = None
+    seg_iter: Array | None = None
 
     def replace(self, **changes) -> "Member":
         return dataclasses.replace(self, **changes)
@@ -306,6 +329,10 @@ def init_member(form: KernelForm, start: Start, plan: PhasePlan, vehicle, scenar
     )
     if scenario.guidance is not None:
         c = c.replace(firing=no, trig_h=zero, trig_g=zero, trig_gd=zero)
+    if _steers(scenario):
+        int0, one = jnp.zeros((), jnp.int32), jnp.ones(())
+        c = c.replace(program=empty_record(scenario.guidance.max_cycles, None), awaiting=no,
+                      cycle=int0, cycle_end=one, prev=(zero, zero, one, zero), seg_iter=int0)
     c = _freeze(c, c.status != Status.RUNNING, c.y, c.t_start)
     # Enter the first phase that has a length (phases of zero length end where they start).
     c = _enter(form, c, c.phase - 1, c.y, c.t_start, member_active(c), motors)
@@ -321,6 +348,54 @@ def init_member(form: KernelForm, start: Start, plan: PhasePlan, vehicle, scenar
                      max_q_t=jnp.where(higher_q, c.t_start, c.max_q_t),
                      max_axial=jnp.where(higher_ax, ax, c.max_axial),
                      max_axial_t=jnp.where(higher_ax, c.t_start, c.max_axial_t))
+
+
+def _steers(scenario) -> bool:
+    """The scenario's guidance steers burns in cycles (a static property)."""
+    return scenario.guidance is not None and bool(scenario.guidance.steer)
+
+
+class _Commanded(eqx.Module):
+    """A steered member's steering within one step: in a steered burn the command of the
+    current cycle, δ(t) = angle + rate (t − t_k) with cos ψ of the thrust in the plane, else
+    the open-loop `base` (None: δ = 0). It is the value of the member's `CycleSteering` record
+    at every time of the step (steps end on cycle starts; tested against `fly`, which flies
+    the record), read from the last command instead of searched in the record at each stage.
+    """
+
+    base: eqx.Module | None
+    inside: Array
+    angle_deg: Array
+    rate_deg_s: Array
+    in_plane: Array
+    t_k: Array
+
+    def angle_rad(self, t_s):
+        base = jnp.zeros(()) if self.base is None else self.base.angle_rad(t_s)
+        return jnp.where(self.inside,
+                         jnp.deg2rad(self.angle_deg + self.rate_deg_s * (t_s - self.t_k)), base)
+
+    def rate_rad_s(self, t_s):
+        base = jnp.zeros(()) if self.base is None else self.base.rate_rad_s(t_s)
+        return jnp.where(self.inside, jnp.deg2rad(self.rate_deg_s), base)
+
+    def thrust_factor(self, t_s):
+        return jnp.where(self.inside, self.in_plane, 1.0)
+
+
+def _steering(c: Member):
+    """The steering the member flies: the scenario's, or for a steered member its current
+    command over the scenario's (`_Commanded`)."""
+    if c.program is None:
+        return c.scenario.steering
+    return _Commanded(c.scenario.steering, _steered_window(c, c.phase) >= 0, *c.prev)
+
+
+def _steered_window(c: Member, phase):
+    """The record's window (0: stage 2, 1: stage 3) of a phase the guidance steers, −1 for any
+    other (and past the last phase)."""
+    windows = steered_windows(c.scenario.guidance) + 1
+    return _pick_int(windows, phase) - 1
 
 
 def _window(c: Member, motors: KernelMotors | None):
@@ -354,12 +429,16 @@ def _loads_at(form: KernelForm, c: Member, air, m, t, push):
     area, cd = c.vehicle.reference_area_m2, c.vehicle.drag_coefficient
     q = dynamic_pressure_of_density_kPa(rho, v)
     drag = q * area * cd
-    if c.scenario.steering is None:
+    steering = _steering(c)
+    if steering is None:
         along, turn = thrust, thrust_rate
     else:
-        delta = c.scenario.steering.angle_rad(t)
+        delta = steering.angle_rad(t)
+        if isinstance(steering, _Commanded):
+            # The part of the thrust in the plane (cos ψ holds within a cycle).
+            thrust = thrust * steering.thrust_factor(t)
         along = thrust * jnp.cos(delta)
-        turn = -thrust * jnp.sin(delta) * c.scenario.steering.rate_rad_s(t)
+        turn = -thrust * jnp.sin(delta) * steering.rate_rad_s(t)
         if not isinstance(thrust_rate, float):  # a table's thrust changes in time
             turn = turn + thrust_rate * jnp.cos(delta)
     inv_m = 1.0 / m
@@ -438,6 +517,10 @@ def _enter(form: KernelForm, c: Member, p_done, y, t, go,
     def sel(new, old):
         return jnp.where(go, new, old)
 
+    if c.program is not None:
+        # A steered burn waits at its ignition for its first command.
+        c = c.replace(awaiting=sel(_steered_window(c, p_new) >= 0, c.awaiting),
+                      cycle=sel(0, c.cycle).astype(jnp.int32), cycle_end=sel(1.0, c.cycle_end))
     if motors is not None:
         c = c.replace(knot=sel(_pick_int(c.knot0, p_new), c.knot),
                       table_phase=sel(jnp.any((ids == p_new) & motors.phase_mask()),
@@ -479,6 +562,11 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
     win = _window(c, motors)
     # A table phase's step ends at its window's end at the latest (`_window`).
     reach = 1.0 if win is None else jnp.where(c.table_phase, jnp.minimum(win.end, 1.0), 1.0)
+    steered = c.program is not None
+    if steered:
+        # A guidance cycle's step ends at the cycle's end at the latest, where the next command
+        # takes over.
+        reach = jnp.minimum(reach, c.cycle_end)
     h = jnp.minimum(c.h, reach - s)
     guided = c.scenario.guidance is not None
     fire = jnp.array(False)
@@ -490,10 +578,11 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
                                    c.trig_h * ta * c.trig_gd, 0.0) * c.trig_h
         h = jnp.where(fire, h_fire, h)
     h = jnp.where(loc, h_loc, h)
-    t_at = None if c.scenario.steering is None else (
-        lambda node, hh: c.t_start + ta * (s + node * hh))
+    steering = _steering(c)
+    t_at = None if steering is None else (lambda node, hh: c.t_start + ta * (s + node * hh))
     y_new, err, h = _rk_step(form, y, h, ta, c.thrust, c.mdot, c.vehicle, c.scenario,
-                             c.first & ~loc & ~fire, rtol, atol, t_at, win, s, c.table_phase)
+                             c.first & ~loc & ~fire, rtol, atol, t_at, win, s, c.table_phase,
+                             steering)
     r_new, vr_new = form.radius(y_new), form.radial_rate(y_new)
 
     err_norm = _error_norm(form, y, y_new, err, c.scenario, rtol, atol)
@@ -531,8 +620,9 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
     h_hi = jnp.where(new_hi, h, jnp.where(take & loc, c.bracket_h - h, c.bracket_h))
     y_acc = tuple(jnp.where(moved, a, b) for a, b in zip(y_new, y, strict=True))
     s_new = s + h
-    if win is not None:
-        # A step to the window's end lands on its knot exactly, so that the knot is passed.
+    if win is not None or steered:
+        # A step to the window's end lands on its knot exactly, so that the knot is passed (and
+        # one to a cycle's end on it, where the next command starts).
         s_new = jnp.where(~loc & ~fire & (h >= reach - s), reach, s_new)
     s_acc = jnp.where(moved, s_new, s)
     locating = (loc | crossed) & ~hit
@@ -568,6 +658,10 @@ def _step(c: Member, form: KernelForm, rtol, atol, motors: KernelMotors | None =
     at_p = (ids == c.phase) & done
     c = c.replace(ends=jnp.where(at_p[:, None], jnp.stack(y_acc)[None, :], c.ends),
                   ends_t=jnp.where(at_p, t_end, c.ends_t))
+    if steered:
+        # A cycle's end inside the burn: the next step waits for the next command.
+        c = c.replace(awaiting=c.awaiting | (controlled & ~locating & ~firing & ~done
+                                             & (c.cycle_end < 1.0) & (s_acc >= c.cycle_end)))
     k = form.mass_index
     y_drop = (y_acc[:k] + (drop_structure(y_acc[k], _pick(c.plan.drop_kg, c.phase), True),)
               + y_acc[k + 1:])
@@ -596,10 +690,66 @@ def _track_loads(c: Member, form: KernelForm, win, y, y_new, s, h, moved) -> Mem
 
 def run_member(c: Member, form: KernelForm, cap, *, rtol, atol,
                motors: KernelMotors | None = None) -> Member:
-    """Step one member until it is done or has made `cap` step attempts in all (`motors`: the
-    batch's motor tables)."""
-    return jax.lax.while_loop(lambda c: member_active(c) & (c.iterations < cap),
+    """Step one member until it is done, has made `cap` step attempts in all, or (steered)
+    waits for a command (`motors`: the batch's motor tables)."""
+    return jax.lax.while_loop(lambda c: member_pending(c) & (c.iterations < cap),
                               lambda c: _step(c, form, rtol, atol, motors), c)
+
+
+def member_pending(c: Member):
+    """The member is to be stepped: running, and not waiting for a guidance command."""
+    return member_active(c) if c.awaiting is None else member_active(c) & ~c.awaiting
+
+
+def _command(c: Member, final: bool) -> Member:
+    """The law's command for a member waiting at the start of a cycle of its steered burn
+    (`final`: stage 3's, which aims at the orbit; else stage 2's), written into its record, as
+    `fly` commands it (`flight._cycles`)."""
+    guidance = c.scenario.guidance
+    k, t_k = c.cycle, c.t_start + c.tau * c.s
+    start = cycle_start(k, t_k, c.prev, c.scenario.steering)
+    # The kernel's polar state (x, r, v_r, v_t, m, θ) is the law's, less θ.
+    command = burn_command(c.y[:5], t_k, start, c.tau * (1.0 - c.s), c.thrust, c.mdot,
+                           c.vehicle, c.scenario, (guidance.ra_aim_km, guidance.rp_aim_km),
+                           final=final)
+    program = record_cycle(c.program, jnp.asarray(1 if final else 0, jnp.int32), k, True, t_k,
+                           command, c.t_start + c.tau)
+    return c.replace(program=program, awaiting=jnp.array(False), cycle=k + 1,
+                     cycle_end=cycle_end(k, c.tau, guidance.cycle_s, guidance.max_cycles, True),
+                     prev=(*command, t_k), seg_iter=c.iterations)
+
+
+def _member_where(mask, new: Member, old: Member) -> Member:
+    """Per member (leading axis), `new` where mask, else `old`."""
+    def pick(a, b):
+        return jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b)
+
+    return jax.tree_util.tree_map(pick, new, old)
+
+
+def _commands(carry: Member, m) -> Member:
+    """Every waiting member's command, m members at a time. Each block runs the law of stage 2
+    and that of stage 3 only where one of its members waits for it (a scalar `cond`, so that a
+    block pays for the law it needs: stage 3's predicts the coast to t_final as well)."""
+    n = carry.s.shape[0]
+
+    def block(b, carry):
+        lo = jnp.minimum(b * m, n - m)
+        sub = jax.tree_util.tree_map(lambda a: jax.lax.dynamic_slice_in_dim(a, lo, m), carry)
+        waiting = sub.awaiting & jax.vmap(member_active)(sub)
+        final = jax.vmap(lambda c: _steered_window(c, c.phase) == 1)(sub)
+        for flag, mask in ((True, waiting & final), (False, waiting & ~final)):
+            sub = jax.lax.cond(
+                jnp.any(mask),
+                lambda x, flag=flag, mask=mask: _member_where(
+                    mask, jax.vmap(lambda c: _command(c, flag))(x), x),
+                lambda x: x, sub)
+        moving = jax.tree_util.tree_map(
+            lambda a, part: jax.lax.dynamic_update_slice_in_dim(a, part, lo, 0), _moving(carry),
+            _moving(sub))
+        return _with_fixed(moving, carry)
+
+    return jax.lax.fori_loop(0, -(-n // m), block, carry)
 
 
 def stop_at_cap(c: Member, max_steps) -> Member:
@@ -615,9 +765,12 @@ def member_outputs(c: Member, form: KernelForm):
     attempts; and what `init_member` needs to continue a member that stopped at its
     stop_phase: its kernel-form state y (size,), time t, step h and phase duration tau."""
     ends = form.from_kernel(tuple(c.ends[:, i] for i in range(form.size)))
-    return dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
-                steps=c.steps, iterations=c.iterations, y=jnp.stack(c.y), t=c.t_start, h=c.h,
-                tau=c.tau, **{k: getattr(c, k) for k in LOAD_KEYS})
+    out = dict(ends=ends, ends_t=c.ends_t, peak_r=c.peak_r, status=c.status,
+               steps=c.steps, iterations=c.iterations, y=jnp.stack(c.y), t=c.t_start, h=c.h,
+               tau=c.tau, **{k: getattr(c, k) for k in LOAD_KEYS})
+    if c.program is not None:
+        out["controls"] = c.program
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -628,6 +781,10 @@ def _lanes(m, n):
     """m rounded up to a multiple of LANES, at most n (itself a multiple of LANES)."""
     return min(n, max(LANES, -(-m // LANES) * LANES))
 
+
+LAW_GROUP = 8192
+"""Most members whose guidance commands are computed together: the law's loops are long
+enough that wide vectors pay (in groups of 256 it cost 1.5× as much per member as in 8,192)."""
 
 GROUP = 256
 """Most members stepped together in the first rounds. Why a cap: every step of a group reads
@@ -698,13 +855,35 @@ def run_batch(carry, form: KernelForm, *, first_cap, max_steps, straggler_div, r
     m_fresh = _lanes(min(n // straggler_div, GROUP), n)
     m_late = _lanes(m_fresh // 4, n)
 
-    def runner(cap):
-        return jax.vmap(lambda c: run_member(c, form, cap, rtol=rtol, atol=atol, motors=motors))
+    steered = carry.program is not None
+
+    def runner(cap, since_command=False):
+        def run(c):
+            limit = jnp.minimum(c.seg_iter + cap, max_steps) if since_command else cap
+            return run_member(c, form, limit, rtol=rtol, atol=atol, motors=motors)
+
+        return jax.vmap(run)
 
     def pending(c):
-        return jax.vmap(member_active)(c) & (c.iterations < max_steps)
+        return jax.vmap(member_pending)(c) & (c.iterations < max_steps)
 
-    carry = _first_rounds(carry, runner(first_cap), m_fresh)
-    carry = _late_rounds(carry, runner(max_steps), m_late, pending)
+    def rounds(carry):
+        carry = _first_rounds(carry, runner(first_cap, steered), m_fresh)
+        return _late_rounds(carry, runner(max_steps), m_late, pending)
+
+    if steered:
+        # Guidance cycles: the waiting members get their commands (none in the first pass),
+        # then every member flies on to its next cycle's start or its end; as many passes as
+        # any member has cycles, plus one. (One loop, so that the step compiles once per round
+        # kind.)
+        def waiting(c):
+            return jnp.any(c.awaiting & jax.vmap(member_active)(c))
+
+        _, carry = jax.lax.while_loop(
+            lambda state: (state[0] == 0) | waiting(state[1]),
+            lambda state: (state[0] + 1, rounds(_commands(state[1], _lanes(LAW_GROUP, n)))),
+            (jnp.zeros((), jnp.int32), carry))
+    else:
+        carry = rounds(carry)
     carry = jax.vmap(lambda c: stop_at_cap(c, max_steps))(carry)
     return jax.vmap(lambda c: member_outputs(c, form))(carry)

@@ -24,7 +24,6 @@ from ..flight import BURN_PHASES
 from ..model import (
     PARAMETERS,
     TARGET,
-    CycleSteering,
     Design,
     OrbitTarget,
     Scenario,
@@ -35,7 +34,7 @@ from ..model import (
     static_atmosphere,
     status_name,
 )
-from . import _engine, _guided
+from . import _engine
 from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 from ._grains import check_grains, compile_dispersed, dispersed_tables, grain_stages
 
@@ -228,18 +227,15 @@ def monte_carlo(
     grains = check_grains(grains, design, spec)
     noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
     spec.check_domain(noms)
+    _engine.check_kernel_steering(design, scenario)
+    if scenario.guidance is not None and scenario.guidance.steer:
+        _check_steered_target(target)
     # Tables that no sample changes travel once per chunk (`fly_batch`); a dispersed grain's
     # are each sample's own.
     shared = None
     if not grain_stages(spec):
         design, motors = _engine.split_shared_motors(design)
         shared = _engine.Shared(motors=motors)
-    if isinstance(scenario.steering, CycleSteering):
-        _engine.check_kernel_steering(scenario)
-    if scenario.guidance is not None and scenario.guidance.steer:
-        return _steered(design, vehicle, scenario, spec, noms, grains, target, n=n, seed=seed,
-                        rtol=rtol, progress=progress, max_half_width=max_half_width,
-                        t_start=t_start)
     mesh = _engine.mesh_of(devices)
     size = _engine.chunk_size_for(n, chunk_size, mesh.devices.size)
 
@@ -273,27 +269,13 @@ def monte_carlo(
                    run_s=run_s, t_start=t_start)
 
 
-def _steered(design, vehicle, scenario, spec, noms, grains, target, *, n, seed, rtol,
-             progress, max_half_width, t_start) -> MonteCarloResult:
-    """`monte_carlo` of a scenario whose guidance steers: every sample flown by `fly` in
-    vmapped chunks (`_guided`), with the same draws."""
+def _check_steered_target(target) -> None:
+    """ValueError for a target a steered Monte Carlo cannot judge."""
     if target.inclination_deg is not None:
         raise ValueError(f"target.inclination_deg = {target.inclination_deg:g}: a steered "
                          "flight's yaw turns its plane, which the planar equations do not "
                          "follow, so its inclination cannot be judged; leave the target's "
                          "inclination out")
-    if max_half_width is not None:
-        raise ValueError("max_half_width: a Monte Carlo whose guidance steers runs all n "
-                         "samples (its chunks are flown by fly); leave max_half_width None")
-    if design.motors is not None:
-        raise ValueError("scenario.guidance.steer: the guided law flies constant-thrust stages "
-                         "(its prediction knows a stage's thrust and mass flow); this design "
-                         "burns motor tables")
-    flight, values, compile_s, run_s = _guided.fly_steered_members(
-        lambda vals, k: _sampled(vals, design, vehicle, scenario, grains, k), spec, noms, seed,
-        n, rtol=rtol, progress=progress)
-    return _judged(flight, values, spec, noms, target, seed=seed, n_requested=n,
-                   compile_s=compile_s, run_s=run_s, t_start=t_start)
 
 
 _TABLE_SET = ("isp{}_s", "mdot{}_kgs", "isp_scale{}", "mdot_scale{}", "propellant{}_kg")

@@ -1,10 +1,17 @@
 """One flight: the phase plan (phases, burn indices, durations, thrust, structure drops, the
 ground) and `fly`, the differentiable diffrax integration through the six phases."""
 
+from ._cycles import cycle_end as cycle_end
+from ._cycles import cycle_start as cycle_start
+from ._cycles import empty_record as empty_record
+from ._cycles import record_cycle as record_cycle
+from ._cycles import steered_scenario as steered_scenario
+from ._cycles import steered_windows as steered_windows
 from ._fly import FLY_KEYS as FLY_KEYS
 from ._fly import Flight as Flight
 from ._fly import Loads as Loads
 from ._fly import Trajectory as Trajectory
+from ._fly import check_steering as check_steering
 from ._fly import fly as fly
 from ._forms import CARTESIAN as CARTESIAN
 from ._forms import PLANAR as PLANAR
@@ -44,8 +51,9 @@ __all__ = [
     "BURN_PHASES", "CARTESIAN", "COAST_PHASES", "FLY_KEYS", "IMPACT_RADIUS_KM", "N_PHASES",
     "PHASES", "PHASE_STAGE", "PLANAR", "Flight", "Form", "Loads", "PhasePlan", "PhaseTriggers",
     "StagedDesign", "StagedDeviation", "StagedFlight", "StagedLoads", "StagedPlan", "Trajectory",
-    "constant_burn", "drop_structure", "entry_duration", "flown_vehicle", "fly", "fly_staged",
-    "form_of", "hermite_argmax", "hermite_max", "inputs_finite", "liftoff_thrust_to_weight",
-    "padded_table", "phase_plan", "phase_samples", "phase_triggers", "phase_warnings",
-    "stage_of_phase", "staged_plan",
+    "check_steering", "constant_burn", "cycle_end", "cycle_start", "drop_structure",
+    "empty_record", "entry_duration", "flown_vehicle", "fly", "fly_staged", "form_of",
+    "hermite_argmax", "hermite_max", "inputs_finite", "liftoff_thrust_to_weight", "padded_table",
+    "phase_plan", "phase_samples", "phase_triggers", "phase_warnings", "record_cycle",
+    "stage_of_phase", "staged_plan", "steered_scenario", "steered_windows",
 ]

@@ -19,7 +19,8 @@ from jaxtyping import Array
 from ..model import CycleSteering, Scenario
 from ._phases import BURN_PHASES, N_PHASES
 
-__all__ = ["empty_record", "solve_cycles", "steered_scenario", "steered_windows"]
+__all__ = ["cycle_end", "cycle_start", "empty_record", "record_cycle", "solve_cycles",
+           "steered_scenario", "steered_windows"]
 
 
 def empty_record(max_cycles: int, base) -> CycleSteering:
@@ -46,7 +47,7 @@ def steered_scenario(scenario: Scenario, program: CycleSteering) -> Scenario:
     return eqx.tree_at(lambda s: s.steering, scenario, program, is_leaf=lambda x: x is None)
 
 
-def _cycle_end(k, tau, cycle_s, max_cycles, steered):
+def cycle_end(k, tau, cycle_s, max_cycles, steered):
     """The nominal end of cycle k in the burn's normalised time (the last runs to burnout; a
     phase that is not steered is all in its first)."""
     scale = jnp.where(tau > 0, tau, 1.0)
@@ -54,7 +55,17 @@ def _cycle_end(k, tau, cycle_s, max_cycles, steered):
                      jnp.minimum((k.astype(scale.dtype) + 1.0) * cycle_s / scale, 1.0), 1.0)
 
 
-def _record(program: CycleSteering, window, k, active, t_k, command, end_s):
+def cycle_start(k, t_k, prev, base):
+    """(angle deg, rate deg/s, cos ψ) that the law corrects from at the start t_k (s) of cycle
+    k: the previous command prev = (angle, rate, cos ψ, its t_k) carried to t_k; at ignition
+    (k = 0) the open-loop steering `base`'s angle (0 for the gravity turn), in the plane."""
+    a_prev, b_prev, c_prev, t_prev = prev
+    opened = jnp.zeros(()) if base is None else jnp.rad2deg(base.angle_rad(t_k))
+    return (jnp.where(k == 0, opened, a_prev + b_prev * (t_k - t_prev)),
+            jnp.where(k == 0, 0.0, b_prev), jnp.where(k == 0, 1.0, c_prev))
+
+
+def record_cycle(program: CycleSteering, window, k, active, t_k, command, end_s):
     """The program with cycle k of `window` written (nothing where window < 0)."""
     w = jnp.clip(window, 0, 1)
     write = window >= 0
@@ -84,23 +95,16 @@ def solve_cycles(solve, command, y, t, tau, ts_list, program, window, *, cycle_s
     the open-loop steering, whose angle at ignition starts the first correction."""
     end = jnp.where(tau > 0, t + tau, jnp.inf)
 
-    def start_angle(t_k):
-        return jnp.zeros(()) if base is None else jnp.rad2deg(base.angle_rad(t_k))
-
     def body(carry, k):
         y_k, lo, halted, result, ignition, steps, prev, program = carry
-        hi = jnp.where(halted, lo, jnp.maximum(lo, _cycle_end(k, tau, cycle_s, max_cycles,
-                                                              window >= 0)))
+        hi = jnp.where(halted, lo, jnp.maximum(lo, cycle_end(k, tau, cycle_s, max_cycles,
+                                                             window >= 0)))
         width = hi - lo
         t_k = t + tau * lo
         active = width > 0
-        # From the previous cycle's command carried to t_k; at ignition the open loop's angle,
-        # in the plane.
-        a_prev, b_prev, c_prev, t_prev = prev
-        start = (jnp.where(k == 0, start_angle(t_k), a_prev + b_prev * (t_k - t_prev)),
-                 jnp.where(k == 0, 0.0, b_prev), jnp.where(k == 0, 1.0, c_prev))
+        start = cycle_start(k, t_k, prev, base)
         angle, rate, in_plane = command(y_k, t_k, tau * (1.0 - lo), start)
-        program = _record(program, window, k, active, t_k, (angle, rate, in_plane), end)
+        program = record_cycle(program, window, k, active, t_k, (angle, rate, in_plane), end)
         grids = [jnp.clip((ts - lo) / jnp.where(active, width, 1.0), 0.0, 1.0) for ts in ts_list]
         sol = solve(y_k, t_k, tau * width, grids, program, k == 0)
         # The first cycle that did not end well (an impact, a failure) ends the burn there.

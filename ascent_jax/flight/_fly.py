@@ -246,10 +246,10 @@ def _check_inputs(design, vehicle, scenario, *, rtol, atol, max_steps, n_peak, n
         raise ValueError(f"n_peak = {n_peak} is outside the valid range: 0 (no peak) or an "
                          "integer >= 3")
     check_count("n_save", n_save, 0)
-    _check_steering(design, scenario)
+    check_steering(design, scenario)
 
 
-def _check_steering(design, scenario) -> None:
+def check_steering(design, scenario) -> None:
     """Closed-loop steering, and its records, fly the planar equations and constant-thrust
     stages: its law predicts with them (docs/model.md, "Closed-loop steering")."""
     steers = scenario.guidance is not None and scenario.guidance.steer
