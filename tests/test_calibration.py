@@ -187,6 +187,7 @@ def test_conditions_are_listed_worst_first():
                                                              ("not_converged", "at_bound"))
 
 
+@pytest.mark.slow
 def test_a_parameter_pulled_beyond_its_range_is_at_a_bound():
     # Data made with C_D = 2.6, above the physical range's upper end of 2.0.
     obs = synthetic(dict(drag_coefficient=2.6), seed=4)

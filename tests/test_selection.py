@@ -16,7 +16,8 @@ def _reference(codes, n_save=40):
     return np.asarray(tr.state.x_km), np.asarray(tr.state.altitude_km)
 
 
-@pytest.mark.parametrize("truth", [("1E", "2H", "3F"), ("1D", "2B", "3C")])
+@pytest.mark.parametrize("truth", [("1E", "2H", "3F"),
+                                   pytest.param(("1D", "2B", "3C"), marks=pytest.mark.slow)])
 def test_selection_returns_known_combination(truth):
     x, h = _reference(truth)
     # The baseline differs from the truth in every stage the truth allows, so each stage step

@@ -126,6 +126,7 @@ def test_gravity_turn_flight_matches_scipy(name):
     _compare(spec, "gravity_turn", None)
 
 
+@pytest.mark.slow
 def test_free_cutoff_gradient_matches_finite_differences():
     spec = ref.core_with_boosters()
     vehicle, site, planet = vehicle_of(spec)

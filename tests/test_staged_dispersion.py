@@ -107,6 +107,7 @@ SPEC = {"isp_scale1": Normal(0.002), "isp_scale2": Normal(0.002),
         "structure2_kg": Normal(0.5), "azimuth_deg": Normal(0.1)}
 
 
+@pytest.mark.slow
 def test_staged_samples_are_reproducible(two_stage):
     """The first 40 of 80 samples are those of a run of 40, bit for bit, and their outcomes
     agree to 1e-9 whatever the chunk size; a different seed draws different samples."""

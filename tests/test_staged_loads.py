@@ -42,6 +42,7 @@ def test_peaks_match_a_dense_scipy_evaluation(name):
     assert loads.q_kPa.shape == (len(flight.t_s) - 1,)
 
 
+@pytest.mark.slow
 def test_peak_q_gradient_matches_finite_differences():
     """d(peak q)/d(a pitch knot) of the first phase: reverse mode against a central
     difference (h = 1e-4 deg, rtol 1e-12) to 1e-5."""

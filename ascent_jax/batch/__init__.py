@@ -16,6 +16,7 @@ from ._monte_carlo import CONTROL_SAMPLES as CONTROL_SAMPLES
 from ._monte_carlo import MAX_SAMPLES as MAX_SAMPLES
 from ._monte_carlo import SEED_MAX as SEED_MAX
 from ._monte_carlo import MonteCarloResult as MonteCarloResult
+from ._monte_carlo import draw_members as draw_members
 from ._monte_carlo import monte_carlo as monte_carlo
 from ._monte_carlo import sample_members as sample_members
 from ._monte_carlo import wilson_interval as wilson_interval
@@ -34,7 +35,7 @@ __all__ = [
     "CONTROL_COLUMNS", "CONTROL_SAMPLES", "DEFAULT_DISPERSIONS", "MAX_GRID_POINTS", "MAX_SAMPLES",
     "MAX_SWEEP_FLIGHTS", "SEED_MAX", "BatchFlight", "BatchTiming", "Dispersions", "KernelOptions",
     "MonteCarloResult", "Normal", "StagedMonteCarloResult", "SweepResult", "SweepTiming",
-    "TruncatedNormal", "Uniform", "coast_grid", "default_staged_dispersions", "fly_batch",
-    "fly_staged_batch", "load_dispersions", "monte_carlo", "sample_members", "staged_monte_carlo",
-    "sweep", "wilson_interval",
+    "TruncatedNormal", "Uniform", "coast_grid", "default_staged_dispersions", "draw_members",
+    "fly_batch", "fly_staged_batch", "load_dispersions", "monte_carlo", "sample_members",
+    "staged_monte_carlo", "sweep", "wilson_interval",
 ]

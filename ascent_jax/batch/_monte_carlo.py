@@ -39,8 +39,8 @@ from ._dispersions import DEFAULT_DISPERSIONS, Dispersions, sample_values
 from ._grains import check_grains, compile_dispersed, dispersed_tables, grain_stages
 
 __all__ = [
-    "CONTROL_COLUMNS", "CONTROL_SAMPLES", "DESIGN_COLUMNS", "MonteCarloResult", "monte_carlo",
-    "wilson_interval",
+    "CONTROL_COLUMNS", "CONTROL_SAMPLES", "DESIGN_COLUMNS", "MonteCarloResult", "draw_members",
+    "monte_carlo", "wilson_interval",
 ]
 
 DESIGN_COLUMNS = ("isp1_s", "isp2_s", "isp3_s", "mdot1_kgs", "mdot2_kgs", "mdot3_kgs",
@@ -361,6 +361,29 @@ def _inserted(out, target, scenario_members):
     flight = _engine.flight_from_outputs(out, scenario_members, None)
     return reached(flight.status, flight.orbit.rp_km, flight.orbit.ra_km, target,
                    inclination_rad=flight.orbit.inclination_rad)
+
+
+def draw_members(design: Design, dispersions: Dispersions | Mapping | None = None,
+                 n: int = 1000, seed: int = 0, *, vehicle: Vehicle | None = None,
+                 scenario: Scenario | None = None):
+    """(design, vehicle, scenario) of `monte_carlo`'s first n samples of `dispersions`
+    (default `DEFAULT_DISPERSIONS`) at `seed`, batched (leading axis n), without flying them:
+    the same draws, for `jax.vmap(fly)` (e.g. to differentiate through fixed samples).
+    Constant-thrust stages only (a dispersed grain is simulated by `monte_carlo` itself)."""
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
+    spec = DEFAULT_DISPERSIONS if dispersions is None else (
+        dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
+    check_count("n", n, 1, MAX_SAMPLES)
+    check_count("seed", seed, 0, SEED_MAX)
+    if design.motors is not None:
+        raise ValueError("draw_members: the design burns motor tables; draw_members gives "
+                         "constant-thrust stages only (monte_carlo flies tables)")
+    noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
+    spec.check_domain(noms)
+    values = sample_values(spec, noms, seed, 0, n)
+    d, v, s = _sampled(values, design, vehicle, scenario, None, n)
+    return _engine.broadcast_members(n, design=d, vehicle=v, scenario=s)
 
 
 def sample_members(result: MonteCarloResult, indices, design: Design,

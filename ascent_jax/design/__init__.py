@@ -31,6 +31,13 @@ from ._payload import PayloadStop as PayloadStop
 from ._payload import catalogue_screen as catalogue_screen
 from ._payload import maximize_payload as maximize_payload
 from ._payload import payload_space as payload_space
+from ._robust import FAILED_MARGIN_KM as FAILED_MARGIN_KM
+from ._robust import ChanceConstraint as ChanceConstraint
+from ._robust import RobustPayloadResult as RobustPayloadResult
+from ._robust import insertion_margin_km as insertion_margin_km
+from ._robust import insertion_surrogate as insertion_surrogate
+from ._robust import robust_payload as robust_payload
+from ._robust import surrogate_probability as surrogate_probability
 from ._space import DESIGN_VARIABLES as DESIGN_VARIABLES
 from ._space import EXTRA_VARIABLES as EXTRA_VARIABLES
 from ._space import STEERING_BOUNDS_DEG as STEERING_BOUNDS_DEG
@@ -41,12 +48,13 @@ from ._space import design_space as design_space
 from ._space import free_mask as free_mask
 
 __all__ = [
-    "DESIGN_VARIABLES", "EXTRA_VARIABLES", "LIMIT_NAMES", "METHODS", "NONFINITE_OBJECTIVE",
-    "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "AscentResult", "AscentSolver", "CatalogueScreen",
-    "DesignBounds", "DesignSpace", "GrainFit", "GrainFitStatus", "Limits", "ObjectiveTerms",
-    "OptimizeResult", "OptimizeStop", "PayloadResult", "PayloadStop", "apsis_residual_km",
-    "ascent_guess", "bates_stack", "catalogue_screen", "clear_ascent_programs", "delta_v_budget",
-    "design_bounds", "design_objective", "design_space", "fit_grain", "free_mask",
-    "kn_at_pressure", "maximize_payload", "objective_and_gradient", "optimize_design",
-    "payload_space", "solve_ascent",
+    "DESIGN_VARIABLES", "EXTRA_VARIABLES", "FAILED_MARGIN_KM", "LIMIT_NAMES", "METHODS",
+    "NONFINITE_OBJECTIVE", "PAYLOAD_FREE", "STEERING_BOUNDS_DEG", "AscentResult", "AscentSolver",
+    "CatalogueScreen", "ChanceConstraint", "DesignBounds", "DesignSpace", "GrainFit",
+    "GrainFitStatus", "Limits", "ObjectiveTerms", "OptimizeResult", "OptimizeStop",
+    "PayloadResult", "PayloadStop", "RobustPayloadResult", "apsis_residual_km", "ascent_guess",
+    "bates_stack", "catalogue_screen", "clear_ascent_programs", "delta_v_budget", "design_bounds",
+    "design_objective", "design_space", "fit_grain", "free_mask", "insertion_margin_km",
+    "insertion_surrogate", "kn_at_pressure", "maximize_payload", "objective_and_gradient",
+    "optimize_design", "payload_space", "robust_payload", "solve_ascent", "surrogate_probability",
 ]
