@@ -137,7 +137,9 @@ class _Surrogate(eqx.Module):
     """P̃(m_u) and dP̃/dm_u on the fixed samples, chunk by chunk (`insertion_surrogate`)."""
 
     members: tuple
-    program: object = eqx.field(static=True)
+    target: OrbitTarget
+    width_km: jax.Array
+    tol: jax.Array
     n: int = eqx.field(static=True)
     chunk: int = eqx.field(static=True)
 
@@ -149,7 +151,7 @@ class _Surrogate(eqx.Module):
             hi = min(lo + self.chunk, self.n)
             chunk = jax.tree_util.tree_map(lambda a, lo=lo, hi=hi: _padded(a[lo:hi], self.chunk),
                                            self.members)
-            (p, frac), dp = self.program(m, chunk)
+            (p, frac), dp = _surrogate_terms(m, chunk, self.target, self.width_km, self.tol)
             p, dp, frac = (np.asarray(a)[: hi - lo] for a in (p, dp, frac))
             total, slope, inside = total + p.sum(), slope + dp.sum(), inside + frac.sum()
         return total / self.n, slope / self.n, inside / self.n
@@ -161,13 +163,15 @@ def insertion_surrogate(design: Design, *, vehicle: Vehicle, scenario: Scenario,
     """The callable payload_kg → (P̃, dP̃/dm_u per kg, fraction inside) of `chance`'s fixed
     samples of `design` flown by `vehicle` (its payload replaced) and `scenario` (module
     docstring). Each call flies the samples by `jax.vmap(fly)` in chunks of at most 1,024,
-    with one forward-mode tangent."""
+    with one forward-mode tangent; the target, the width and rtol are values of one compiled
+    program per chunk size."""
     chance = ChanceConstraint() if chance is None else chance
     members = draw_members(design, chance.dispersions, chance.n, chance.seed, vehicle=vehicle,
                            scenario=scenario)
     chunk = min(_CHUNK, -(-chance.n // 8) * 8)
-    return _Surrogate(tuple(jax.tree_util.tree_map(np.asarray, members)),
-                      _surrogate_program(target, chance.width_km, rtol), chance.n, chunk)
+    return _Surrogate(tuple(jax.tree_util.tree_map(np.asarray, members)), target,
+                      jnp.asarray(float(chance.width_km)), jnp.asarray(float(rtol)), chance.n,
+                      chunk)
 
 
 def _padded(rows, size):
@@ -176,24 +180,20 @@ def _padded(rows, size):
     return np.concatenate([rows, np.repeat(rows[:1], extra, axis=0)]) if extra else rows
 
 
-def _surrogate_program(target: OrbitTarget, width_km: float, rtol: float):
-    """The jitted (payload, chunk) → ((σ_i, inside_i), dσ_i/dm_u) of one chunk of samples."""
+@eqx.filter_jit
+def _surrogate_terms(m, members, target, width_km, tol):
+    """((σ_i, inside_i), dσ_i/dm_u) of one chunk of samples at payload m (kg)."""
 
-    def terms(m, members):
+    def terms(m_):
         d, v, s = members
-        v = eqx.tree_at(lambda x: x.payload_kg, v, jnp.broadcast_to(m, v.payload_kg.shape))
-        f = jax.vmap(lambda a, b, c: fly(a, b, c, rtol=rtol, atol=rtol, n_peak=0,
+        v = eqx.tree_at(lambda x: x.payload_kg, v, jnp.broadcast_to(m_, v.payload_kg.shape))
+        f = jax.vmap(lambda a, b, c: fly(a, b, c, rtol=tol, atol=tol, n_peak=0,
                                          adjoint=diffrax.ForwardMode()))(d, v, s)
         g = insertion_margin_km(f.status, f.orbit.rp_km, f.orbit.ra_km, target)
         return surrogate_probability(g, width_km), (g > 0).astype(float)
 
-    @jax.jit
-    def fn(m, members):
-        p, dp, inside = jax.jvp(lambda m_: terms(m_, members), (m,), (jnp.ones(()),),
-                                has_aux=True)
-        return (p, inside), dp
-
-    return fn
+    p, dp, inside = jax.jvp(terms, (m,), (jnp.ones(()),), has_aux=True)
+    return (p, inside), dp
 
 
 def _upper_root(evaluate, top_kg, bottom_kg, p_fit, *, step_kg, tol_kg, max_evals):
