@@ -219,8 +219,9 @@ def _upper_root(evaluate, top_kg, bottom_kg, p_fit, *, step_kg, tol_kg, max_eval
         if lo <= bottom_kg or evals[0] >= max_evals:
             return lo, f_lo, evals[0], "infeasible"
     # P̃(lo) ≥ p_fit > P̃(hi): Newton from the bracket's end nearer the level; bisection where
-    # a step leaves the bracket or would not shrink it by a tolerance (near one sample's
-    # crossing the local slope is that sample's, far steeper than the secant's).
+    # a step leaves the bracket or would not shrink it by a tolerance (the local slope is that
+    # of the samples crossing nearby: far steeper than the secant's at a crossing, far
+    # shallower between crossings).
     m, f = (lo, f_lo) if abs(f_lo[0] - p_fit) < abs(f_hi[0] - p_fit) else (hi, f_hi)
     while hi - lo > tol_kg and evals[0] < max_evals:
         slope = f[1]
