@@ -217,16 +217,12 @@ def monte_carlo(
     numerical failure is its status; the run never raises on one.
     """
     t_start = time.perf_counter()
-    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
-    spec = DEFAULT_DISPERSIONS if dispersions is None else (
-        dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
+    vehicle, scenario, spec = _inputs(vehicle, scenario, dispersions)
     options = _check_run(n, seed, max_half_width, rtol=rtol, atol=atol, chunk_size=chunk_size,
                          first_cap=first_cap, straggler_div=straggler_div)
     _check_table_stages(design, spec)
     grains = check_grains(grains, design, spec)
-    noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
-    spec.check_domain(noms)
+    noms = _checked_nominals(design, vehicle, scenario, spec)
     _engine.check_kernel_steering(design, scenario)
     if scenario.guidance is not None and scenario.guidance.steer:
         _check_steered_target(target)
@@ -267,6 +263,23 @@ def monte_carlo(
                    n_requested=n,
                    compile_s=compile_s + sampler.get("compile_s", 0.0) + grains_compile_s,
                    run_s=run_s, t_start=t_start)
+
+
+def _inputs(vehicle, scenario, dispersions):
+    """(vehicle, scenario, Dispersions) with `monte_carlo`'s defaults for None."""
+    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
+    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
+    spec = DEFAULT_DISPERSIONS if dispersions is None else (
+        dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
+    return vehicle, scenario, spec
+
+
+def _checked_nominals(design, vehicle, scenario, spec) -> dict:
+    """The nominal value of every design column and dispersed name, each checked against the
+    spec's domain."""
+    noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
+    spec.check_domain(noms)
+    return noms
 
 
 def _check_steered_target(target) -> None:
@@ -370,17 +383,13 @@ def draw_members(design: Design, dispersions: Dispersions | Mapping | None = Non
     (default `DEFAULT_DISPERSIONS`) at `seed`, batched (leading axis n), without flying them:
     the same draws, for `jax.vmap(fly)` (e.g. to differentiate through fixed samples).
     Constant-thrust stages only (a dispersed grain is simulated by `monte_carlo` itself)."""
-    vehicle = Vehicle.from_shares(warn=False) if vehicle is None else vehicle
-    scenario = Scenario() if scenario is None else static_atmosphere(scenario)
-    spec = DEFAULT_DISPERSIONS if dispersions is None else (
-        dispersions if isinstance(dispersions, Dispersions) else Dispersions(dispersions))
+    vehicle, scenario, spec = _inputs(vehicle, scenario, dispersions)
     check_count("n", n, 1, MAX_SAMPLES)
     check_count("seed", seed, 0, SEED_MAX)
     if design.motors is not None:
         raise ValueError("draw_members: the design burns motor tables; draw_members gives "
                          "constant-thrust stages only (monte_carlo flies tables)")
-    noms = _nominals(list(dict.fromkeys([*DESIGN_COLUMNS, *spec])), design, vehicle, scenario)
-    spec.check_domain(noms)
+    noms = _checked_nominals(design, vehicle, scenario, spec)
     values = sample_values(spec, noms, seed, 0, n)
     d, v, s = _sampled(values, design, vehicle, scenario, None, n)
     return _engine.broadcast_members(n, design=d, vehicle=v, scenario=s)
